@@ -1,0 +1,1 @@
+"""redundant-avoid: obstacle avoidance for a redundant planar arm as a Gymnasium environment."""

@@ -1,0 +1,197 @@
+"""Episode instances: the report's named scenarios and the two random protocols.
+
+An :class:`Instance` fixes everything an episode starts from: initial joints, goal and obstacles (centre,
+velocity per step, radius). Named scenarios reproduce the values of the report's notebook; random ones are drawn
+from a :class:`numpy.random.Generator` (in the env: Gymnasium's ``np_random``).
+
+| name | report | obstacle |
+|---|---|---|
+| ``free`` | Scenario I | out of reach at (20, 20) |
+| ``arm_blocked`` | Scenario II | static at (0, −2.5) |
+| ``on_path`` | Scenario III | static at (2, −5) |
+| ``moving`` | Scenario IV, run 1 | from (−2.5, −5), velocity (−0.06, 0.12) |
+| ``moving_crossing`` | Scenario IV, run 2 | from (7.5, −2.5), velocity (−0.12, −0.12) |
+| ``failure`` | failure case | static at (0, 2.5), goal (7.5, 5) |
+
+Shared by all named scenarios: six links of 2.0, ``q0 = (60, 0, 0, −30, 0, −30)°``, goal (2.5, −7.5), obstacle
+diameter 1.0, 100 frames.
+
+Random protocols:
+
+* ``report`` — Table 1 as the report ran it: integer-degree joints uniform in [−180, 180), goal and obstacle
+  centre each ``randint(−100, 100)/10`` per coordinate, a static obstacle; instances are kept whatever they are.
+* ``strict`` — the same distributions (continuous), but only feasible instances are kept (see
+  :func:`is_feasible`); optionally moving obstacles with a random velocity. The rejected share is counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .arm import FloatArray, PlanarArm, clearances_batch, joint_positions_batch
+
+REPORT_Q0_DEGREES = (60.0, 0.0, 0.0, -30.0, 0.0, -30.0)
+REPORT_GOAL = (2.5, -7.5)
+REPORT_OBSTACLE_RADIUS = 0.5
+REPORT_FRAMES = 100
+RANDOM_FRAMES = 200
+
+
+@dataclass(frozen=True)
+class Instance:
+    """Initial conditions of one episode. Arrays: ``q0 (n,)``, ``goal (2,)``, ``centers/velocities (K, 2)``,
+    ``radii (K,)``."""
+
+    q0: FloatArray
+    goal: FloatArray
+    centers: FloatArray
+    velocities: FloatArray
+    radii: FloatArray
+    name: str = "custom"
+
+    @property
+    def n_obstacles(self) -> int:
+        return int(self.radii.shape[0])
+
+
+@dataclass(frozen=True)
+class StrictSampling:
+    """Settings of the ``strict`` random protocol (lengths in world units, speeds per step).
+
+    | field | meaning | default |
+    |---|---|---|
+    | ``n_obstacles`` | obstacles per episode | 1 |
+    | ``radius`` | obstacle radius | 0.5 |
+    | ``speed_range`` | obstacle speed ``[lo, hi]`` per step; ``(0, 0)``: static | (0.0, 0.0) |
+    | ``goal_margin`` | goal at least this far inside the reach | 0.5 |
+    | ``start_clearance`` | every link this far from every obstacle at the start | 0.3 |
+    | ``goal_clearance`` | goal this far from every obstacle surface | 0.5 |
+    | ``base_clearance`` | base this far from every obstacle surface | 0.5 |
+    | ``coordinate_range`` | goal and obstacle coordinates uniform in ``[-c, c]`` | 10.0 |
+    """
+
+    n_obstacles: int = 1
+    radius: float = 0.5
+    speed_range: tuple[float, float] = (0.0, 0.0)
+    goal_margin: float = 0.5
+    start_clearance: float = 0.3
+    goal_clearance: float = 0.5
+    base_clearance: float = 0.5
+    coordinate_range: float = 10.0
+    max_attempts: int = field(default=10_000, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_obstacles, (int, np.integer)) and 0 <= self.n_obstacles <= 16):
+            raise ValueError(f"n_obstacles must be an integer in [0, 16], got {self.n_obstacles!r}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"radius must be finite and > 0, got {self.radius!r}")
+        lo, hi = self.speed_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi <= 1.0):
+            raise ValueError(f"speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.speed_range!r}")
+        for name in ("goal_margin", "start_clearance", "goal_clearance", "base_clearance"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
+        if not (np.isfinite(self.coordinate_range) and self.coordinate_range > 0):
+            raise ValueError(f"coordinate_range must be finite and > 0, got {self.coordinate_range!r}")
+
+
+def _report_instance(name: str, goal: tuple[float, float], center: tuple[float, float],
+                     velocity: tuple[float, float] = (0.0, 0.0)) -> Instance:
+    return Instance(
+        q0=np.deg2rad(np.array(REPORT_Q0_DEGREES)),
+        goal=np.array(goal, dtype=np.float64),
+        centers=np.array([center], dtype=np.float64),
+        velocities=np.array([velocity], dtype=np.float64),
+        radii=np.array([REPORT_OBSTACLE_RADIUS]),
+        name=name,
+    )
+
+
+NAMED_SCENARIOS: dict[str, Instance] = {
+    "free": _report_instance("free", REPORT_GOAL, (20.0, 20.0)),
+    "arm_blocked": _report_instance("arm_blocked", REPORT_GOAL, (0.0, -2.5)),
+    "on_path": _report_instance("on_path", REPORT_GOAL, (2.0, -5.0)),
+    "moving": _report_instance("moving", REPORT_GOAL, (-2.5, -5.0), (-0.06, 0.12)),
+    "moving_crossing": _report_instance("moving_crossing", REPORT_GOAL, (7.5, -2.5), (-0.12, -0.12)),
+    "failure": _report_instance("failure", (7.5, 5.0), (0.0, 2.5)),
+}
+SCENARIO_NAMES = (*NAMED_SCENARIOS, "random")
+
+
+def named_scenario(name: str) -> Instance:
+    """One of the report's scenarios by name (see the module table)."""
+    try:
+        return NAMED_SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"scenario must be one of {SCENARIO_NAMES}, got {name!r}") from None
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Random protocols
+# ----------------------------------------------------------------------------------------------------------
+
+#: Table 1's collision test: a joint or link midpoint within this distance of the obstacle centre.
+REPORT_COLLISION_DISTANCE = 1.0
+#: Table 1's avoidance trigger: a checked point within this distance of the centre (1.2 × diameter).
+REPORT_TRIGGER_DISTANCE = 1.2
+
+
+def sample_report_instances(rng: np.random.Generator, n_episodes: int, n_joints: int = 6) -> Instance:
+    """``n_episodes`` Table-1 instances, batched (``q0 (E, n)``, ``goal (E, 2)``, ``centers (E, 1, 2)`` …).
+
+    The obstacle is given radius :data:`REPORT_COLLISION_DISTANCE`, so that a (segment) clearance below 0 is the
+    report's collision and its trigger is a clearance of ``1.2 - 1.0``.
+    """
+    q0 = np.deg2rad(rng.integers(-180, 180, size=(n_episodes, n_joints)).astype(np.float64))
+    goal = rng.integers(-100, 100, size=(n_episodes, 2)) / 10.0
+    centers = (rng.integers(-100, 100, size=(n_episodes, 1, 2)) / 10.0).astype(np.float64)
+    return Instance(q0, goal, centers, np.zeros_like(centers), np.full((n_episodes, 1), REPORT_COLLISION_DISTANCE),
+                    name="random-report")
+
+
+def is_feasible(arm: PlanarArm, instance: Instance, sampling: StrictSampling) -> NDArray[np.bool_]:
+    """Which of a batch of instances the ``strict`` protocol keeps: goal reachable with margin, start
+    collision-free with margin, goal and base clear of every obstacle."""
+    goal_norm = np.linalg.norm(instance.goal, axis=-1)
+    reachable = (goal_norm <= arm.reach - sampling.goal_margin) & (goal_norm >= arm.inner_reach + sampling.goal_margin)
+    positions = joint_positions_batch(instance.q0, arm.link_lengths)
+    start_clear = np.all(clearances_batch(positions, instance.centers, instance.radii) >= sampling.start_clearance,
+                         axis=(1, 2))
+    goal_gap = np.linalg.norm(instance.centers - instance.goal[:, None, :], axis=-1) - instance.radii
+    base_gap = np.linalg.norm(instance.centers, axis=-1) - instance.radii
+    goal_clear = np.all(goal_gap >= sampling.goal_clearance, axis=1)
+    base_clear = np.all(base_gap >= sampling.base_clearance, axis=1)
+    return reachable & start_clear & goal_clear & base_clear
+
+
+def _draw_candidates(rng: np.random.Generator, n: int, n_joints: int, sampling: StrictSampling) -> Instance:
+    c = sampling.coordinate_range
+    k = sampling.n_obstacles
+    q0 = rng.uniform(-np.pi, np.pi, size=(n, n_joints))
+    goal = rng.uniform(-c, c, size=(n, 2))
+    centers = rng.uniform(-c, c, size=(n, k, 2))
+    speed = rng.uniform(*sampling.speed_range, size=(n, k))
+    heading = rng.uniform(-np.pi, np.pi, size=(n, k))
+    velocities = np.stack((np.cos(heading), np.sin(heading)), axis=-1) * speed[..., None]
+    return Instance(q0, goal, centers, velocities, np.full((n, k), sampling.radius), name="random-strict")
+
+
+def sample_strict_instance(
+    rng: np.random.Generator, arm: PlanarArm, sampling: StrictSampling
+) -> tuple[Instance, int]:
+    """One feasible ``strict`` instance (unbatched) and how many infeasible draws were rejected before it.
+
+    Draws one candidate at a time from ``rng`` so that the sequence of instances depends only on the seed.
+    """
+    for rejected in range(sampling.max_attempts):
+        candidate = _draw_candidates(rng, 1, arm.n_joints, sampling)
+        if is_feasible(arm, candidate, sampling)[0]:
+            return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
+                            candidate.radii[0], name="random"), rejected
+    raise RuntimeError(
+        f"no feasible instance in {sampling.max_attempts} draws: loosen the StrictSampling margins or reduce "
+        f"n_obstacles/radius ({sampling!r})"
+    )
