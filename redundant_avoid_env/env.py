@@ -1,0 +1,430 @@
+"""``RedundantAvoid-v0``: a six-link planar arm reaching a goal among moving circular obstacles."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces, utils
+from numpy.typing import NDArray
+
+from .arm import PlanarArm
+from .controller import ControllerConfig, NullSpaceController
+from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling, sample_strict_instance
+from .task import ACTION_MODES, BatchedTask, RewardWeights, observation_size
+
+DEFAULT_SPEED_RANGE = (0.02, 0.1)
+RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
+
+
+def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    above = number >= low if low_inclusive else number > low
+    if not (np.isfinite(number) and above and number <= high):
+        bracket = "[" if low_inclusive else "("
+        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    return number
+
+
+def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
+                           ) -> ControllerConfig:
+    """The env's controller settings: the given ones, with the joint-speed limit tied to the action scale so
+    that a zero residual reproduces the controller exactly."""
+    if controller is None:
+        config = ControllerConfig()
+    elif isinstance(controller, ControllerConfig):
+        config = controller
+    elif isinstance(controller, dict):
+        config = ControllerConfig().with_(**controller)
+    else:
+        raise ValueError(f"controller must be a ControllerConfig, a dict of its fields or None, got {controller!r}")
+    return config.with_(max_joint_speed=min(config.max_joint_speed, max_joint_speed))
+
+
+class EnvSettings:
+    """Validated constructor arguments, shared by the single and the vector env."""
+
+    def __init__(
+        self,
+        scenario: str,
+        action_mode: str,
+        residual_scale: float,
+        controller: ControllerConfig | dict[str, Any] | None,
+        n_obstacles: int,
+        obstacle_speed_range: Sequence[float],
+        obstacle_radius: float,
+        goal_tolerance: float,
+        terminate_on_collision: bool,
+        max_joint_speed: float,
+        link_lengths: Sequence[float],
+        base_keepout: float,
+        workspace_half_width: float,
+        reward_weights: RewardWeights,
+    ) -> None:
+        if scenario not in SCENARIO_NAMES:
+            raise ValueError(f"scenario must be one of {SCENARIO_NAMES}, got {scenario!r}")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+        if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or not 0 <= n_obstacles <= 8:
+            raise ValueError(f"n_obstacles must be an integer in [0, 8], got {n_obstacles!r}")
+        if scenario != "random" and n_obstacles < 1:
+            raise ValueError(f"n_obstacles must be >= 1 for the named scenario {scenario!r}, got {n_obstacles}")
+        try:
+            speed_lo, speed_hi = (float(v) for v in obstacle_speed_range)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"obstacle_speed_range must be two numbers (lo, hi), got {obstacle_speed_range!r}"
+            ) from None
+        if not (0.0 <= speed_lo <= speed_hi <= 1.0):
+            raise ValueError(f"obstacle_speed_range must satisfy 0 <= lo <= hi <= 1.0, got {obstacle_speed_range!r}")
+        if not isinstance(terminate_on_collision, (bool, np.bool_)):
+            raise ValueError(f"terminate_on_collision must be a bool, got {terminate_on_collision!r}")
+        self.scenario = scenario
+        self.action_mode = action_mode
+        self.residual_scale = _float_arg("residual_scale", residual_scale, 0.0, 2.0)
+        self.n_obstacles = int(n_obstacles)
+        self.obstacle_speed_range = (speed_lo, speed_hi)
+        self.obstacle_radius = _float_arg("obstacle_radius", obstacle_radius, 0.0, 3.0)
+        self.goal_tolerance = _float_arg("goal_tolerance", goal_tolerance, 0.0, 2.0)
+        self.terminate_on_collision = bool(terminate_on_collision)
+        self.max_joint_speed = _float_arg("max_joint_speed", max_joint_speed, 0.0, np.pi)
+        self.base_keepout = _float_arg("base_keepout", base_keepout, 0.0, 10.0, low_inclusive=True)
+        self.workspace_half_width = _float_arg("workspace_half_width", workspace_half_width, 1.0, 1000.0)
+        self.arm = PlanarArm(link_lengths)
+        self.controller_config = make_controller_config(controller, self.max_joint_speed)
+        self.reward_weights = reward_weights
+        self.sampling = StrictSampling(
+            n_obstacles=self.n_obstacles,
+            radius=self.obstacle_radius,
+            speed_range=self.obstacle_speed_range,
+        )
+        named_radius = max((float(np.max(i.radii)) for i in NAMED_SCENARIOS.values()), default=0.0)
+        self.max_radius = max(self.obstacle_radius, named_radius)
+
+    def make_task(self, n_envs: int) -> BatchedTask:
+        return BatchedTask(
+            arm=self.arm,
+            controller=NullSpaceController(self.arm, self.controller_config),
+            n_envs=n_envs,
+            n_obstacles=self.n_obstacles,
+            action_mode=self.action_mode,
+            max_joint_speed=self.max_joint_speed,
+            residual_scale=self.residual_scale,
+            goal_tolerance=self.goal_tolerance,
+            terminate_on_collision=self.terminate_on_collision,
+            reward_weights=self.reward_weights,
+            workspace_half_width=self.workspace_half_width,
+            base_keepout=self.base_keepout,
+            max_radius=self.max_radius,
+        )
+
+    def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
+        """The next episode's instance from ``rng``, as modified by ``reset`` ``options``; and the number of
+        infeasible draws rejected (0 for named scenarios)."""
+        options = dict(options or {})
+        unknown = set(options) - set(RESET_OPTION_KEYS)
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
+        scenario = options.get("scenario", self.scenario)
+        if scenario not in SCENARIO_NAMES:
+            raise ValueError(f"options['scenario'] must be one of {SCENARIO_NAMES}, got {scenario!r}")
+        if scenario == "random":
+            instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
+        else:
+            instance, rejected = NAMED_SCENARIOS[scenario], 0
+        return self._pin(instance, options), rejected
+
+    def _pin(self, instance: Instance, options: dict[str, Any]) -> Instance:
+        fields = {
+            "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
+            "velocities": instance.velocities, "radii": instance.radii,
+        }
+        for key in ("q0", "goal", "centers", "velocities", "radii"):
+            if key in options:
+                fields[key] = np.array(options[key], dtype=np.float64)
+        if "centers" in options and "radii" not in options:
+            fields["radii"] = np.full(len(fields["centers"]), self.obstacle_radius)
+        if "centers" in options and "velocities" not in options:
+            fields["velocities"] = np.zeros_like(fields["centers"])
+        q0 = self.arm.validate_q(fields["q0"], "options['q0']")
+        goal = fields["goal"]
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+            raise ValueError(f"options['goal'] must be 2 finite numbers, got {options.get('goal')!r}")
+        centers = fields["centers"].reshape(-1, 2) if fields["centers"].size == 0 else fields["centers"]
+        k = centers.shape[0] if centers.ndim == 2 else -1
+        if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
+            raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
+        if k > self.n_obstacles:
+            raise ValueError(f"options['centers'] has {k} obstacles but n_obstacles={self.n_obstacles}")
+        velocities = fields["velocities"].reshape(-1, 2) if fields["velocities"].size == 0 else fields["velocities"]
+        if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1.0):
+            raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0")
+        radii = fields["radii"].reshape(-1)
+        if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(radii > 3.0):
+            raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, 3.0]")
+        return Instance(q0, goal, centers, velocities, radii, name=options.get("scenario", instance.name))
+
+
+class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils.EzPickle):
+    """A planar six-link arm must bring its end-effector to a goal while no link touches a circular obstacle.
+
+    The arm (revolute joints, base fixed at the origin, zero configuration along +y, links of 2.0) is kinematic:
+    the action sets joint velocities. Obstacles move at constant velocity and bounce off the workspace walls
+    (and off a keep-out disc around the base). An analytic null-space controller (the project report's
+    redundancy resolution, improved; see :mod:`redundant_avoid_env.controller`) runs every step: in
+    ``residual`` mode the action is added to its command, in ``joint_velocity`` mode it is only reported.
+
+    ## Action space
+
+    ``Box(-1, 1, (n,), float32)``, ``n = 6`` joints. Finite actions outside ``[-1, 1]`` are clipped.
+
+    | mode | joint velocity applied (rad per step) |
+    |---|---|
+    | ``joint_velocity`` | ``max_joint_speed · a`` |
+    | ``residual`` | ``max_joint_speed · clip(c + residual_scale · a, -1, 1)`` |
+
+    with ``c`` the controller's command divided by ``max_joint_speed``.
+
+    A zero action in ``residual`` mode reproduces the analytic controller exactly.
+
+    ## Observation space
+
+    One ``Box`` of float32 with finite bounds; positions are divided by the reach ``R`` (12 by default).
+    ``K = n_obstacles`` slots; a slot without an obstacle is all zeros (its flag is 0).
+
+    | index | content | bounds |
+    |---|---|---|
+    | ``0 : n`` | ``cos q`` | [-1, 1] |
+    | ``n : 2n`` | ``sin q`` | [-1, 1] |
+    | ``2n : 2n+2`` | end-effector position / R | [-1, 1] |
+    | ``2n+2 : 2n+4`` | goal position / R | [-1, 1] |
+    | ``2n+4 : 2n+6`` | (goal − end-effector) / R | [-2, 2] |
+    | ``2n+6+6k : +2`` | obstacle ``k`` centre − end-effector, / R | [-4, 4] |
+    | ``+2 : +4`` | obstacle ``k`` velocity (per step) | [-1, 1] |
+    | ``+4`` | obstacle ``k`` radius | [0, r_max] |
+    | ``+5`` | obstacle ``k`` present (1) or padding (0) | {0, 1} |
+    | next ``n`` | each link's clearance to the nearest obstacle, clipped | [-r_max, 5] |
+    | next ``n`` (residual only) | controller command, normalized | [-1, 1] |
+
+    ## Rewards
+
+    ``progress · Δ(goal distance) + success · [reached] − collision · [in collision] − action · mean(a²)
+    − smoothness · mean(Δc²)``, with ``c`` the normalized joint-velocity command. Each term is in ``info`` as
+    ``reward_progress``, ``reward_success``, ``reward_collision``, ``reward_action``, ``reward_smoothness``.
+
+    ## Starting state
+
+    ``scenario="random"``: a feasible instance of the ``strict`` protocol drawn from ``np_random`` — joints
+    uniform in [-π, π), goal and obstacle centres uniform in [-10, 10]², rejected unless the goal is reachable with
+    margin, the start is collision-free, and goal and base are clear of the obstacles; each obstacle moves in a
+    random direction at a speed from ``obstacle_speed_range``. A named scenario (``free``, ``arm_blocked``,
+    ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's values.
+
+    ## Episode end
+
+    Terminated when the end-effector is within ``goal_tolerance`` of the goal, or on a collision if
+    ``terminate_on_collision``. Truncated after 200 steps (``max_episode_steps`` of the registration).
+
+    ## Info
+
+    | key | meaning |
+    |---|---|
+    | ``is_success`` | goal reached this step and no collision so far in the episode |
+    | ``goal_reached`` | goal reached this step (collisions or not) |
+    | ``is_collision``, ``cost`` | the arm intersects an obstacle this step (bool; 0/1 float) |
+    | ``n_collisions``, ``collided`` | steps in collision so far; any collision so far (episode level) |
+    | ``min_clearance``, ``episode_min_clearance`` | smallest link clearance now; over the episode so far |
+    | ``goal_distance``, ``path_length`` | end-effector to goal; end-effector path so far |
+    | ``critical_link``, ``lambda`` | link of the controller's critical point (-1: none), its priority ``λ`` |
+    | ``controller_action`` | the controller's normalized command for the state the action was applied in |
+    | ``reward_*`` | the reward terms above |
+
+    ## Arguments
+
+    | argument | meaning | default |
+    |---|---|---|
+    | ``scenario`` | ``"random"`` or a named scenario | ``"random"`` |
+    | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
+    | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
+    | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
+    | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
+    | ``obstacle_speed_range`` | speed ``(lo, hi)`` per step, ``0 <= lo <= hi <= 1`` | (0.02, 0.1) |
+    | ``obstacle_radius`` | radius of random obstacles, in (0, 3] | 0.5 |
+    | ``goal_tolerance`` | success distance, in (0, 2] | 0.1 |
+    | ``terminate_on_collision`` | end the episode on a collision | ``False`` |
+    | ``max_joint_speed`` | rad per step of a unit action, in (0, π] | 0.2 |
+    | ``link_lengths`` | the arm's links | (2.0,) × 6 |
+    | ``base_keepout`` | margin of the base keep-out disc for moving obstacles, in [0, 10] | 1.0 |
+    | ``workspace_half_width`` | obstacles bounce inside ``[-w, w]²`` | 15.0 |
+    | ``progress_weight`` | reward per unit of goal-distance progress | 1.0 |
+    | ``success_reward`` | bonus when the goal is reached | 10.0 |
+    | ``collision_penalty`` | penalty per step in collision | 2.0 |
+    | ``action_penalty`` | weight of ``mean(a²)`` | 0.01 |
+    | ``smoothness_penalty`` | weight of ``mean(Δc²)`` | 0.05 |
+    | ``render_mode`` | ``None``, ``"human"`` or ``"rgb_array"`` | ``None`` |
+
+    ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
+    ``goal (2,)``, ``centers (K, 2)``, ``velocities (K, 2)``, ``radii (K,)`` to pin them.
+
+    Rendering: ``rgb_array`` returns ``uint8 (600, 600, 3)`` and needs no display; ``human`` opens a pygame window
+    and keeps ``render_fps``. ``close()`` may be called twice; rendering after ``close()`` reopens the renderer.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        scenario: str = "random",
+        action_mode: str = "joint_velocity",
+        residual_scale: float = 0.5,
+        controller: ControllerConfig | dict[str, Any] | None = None,
+        n_obstacles: int = 1,
+        obstacle_speed_range: Sequence[float] = DEFAULT_SPEED_RANGE,
+        obstacle_radius: float = 0.5,
+        goal_tolerance: float = 0.1,
+        terminate_on_collision: bool = False,
+        max_joint_speed: float = 0.2,
+        link_lengths: Sequence[float] = (2.0,) * 6,
+        base_keepout: float = 1.0,
+        workspace_half_width: float = 15.0,
+        progress_weight: float = 1.0,
+        success_reward: float = 10.0,
+        collision_penalty: float = 2.0,
+        action_penalty: float = 0.01,
+        smoothness_penalty: float = 0.05,
+        render_mode: str | None = None,
+    ) -> None:
+        utils.EzPickle.__init__(
+            self, scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range,
+            obstacle_radius, goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout,
+            workspace_half_width, progress_weight, success_reward, collision_penalty, action_penalty,
+            smoothness_penalty, render_mode,
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.settings = EnvSettings(
+            scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
+            goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
+            RewardWeights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty),
+        )
+        self.render_mode = render_mode
+        self.task = self.settings.make_task(1)
+        n = self.settings.arm.n_joints
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
+        assert low.shape == (observation_size(n, self.settings.n_obstacles, action_mode),)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._renderer: Any = None
+        self._trail: list[NDArray[np.float64]] = []
+        self._has_reset = False
+
+    # ------------------------------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        instance, rejected = self.settings.draw_instance(self.np_random, options)
+        self.task.load(slice(None), [instance])
+        self._has_reset = True
+        self._trail = [self.task.positions[0, -1].copy()]
+        if self.render_mode == "human":
+            self.render()
+        info = {
+            "scenario": instance.name,
+            "infeasible_draws": rejected,
+            "goal_distance": float(self.task.goal_distance[0]),
+            "min_clearance": float(self.task.min_clearance[0]),
+        }
+        return self.task.observe()[0], info
+
+    def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
+        if not self._has_reset:
+            raise gym.error.ResetNeeded("Call reset() before step().")
+        action_array = validate_action(action, self.action_space.shape)
+        reward, terminated, step_info = self.task.step(action_array[None])
+        self._trail.append(self.task.positions[0, -1].copy())
+        if self.render_mode == "human":
+            self.render()
+        info = {key: _scalar(value[0]) for key, value in step_info.items()}
+        return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
+
+    # ------------------------------------------------------------------------------------------------------
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                'You can specify the render_mode at initialization, e.g. gym.make("RedundantAvoid-v0", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if not self._has_reset:
+            raise gym.error.ResetNeeded("Call reset() before render().")
+        from .rendering import ArmRenderer
+
+        if self._renderer is None:
+            self._renderer = ArmRenderer(self.render_mode, render_fps=self.metadata["render_fps"])
+        return self._renderer.render(scene_frame(self.task, 0, np.array(self._trail)))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
+    """The action as float64 of ``shape``, or a ``ValueError`` (nothing in the episode has changed yet)."""
+    try:
+        array = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be an array of shape {shape} of numbers, got {action!r}") from None
+    if array.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite (no NaN or inf), got {array.tolist()}")
+    return array
+
+
+def _scalar(value: Any) -> Any:
+    """numpy scalars to Python ones; arrays stay arrays (``controller_action``)."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
+
+
+def scene_frame(task: BatchedTask, row: int, trail: NDArray[np.float64]) -> Any:
+    """What the renderer draws for episode ``row`` of ``task``."""
+    from .rendering import SceneFrame
+
+    control = task.control
+    assert control is not None
+    near = control.critical_obstacle[row] >= 0
+    return SceneFrame(
+        joint_positions=task.positions[row].copy(),
+        goal=task.goal[row].copy(),
+        goal_tolerance=task.goal_tolerance,
+        obstacle_centers=task.centers[row].copy(),
+        obstacle_radii=task.radii[row].copy(),
+        obstacle_velocities=task.velocities[row].copy(),
+        obstacle_active=task.active[row].copy(),
+        influence_distance=task.controller.config.influence_distance,
+        critical_point=control.critical_point[row].copy() if near else None,
+        avoid_direction=control.avoid_direction[row].copy() if near else None,
+        trail=trail.reshape(-1, 2),
+        step=int(task.elapsed[row]),
+        goal_distance=float(task.goal_distance[row]),
+        min_clearance=float(task.min_clearance[row]),
+        lam=float(control.lam[row]),
+        collision=bool(task.min_clearance[row] < 0),
+        world_half_width=min(task.workspace_half_width, task.arm.reach + 2.0),
+    )

@@ -1,0 +1,296 @@
+"""The reaching-with-obstacles task, batched: state, one step of dynamics, reward, termination, observation.
+
+:class:`BatchedTask` holds ``N`` independent episodes as arrays (batch dimension first). Both the single env
+(``N = 1``) and the vector env step through it, so sub-env ``i`` of the vector env and a single env with the same
+seed produce the same numbers. It knows nothing of rendering or of Gymnasium spaces' registration; it samples
+nothing either (instances are handed to it), so all randomness stays with the envs' ``np_random``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .arm import FloatArray, PlanarArm, joint_positions_batch
+from .controller import ControllerOutput, NullSpaceController
+from .obstacles import advance_obstacles
+from .scenarios import Instance
+
+ACTION_MODES = ("joint_velocity", "residual")
+#: Clearances in the observation are clipped to this (world units): beyond it an obstacle is irrelevant.
+CLEARANCE_CLIP = 5.0
+#: Bound of obstacle positions relative to the end-effector, in units of the arm's reach.
+RELATIVE_POSITION_BOUND = 4.0
+#: Bound of obstacle velocity components (world units per step) in the observation.
+VELOCITY_BOUND = 1.0
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (each reported in ``info`` as ``reward_<term>``).
+
+    | term | per step | default |
+    |---|---|---|
+    | ``progress`` | ``w · (previous goal distance − goal distance)`` | 1.0 |
+    | ``success`` | ``+w`` on the step the goal is reached | 10.0 |
+    | ``collision`` | ``−w`` on every step the arm intersects an obstacle | 2.0 |
+    | ``action`` | ``−w · mean(a²)`` of the (normalized) action | 0.01 |
+    | ``smoothness`` | ``−w · mean((ċ_t − ċ_{t−1})²)`` of the normalized joint-velocity command | 0.05 |
+    """
+
+    progress: float = 1.0
+    success: float = 10.0
+    collision: float = 2.0
+    action: float = 0.01
+    smoothness: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("progress", "success", "collision", "action", "smoothness"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"reward weight {name!r} must be a finite number >= 0, got {value!r}")
+
+
+def observation_size(n_joints: int, n_obstacles: int, action_mode: str) -> int:
+    return 3 * n_joints + 6 + 6 * n_obstacles + (n_joints if action_mode == "residual" else 0)
+
+
+def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_radius: float) -> tuple[FloatArray,
+                                                                                                      FloatArray]:
+    """Finite ``(low, high)`` of the observation; the layout is documented in the env's docstring."""
+    parts_low = [np.full(2 * n_joints, -1.0), np.full(4, -1.0), np.full(2, -2.0)]
+    parts_high = [np.full(2 * n_joints, 1.0), np.full(4, 1.0), np.full(2, 2.0)]
+    for _ in range(n_obstacles):
+        parts_low.append(np.array([-RELATIVE_POSITION_BOUND] * 2 + [-VELOCITY_BOUND] * 2 + [0.0, 0.0]))
+        parts_high.append(np.array([RELATIVE_POSITION_BOUND] * 2 + [VELOCITY_BOUND] * 2 + [max_radius, 1.0]))
+    parts_low.append(np.full(n_joints, -max_radius))
+    parts_high.append(np.full(n_joints, CLEARANCE_CLIP))
+    if action_mode == "residual":
+        parts_low.append(np.full(n_joints, -1.0))
+        parts_high.append(np.full(n_joints, 1.0))
+    return np.concatenate(parts_low), np.concatenate(parts_high)
+
+
+def wrap_angle(q: FloatArray) -> FloatArray:
+    """Angles in ``[-π, π)``: the state stays bounded however long an episode runs."""
+    return np.mod(q + np.pi, 2 * np.pi) - np.pi
+
+
+class BatchedTask:
+    """``N`` episodes of the task stepped together.
+
+    Args:
+        arm: the arm model.
+        controller: the analytic controller (its command is the residual mode's base and is logged in ``info``).
+        n_envs: batch size ``N``.
+        n_obstacles: obstacle slots ``K``; an instance with fewer obstacles leaves the rest inactive.
+        action_mode: ``"joint_velocity"`` or ``"residual"``.
+        max_joint_speed: joint speed (rad per step) that a normalized command of 1 means.
+        residual_scale: residual mode: normalized command ``= clip(controller / max_joint_speed + scale · a)``.
+        goal_tolerance: the goal is reached when the end-effector is within this distance.
+        terminate_on_collision: end the episode on the first collision.
+        reward_weights: see :class:`RewardWeights`.
+        workspace_half_width: obstacles bounce inside ``[-w, w]²``.
+        base_keepout: per-slot keep-out radius around the base for moving obstacles is ``radius + base_keepout``
+            (0 disables it).
+    """
+
+    def __init__(
+        self,
+        arm: PlanarArm,
+        controller: NullSpaceController,
+        n_envs: int,
+        n_obstacles: int,
+        action_mode: str,
+        max_joint_speed: float,
+        residual_scale: float,
+        goal_tolerance: float,
+        terminate_on_collision: bool,
+        reward_weights: RewardWeights,
+        workspace_half_width: float,
+        base_keepout: float,
+        max_radius: float,
+    ) -> None:
+        self.arm = arm
+        self.controller = controller
+        self.n_envs = n_envs
+        self.n_obstacles = n_obstacles
+        self.action_mode = action_mode
+        self.max_joint_speed = max_joint_speed
+        self.residual_scale = residual_scale
+        self.goal_tolerance = goal_tolerance
+        self.terminate_on_collision = terminate_on_collision
+        self.weights = reward_weights
+        self.workspace_half_width = workspace_half_width
+        self.base_keepout = base_keepout
+        self.max_radius = max_radius
+        self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, action_mode, max_radius)
+
+        n, k = n_envs, n_obstacles
+        self.q = np.zeros((n, arm.n_joints))
+        self.goal = np.zeros((n, 2))
+        self.centers = np.zeros((n, k, 2))
+        self.velocities = np.zeros((n, k, 2))
+        self.radii = np.zeros((n, k))
+        self.active = np.zeros((n, k), dtype=bool)
+        self.keepout = np.zeros((n, k))
+        self.elapsed = np.zeros(n, dtype=np.int64)
+        self.collided = np.zeros(n, dtype=bool)
+        self.n_collisions = np.zeros(n, dtype=np.int64)
+        self.episode_min_clearance = np.full(n, np.inf)
+        self.path_length = np.zeros(n)
+        self.previous_command = np.zeros((n, arm.n_joints))
+        self.goal_distance = np.zeros(n)
+        self.positions = np.zeros((n, arm.n_joints + 1, 2))
+        self.control: ControllerOutput | None = None
+
+    # ------------------------------------------------------------------------------------------------------
+    def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:
+        """Start new episodes in ``rows`` from ``instances`` (one per row) and refresh the derived state."""
+        index = np.arange(self.n_envs)[rows]
+        for row, instance in zip(index, instances, strict=True):
+            k = instance.n_obstacles
+            if k > self.n_obstacles:
+                raise ValueError(f"instance has {k} obstacles but the env has n_obstacles={self.n_obstacles} slots")
+            self.q[row] = wrap_angle(instance.q0)
+            self.goal[row] = instance.goal
+            self.centers[row] = 0.0
+            self.velocities[row] = 0.0
+            self.radii[row] = 0.0
+            self.active[row] = False
+            self.centers[row, :k] = instance.centers
+            self.velocities[row, :k] = instance.velocities
+            self.radii[row, :k] = instance.radii
+            self.active[row, :k] = True
+            # Never larger than the start distance, so that no obstacle jumps at its first step.
+            start_distance = np.linalg.norm(self.centers[row], axis=-1)
+            keepout = np.minimum(self.radii[row] + self.base_keepout, start_distance)
+            self.keepout[row] = np.where(self.active[row] & (self.base_keepout > 0), keepout, 0.0)
+        self.elapsed[index] = 0
+        self.collided[index] = False
+        self.n_collisions[index] = 0
+        self.path_length[index] = 0.0
+        self.previous_command[index] = 0.0
+        self._refresh()
+        clearance = self.min_clearance
+        self.episode_min_clearance[index] = clearance[index]
+        # A start in collision counts: the strict protocol never samples one, a pinned instance may.
+        self.collided[index] = clearance[index] < 0
+        self.n_collisions[index] = self.collided[index]
+
+    def _refresh(self) -> None:
+        """Recompute what depends on the state: joint positions, clearances, goal distance, controller."""
+        self.positions = joint_positions_batch(self.q, self.arm.link_lengths)
+        self.goal_distance = np.linalg.norm(self.positions[:, -1] - self.goal, axis=-1)
+        self.control = self.controller.from_positions(
+            self.positions, self.goal, self.centers, np.where(self.active, self.radii, 0.0), self.velocities,
+            self.active,
+        )
+
+    @property
+    def link_clearances(self) -> FloatArray:
+        """``(N, n)`` each link's clearance to its nearest active obstacle (``+inf`` if none)."""
+        assert self.control is not None
+        if self.n_obstacles == 0:
+            return np.full(self.q.shape, np.inf)
+        return np.min(self.control.link_clearances, axis=2)
+
+    @property
+    def min_clearance(self) -> FloatArray:
+        return np.min(self.link_clearances, axis=1)
+
+    def controller_command(self) -> FloatArray:
+        """The controller's command for the present state, normalized to ``[-1, 1]``."""
+        assert self.control is not None
+        return np.clip(self.control.joint_velocity / self.max_joint_speed, -1.0, 1.0)
+
+    # ------------------------------------------------------------------------------------------------------
+    def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
+        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
+        assert self.control is not None
+        action = np.clip(action, -1.0, 1.0)
+        controller_command = self.controller_command()
+        controller_lambda = self.control.lam
+        critical_link = self.control.critical_link
+        if self.action_mode == "residual":
+            command = np.clip(controller_command + self.residual_scale * action, -1.0, 1.0)
+        else:
+            command = action
+        previous_distance = self.goal_distance
+        previous_ee = self.positions[:, -1]
+
+        self.q = wrap_angle(self.q + self.max_joint_speed * command)
+        self.centers, self.velocities = advance_obstacles(
+            self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.workspace_half_width,
+            self.keepout,
+        )
+        self._refresh()
+
+        clearance = self.min_clearance
+        is_collision = clearance < 0
+        reached = self.goal_distance < self.goal_tolerance
+        self.elapsed += 1
+        self.n_collisions += is_collision
+        self.collided |= is_collision
+        self.episode_min_clearance = np.minimum(self.episode_min_clearance, clearance)
+        self.path_length += np.linalg.norm(self.positions[:, -1] - previous_ee, axis=-1)
+
+        w = self.weights
+        reward_progress = w.progress * (previous_distance - self.goal_distance)
+        reward_success = w.success * reached
+        reward_collision = -w.collision * is_collision
+        reward_action = -w.action * np.mean(action * action, axis=-1)
+        change = command - self.previous_command
+        reward_smoothness = np.where(self.elapsed > 1, -w.smoothness * np.mean(change * change, axis=-1), 0.0)
+        self.previous_command = command
+        reward = reward_progress + reward_success + reward_collision + reward_action + reward_smoothness
+
+        terminated = reached | (self.terminate_on_collision & is_collision)
+        info = {
+            "is_success": reached & ~self.collided,
+            "goal_reached": reached,
+            "is_collision": is_collision,
+            "cost": is_collision.astype(np.float64),
+            "n_collisions": self.n_collisions.copy(),
+            "collided": self.collided.copy(),
+            "min_clearance": clearance,
+            "episode_min_clearance": self.episode_min_clearance.copy(),
+            "goal_distance": self.goal_distance.copy(),
+            "path_length": self.path_length.copy(),
+            "critical_link": critical_link,
+            "lambda": controller_lambda,
+            "controller_action": controller_command,
+            "reward_progress": reward_progress,
+            "reward_success": reward_success,
+            "reward_collision": reward_collision,
+            "reward_action": reward_action,
+            "reward_smoothness": reward_smoothness,
+        }
+        return reward, terminated, info
+
+    # ------------------------------------------------------------------------------------------------------
+    def observe(self) -> NDArray[np.float32]:
+        """``(N, obs_dim)`` float32 observation of the present state, clipped into its finite bounds."""
+        reach = self.arm.reach
+        ee = self.positions[:, -1]
+        parts = [np.cos(self.q), np.sin(self.q), ee / reach, self.goal / reach, (self.goal - ee) / reach]
+        if self.n_obstacles:
+            relative = (self.centers - ee[:, None, :]) / reach
+            mask = self.active[..., None]
+            obstacle = np.concatenate(
+                (
+                    np.where(mask, relative, 0.0),
+                    np.where(mask, self.velocities, 0.0),
+                    np.where(self.active, self.radii, 0.0)[..., None],
+                    self.active[..., None].astype(np.float64),
+                ),
+                axis=-1,
+            )
+            parts.append(obstacle.reshape(self.n_envs, -1))
+        parts.append(np.minimum(self.link_clearances, CLEARANCE_CLIP))
+        if self.action_mode == "residual":
+            parts.append(self.controller_command())
+        observation = np.concatenate(parts, axis=-1)
+        return np.clip(observation, self.obs_low, self.obs_high).astype(np.float32)
