@@ -10,6 +10,7 @@ from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .env import RedundantAvoidEnv
 from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling
+from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = [
     "ControllerConfig",
@@ -18,6 +19,7 @@ __all__ = [
     "NullSpaceController",
     "PlanarArm",
     "RedundantAvoidEnv",
+    "RedundantAvoidVectorEnv",
     "SCENARIO_NAMES",
     "StrictSampling",
 ]
@@ -28,5 +30,6 @@ if "RedundantAvoid-v0" not in registry:
     register(
         id="RedundantAvoid-v0",
         entry_point="redundant_avoid_env.env:RedundantAvoidEnv",
+        vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )

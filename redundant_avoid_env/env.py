@@ -15,7 +15,7 @@ from .controller import ControllerConfig, NullSpaceController
 from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling, sample_strict_instance
 from .task import ACTION_MODES, BatchedTask, RewardWeights, observation_size
 
-DEFAULT_SPEED_RANGE = (0.02, 0.1)
+DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
 
 
@@ -253,7 +253,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
     | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
-    | ``obstacle_speed_range`` | speed ``(lo, hi)`` per step, ``0 <= lo <= hi <= 1`` | (0.02, 0.1) |
+    | ``obstacle_speed_range`` | speed ``(lo, hi)`` per step, ``0 <= lo <= hi <= 1`` | (0.05, 0.2) |
     | ``obstacle_radius`` | radius of random obstacles, in (0, 3] | 0.5 |
     | ``goal_tolerance`` | success distance, in (0, 2] | 0.1 |
     | ``terminate_on_collision`` | end the episode on a collision | ``False`` |
