@@ -17,8 +17,9 @@ What this module adds to the report (its "future work"), each a switch of :class
   operational space), or the full 2-D point task as the report did;
 * ``λ`` is a smooth function of clearance ``d``: 1 below ``d_m`` (``safety_distance``), 0 beyond ``d_i``
   (``influence_distance``), ``½(1 + cos(π (d − d_m)/(d_i − d_m)))`` between — or the report's constant ``α``;
-* the avoiding speed grows as clearance shrinks, ``v(d) = avoid_speed · (d_i − d)/(d_i − d_m)`` (capped), plus the
-  obstacle's approach speed along the normal for moving obstacles — or the report's constant step;
+* the avoiding speed grows as clearance shrinks — a velocity damper ``v(d) = min(k (d_m − d), v_max)``: the
+  critical point may approach at a rate that vanishes at ``d_m`` and is pushed out faster the deeper inside it
+  is — plus the obstacle's approach speed along the normal for moving obstacles; or the report's constant step;
 * *unilateral* avoidance: the avoiding task only acts when the end-effector motion alone would not move the
   critical point away at ``v``. It then is eq. 8 with ``ẋ_A = λ v`` applied to the shortfall, which is
   continuous in ``d`` (no jump when an obstacle enters or leaves the influence zone) and leaves tangential
@@ -67,7 +68,8 @@ class ControllerConfig:
     | ``lambda_mode`` | ``"smooth"`` (cosine in clearance) or ``"constant"`` (``alpha`` when active) | ``"smooth"`` |
     | ``alpha`` | constant ``λ`` for ``lambda_mode="constant"``; the report used 0.05 … 3 | 1.0 |
     | ``avoid_speed_mode`` | ``"proximity"`` (grows as clearance shrinks) or ``"constant"`` | ``"proximity"`` |
-    | ``avoid_speed`` | avoiding speed per step at ``d = d_m`` (proximity) or always (constant) | 0.25 |
+    | ``avoid_speed`` | constant avoiding step per step (``avoid_speed_mode="constant"``) | 0.2 |
+    | ``avoid_gain`` | ``k`` of the proximity speed ``v(d) = min(k (d_m − d), max_avoid_speed)`` | 0.5 |
     | ``max_avoid_speed`` | cap of the proximity avoiding speed | 0.6 |
     | ``obstacle_feedforward`` | add the obstacle's approach speed along the normal | ``True`` |
     | ``unilateral`` | act only on the shortfall of the end-effector motion (see module doc) | ``True`` |
@@ -75,7 +77,7 @@ class ControllerConfig:
     | ``influence_distance`` | ``d_i``: clearance beyond which an obstacle is ignored | 1.5 |
     | ``ee_speed`` | end-effector step along the straight line to the goal, per step | 0.5 |
     | ``damping`` | damped least-squares ``μ`` (0: exact Moore–Penrose via SVD, as the report) | 0.05 |
-    | ``max_joint_speed`` | limit of ``max_i |q̇_i|`` per step (direction kept); ``inf``: none | 0.3 |
+    | ``max_joint_speed`` | limit of ``max_i |q̇_i|`` per step (direction kept); ``inf``: none | 0.2 |
     | ``checked_points`` | ``"segments"`` (exact) or ``"joints_and_midpoints"`` (the report) | ``"segments"`` |
     | ``ee_in_null_space`` | ``"projected"`` ``N J_e⁺ ẋ_e`` (eq. 8) or ``"optimal"`` ``(J_e N)⁺`` | ``"projected"`` |
     """
@@ -443,11 +445,20 @@ class NullSpaceController:
             else:
                 target = (point_velocity + boost[..., None] * normal).reshape(n_batch, 2 * n_obstacles)
             projector_weight: FloatArray | float = 1.0
+            if cfg.priority == "ee_first":
+                # Eq. 6 acts on top of the end-effector motion: only the shortfall goes through J_e's null space.
+                if cfg.avoid_task == "normal":
+                    target = boost
+                else:
+                    target = (boost[..., None] * normal).reshape(n_batch, 2 * n_obstacles)
         else:
+            # An equality task never pulls toward the obstacle: the velocity damper's negative part (allowed
+            # approach) only makes sense for the one-sided (unilateral) constraint.
+            push = np.maximum(speed, 0.0)
             if cfg.avoid_task == "normal":
-                target = speed
+                target = push
             else:
-                target = (speed[..., None] * normal).reshape(n_batch, 2 * n_obstacles)
+                target = (push[..., None] * normal).reshape(n_batch, 2 * n_obstacles)
             projector_weight = lam
 
         weighted_jac = row_weights[..., None] * task_jac

@@ -12,7 +12,15 @@ from numpy.typing import NDArray
 
 from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
-from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling, sample_strict_instance
+from .scenarios import (
+    ENV_SCENARIO_NAMES,
+    NAMED_SCENARIOS,
+    REPORT_COLLISION_DISTANCE,
+    Instance,
+    StrictSampling,
+    sample_report_instance,
+    sample_strict_instance,
+)
 from .task import ACTION_MODES, BatchedTask, RewardWeights, observation_size
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
@@ -66,8 +74,8 @@ class EnvSettings:
         workspace_half_width: float,
         reward_weights: RewardWeights,
     ) -> None:
-        if scenario not in SCENARIO_NAMES:
-            raise ValueError(f"scenario must be one of {SCENARIO_NAMES}, got {scenario!r}")
+        if scenario not in ENV_SCENARIO_NAMES:
+            raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or not 0 <= n_obstacles <= 8:
@@ -104,7 +112,7 @@ class EnvSettings:
             speed_range=self.obstacle_speed_range,
         )
         named_radius = max((float(np.max(i.radii)) for i in NAMED_SCENARIOS.values()), default=0.0)
-        self.max_radius = max(self.obstacle_radius, named_radius)
+        self.max_radius = max(self.obstacle_radius, named_radius, REPORT_COLLISION_DISTANCE)
 
     def make_task(self, n_envs: int) -> BatchedTask:
         return BatchedTask(
@@ -131,10 +139,14 @@ class EnvSettings:
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
         scenario = options.get("scenario", self.scenario)
-        if scenario not in SCENARIO_NAMES:
-            raise ValueError(f"options['scenario'] must be one of {SCENARIO_NAMES}, got {scenario!r}")
+        if scenario not in ENV_SCENARIO_NAMES:
+            raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
+        if scenario != "random" and self.n_obstacles < 1:
+            raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
         if scenario == "random":
             instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
+        elif scenario == "random_report":
+            instance, rejected = sample_report_instance(rng, self.arm.n_joints), 0
         else:
             instance, rejected = NAMED_SCENARIOS[scenario], 0
         return self._pin(instance, options), rejected
@@ -153,8 +165,13 @@ class EnvSettings:
             fields["velocities"] = np.zeros_like(fields["centers"])
         q0 = self.arm.validate_q(fields["q0"], "options['q0']")
         goal = fields["goal"]
-        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
-            raise ValueError(f"options['goal'] must be 2 finite numbers, got {options.get('goal')!r}")
+        reach = self.arm.reach
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
+            # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
+            raise ValueError(
+                f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
+                f"got {options.get('goal')!r}"
+            )
         centers = fields["centers"].reshape(-1, 2) if fields["centers"].size == 0 else fields["centers"]
         k = centers.shape[0] if centers.ndim == 2 else -1
         if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
@@ -222,8 +239,11 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ``scenario="random"``: a feasible instance of the ``strict`` protocol drawn from ``np_random`` — joints
     uniform in [-π, π), goal and obstacle centres uniform in [-10, 10]², rejected unless the goal is reachable with
     margin, the start is collision-free, and goal and base are clear of the obstacles; each obstacle moves in a
-    random direction at a speed from ``obstacle_speed_range``. A named scenario (``free``, ``arm_blocked``,
-    ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's values.
+    random direction at a speed from ``obstacle_speed_range``. ``scenario="random_report"``: the report's Table-1
+    distribution (integer-degree joints, goal and centre ``randint(-100, 100)/10``, one static obstacle of radius
+    1.0, the report's collision distance), unfiltered, so some episodes are infeasible. A named scenario
+    (``free``, ``arm_blocked``, ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's
+    values.
 
     ## Episode end
 
@@ -248,7 +268,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     | argument | meaning | default |
     |---|---|---|
-    | ``scenario`` | ``"random"`` or a named scenario | ``"random"`` |
+    | ``scenario`` | ``"random"``, ``"random_report"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |

@@ -114,6 +114,7 @@ def rollout_report(
         positions = new_positions
     final_distance = np.linalg.norm(positions[:, -1] - instances.goal, axis=-1)
     reached = final_distance < tolerance
+    steps_to_goal = np.where((steps_to_goal < 0) & reached, frames, steps_to_goal)
     return EpisodeResults(
         success=reached & ~collided,
         collided=collided,
@@ -151,6 +152,10 @@ def rollout_strict(
     n_changes = np.zeros(n_episodes)
     previous = np.zeros_like(q)
     positions = joint_positions_batch(q, arm.link_lengths)
+    if radii.shape[1]:
+        # The start counts: a pinned instance may begin in collision (the strict sampler never draws one).
+        min_clearance = np.min(clearances_batch(positions, centers, radii), axis=(1, 2))
+        collided = min_clearance < 0
     for frame in range(1, frames + 1):
         out = controller.from_positions(positions, instances.goal, centers, radii, velocities, active)
         qdot = np.where(done[:, None], 0.0, out.joint_velocity)

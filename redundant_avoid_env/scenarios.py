@@ -119,6 +119,8 @@ NAMED_SCENARIOS: dict[str, Instance] = {
     "failure": _report_instance("failure", (7.5, 5.0), (0.0, 2.5)),
 }
 SCENARIO_NAMES = (*NAMED_SCENARIOS, "random")
+#: What the env accepts: also ``random_report``, the Table-1 distribution without the feasibility filter.
+ENV_SCENARIO_NAMES = (*SCENARIO_NAMES, "random_report")
 
 
 def named_scenario(name: str) -> Instance:
@@ -150,6 +152,15 @@ def sample_report_instances(rng: np.random.Generator, n_episodes: int, n_joints:
     centers = (rng.integers(-100, 100, size=(n_episodes, 1, 2)) / 10.0).astype(np.float64)
     return Instance(q0, goal, centers, np.zeros_like(centers), np.full((n_episodes, 1), REPORT_COLLISION_DISTANCE),
                     name="random-report")
+
+
+def sample_report_instance(rng: np.random.Generator, n_joints: int = 6) -> Instance:
+    """One Table-1 instance (unbatched), for the env's ``random_report`` scenario: the report's distribution,
+    kept whatever it is (goal possibly out of reach, start possibly in collision, obstacle possibly on the base)."""
+    q0 = np.deg2rad(rng.integers(-180, 180, size=n_joints).astype(np.float64))
+    goal = rng.integers(-100, 100, size=2) / 10.0
+    center = rng.integers(-100, 100, size=(1, 2)) / 10.0
+    return Instance(q0, goal, center, np.zeros((1, 2)), np.array([REPORT_COLLISION_DISTANCE]), name="random_report")
 
 
 def is_feasible(arm: PlanarArm, instance: Instance, sampling: StrictSampling) -> NDArray[np.bool_]:

@@ -1,0 +1,171 @@
+"""The analytic null-space controller as a policy with the Stable-Baselines3 ``predict`` interface.
+
+:class:`NullSpacePolicy` lets the baseline run wherever a trained SB3 model does (``evaluate_policy``, the
+video script, comparison tables)::
+
+    env = gym.make("RedundantAvoid-v0", scenario="moving_crossing")
+    policy = NullSpacePolicy(env)
+    action, _ = policy.predict(obs)
+
+* ``residual`` mode: the env already adds the controller's command to the action, so the policy returns zeros.
+* ``joint_velocity`` mode: the policy rebuilds the controller's inputs from the observation alone (joint angles
+  from ``atan2(sin, cos)``, the goal and the obstacles from their reach-scaled positions) and returns the
+  controller's command normalized by ``max_joint_speed``. It matches the env's ``info["controller_action"]`` up
+  to the float32 rounding of the observation (~1e-5).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from redundant_avoid_env.controller import NullSpaceController
+from redundant_avoid_env.env import EnvSettings
+from redundant_avoid_env.task import observation_bounds, observation_size
+
+__all__ = ["NullSpacePolicy", "settings_of"]
+
+
+def settings_of(env: Any) -> EnvSettings:
+    """The :class:`~redundant_avoid_env.env.EnvSettings` of the ``RedundantAvoidEnv`` behind ``env``.
+
+    ``env`` may be the settings themselves, a ``RedundantAvoidEnv``, any Gymnasium wrapper of one, a Gymnasium
+    ``VectorEnv`` (anything with ``settings`` or ``get_attr``) or a Stable-Baselines3 ``VecEnv`` (also wrapped,
+    e.g. in ``VecNormalize``).
+    """
+    if isinstance(env, EnvSettings):
+        return env
+    for candidate in (env, getattr(env, "unwrapped", None)):
+        settings = getattr(candidate, "settings", None) if candidate is not None else None
+        if isinstance(settings, EnvSettings):
+            return settings
+    get_attr = getattr(env, "get_attr", None)
+    if callable(get_attr):
+        # SB3 VecEnv.get_attr(name, indices=None) and gymnasium VectorEnv.get_attr(name) both return one value
+        # per sub-env; the sub-envs of one vector env share their settings.
+        try:
+            values = get_attr("settings")
+        except AttributeError:
+            values = None
+        if values is not None and len(values) and isinstance(values[0], EnvSettings):
+            return values[0]
+    env_method = getattr(env, "env_method", None)
+    if callable(env_method):
+        try:
+            values = env_method("get_wrapper_attr", "settings", indices=[0])
+        except AttributeError:
+            values = None
+        if values and isinstance(values[0], EnvSettings):
+            return values[0]
+    raise TypeError(
+        f"cannot find the settings of a RedundantAvoidEnv behind {type(env).__name__}: pass a RedundantAvoidEnv "
+        "(e.g. gym.make('RedundantAvoid-v0')), a wrapper of one, a vector env of them or its EnvSettings"
+    )
+
+
+class NullSpacePolicy:
+    """The env's own analytic controller, as a policy with SB3's ``predict`` signature.
+
+    Args:
+        env: a ``RedundantAvoidEnv``, a wrapped one, a Gymnasium ``VectorEnv``, an SB3 ``VecEnv`` or its
+            :class:`EnvSettings`; the policy takes from it the action mode, the arm, the controller settings,
+            ``max_joint_speed`` and the number of obstacle slots. Only the settings are kept, not the env.
+
+    Attributes:
+        observation_space, action_space: the single-env spaces the policy reads and writes.
+        action_mode: ``"residual"`` (actions are zeros) or ``"joint_velocity"`` (the controller's command).
+    """
+
+    def __init__(self, env: Any) -> None:
+        settings = settings_of(env)
+        self.settings = settings
+        self.action_mode: str = settings.action_mode
+        self.arm = settings.arm
+        self.n_joints: int = settings.arm.n_joints
+        self.n_obstacles: int = settings.n_obstacles
+        self.max_joint_speed: float = settings.max_joint_speed
+        self.controller = NullSpaceController(settings.arm, settings.controller_config)
+        self.obs_dim: int = observation_size(self.n_joints, self.n_obstacles, self.action_mode)
+        low, high = observation_bounds(self.n_joints, self.n_obstacles, self.action_mode, settings.max_radius)
+        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
+
+    @classmethod
+    def from_env(cls, env: Any) -> NullSpacePolicy:
+        """Same as ``NullSpacePolicy(env)``."""
+        return cls(env)
+
+    def __repr__(self) -> str:
+        return (f"NullSpacePolicy(action_mode={self.action_mode!r}, n_obstacles={self.n_obstacles}, "
+                f"max_joint_speed={self.max_joint_speed})")
+
+    # ------------------------------------------------------------------------------------------------------
+    def predict(
+        self,
+        observation: ArrayLike,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], Any]:
+        """Action ``(n,)`` for one observation ``(obs_dim,)`` or ``(N, n)`` for a batch ``(N, obs_dim)``.
+
+        ``state``, ``episode_start`` and ``deterministic`` exist for SB3 compatibility: the policy is
+        stateless and deterministic; ``state`` is returned unchanged.
+        """
+        obs = self._validate(observation)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if self.action_mode == "residual":
+            action = np.zeros((batch.shape[0], self.n_joints), dtype=np.float32)
+        else:
+            action = self.command(batch).astype(np.float32)
+        return (action[0] if single else action), state
+
+    def __call__(self, observation: ArrayLike) -> NDArray[np.float32]:
+        """``predict(observation)[0]``."""
+        return self.predict(observation)[0]
+
+    def command(self, observations: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The controller's normalized command ``(N, n)`` in ``[-1, 1]`` for a batch of observations (either mode).
+
+        This is what the env reports as ``info["controller_action"]``; in ``residual`` mode the observation
+        carries it too (its last ``n`` entries).
+        """
+        obs = np.asarray(observations, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
+        n, k = self.n_joints, self.n_obstacles
+        reach = self.arm.reach
+        q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
+        ee = obs[:, 2 * n:2 * n + 2] * reach
+        goal = obs[:, 2 * n + 2:2 * n + 4] * reach
+        slots = obs[:, 2 * n + 6:2 * n + 6 + 6 * k].reshape(obs.shape[0], k, 6)
+        active = slots[..., 5] > 0.5
+        centers = np.where(active[..., None], slots[..., 0:2] * reach + ee[:, None, :], 0.0)
+        velocities = np.where(active[..., None], slots[..., 2:4], 0.0)
+        radii = np.where(active, slots[..., 4], 0.0)
+        out = self.controller(q, goal, centers, radii, velocities, active)
+        return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0)
+
+    def _validate(self, observation: ArrayLike) -> NDArray[np.float64]:
+        if isinstance(observation, dict):
+            raise ValueError("NullSpacePolicy expects a Box observation array, got a dict")
+        try:
+            obs = np.asarray(observation, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"observation must be an array of shape ({self.obs_dim},) or (N, {self.obs_dim}), got {observation!r}"
+            ) from None
+        if obs.ndim not in (1, 2) or obs.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"observation must have shape ({self.obs_dim},) or (N, {self.obs_dim}) for action_mode="
+                f"{self.action_mode!r} with n_obstacles={self.n_obstacles}, got {obs.shape}; build the policy from "
+                "the env that produces the observations (NullSpacePolicy(env))"
+            )
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observation must be finite (no NaN or inf); if it is normalized (VecNormalize), pass "
+                             "the raw observation (VecNormalize.get_original_obs())")
+        return obs

@@ -1,0 +1,128 @@
+"""Tests of ``agents.baseline.NullSpacePolicy``: it reproduces the env's controller from the observation alone."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
+from agents import NullSpacePolicy
+from agents.baseline import settings_of
+
+# float32 observations round angles and positions to ~1e-7 relative; the controller amplifies that a little.
+ATOL = 1e-4
+
+
+def make(**kwargs: object) -> gym.Env:
+    return gym.make("RedundantAvoid-v0", **kwargs)
+
+
+def run_episode(env: gym.Env, policy: NullSpacePolicy, seed: int, check_controller: bool = False) -> dict:
+    """One episode; with ``check_controller`` assert each action equals that step's ``controller_action``."""
+    obs, _ = env.reset(seed=seed)
+    info: dict = {}
+    while True:
+        action, _ = policy.predict(obs)
+        assert action.shape == env.action_space.shape and action.dtype == np.float32
+        obs, _, terminated, truncated, info = env.step(action)
+        if check_controller:
+            np.testing.assert_allclose(action, info["controller_action"], atol=ATOL, rtol=0)
+        if terminated or truncated:
+            return info
+
+
+@pytest.mark.parametrize("scenario", ["free", "arm_blocked", "on_path", "moving", "moving_crossing", "failure"])
+def test_joint_velocity_action_is_the_controller_named(scenario: str) -> None:
+    env = make(scenario=scenario)
+    run_episode(env, NullSpacePolicy(env), seed=0, check_controller=True)
+
+
+@pytest.mark.parametrize("n_obstacles", [1, 3])
+def test_joint_velocity_action_is_the_controller_random(n_obstacles: int) -> None:
+    env = make(n_obstacles=n_obstacles, obstacle_speed_range=(0.05, 0.15))
+    policy = NullSpacePolicy(env)
+    for seed in range(3):
+        run_episode(env, policy, seed=seed, check_controller=True)
+
+
+def test_batch_predict_equals_per_row_predict() -> None:
+    env = make(n_obstacles=2)
+    policy = NullSpacePolicy(env)
+    observations = np.stack([env.reset(seed=seed)[0] for seed in range(5)])
+    batch, state = policy.predict(observations, state=None, episode_start=np.ones(5, dtype=bool))
+    assert state is None
+    assert batch.shape == (5, 6) and batch.dtype == np.float32
+    rows = np.stack([policy.predict(row)[0] for row in observations])
+    np.testing.assert_array_equal(batch, rows)
+    assert np.any(batch != 0)
+
+
+def test_residual_mode_returns_zeros() -> None:
+    env = make(scenario="moving_crossing", action_mode="residual")
+    policy = NullSpacePolicy(env)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == (6,) and action.dtype == np.float32
+    np.testing.assert_array_equal(action, 0.0)
+    batch, _ = policy.predict(np.stack([obs, obs]))
+    assert batch.shape == (2, 6)
+    np.testing.assert_array_equal(batch, 0.0)
+    # The residual observation carries the controller command; the policy's reconstruction agrees with it.
+    np.testing.assert_allclose(policy.command(obs[None])[0], obs[-6:], atol=ATOL)
+
+
+def test_spaces_match_the_env() -> None:
+    for mode in ("joint_velocity", "residual"):
+        env = make(action_mode=mode, n_obstacles=3)
+        policy = NullSpacePolicy.from_env(env)
+        assert policy.observation_space == env.observation_space
+        assert policy.action_space == env.action_space
+
+
+def test_settings_from_vector_envs() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    sb3 = VecNormalize(make_vec_env("RedundantAvoid-v0", n_envs=2, env_kwargs={"action_mode": "residual"}))
+    assert NullSpacePolicy(sb3).action_mode == "residual"
+    vector = gym.make_vec("RedundantAvoid-v0", num_envs=2, vectorization_mode="sync", n_obstacles=2)
+    policy = NullSpacePolicy(vector)
+    assert policy.n_obstacles == 2
+    observations, _ = vector.reset(seed=0)
+    actions, _ = policy.predict(observations)
+    assert actions.shape == (2, 6)
+    assert settings_of(make().unwrapped.settings) is not None
+
+
+def test_errors_tell_what_to_do() -> None:
+    env = make()
+    policy = NullSpacePolicy(env)
+    with pytest.raises(ValueError, match=r"shape \(30,\) or \(N, 30\)"):
+        policy.predict(np.zeros(29))
+    with pytest.raises(ValueError, match="finite"):
+        policy.predict(np.full(30, np.nan))
+    with pytest.raises(TypeError, match="RedundantAvoidEnv"):
+        NullSpacePolicy(object())
+
+
+def test_evaluate_policy_runs() -> None:
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    env = make(scenario="moving")
+    mean_reward, std_reward = evaluate_policy(NullSpacePolicy(env), Monitor(env), n_eval_episodes=5)
+    assert np.isfinite(mean_reward) and std_reward == pytest.approx(0.0)  # a named scenario is deterministic
+
+
+def test_success_counts_agree_between_modes() -> None:
+    # joint_velocity + NullSpacePolicy and residual + zero actions run the same controller; the only difference is
+    # that the former computes it from the float32 observation. Those ~1e-7 perturbations can, in principle, tip an
+    # episode that ends right at the goal tolerance or the step limit, so allow one episode of 20 to differ.
+    counts = {}
+    for mode in ("joint_velocity", "residual"):
+        env = make(action_mode=mode, n_obstacles=2)
+        policy = NullSpacePolicy(env)
+        counts[mode] = sum(bool(run_episode(env, policy, seed=seed)["is_success"]) for seed in range(20))
+    assert abs(counts["joint_velocity"] - counts["residual"]) <= 1, counts
+    assert counts["residual"] > 0
