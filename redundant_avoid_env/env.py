@@ -133,7 +133,10 @@ class EnvSettings:
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
         """The next episode's instance from ``rng``, as modified by ``reset`` ``options``; and the number of
-        infeasible draws rejected (0 for named scenarios)."""
+        infeasible draws rejected (0 for named scenarios).
+
+        Options are checked in full before ``rng`` is touched, so a rejected reset leaves the episode stream as
+        if it had not been called."""
         options = dict(options or {})
         unknown = set(options) - set(RESET_OPTION_KEYS)
         if unknown:
@@ -143,48 +146,66 @@ class EnvSettings:
             raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if scenario != "random" and self.n_obstacles < 1:
             raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+        sampled_obstacles = self.n_obstacles if scenario == "random" else 1
+        pins = self._parse_pins(options, sampled_obstacles)
         if scenario == "random":
             instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
         elif scenario == "random_report":
             instance, rejected = sample_report_instance(rng, self.arm.n_joints), 0
         else:
             instance, rejected = NAMED_SCENARIOS[scenario], 0
-        return self._pin(instance, options), rejected
-
-    def _pin(self, instance: Instance, options: dict[str, Any]) -> Instance:
         fields = {
             "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
-            "velocities": instance.velocities, "radii": instance.radii,
+            "velocities": instance.velocities, "radii": instance.radii, **pins,
         }
+        return Instance(**fields, name=str(scenario)), rejected
+
+    def _parse_pins(self, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
+        """The pinned parts of an instance, validated; obstacles not pinned keep ``sampled_obstacles``."""
+        pins: dict[str, np.ndarray] = {}
         for key in ("q0", "goal", "centers", "velocities", "radii"):
             if key in options:
-                fields[key] = np.array(options[key], dtype=np.float64)
-        if "centers" in options and "radii" not in options:
-            fields["radii"] = np.full(len(fields["centers"]), self.obstacle_radius)
-        if "centers" in options and "velocities" not in options:
-            fields["velocities"] = np.zeros_like(fields["centers"])
-        q0 = self.arm.validate_q(fields["q0"], "options['q0']")
-        goal = fields["goal"]
-        reach = self.arm.reach
-        if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
-            # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
-            raise ValueError(
-                f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
-                f"got {options.get('goal')!r}"
-            )
-        centers = fields["centers"].reshape(-1, 2) if fields["centers"].size == 0 else fields["centers"]
-        k = centers.shape[0] if centers.ndim == 2 else -1
-        if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
-            raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
-        if k > self.n_obstacles:
-            raise ValueError(f"options['centers'] has {k} obstacles but n_obstacles={self.n_obstacles}")
-        velocities = fields["velocities"].reshape(-1, 2) if fields["velocities"].size == 0 else fields["velocities"]
-        if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1.0):
-            raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0")
-        radii = fields["radii"].reshape(-1)
-        if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(radii > 3.0):
-            raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, 3.0]")
-        return Instance(q0, goal, centers, velocities, radii, name=options.get("scenario", instance.name))
+                try:
+                    pins[key] = np.array(options[key], dtype=np.float64)
+                except (TypeError, ValueError):
+                    raise ValueError(f"options[{key!r}] must be an array of numbers, got {options[key]!r}") from None
+        if "q0" in pins:
+            pins["q0"] = self.arm.validate_q(pins["q0"], "options['q0']")
+        if "goal" in pins:
+            goal, reach = pins["goal"], self.arm.reach
+            if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
+                # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
+                raise ValueError(
+                    f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
+                    f"got {options['goal']!r}"
+                )
+        k = sampled_obstacles
+        if "centers" in pins:
+            centers = pins["centers"].reshape(0, 2) if pins["centers"].size == 0 else pins["centers"]
+            if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
+                raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
+            if centers.shape[0] > self.n_obstacles:
+                raise ValueError(f"options['centers'] has {centers.shape[0]} obstacles but n_obstacles="
+                                 f"{self.n_obstacles}")
+            pins["centers"] = centers
+            k = centers.shape[0]
+            pins.setdefault("radii", np.full(k, self.obstacle_radius))
+            pins.setdefault("velocities", np.zeros((k, 2)))
+        if "velocities" in pins:
+            velocities = pins["velocities"].reshape(0, 2) if pins["velocities"].size == 0 else pins["velocities"]
+            if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1):
+                raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0, "
+                                 f"got shape {velocities.shape}")
+            pins["velocities"] = velocities
+        if "radii" in pins:
+            radii = pins["radii"]
+            if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(
+                radii > self.max_radius
+            ):
+                # The observation reports radii up to max_radius: a larger one would be clipped there.
+                raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, {self.max_radius}], "
+                                 f"got {options['radii']!r}")
+        return pins
 
 
 class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils.EzPickle):
@@ -257,7 +278,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``is_success`` | goal reached this step and no collision so far in the episode |
     | ``goal_reached`` | goal reached this step (collisions or not) |
     | ``is_collision``, ``cost`` | the arm intersects an obstacle this step (bool; 0/1 float) |
-    | ``n_collisions``, ``collided`` | steps in collision so far; any collision so far (episode level) |
+    | ``n_collisions``, ``collided`` | states in collision so far, the start included; any collision so far |
     | ``min_clearance``, ``episode_min_clearance`` | smallest link clearance now; over the episode so far |
     | ``goal_distance``, ``path_length`` | end-effector to goal; end-effector path so far |
     | ``critical_link``, ``lambda`` | link of the controller's critical point (-1: none), its priority ``λ`` |

@@ -172,6 +172,9 @@ class ArmRenderer:
         RuntimeError: in ``"human"`` mode, if no window can be opened (e.g. no display).
     """
 
+    #: Human renderers holding pygame's single, shared display.
+    _open_windows = 0
+
     def __init__(self, render_mode: str, width: int = 600, height: int = 600, render_fps: int = 20) -> None:
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
@@ -218,6 +221,7 @@ class ArmRenderer:
             try:
                 pg.display.init()
                 self._window = pg.display.set_mode((self.width, self.height))
+                ArmRenderer._open_windows += 1
             except pg.error as exc:
                 raise RuntimeError(
                     f"render_mode='human' could not open a window ({exc}); on a headless machine use "
@@ -269,8 +273,12 @@ class ArmRenderer:
         if not self._is_open:
             return
         if self.render_mode == "human" and self._window is not None:
-            # Only display is shut down: pygame.quit() would also kill fonts owned by other renderers.
-            self._pg.display.quit()
+            # pygame has one display per process, shared by every human renderer: shut it down only with the
+            # last one (and never pygame.quit(), which would also kill fonts owned by other renderers).
+            ArmRenderer._open_windows -= 1
+            if ArmRenderer._open_windows <= 0:
+                ArmRenderer._open_windows = 0
+                self._pg.display.quit()
         self._window = self._clock = None
         self._canvas = self._rgb_out = self._background = self._legend = self._panel = self._tint = None
         self._background_key = None
@@ -307,6 +315,10 @@ class ArmRenderer:
         if self.render_mode == "human":
             pg = self._pg
             assert self._window is not None and self._clock is not None
+            if self._pg.display.get_surface() is None:  # another owner of the shared display resized/quit it
+                self._window = self._pg.display.set_mode((self.width, self.height))
+            else:
+                self._window = self._pg.display.get_surface()
             self._window.blit(canvas, (0, 0))
             # Without pumping, the OS marks the window unresponsive between env steps.
             pg.event.pump()
