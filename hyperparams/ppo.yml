@@ -1,0 +1,64 @@
+# PPO hyperparameters for RedundantAvoid-v0, in rl-baselines3-zoo format (read by scripts/train_ppo.py and
+# agents/training.py:load_hyperparams).
+#
+# Keys: one entry per action mode, named "<env id>-<action_mode>" (RedundantAvoid-v0-residual,
+# RedundantAvoid-v0-joint_velocity). train_ppo.py picks "RedundantAvoid-v0-<--action-mode>" unless
+# --hyperparams-key names another entry; the env id is the key with the "-<action_mode>" suffix stripped
+# (a plain "RedundantAvoid-v0" key would also be accepted). The zoo itself keys by env id only; the suffix lets
+# both action modes live in one file.
+#
+# Values follow the zoo's conventions:
+#   n_envs, n_timesteps, policy         - zoo keys (n_timesteps may be a float such as 1.0e6)
+#   learning_rate / clip_range          - a number or "lin_<initial>" (linear decay to 0 over the run)
+#   normalize                           - false, true (VecNormalize defaults, i.e. also norm_reward, gamma from
+#                                         here, as in the zoo) or a string dict of VecNormalize kwargs
+#   policy_kwargs                       - a string evaluated with dict/nn/th in scope, as in the zoo
+#   env_kwargs                          - keyword arguments of RedundantAvoid-v0 (action_mode and scenario come
+#                                         from the command line)
+#   any other key                       - a PPO() keyword argument (gamma, gae_lambda, n_epochs, ...)
+# Override any of them with `--hp KEY=VALUE` (value parsed as YAML; `--hp env_kwargs.n_obstacles=3` for nested).
+#
+# Initialization of the residual policy: SB3's ActorCriticPolicy initializes the action net orthogonally with
+# gain 0.01 (ortho_init=True, policies.py "module_gains"), so the deterministic action at step 0 is ~0 and the
+# residual agent starts as the analytic controller (checked with SB3 2.9.2: |mean action| 0.004 on average and
+# 0.02 at most over 2000 random in-bounds observations).
+# log_std_init=-2 gives an exploration std of exp(-2)=0.135 on the action, i.e. 0.068 of the normalized
+# joint-speed command after residual_scale=0.5.
+
+RedundantAvoid-v0-residual:
+  n_envs: 16
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 256            # 16 x 256 = 4096 steps per update; episodes last ~20-30 steps under the controller
+  batch_size: 1024        # 4 minibatches x 10 epochs = 40 gradient steps per update
+  gamma: 0.99             # horizon ~100 steps >= the 200-step time limit's useful part
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0           # no entropy bonus: the residual should stay small unless it pays
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  policy_kwargs: "dict(log_std_init=-2, ortho_init=True, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
+  env_kwargs:
+    residual_scale: 0.5
+
+RedundantAvoid-v0-joint_velocity:
+  n_envs: 16
+  n_timesteps: !!float 5e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 1024
+  gamma: 0.99
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  # From scratch the agent must learn the reaching itself: a wider net and a larger initial std (exp(-0.5)=0.61).
+  policy_kwargs: "dict(log_std_init=-0.5, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+  env_kwargs: {}
