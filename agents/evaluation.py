@@ -26,6 +26,7 @@ class EvaluationRun:
     results: EpisodeResults
     wall_seconds: float
     env_steps: int
+    infeasible_draws: int  # rejected draws before the evaluated episodes (strict protocol's filter)
 
 
 def episode_quota(n_episodes: int, n_envs: int) -> NDArray[np.int64]:
@@ -73,7 +74,9 @@ def run_episodes(
     previous = np.zeros((n_envs, settings.arm.n_joints))
     env_steps = 0
     start = time.perf_counter()
-    observation, _ = venv.reset(seed=seed)
+    observation, reset_info = venv.reset(seed=seed)
+    pending_rejected = np.asarray(reset_info["infeasible_draws"], dtype=np.int64).copy()
+    infeasible_draws = 0
     while np.any(finished < quota):
         action = np.asarray(predict(observation), dtype=np.float32).reshape(n_envs, -1)
         observation, _, terminated, truncated, info = venv.step(action)
@@ -100,7 +103,9 @@ def run_episodes(
                 path_length[e] = final["path_length"][i]
                 smoothness[e] = np.sqrt(change_sq[i] / max(steps[i] - 1, 1) / settings.arm.n_joints)
                 final_distance[e] = final["goal_distance"][i]
+                infeasible_draws += int(pending_rejected[i])
                 finished[i] += 1
+            pending_rejected[i] = info["infeasible_draws"][i]
             steps[i] = 0
             change_sq[i] = 0.0
             previous[i] = 0.0
@@ -108,4 +113,4 @@ def run_episodes(
     venv.close()
     results = EpisodeResults(success, collided, reached, min_clearance, steps_to_goal, path_length, smoothness,
                              final_distance)
-    return EvaluationRun(results, wall, env_steps)
+    return EvaluationRun(results, wall, env_steps, infeasible_draws)

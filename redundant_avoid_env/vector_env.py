@@ -8,7 +8,7 @@ Autoreset: ``AutoresetMode.SAME_STEP``. When sub-env ``i`` terminates or truncat
 observation is already the first one of its next episode; the last observation and the step's info are in
 ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where ``infos["_final_obs"]``) and ``infos["final_info"]``
 (a dict of ``(N, ...)`` arrays with ``_key`` masks). The top-level info arrays are those of the step just taken for
-every sub-env (also the finished ones).
+every sub-env (also the finished ones), plus ``infeasible_draws`` of the episodes the autoreset started.
 """
 
 from __future__ import annotations
@@ -179,6 +179,10 @@ class RedundantAvoidVectorEnv(VectorEnv):
             draws = [self.settings.draw_instance(self._generators[i], None) for i in rows]
             self.task.load(rows, [instance for instance, _ in draws])
             observation[rows] = self.task.observe()[rows]
+            rejected = np.zeros(self.num_envs, dtype=np.int64)
+            rejected[rows] = [r for _, r in draws]
+            infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
+            infos["_infeasible_draws"] = done.copy()
             for i in self._trails:
                 if done[i]:
                     self._trails[i] = [self.task.positions[i, -1].copy()]

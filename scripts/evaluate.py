@@ -9,14 +9,18 @@ Examples::
     python scripts/evaluate.py --scenario on_path --controller report --alpha 0.5
     python scripts/evaluate.py --scenario all
 
-What is run:
+What is run (``--engine auto``):
 
-| ``--scenario`` | ``--protocol`` | instances | rollout |
+| ``--scenario`` | ``--protocol`` | policy | engine: instances and rollout |
 |---|---|---|---|
-| ``random`` | ``report`` | ``sample_report_instances(default_rng(seed), episodes)`` | ``rollout_report``, 200 frames |
-| ``random`` | ``strict`` | feasible draws of ``sample_strict_instance``, one by one | ``rollout_strict``, 200 frames |
-| a name | (ignored) | that named scenario, a batch of one | ``rollout_strict``, ``--frames`` (100) |
-| ``all`` | (ignored) | every named scenario, one row each | ``rollout_strict``, ``--frames`` (100) |
+| ``random`` | ``report`` | baseline | rollout: ``sample_report_instances``, ``rollout_report`` (Table 1's count) |
+| ``random`` | ``report`` | others | env: ``random_report`` scenario (same distribution, unfiltered), strict scoring |
+| ``random`` | ``strict`` | any | env: feasible draws of the ``random`` scenario, 200 steps |
+| a name / ``all`` | (ignored) | any | env: that named scenario (each), ``--frames`` (100) steps |
+
+The baseline with ``--controller report`` always runs on the rollouts (``rollout_report`` / ``rollout_strict``),
+since the env would cap its unlimited joint speed at ``max_joint_speed``. On the env engine every policy meets the
+same seeded episodes: sub-env ``i`` of ``--n-envs`` draws its episodes from the generator seeded ``seed + i``.
 
 Controllers (``--controller``):
 
@@ -31,13 +35,14 @@ Controllers (``--controller``):
 ``--alpha`` defaults to 1.5 for ``--scenario random`` (Table 1) and to 1.0 for named scenarios (the value that
 every figure of the report shows).
 
-Moving obstacles (``--moving``, strict protocol): speed uniform in [0.02, 0.1] per step, random heading; like the
+Moving obstacles (``--moving``, strict protocol): speed uniform in [0.05, 0.2] per step, random heading; like the
 env, each moving obstacle bounces off a keep-out disc around the base of radius ``min(radius + 1.0, |centre|)``
 (never more than its start distance). Static obstacles never move, so the keep-out changes nothing for them.
 
-Policies (``--policy``): only ``baseline`` (the analytic controller, stepped by the batched numpy rollouts of
-:mod:`redundant_avoid_env.evaluation`) for now. ``random`` and a path to a Stable-Baselines3 model arrive with the
-vector env: they will get a runner of their own in :data:`RUNNERS` with the same signature.
+Policies (``--policy``): ``baseline`` (the analytic controller; residual mode with a zero action on the env),
+``random`` (uniform joint velocities) or a saved Stable-Baselines3 model (a ``.zip`` or a run folder of
+``scripts/train_ppo.py``; its ``config.json`` gives the action mode, its ``vecnormalize.pkl`` the observation
+normalization). ``scripts/compare.py`` runs several side by side.
 
 Timing: ``wall_seconds`` is the rollout only (``time.perf_counter`` around it, worker start-up included),
 ``total_seconds`` all of ``main`` (sampling, rollout, tables; not the imports). The rollout is split into
@@ -65,8 +70,11 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluation import run_episodes
+from agents.policies import resolve_policy
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
+from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
 from redundant_avoid_env.evaluation import EpisodeResults, rollout_report, rollout_strict
 from redundant_avoid_env.scenarios import (
     NAMED_SCENARIOS,
@@ -83,7 +91,8 @@ from redundant_avoid_env.scenarios import (
 PROTOCOLS = ("report", "strict")
 CONTROLLERS = ("default", "report")
 SCENARIO_CHOICES = ("random", "all", *NAMED_SCENARIOS)
-MOVING_SPEED_RANGE = (0.02, 0.1)
+MOVING_SPEED_RANGE = DEFAULT_SPEED_RANGE  # the env's default (the report's moving obstacles: 0.134, 0.17)
+ENGINES = ("auto", "rollout", "env")
 BASE_KEEPOUT = 1.0  # as the env's default: keep-out radius = min(radius + 1.0, start distance)
 RANDOM_ALPHA = 1.5  # Table 1
 NAMED_ALPHA = 1.0  # in every figure of the report
@@ -271,8 +280,61 @@ def run_baseline(args: argparse.Namespace, arm: PlanarArm) -> Evaluation:
     return Evaluation(out, wall, extra)
 
 
-#: ``--policy`` value -> runner. ``random`` and SB3 model paths arrive with the vector env.
-RUNNERS: dict[str, Callable[[argparse.Namespace, PlanarArm], Evaluation]] = {"baseline": run_baseline}
+def run_policy(args: argparse.Namespace, arm: PlanarArm) -> Evaluation:
+    """Any policy (``baseline``, ``random``, a saved model) on the vector env: the same seeded episodes for all.
+
+    Episode ``j`` of sub-env ``i`` comes from the generator seeded ``seed + i``, whatever the policy does, so two
+    policies evaluated with the same ``--seed``, ``--episodes`` and ``--n-envs`` meet the same goals, starts and
+    obstacle motions. ``--protocol report`` runs the env's ``random_report`` scenario: the Table-1 distribution,
+    unfiltered, scored with the strict metric (exact segment clearance, success on first arrival).
+    """
+    policy = resolve_policy(args.policy, args.seed)
+    if args.policy == "baseline":
+        policy.env_kwargs["controller"] = controller_config(args, scenario_is_random=args.scenario == "random")
+    extra: dict[str, Any] = {"policy_name": policy.name,
+                             "policy_env_kwargs": {k: v for k, v in policy.env_kwargs.items() if k != "controller"}}
+    if args.scenario == "random":
+        frames = args.frames if args.frames is not None else RANDOM_FRAMES
+        if args.protocol == "report":
+            episode_kwargs: dict[str, Any] = {"scenario": "random_report"}
+        else:
+            speed = MOVING_SPEED_RANGE if args.moving else (0.0, 0.0)
+            episode_kwargs = {"scenario": "random", "obstacle_speed_range": speed}
+        blocks = {"random": (episode_kwargs, args.episodes)}
+    else:
+        frames = args.frames if args.frames is not None else REPORT_FRAMES
+        names = list(NAMED_SCENARIOS) if args.scenario == "all" else [args.scenario]
+        blocks = {name: ({"scenario": name}, 1) for name in names}
+    out: dict[str, EpisodeResults] = {}
+    wall = 0.0
+    infeasible = 0
+    for name, (episode_kwargs, n_episodes) in blocks.items():
+        env_kwargs = {**policy.env_kwargs, **episode_kwargs, "max_episode_steps": frames}
+        run = run_episodes(policy.predict, n_episodes, args.seed, env_kwargs, n_envs=args.n_envs)
+        out[name] = run.results
+        wall += run.wall_seconds
+        infeasible += run.infeasible_draws
+    if args.scenario == "random" and args.protocol == "strict":
+        extra["rejected_draws"] = infeasible
+        extra["infeasible_share"] = infeasible / (infeasible + args.episodes)
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    settings = RedundantAvoidVectorEnv(num_envs=1, **policy.env_kwargs, **episode_kwargs).settings
+    if args.scenario == "random" and args.protocol == "strict":
+        extra["sampling"] = asdict(settings.sampling)
+    extra.update(frames=frames, workers=1, n_envs=min(args.n_envs, args.episodes), engine="env",
+                 controller_config=asdict(settings.controller_config))
+    return Evaluation(out, wall, extra)
+
+
+def choose_runner(args: argparse.Namespace) -> Callable[[argparse.Namespace, PlanarArm], Evaluation]:
+    """``rollout``: the baseline on the batched rollouts (Table 1 exactly as the report counted, or the report's
+    controller, whose unlimited joint speed the env would cap); ``env``: any policy on the vector env."""
+    engine = args.engine
+    if engine == "auto":
+        table1 = args.scenario == "random" and args.protocol == "report"
+        engine = "rollout" if args.policy == "baseline" and (table1 or args.controller == "report") else "env"
+    return run_baseline if engine == "rollout" else run_policy
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -368,8 +430,11 @@ def build_outputs(args: argparse.Namespace, evaluation: Evaluation) -> tuple[dic
         "workers": evaluation.extra["workers"],
         "controller_config": evaluation.extra["controller_config"],
     }
+    for key in ("sampling", "engine", "n_envs", "policy_name", "policy_env_kwargs"):
+        if key in evaluation.extra:
+            config[key] = evaluation.extra[key]
+    config.setdefault("engine", "rollout")
     if args.scenario == "random" and args.protocol == "strict":
-        config["sampling"] = evaluation.extra["sampling"]
         config["base_keepout_margin"] = BASE_KEEPOUT
     record: dict[str, Any] = dict(summary)
     record["config"] = config
@@ -401,8 +466,9 @@ def build_outputs(args: argparse.Namespace, evaluation: Evaluation) -> tuple[dic
     lines += markdown_table1(summary, with_report) + [""] + markdown_metrics(summary) + [""]
     if "infeasible_share" in record:
         rejected = record["rejected_draws"]
+        sampling = f" (sampling {record['sampling_seconds']:.2f} s)" if "sampling_seconds" in record else ""
         lines.append(f"Infeasible draws rejected: {rejected} / {rejected + summary['episodes']} "
-                     f"= {100 * record['infeasible_share']:.2f} % (sampling {record['sampling_seconds']:.2f} s)")
+                     f"= {100 * record['infeasible_share']:.2f} %{sampling}")
     lines.append(f"Rollout wall time: {evaluation.wall_seconds:.2f} s ({config['workers']} worker"
                  f"{'s' if config['workers'] > 1 else ''})")
     return record, "\n".join(lines)
@@ -439,8 +505,13 @@ def make_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--policy", default="baseline",
-                        help="'baseline' (the analytic controller); 'random' and SB3 model paths arrive with the "
-                             "vector env")
+                        help="'baseline' (the analytic controller), 'random', or a saved SB3 model (.zip or run "
+                             "folder of scripts/train_ppo.py)")
+    parser.add_argument("--engine", default="auto", choices=ENGINES,
+                        help="'rollout': the baseline's batched rollouts (Table 1 as the report counted it); "
+                             "'env': any policy on the vector env; 'auto': rollout for the baseline's Table 1 "
+                             "and the report controller, env otherwise")
+    parser.add_argument("--n-envs", type=_positive_int, default=64, help="sub-envs of the vector env (engine env)")
     parser.add_argument("--scenario", default="random", choices=SCENARIO_CHOICES,
                         help="'random' (a protocol's random instances), a named scenario, or 'all' named ones")
     parser.add_argument("--protocol", default="report", choices=PROTOCOLS,
@@ -454,7 +525,7 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--constant-lambda", action="store_true",
                         help="default controller with a constant lambda = --alpha instead of the smooth one")
     parser.add_argument("--moving", action="store_true",
-                        help="strict protocol: moving obstacles (speed 0.02-0.1 per step, base keep-out)")
+                        help="strict protocol: moving obstacles (speed 0.05-0.2 per step, base keep-out)")
     parser.add_argument("--frames", type=_positive_int, default=None,
                         help="frames per episode (default 200 random, 100 named as the report)")
     parser.add_argument("--workers", type=_positive_int, default=None,
@@ -467,9 +538,13 @@ def make_parser() -> argparse.ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = make_parser()
     args = parser.parse_args(argv)
-    if args.policy not in RUNNERS:
-        parser.error(f"--policy {args.policy!r} is not available yet: only 'baseline' is; 'random' and a path to "
-                     "an SB3 model arrive with the vector env")
+    if args.policy not in ("baseline", "random") and not Path(args.policy).exists():
+        parser.error(f"--policy must be 'baseline', 'random' or the path of a saved model; {args.policy!r} "
+                     "does not exist")
+    if args.policy != "baseline" and (args.controller != "default" or args.constant_lambda):
+        parser.error("--controller/--constant-lambda configure the baseline only (its analytic controller)")
+    if args.engine == "rollout" and args.policy != "baseline":
+        parser.error("--engine rollout runs the baseline only; other policies need the env engine")
     if args.constant_lambda and args.controller != "default":
         parser.error("--constant-lambda only applies to --controller default (the report controller's lambda is "
                      "always the constant --alpha)")
@@ -486,7 +561,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_start = time.perf_counter()
     args = parse_args(argv)
     arm = PlanarArm()
-    evaluation = RUNNERS[args.policy](args, arm)
+    evaluation = choose_runner(args)(args, arm)
     record, markdown = build_outputs(args, evaluation)
     record["total_seconds"] = time.perf_counter() - t_start
     markdown += f"\nTotal time (sampling, rollout, output; imports excluded): {record['total_seconds']:.2f} s"

@@ -98,7 +98,7 @@ def test_strict_protocol(tmp_path: Path, moving: bool) -> None:
     rejected = record["rejected_draws"]
     assert record["infeasible_share"] == pytest.approx(rejected / (rejected + 50))
     speed = record["config"]["sampling"]["speed_range"]
-    assert speed == ([0.02, 0.1] if moving else [0.0, 0.0])
+    assert speed == ([0.05, 0.2] if moving else [0.0, 0.0])
     assert record["config"]["controller_config"]["lambda_mode"] == "smooth"
 
 
@@ -130,8 +130,8 @@ def test_constant_lambda_default_controller(tmp_path: Path) -> None:
         (["--scenario", "nowhere"], "invalid choice"),
         (["--episodes", "-5"], "positive integer"),
         (["--episodes", "0"], "positive integer"),
-        (["--policy", "random"], "vector env"),
-        (["--policy", "runs/model.zip"], "vector env"),
+        (["--policy", "no/such/model.zip"], "does not exist"),
+        (["--policy", "random", "--controller", "report"], "baseline only"),
         (["--controller", "report", "--constant-lambda"], "--constant-lambda"),
         (["--protocol", "report", "--moving"], "--moving"),
         (["--alpha", "-1"], "alpha"),
