@@ -12,7 +12,8 @@ and the end-effector-first order (eq. 6), kept to reproduce the report's finding
 
 What this module adds to the report (its "future work"), each a switch of :class:`ControllerConfig`:
 
-* the critical point is the exact closest point of every link *segment* (not just joints and midpoints);
+* the critical point is the exact closest point of the link *segments* (not just joints and midpoints), or one
+  per link and obstacle (``checked_points="every_link"``);
 * the avoiding task is one-dimensional, along the obstacle normal ``n̂ᵀ J_A`` (Petrič & Žlajpah's reduced
   operational space), or the full 2-D point task as the report did;
 * ``λ`` is a smooth function of clearance ``d``: 1 below ``d_m`` (``safety_distance``), 0 beyond ``d_i``
@@ -40,6 +41,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernels
 from .arm import (
     FloatArray,
     PlanarArm,
@@ -53,7 +55,7 @@ _PRIORITIES = ("avoid_first", "ee_first")
 _AVOID_TASKS = ("normal", "full")
 _LAMBDA_MODES = ("smooth", "constant")
 _SPEED_MODES = ("proximity", "constant")
-_CHECKED_POINTS = ("segments", "joints_and_midpoints")
+_CHECKED_POINTS = ("segments", "every_link", "joints_and_midpoints")
 _EE_IN_NULL_SPACE = ("optimal", "projected")
 
 
@@ -78,8 +80,15 @@ class ControllerConfig:
     | ``ee_speed`` | end-effector step along the straight line to the goal, per step | 0.5 |
     | ``damping`` | damped least-squares ``μ`` (0: exact Moore–Penrose via SVD, as the report) | 0.05 |
     | ``max_joint_speed`` | limit of ``max_i |q̇_i|`` per step (direction kept); ``inf``: none | 0.2 |
-    | ``checked_points`` | ``"segments"`` (exact) or ``"joints_and_midpoints"`` (the report) | ``"segments"`` |
+    | ``checked_points`` | ``"segments"``, ``"every_link"`` or ``"joints_and_midpoints"`` (below) | ``"segments"`` |
     | ``ee_in_null_space`` | ``"projected"`` ``N J_e⁺ ẋ_e`` (eq. 8) or ``"optimal"`` ``(J_e N)⁺`` | ``"projected"`` |
+
+    Critical points (``checked_points``): ``"segments"`` takes the arm's single closest point per obstacle
+    (exact point–segment distance); ``"every_link"`` gives each link its own critical point per obstacle
+    (``n · K`` avoiding tasks), so that a link which is not the closest cannot swing into the obstacle during a
+    step — measured on the default moving-obstacle env (3000 episodes) it cuts collisions from 1.1 % to 0.1 %,
+    but the extra equality rows also pin links that need not move, and the arm stalls in ``arm_blocked``, so it
+    is not the default; ``"joints_and_midpoints"`` is the report's set of checked points.
     """
 
     priority: Literal["avoid_first", "ee_first"] = "avoid_first"
@@ -97,7 +106,7 @@ class ControllerConfig:
     ee_speed: float = 0.5
     damping: float = 0.05
     max_joint_speed: float = 0.2
-    checked_points: Literal["segments", "joints_and_midpoints"] = "segments"
+    checked_points: Literal["segments", "every_link", "joints_and_midpoints"] = "segments"
     ee_in_null_space: Literal["optimal", "projected"] = "projected"
 
     def __post_init__(self) -> None:
@@ -282,6 +291,39 @@ def critical_points(
     return CriticalPoints(link, s, point, clearance, normal), link_clearances
 
 
+def critical_points_every_link(
+    joint_positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_]
+) -> tuple[CriticalPoints, FloatArray]:
+    """Each link's closest point to each obstacle, as ``n · K`` critical points ordered ``link * K + obstacle``.
+
+    With one critical point per obstacle, a link that is not the closest one can swing into the obstacle during
+    a step; giving every link near an obstacle its own avoiding task closes that gap.
+    """
+    n_batch, n_points, _ = joint_positions.shape
+    n_links = n_points - 1
+    n_obstacles = centers.shape[1]
+    s_all, distance_all = segment_closest_points(joint_positions, centers)  # (N, n, K)
+    link_clearances = np.where(active[:, None, :], distance_all - radii[:, None, :], np.inf)
+    start = joint_positions[:, :-1, None, :]
+    direction = joint_positions[:, 1:, None, :] - start  # (N, n, 1, 2)
+    point = start + s_all[..., None] * direction  # (N, n, K, 2)
+    away = point - centers[:, None, :, :]
+    gap = np.sqrt(np.sum(away * away, axis=-1))
+    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1)
+    fallback = np.broadcast_to(fallback / np.linalg.norm(fallback, axis=-1, keepdims=True), away.shape)
+    normal = np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
+    link = np.broadcast_to(np.arange(n_links)[None, :, None], (n_batch, n_links, n_obstacles))
+    m = n_links * n_obstacles
+    crit = CriticalPoints(
+        link.reshape(n_batch, m).astype(np.int64),
+        s_all.reshape(n_batch, m),
+        point.reshape(n_batch, m, 2),
+        link_clearances.reshape(n_batch, m),
+        normal.reshape(n_batch, m, 2),
+    )
+    return crit, link_clearances
+
+
 # ----------------------------------------------------------------------------------------------------------
 # The controller
 # ----------------------------------------------------------------------------------------------------------
@@ -344,7 +386,14 @@ class NullSpaceController:
         velocities: FloatArray | None,
         active: NDArray[np.bool_],
     ) -> ControllerOutput:
-        """The command for precomputed joint positions ``(N, n + 1, 2)`` (the env computes them anyway)."""
+        """The command for precomputed joint positions ``(N, n + 1, 2)`` (the env computes them anyway).
+
+        With the ``numba`` backend (:mod:`.kernels`; ``REDUNDANT_AVOID_BACKEND``) a compiled kernel computes the same
+        numbers; what follows is the numpy reference, also the fallback for what the kernels leave out."""
+        if kernels.get_backend() == "numba":
+            fast = kernels.controller_output(self.config, positions, goal, centers, radii, velocities, active)
+            if fast is not None:
+                return ControllerOutput(*fast)
         cfg = self.config
         n_batch, n_points, _ = positions.shape
         n_joints = n_points - 1
@@ -356,7 +405,14 @@ class NullSpaceController:
         jacobian_ee_pinv = damped_pseudo_inverse(jacobian_ee, cfg.damping)
         ee_velocity = (jacobian_ee_pinv @ ee_step[..., None])[..., 0]  # (N, n)
 
-        crit, link_clearances = critical_points(positions, centers, radii, active, cfg.checked_points)
+        if cfg.checked_points == "every_link":
+            crit, link_clearances = critical_points_every_link(positions, centers, radii, active)
+            task_obstacle = np.tile(np.arange(n_obstacles), n_joints)  # task p = link * K + obstacle
+        else:
+            crit, link_clearances = critical_points(positions, centers, radii, active, cfg.checked_points)
+            task_obstacle = np.arange(n_obstacles)
+        task_velocities = None if velocities is None else velocities[:, task_obstacle]
+        n_tasks = task_obstacle.shape[0]
 
         # `weights` fade each obstacle's rows in and out (in [0, 1]); `priorities` are the λ_k of eq. 8.
         if cfg.lambda_mode == "smooth":
@@ -366,7 +422,7 @@ class NullSpaceController:
             weights = (crit.clearance <= cfg.influence_distance).astype(np.float64)
             priorities = cfg.alpha * weights
         is_near = weights > 0  # (N, K)
-        if n_obstacles:
+        if n_tasks:
             most_critical = np.argmin(crit.clearance, axis=1)
             lam = np.max(priorities, axis=1)
         else:
@@ -377,22 +433,23 @@ class NullSpaceController:
         if not np.any(any_near):
             joint_velocity = ee_velocity
         else:
-            speed = self._avoid_speed(crit, velocities, weights)  # (N, K)
-            # Jacobians of the critical points, one per obstacle: (N, K, 2, n).
+            speed = self._avoid_speed(crit, task_velocities, weights)  # (N, tasks)
+            # Jacobians of the critical points, one per avoiding task: (N, tasks, 2, n).
             point_jac = point_jacobian_from_positions(
-                np.repeat(positions, n_obstacles, axis=0), crit.link.reshape(-1), crit.s.reshape(-1)
-            ).reshape(n_batch, n_obstacles, 2, n_joints)
+                np.repeat(positions, n_tasks, axis=0), crit.link.reshape(-1), crit.s.reshape(-1)
+            ).reshape(n_batch, n_tasks, 2, n_joints)
             joint_velocity = self._combine(ee_step, ee_velocity, jacobian_ee, jacobian_ee_pinv, point_jac, crit.normal,
                                            speed, weights, priorities, lam)
             joint_velocity = np.where(any_near[:, None], joint_velocity, ee_velocity)
 
         joint_velocity = limit_joint_speed(joint_velocity, cfg.max_joint_speed)
-        critical_obstacle = np.where(any_near, most_critical, -1)
-        critical_link = np.where(any_near, crit.link[rows, most_critical], -1) if n_obstacles else critical_obstacle
-        if n_obstacles:
+        if n_tasks:
+            critical_obstacle = np.where(any_near, task_obstacle[most_critical], -1)
+            critical_link = np.where(any_near, crit.link[rows, most_critical], -1)
             critical_point = np.where(any_near[:, None], crit.point[rows, most_critical], positions[:, -1])
             avoid_direction = np.where(any_near[:, None], crit.normal[rows, most_critical], 0.0)
         else:
+            critical_obstacle = critical_link = np.full(n_batch, -1, dtype=np.int64)
             critical_point = positions[:, -1].copy()
             avoid_direction = np.zeros((n_batch, 2))
         return ControllerOutput(joint_velocity, np.where(any_near, lam, 0.0), critical_obstacle, critical_link,
@@ -439,7 +496,8 @@ class NullSpaceController:
             # end-effector motion does anyway, so the constraint changes nothing: no jump at the zone edge.
             point_velocity = np.einsum("nkdj,nj->nkd", point_jac, ee_velocity)
             normal_speed = np.einsum("nkd,nkd->nk", point_velocity, normal)
-            boost = priorities * np.maximum(speed - normal_speed, 0.0)
+            shortfall = np.maximum(speed - normal_speed, 0.0)
+            boost = priorities * shortfall
             if cfg.avoid_task == "normal":
                 target = normal_speed + boost
             else:

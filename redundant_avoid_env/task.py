@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .arm import FloatArray, PlanarArm, joint_positions_batch
 from .controller import ControllerOutput, NullSpaceController
 from .obstacles import advance_obstacles
@@ -95,7 +96,15 @@ class BatchedTask:
         workspace_half_width: obstacles bounce inside ``[-w, w]²``.
         base_keepout: per-slot keep-out radius around the base for moving obstacles is ``radius + base_keepout``
             (0 disables it).
+
+    Backend: ``step``, ``_refresh`` and ``observe`` run as compiled kernels (:mod:`.kernels`) when the backend is
+    ``"numba"`` -- the process-wide switch (``REDUNDANT_AVOID_BACKEND=numpy|numba``, :func:`.kernels.set_backend`)
+    unless the attribute :attr:`backend` pins one for this task. The numpy code below is the reference and the
+    fallback (a controller that is not a plain :class:`NullSpaceController`, a configuration the kernels leave out).
     """
+
+    #: ``"numpy"``, ``"numba"`` or ``None`` (follow :func:`.kernels.get_backend`).
+    backend: str | None = None
 
     def __init__(
         self,
@@ -150,10 +159,13 @@ class BatchedTask:
     def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:
         """Start new episodes in ``rows`` from ``instances`` (one per row) and refresh the derived state."""
         index = np.arange(self.n_envs)[rows]
+        use_kernels = self._use_kernels()
         for row, instance in zip(index, instances, strict=True):
             k = instance.n_obstacles
             if k > self.n_obstacles:
                 raise ValueError(f"instance has {k} obstacles but the env has n_obstacles={self.n_obstacles} slots")
+            if use_kernels and self._load_row_kernels(int(row), instance, k):
+                continue
             self.q[row] = wrap_angle(instance.q0)
             self.goal[row] = instance.goal
             self.centers[row] = 0.0
@@ -168,6 +180,13 @@ class BatchedTask:
             start_distance = np.linalg.norm(self.centers[row], axis=-1)
             keepout = np.minimum(self.radii[row] + self.base_keepout, start_distance)
             self.keepout[row] = np.where(self.active[row] & (self.base_keepout > 0), keepout, 0.0)
+        if use_kernels:
+            self._refresh_kernels()
+            assert self.control is not None
+            kernels.load_finish(np.ascontiguousarray(index, dtype=np.int64), self.elapsed, self.collided,
+                                self.n_collisions, self.path_length, self.previous_command,
+                                self.control.link_clearances, self.episode_min_clearance)
+            return
         self.elapsed[index] = 0
         self.collided[index] = False
         self.n_collisions[index] = 0
@@ -182,6 +201,9 @@ class BatchedTask:
 
     def _refresh(self) -> None:
         """Recompute what depends on the state: joint positions, clearances, goal distance, controller."""
+        if self._use_kernels():
+            self._refresh_kernels()
+            return
         self.positions = joint_positions_batch(self.q, self.arm.link_lengths)
         self.goal_distance = np.linalg.norm(self.positions[:, -1] - self.goal, axis=-1)
         self.control = self.controller.from_positions(
@@ -210,6 +232,8 @@ class BatchedTask:
     def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
         assert self.control is not None
+        if self._use_kernels() and self._kernel_step_ok(action):
+            return self._step_kernels(action)
         action = np.clip(action, -1.0, 1.0)
         controller_command = self.controller_command()
         controller_lambda = self.control.lam
@@ -273,6 +297,14 @@ class BatchedTask:
     # ------------------------------------------------------------------------------------------------------
     def observe(self) -> NDArray[np.float32]:
         """``(N, obs_dim)`` float32 observation of the present state, clipped into its finite bounds."""
+        if self.control is not None and self._use_kernels():
+            out = np.empty((self.n_envs, self.obs_low.shape[0]), dtype=np.float32)
+            kernels.task_observe(
+                self.q, self.positions, self.goal, self.centers, self.velocities, self.radii, self.active,
+                self.control.link_clearances, self.control.joint_velocity, float(self.max_joint_speed),
+                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self.obs_low, self.obs_high, out,
+            )
+            return out
         reach = self.arm.reach
         ee = self.positions[:, -1]
         parts = [np.cos(self.q), np.sin(self.q), ee / reach, self.goal / reach, (self.goal - ee) / reach]
@@ -294,3 +326,134 @@ class BatchedTask:
             parts.append(self.controller_command())
         observation = np.concatenate(parts, axis=-1)
         return np.clip(observation, self.obs_low, self.obs_high).astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------------------
+    # The numba backend: the same numbers as the numpy code above, one compiled pass over the batch.
+    # ------------------------------------------------------------------------------------------------------
+    _kernel_key: tuple | None = None
+    _kernel_supported = False
+    _kernel_params: FloatArray | None = None
+
+    def _use_kernels(self) -> bool:
+        backend = self.backend if self.backend is not None else kernels.get_backend()
+        if backend != "numba" or not kernels.HAVE_NUMBA or type(self.controller) is not NullSpaceController:
+            return False
+        config = self.controller.config
+        if self._kernel_key is None or self._kernel_key[0] is not config or self._kernel_key[1] != self.n_obstacles:
+            self._kernel_key = (config, self.n_obstacles)
+            self._kernel_supported = kernels.supports(config, self.n_obstacles)
+            self._kernel_params = kernels.controller_params(config) if self._kernel_supported else None
+        return self._kernel_supported
+
+    def _refresh_kernels(self) -> None:
+        n_envs, n = self.q.shape
+        positions = np.empty((n_envs, n + 1, 2))
+        joint_velocity = np.empty((n_envs, n))
+        fctl = np.empty((2, n_envs))
+        ictl = np.empty((2, n_envs), dtype=np.int64)
+        pctl = np.empty((2, n_envs, 2))
+        link_clearances = np.empty((n_envs, n, self.n_obstacles))
+        kernels.task_refresh(self.q, self.goal, self.centers, self.radii, self.velocities, self.active,
+                             self.arm.link_lengths, self._kernel_params, positions, joint_velocity, fctl, ictl, pctl,
+                             link_clearances)
+        self.positions = positions
+        self.goal_distance, lam = fctl
+        critical_obstacle, critical_link = ictl
+        critical_point, avoid_direction = pctl
+        self.control = ControllerOutput(joint_velocity, lam, critical_obstacle, critical_link, critical_point,
+                                        avoid_direction, link_clearances)
+
+    _reach_of: tuple | None = None
+
+    def _arm_reach(self) -> float:
+        """``arm.reach`` (a sum over the links) cached per arm and link-length array."""
+        arm = self.arm
+        if self._reach_of is None or self._reach_of[0] is not arm or self._reach_of[1] is not arm.link_lengths:
+            self._reach_of = (arm, arm.link_lengths, float(arm.reach))
+        return self._reach_of[2]
+
+    def _load_row_kernels(self, row: int, instance: Instance, k: int) -> bool:
+        """``load``'s per-row writes by a kernel; ``False`` (nothing written) where numpy's broadcasting rules must
+        decide: arrays not of the exact shapes ``q0 (n,)``, ``goal (2,)``, ``centers/velocities (k, 2)``,
+        ``radii (k,)``."""
+        f64 = kernels._f64
+        q0, goal, centers = f64(instance.q0), f64(instance.goal), f64(instance.centers)
+        velocities, radii = f64(instance.velocities), f64(instance.radii)
+        if (q0.shape != self.q.shape[1:] or goal.shape != (2,) or centers.shape != (k, 2)
+                or velocities.shape != (k, 2) or radii.shape != (k,)):
+            return False
+        kernels.load_row(row, q0, goal, centers, velocities, radii, self.q, self.goal, self.centers, self.velocities,
+                         self.radii, self.active, self.keepout, float(self.base_keepout))
+        return True
+
+    _task_key: tuple | None = None
+    _task_array: FloatArray | None = None
+
+    def _task_params(self) -> FloatArray:
+        w = self.weights
+        key = (self.action_mode, self.max_joint_speed, self.residual_scale, self.goal_tolerance,
+               self.terminate_on_collision, w.progress, w.success, w.collision, w.action, w.smoothness,
+               self.workspace_half_width)
+        if key != self._task_key:
+            self._task_key = key
+            self._task_array = np.array((key[0] == "residual",) + key[1:], dtype=np.float64)
+        return self._task_array  # type: ignore[return-value]
+
+    def _kernel_step_ok(self, action: FloatArray) -> bool:
+        return isinstance(action, np.ndarray) and action.shape == self.q.shape
+
+    def _step_kernels(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
+        control = self.control
+        assert control is not None
+        n_envs, n = self.q.shape
+        k = self.n_obstacles
+        positions = np.empty((n_envs, n + 1, 2))
+        nst = np.empty((4, n_envs, n))
+        fst = np.empty((14, n_envs))
+        ist = np.empty((3, n_envs), dtype=np.int64)
+        pst = np.empty((2, n_envs, 2))
+        link_clearances = np.empty((n_envs, n, k))
+        cv = np.empty((2, n_envs, k, 2))
+        bst = np.empty((5, n_envs), dtype=np.bool_)
+        args = (np.ascontiguousarray(action, dtype=np.float64), self.q, self.goal, self.centers, self.velocities,
+                self.radii, self.active, self.keepout, control.joint_velocity, self.positions, self.goal_distance,
+                self.elapsed, self.n_collisions, self.collided, self.episode_min_clearance, self.path_length,
+                self.previous_command, self.arm.link_lengths, self._kernel_params, self._task_params(),
+                positions, nst, fst, ist, pst, link_clearances, cv, bst)
+        if n_envs >= kernels.PARALLEL_THRESHOLD:
+            kernels.task_step_parallel(*args, kernels.PARALLEL_CHUNK)
+        else:
+            kernels.task_step(*args)
+        self.positions = positions
+        self.q, joint_velocity, command, controller_command = nst
+        (self.goal_distance, lam, goal_distance, clearance, self.episode_min_clearance, episode_min_clearance,
+         path_length, cost, reward_progress, reward_success, reward_collision, reward_action, reward_smoothness,
+         reward) = fst
+        critical_obstacle, critical_link, n_collisions = ist
+        critical_point, avoid_direction = pst
+        self.centers, self.velocities = cv
+        is_collision, reached, terminated, is_success, collided = bst
+        self.control = ControllerOutput(joint_velocity, lam, critical_obstacle, critical_link, critical_point,
+                                        avoid_direction, link_clearances)
+        self.previous_command = command
+        info = {
+            "is_success": is_success,
+            "goal_reached": reached,
+            "is_collision": is_collision,
+            "cost": cost,
+            "n_collisions": n_collisions,
+            "collided": collided,
+            "min_clearance": clearance,
+            "episode_min_clearance": episode_min_clearance,
+            "goal_distance": goal_distance,
+            "path_length": path_length,
+            "critical_link": control.critical_link,
+            "lambda": control.lam,
+            "controller_action": controller_command,
+            "reward_progress": reward_progress,
+            "reward_success": reward_success,
+            "reward_collision": reward_collision,
+            "reward_action": reward_action,
+            "reward_smoothness": reward_smoothness,
+        }
+        return reward, terminated, info

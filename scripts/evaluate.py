@@ -233,9 +233,10 @@ def controller_config(args: argparse.Namespace, scenario_is_random: bool) -> Con
             return ControllerConfig.report(alpha, trigger_distance=REPORT_TRIGGER_DISTANCE,
                                            obstacle_radius=REPORT_COLLISION_DISTANCE)
         return ControllerConfig.report(alpha)
+    config = ControllerConfig()
     if args.constant_lambda:
-        return ControllerConfig().with_(lambda_mode="constant", alpha=alpha)
-    return ControllerConfig()
+        config = config.with_(lambda_mode="constant", alpha=alpha)
+    return config.with_(**args.controller_options)
 
 
 def run_baseline(args: argparse.Namespace, arm: PlanarArm) -> Evaluation:
@@ -524,6 +525,9 @@ def make_parser() -> argparse.ArgumentParser:
                         help="constant lambda of the report controller (default 1.5 random, 1.0 named)")
     parser.add_argument("--constant-lambda", action="store_true",
                         help="default controller with a constant lambda = --alpha instead of the smooth one")
+    parser.add_argument("--controller-option", action="append", default=[], metavar="FIELD=VALUE",
+                        help="change a ControllerConfig field of the default controller, e.g. "
+                             "priority=ee_first or checked_points=every_link (repeatable)")
     parser.add_argument("--moving", action="store_true",
                         help="strict protocol: moving obstacles (speed 0.05-0.2 per step, base keep-out)")
     parser.add_argument("--frames", type=_positive_int, default=None,
@@ -545,6 +549,22 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--controller/--constant-lambda configure the baseline only (its analytic controller)")
     if args.engine == "rollout" and args.policy != "baseline":
         parser.error("--engine rollout runs the baseline only; other policies need the env engine")
+    args.controller_options = {}
+    for item in args.controller_option:
+        field_name, _, text = item.partition("=")
+        if not text:
+            parser.error(f"--controller-option takes FIELD=VALUE, got {item!r}")
+        try:
+            value: Any = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        args.controller_options[field_name] = value
+    if args.controller_options and args.controller != "default":
+        parser.error("--controller-option changes the default controller only")
+    try:
+        ControllerConfig().with_(**args.controller_options)
+    except (ValueError, TypeError) as error:
+        parser.error(f"--controller-option: {error}")
     if args.constant_lambda and args.controller != "default":
         parser.error("--constant-lambda only applies to --controller default (the report controller's lambda is "
                      "always the constant --alpha)")

@@ -1,0 +1,475 @@
+"""The numba kernels (:mod:`redundant_avoid_env.kernels`) against the numpy reference they replace.
+
+Per call: every ``ControllerOutput`` field to 1e-9 (float64, absolute; integers exactly) on random batches for a
+covering set of ``ControllerConfig`` combinations, several obstacles, inactive slots, and the degenerate geometry
+(obstacle centre on a link, on a joint, on the base; stretched arm). Per episode: the single env, the vector env
+(autoresets included) and ``BatchedTask`` stepped by both backends from the same seeds.
+
+Where the two can differ at all: numpy's matmul/solve/SVD sum in BLAS/LAPACK order, the kernels left to right, so
+float results differ by rounding (~1e-16). In ``joint_velocity`` mode the controller does not feed back into the
+state and whole trajectories are bit-identical; in ``residual`` mode that rounding feeds back (~1e-13 after an
+episode), and where two links are exactly equally close to an obstacle (a shared joint) the reported
+``critical_link`` may be either -- the tests check that such flips are such ties.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+import zlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import redundant_avoid_env  # noqa: F401  (registers the env)
+from redundant_avoid_env import kernels
+from redundant_avoid_env.arm import PlanarArm, joint_positions_batch
+from redundant_avoid_env.controller import ControllerConfig, ControllerOutput, NullSpaceController
+from redundant_avoid_env.evaluation import WORKSPACE_HALF_WIDTH
+from redundant_avoid_env.obstacles import advance_obstacles
+from redundant_avoid_env.scenarios import sample_report_instances
+from redundant_avoid_env.task import BatchedTask, RewardWeights
+
+pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")
+
+ATOL = 1e-9
+ARM = PlanarArm()
+REPORT = ControllerConfig.report(1.5, trigger_distance=1.2, obstacle_radius=1.0)
+
+
+def reference(config: ControllerConfig, *args: object) -> ControllerOutput:
+    with kernels.use_backend("numpy"):
+        return NullSpaceController(ARM, config).from_positions(*args)  # type: ignore[arg-type]
+
+
+def compiled(config: ControllerConfig, *args: object) -> ControllerOutput:
+    out = kernels.controller_output(config, *args)  # type: ignore[arg-type]
+    assert out is not None, "the kernels should handle this configuration"
+    return ControllerOutput(*out)
+
+
+def assert_outputs_match(ref: ControllerOutput, out: ControllerOutput, atol: float = ATOL) -> None:
+    for name, a, b in zip(ref._fields, ref, out, strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.shape == b.shape, name
+        if a.dtype.kind == "f":
+            assert np.array_equal(np.isfinite(a), np.isfinite(b)), name
+            assert np.array_equal(a[~np.isfinite(a)], b[~np.isfinite(b)]), name  # the same infinities
+            finite = np.isfinite(a)
+            error = np.max(np.abs(np.where(finite, a, 0.0) - np.where(finite, b, 0.0)), initial=0.0)
+            assert error <= atol, f"{name}: max error {error:.3g}"
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def random_batch(rng: np.random.Generator, n_batch: int, n_obstacles: int, inactive: float = 0.25):
+    """Arms in random poses; each obstacle near a random point of a different link (some touching, some inside),
+    some slots inactive with arbitrary leftovers in them; random goals and velocities."""
+    q = rng.uniform(-np.pi, np.pi, (n_batch, ARM.n_joints))
+    positions = joint_positions_batch(q, ARM.link_lengths)
+    goal = rng.uniform(-11, 11, (n_batch, 2))
+    rows = np.arange(n_batch)[:, None]
+    links = np.stack([rng.permutation(ARM.n_links)[:n_obstacles] for _ in range(n_batch)]).reshape(n_batch,
+                                                                                                    n_obstacles)
+    s = rng.uniform(0, 1, (n_batch, n_obstacles, 1))
+    on_arm = positions[rows, links] + s * (positions[rows, links + 1] - positions[rows, links])
+    centers = on_arm + rng.normal(0.0, 1.0, (n_batch, n_obstacles, 2))
+    radii = rng.uniform(0.2, 0.9, (n_batch, n_obstacles))
+    velocities = rng.normal(0.0, 0.1, (n_batch, n_obstacles, 2))
+    active = rng.random((n_batch, n_obstacles)) >= inactive
+    return positions, goal, centers, radii, velocities, active
+
+
+def covering_configs() -> list[ControllerConfig]:
+    """The defaults, the report's controller, every option flipped alone, and a fixed sample of combinations."""
+    choices = {
+        "priority": ("avoid_first", "ee_first"),
+        "avoid_task": ("normal", "full"),
+        "lambda_mode": ("smooth", "constant"),
+        "avoid_speed_mode": ("proximity", "constant"),
+        "unilateral": (True, False),
+        "obstacle_feedforward": (True, False),
+        "checked_points": ("segments", "joints_and_midpoints", "every_link"),
+        "ee_in_null_space": ("projected", "optimal"),
+        "damping": (0.05, 0.0),
+    }
+    configs = [ControllerConfig(), REPORT, ControllerConfig(max_joint_speed=np.inf, alpha=0.3)]
+    for name, values in choices.items():
+        configs += [ControllerConfig().with_(**{name: v}) for v in values[1:]]
+    combos = list(itertools.product(*choices.values()))
+    pick = np.random.default_rng(12345).choice(len(combos), size=40, replace=False)
+    configs += [ControllerConfig(**dict(zip(choices, combos[i], strict=True))) for i in pick]
+    return configs
+
+
+CONFIGS = covering_configs()
+
+
+def config_id(config: ControllerConfig) -> str:
+    default = ControllerConfig()
+    changed = [f"{f}={getattr(config, f)}" for f in default.__dataclass_fields__ if getattr(config, f) !=
+               getattr(default, f)]
+    return ",".join(changed) or "default"
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The controller kernel
+# ----------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=config_id)
+def test_controller_kernel_matches_numpy_on_random_batches(config: ControllerConfig) -> None:
+    rng = np.random.default_rng(zlib.crc32(config_id(config).encode()))
+    for n_obstacles in (0, 1, 2, 3):
+        batch = random_batch(rng, 96, n_obstacles)
+        if not kernels.supports(config, n_obstacles):
+            # Left to numpy: the dispatching call is the reference itself.
+            assert kernels.controller_output(config, *batch) is None
+            continue
+        assert_outputs_match(reference(config, *batch), compiled(config, *batch))
+        # Without obstacle velocities (feedforward off by absence) and every slot inactive.
+        no_velocity = batch[:4] + (None,) + batch[5:]
+        assert_outputs_match(reference(config, *no_velocity), compiled(config, *no_velocity))
+        all_inactive = batch[:5] + (np.zeros_like(batch[5]),)
+        assert_outputs_match(reference(config, *all_inactive), compiled(config, *all_inactive))
+
+
+def special_geometry() -> tuple:
+    """Rows of degenerate geometry: obstacle centre exactly on a link, on a joint, on the base, at the end-effector;
+    a stretched arm (q = 0, singular) with the goal beyond reach, along the arm, and behind the base."""
+    q = np.zeros((12, ARM.n_joints))
+    q[:6] = np.deg2rad([60.0, 0.0, 0.0, -30.0, 0.0, -30.0])  # the report's start
+    q[6:] = 0.0  # stretched along +y
+    q[9] = np.deg2rad([0, 0, 0, 0, 0, 90.0])
+    positions = joint_positions_batch(q, ARM.link_lengths)
+    on_link = positions[:, 2] + 0.3 * (positions[:, 3] - positions[:, 2])
+    centers = np.stack([
+        on_link[0], positions[1, 3], np.zeros(2), positions[3, -1], on_link[4], positions[5, 1],
+        on_link[6], np.zeros(2), positions[8, 4], positions[9, -1], np.array([0.0, 6.0]), np.array([0.3, 11.5]),
+    ])[:, None, :]
+    second = centers[:, 0] + np.array([0.9, -0.4])  # a second obstacle near the first
+    centers = np.concatenate((centers, second[:, None, :]), axis=1)
+    goal = np.array([[2.5, -7.5]] * 6 + [[0.0, 14.0], [0.0, 6.0], [0.0, -5.0], [3.0, 10.0], [0.0, 12.0],
+                                         [-0.1, 13.0]])
+    radii = np.full((12, 2), 0.5)
+    velocities = np.tile(np.array([[0.1, -0.05], [0.0, 0.0]]), (12, 1, 1))
+    active = np.ones((12, 2), dtype=bool)
+    active[4, 1] = False
+    return positions, goal, centers, radii, velocities, active
+
+
+@pytest.mark.parametrize("config", [
+    ControllerConfig(), REPORT, ControllerConfig.report(0.05), ControllerConfig(avoid_task="full"),
+    ControllerConfig(priority="ee_first", damping=0.0), ControllerConfig(checked_points="joints_and_midpoints"),
+    ControllerConfig(checked_points="every_link"), ControllerConfig(ee_in_null_space="optimal"),
+    ControllerConfig(unilateral=False, lambda_mode="constant", damping=0.0),
+], ids=config_id)
+def test_controller_kernel_matches_numpy_on_degenerate_geometry(config: ControllerConfig) -> None:
+    batch = special_geometry()
+    for k in (1, 2):
+        sliced = (batch[0], batch[1], batch[2][:, :k], batch[3][:, :k], batch[4][:, :k], batch[5][:, :k])
+        if not kernels.supports(config, k):
+            assert kernels.controller_output(config, *sliced) is None
+            continue
+        ref, out = reference(config, *sliced), compiled(config, *sliced)
+        assert_outputs_match(ref, out)
+        assert np.all(np.isfinite(out.joint_velocity))
+
+
+def test_report_controller_matches_numpy_along_table1_rollouts() -> None:
+    """Frame by frame on the states a Table-1 rollout visits (damping 0: rank-one critical-point Jacobians at the
+    base and joints, near-singular stretched arms): the per-step command, fed from the numpy trajectory."""
+    instances = sample_report_instances(np.random.default_rng(3), 200)
+    q, centers, velocities = instances.q0.copy(), instances.centers.copy(), instances.velocities.copy()
+    active = np.ones(instances.radii.shape, dtype=bool)
+    for _ in range(40):
+        positions = joint_positions_batch(q, ARM.link_lengths)
+        args = (positions, instances.goal, centers, instances.radii, velocities, active)
+        ref, out = reference(REPORT, *args), compiled(REPORT, *args)
+        assert_outputs_match(ref, out, atol=1e-9 * max(1.0, float(np.max(np.abs(ref.joint_velocity)))))
+        q = q + ref.joint_velocity
+        centers, velocities = advance_obstacles(centers, velocities, instances.radii, WORKSPACE_HALF_WIDTH)
+
+
+def test_unsupported_configurations_fall_back_to_numpy() -> None:
+    assert not kernels.supports(ControllerConfig(damping=0.0), 3)  # 3 exact pseudo-inverse rows
+    assert not kernels.supports(ControllerConfig(damping=0.0, avoid_task="full"), 2)
+    assert not kernels.supports(ControllerConfig(damping=0.0, ee_in_null_space="optimal"), 1)
+    assert not kernels.supports(ControllerConfig(damping=0.0, checked_points="every_link"), 1)
+    assert kernels.supports(REPORT, 1) and kernels.supports(ControllerConfig(damping=0.0), 2)
+    config = ControllerConfig(damping=0.0)
+    batch = random_batch(np.random.default_rng(0), 32, 3)
+    with kernels.use_backend("numba"):
+        dispatched = NullSpaceController(ARM, config).from_positions(*batch)
+    for a, b in zip(reference(config, *batch), dispatched, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_kernels_are_not_fooled_by_odd_inputs() -> None:
+    """Broadcastable or oddly typed arguments: the dispatch hands them to numpy or converts them, same result."""
+    positions, goal, centers, radii, velocities, active = random_batch(np.random.default_rng(1), 8, 2)
+    config = ControllerConfig()
+    assert kernels.controller_output(config, positions, goal[0], centers, radii, velocities, active) is None
+    odd = (np.asfortranarray(positions), goal.astype(np.float32), centers[:, ::-1][:, ::-1], radii.astype(np.float32),
+           velocities, active.astype(np.int64))
+    assert_outputs_match(reference(config, *odd), compiled(config, *odd))
+
+
+# ----------------------------------------------------------------------------------------------------------
+# BatchedTask: step, refresh, observe, load
+# ----------------------------------------------------------------------------------------------------------
+
+
+def make_task(backend: str, n_envs: int, n_obstacles: int, action_mode: str, config: ControllerConfig,
+              **kwargs: object) -> BatchedTask:
+    task = BatchedTask(
+        arm=ARM, controller=NullSpaceController(ARM, config.with_(max_joint_speed=min(config.max_joint_speed, 0.2))),
+        n_envs=n_envs, n_obstacles=n_obstacles, action_mode=action_mode, max_joint_speed=0.2,
+        residual_scale=float(kwargs.get("residual_scale", 0.5)), goal_tolerance=float(kwargs.get("tolerance", 0.1)),
+        terminate_on_collision=bool(kwargs.get("terminate", False)), reward_weights=RewardWeights(),
+        workspace_half_width=float(kwargs.get("half_width", 15.0)), base_keepout=float(kwargs.get("keepout", 1.0)),
+        max_radius=3.0,
+    )
+    task.backend = backend
+    return task
+
+
+def task_instances(rng: np.random.Generator, n_envs: int, n_obstacles: int, half_width: float):
+    """Instances with fewer obstacles than slots in some rows; fast obstacles near the walls and some aimed at the
+    base, so that wall and keep-out bounces happen."""
+    from redundant_avoid_env.scenarios import Instance
+
+    out = []
+    for i in range(n_envs):
+        k = int(rng.integers(0, n_obstacles + 1)) if i % 3 == 0 else n_obstacles
+        centers = rng.uniform(-half_width + 1, half_width - 1, (k, 2))
+        velocities = rng.normal(0, 0.6, (k, 2))
+        if i % 4 == 1 and k:
+            centers[0] = [0.0, 3.0]
+            velocities[0] = [0.0, -0.7]  # straight at the base: keep-out bounce
+        out.append(Instance(rng.uniform(-np.pi, np.pi, ARM.n_joints), rng.uniform(-9, 9, 2), centers, velocities,
+                            rng.uniform(0.3, 2.0, k)))
+    return out
+
+
+def assert_close(x: object, y: object, atol: float, name: str = "") -> None:
+    x, y = np.asarray(x), np.asarray(y)
+    assert x.dtype == y.dtype and x.shape == y.shape, name
+    if x.dtype.kind == "f":
+        np.testing.assert_allclose(x, y, atol=atol, rtol=0, err_msg=name)
+    else:
+        np.testing.assert_array_equal(x, y, err_msg=name)
+
+
+def assert_tasks_match(a: BatchedTask, b: BatchedTask, atol: float) -> None:
+    for name in ("q", "goal", "centers", "velocities", "radii", "active", "keepout", "elapsed", "collided",
+                 "n_collisions", "episode_min_clearance", "path_length", "previous_command", "goal_distance",
+                 "positions"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, atol=atol, rtol=0, err_msg=name)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    assert a.control is not None and b.control is not None
+    assert_outputs_match(a.control, b.control, atol=max(atol, ATOL))
+    obs_a, obs_b = a.observe(), b.observe()
+    assert obs_a.dtype == obs_b.dtype == np.float32
+    np.testing.assert_allclose(obs_a, obs_b, atol=max(atol, 1e-6), rtol=0)
+
+
+@pytest.mark.parametrize(("action_mode", "n_obstacles", "config", "kwargs"), [
+    ("joint_velocity", 1, ControllerConfig(), {}),
+    ("joint_velocity", 3, ControllerConfig(checked_points="every_link"), {"terminate": True, "keepout": 2.0}),
+    ("joint_velocity", 0, ControllerConfig(), {}),
+    ("residual", 2, ControllerConfig(), {"half_width": 8.0}),
+    ("residual", 1, ControllerConfig(avoid_task="full", priority="ee_first"), {"keepout": 0.0, "tolerance": 0.5}),
+    ("residual", 2, REPORT.with_(max_joint_speed=0.2), {"residual_scale": 1.5}),
+], ids=["jv-default", "jv-every-link-3", "jv-no-obstacles", "res-walls", "res-full-ee-first", "res-report"])
+def test_batched_task_step_matches_numpy(action_mode: str, n_obstacles: int, config: ControllerConfig,
+                                         kwargs: dict) -> None:
+    """Step by step from identical states (the numba task is re-synced to the numpy one after each comparison, so
+    that every step is checked from exactly the reference state), with loads of new rows in between."""
+    rng = np.random.default_rng(7)
+    n_envs = 12
+    ref = make_task("numpy", n_envs, n_obstacles, action_mode, config, **kwargs)
+    fast = make_task("numba", n_envs, n_obstacles, action_mode, config, **kwargs)
+    instances = task_instances(rng, n_envs, n_obstacles, float(kwargs.get("half_width", 15.0)))
+    ref.load(slice(None), instances)
+    fast.load(slice(None), instances)
+    assert_tasks_match(ref, fast, atol=0.0 if action_mode == "joint_velocity" else ATOL)
+    for step in range(60):
+        action = rng.uniform(-1.3, 1.3, (n_envs, ARM.n_joints))  # some outside [-1, 1]: clipped
+        r_ref, t_ref, i_ref = ref.step(action)
+        r_fast, t_fast, i_fast = fast.step(action)
+        np.testing.assert_allclose(r_ref, r_fast, atol=ATOL, rtol=0)
+        np.testing.assert_array_equal(t_ref, t_fast)
+        assert list(i_ref) == list(i_fast)
+        for key in i_ref:
+            assert_close(i_ref[key], i_fast[key], ATOL, key)
+        assert_tasks_match(ref, fast, atol=ATOL)
+        if step % 7 == 3:  # new episodes in some rows, as the vector env's autoreset does
+            rows = rng.choice(n_envs, size=3, replace=False)
+            new = task_instances(rng, 3, n_obstacles, float(kwargs.get("half_width", 15.0)))
+            ref.load(rows, new)
+            fast.load(rows, new)
+            assert_tasks_match(ref, fast, atol=ATOL)
+        for name in ("q", "centers", "velocities", "positions", "goal_distance", "episode_min_clearance",
+                     "previous_command", "path_length"):
+            setattr(fast, name, getattr(ref, name).copy())
+        fast.control = ControllerOutput(*(x.copy() for x in ref.control))  # type: ignore[union-attr]
+
+
+def test_batched_task_returns_fresh_arrays() -> None:
+    """As the numpy code: a step's info arrays are not aliased to the state, nor reused by the next step."""
+    task = make_task("numba", 3, 1, "residual", ControllerConfig())
+    task.load(slice(None), task_instances(np.random.default_rng(0), 3, 1, 15.0))
+    _, _, info = task.step(np.zeros((3, ARM.n_joints)))
+    snapshot = {k: v.copy() for k, v in info.items()}
+    q_before = task.q
+    task.step(np.ones((3, ARM.n_joints)))
+    for key, value in info.items():
+        np.testing.assert_array_equal(value, snapshot[key], err_msg=key)
+    assert task.q is not q_before
+    assert not np.shares_memory(info["goal_distance"], task.goal_distance)
+    assert not np.shares_memory(info["episode_min_clearance"], task.episode_min_clearance)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Whole episodes through Gymnasium
+# ----------------------------------------------------------------------------------------------------------
+
+
+def run_single_env(backend: str, steps: int, seed: int, **kwargs: object) -> list:
+    with kernels.use_backend(backend):
+        env = gym.make("RedundantAvoid-v0", **kwargs)
+        rng = np.random.default_rng(seed)
+        obs, info = env.reset(seed=seed)
+        records = [("reset", obs, info, None)]
+        for _ in range(steps):
+            clearances = env.unwrapped.task.control.link_clearances[0].copy()
+            action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            records.append(("step", obs, (reward, terminated, truncated, info), clearances))
+            if terminated or truncated:
+                obs, info = env.reset()
+                records.append(("reset", obs, info, None))
+        env.close()
+        return records
+
+
+def assert_info_match(a: dict, b: dict, atol: float, clearances: np.ndarray | None) -> None:
+    assert list(a) == list(b)
+    for key in a:
+        x, y = a[key], b[key]
+        assert type(x) is type(y), key
+        if key == "critical_link" and x != y:
+            # Two links equally close to the critical obstacle (a shared joint): either is the closest.
+            assert clearances is not None and x >= 0 and y >= 0, (x, y)
+            assert np.min(np.abs(clearances[x] - clearances[y])) < 1e-9, (x, y, clearances)
+        elif isinstance(x, (float, np.ndarray)):
+            np.testing.assert_allclose(x, y, atol=atol, rtol=0, err_msg=key)
+        else:
+            assert x == y, key
+
+
+@pytest.mark.parametrize(("kwargs", "exact", "atol"), [
+    ({"action_mode": "joint_velocity"}, True, ATOL),
+    ({"action_mode": "joint_velocity", "n_obstacles": 3, "obstacle_speed_range": (0.3, 0.6)}, True, ATOL),
+    ({"action_mode": "joint_velocity", "scenario": "moving_crossing", "terminate_on_collision": True}, True, ATOL),
+    ({"action_mode": "residual"}, False, ATOL),
+    ({"action_mode": "residual", "n_obstacles": 2, "terminate_on_collision": True}, False, ATOL),
+    ({"action_mode": "residual", "n_obstacles": 0, "residual_scale": 0.2}, False, ATOL),
+    # Undamped pseudo-inverses (damping 0) amplify the ~1e-16 rounding differences of every step in closed loop:
+    # ~1e-9 after 260 steps. The per-step agreement on such states is checked to 1e-9 above.
+    ({"action_mode": "residual", "scenario": "on_path", "controller": ControllerConfig.report(1.5)}, False, 1e-7),
+], ids=["jv", "jv-3-fast", "jv-moving-crossing", "res", "res-2-terminate", "res-no-obstacles", "res-report"])
+def test_single_env_episodes_match_numpy(kwargs: dict, exact: bool, atol: float) -> None:
+    """obs, reward, terminated, truncated and every info entry along ~2 episodes with resets. In joint_velocity
+    mode the state is bit-identical (only the reported controller command carries rounding)."""
+    ref = run_single_env("numpy", 260, 11, **kwargs)
+    fast = run_single_env("numba", 260, 11, **kwargs)
+    assert [r[0] for r in ref] == [r[0] for r in fast]
+    for (kind, obs_a, rest_a, clearances), (_, obs_b, rest_b, _) in zip(ref, fast, strict=True):
+        assert obs_a.dtype == obs_b.dtype == np.float32
+        if exact:
+            np.testing.assert_array_equal(obs_a, obs_b)
+        else:
+            np.testing.assert_allclose(obs_a, obs_b, atol=1e-6, rtol=0)  # float32 of values equal to ~1e-13
+        if kind == "reset":
+            assert_info_match(rest_a, rest_b, 0.0 if exact else atol, None)
+            continue
+        (reward_a, term_a, trunc_a, info_a), (reward_b, term_b, trunc_b, info_b) = rest_a, rest_b
+        assert (term_a, trunc_a) == (term_b, trunc_b)
+        assert reward_a == reward_b if exact else abs(reward_a - reward_b) <= atol
+        assert_info_match(info_a, info_b, atol, clearances)
+
+
+def test_vector_env_episodes_match_numpy() -> None:
+    """Autoreset included (past the 200-step truncation): observations, rewards, flags, infos, final_obs/info."""
+    def run(backend: str) -> list:
+        with kernels.use_backend(backend):
+            env = gym.make_vec("RedundantAvoid-v0", num_envs=5, vectorization_mode="vector_entry_point",
+                               n_obstacles=2, action_mode="joint_velocity")
+            rng = np.random.default_rng(2)
+            records = [env.reset(seed=5)]
+            for _ in range(215):
+                records.append(env.step(rng.uniform(-1, 1, (5, ARM.n_joints)).astype(np.float32)))
+            env.close()
+            return records
+
+    ref, fast = run("numpy"), run("numba")
+    np.testing.assert_array_equal(ref[0][0], fast[0][0])
+    for a, b in zip(ref[1:], fast[1:], strict=True):
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        info_a, info_b = a[4], b[4]
+        assert sorted(info_a) == sorted(info_b)
+        for key in info_a:
+            if key == "final_info":
+                assert sorted(info_a[key]) == sorted(info_b[key])
+                for sub in info_a[key]:
+                    assert_close(info_a[key][sub], info_b[key][sub], ATOL, sub)
+            else:
+                assert_close(info_a[key], info_b[key], ATOL, key)
+    assert any("final_obs" in r[4] for r in ref[1:])
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The switch
+# ----------------------------------------------------------------------------------------------------------
+
+
+def test_backend_switch() -> None:
+    previous = kernels.get_backend()
+    with kernels.use_backend("numpy"):
+        assert kernels.get_backend() == "numpy"
+        with kernels.use_backend("numba"):
+            assert kernels.get_backend() == "numba"
+        assert kernels.get_backend() == "numpy"
+    assert kernels.get_backend() == previous
+    with pytest.raises(ValueError, match="backend"):
+        kernels.set_backend("cuda")
+    task = make_task("numpy", 1, 1, "residual", ControllerConfig())
+    assert not task._use_kernels()
+    task.backend = None
+    with kernels.use_backend("numba"):
+        assert task._use_kernels()
+
+
+@pytest.mark.parametrize(("value", "expected"), [("numpy", "numpy"), ("NUMBA", "numba"), ("", "numba")])
+def test_backend_environment_variable(value: str, expected: str) -> None:
+    env = {**os.environ, "REDUNDANT_AVOID_BACKEND": value}
+    code = "from redundant_avoid_env import kernels; print(kernels.get_backend())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == expected
+
+
+def test_backend_environment_variable_rejects_unknown_names() -> None:
+    env = {**os.environ, "REDUNDANT_AVOID_BACKEND": "fortran"}
+    code = "import redundant_avoid_env.kernels"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode != 0 and "REDUNDANT_AVOID_BACKEND" in out.stderr
