@@ -388,10 +388,12 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             raise gym.error.ResetNeeded("Call reset() before step().")
         action_array = validate_action(action, self.action_space.shape)
         reward, terminated, step_info = self.task.step(action_array[None])
-        self._trail.append(self.task.positions[0, -1].copy())
+        if self.render_mode is not None:
+            self._trail.append(self.task.positions[0, -1].copy())
         if self.render_mode == "human":
             self.render()
-        info = {key: _scalar(value[0]) for key, value in step_info.items()}
+        # Python scalars (``.item()``), arrays copied: the info dict owns its values.
+        info = {key: value[0].item() if value.ndim == 1 else value[0].copy() for key, value in step_info.items()}
         return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
 
     # ------------------------------------------------------------------------------------------------------
@@ -425,22 +427,9 @@ def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.fl
         raise ValueError(f"action must be an array of shape {shape} of numbers, got {action!r}") from None
     if array.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"action must be finite (no NaN or inf), got {array.tolist()}")
     return array
-
-
-def _scalar(value: Any) -> Any:
-    """numpy scalars to Python ones; arrays stay arrays (``controller_action``)."""
-    if isinstance(value, np.ndarray):
-        return value.copy()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    return value
 
 
 def scene_frame(task: BatchedTask, row: int, trail: NDArray[np.float64]) -> Any:

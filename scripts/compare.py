@@ -74,7 +74,7 @@ def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     ax.set_ylabel("% of episodes")
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=max(len(names), 1), frameon=False)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
