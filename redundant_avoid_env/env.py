@@ -21,7 +21,7 @@ from .scenarios import (
     sample_report_instance,
     sample_strict_instance,
 )
-from .task import ACTION_MODES, BatchedTask, RewardWeights, observation_size
+from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, observation_size
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
@@ -73,7 +73,11 @@ class EnvSettings:
         base_keepout: float,
         workspace_half_width: float,
         reward_weights: RewardWeights,
+        residual_gate: str = "none",
     ) -> None:
+        if residual_gate not in RESIDUAL_GATES:
+            raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
+        self.residual_gate = residual_gate
         if scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if action_mode not in ACTION_MODES:
@@ -129,6 +133,7 @@ class EnvSettings:
             workspace_half_width=self.workspace_half_width,
             base_keepout=self.base_keepout,
             max_radius=self.max_radius,
+            residual_gate=self.residual_gate,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
@@ -308,6 +313,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``action_penalty`` | weight of ``mean(a²)`` | 0.01 |
     | ``smoothness_penalty`` | weight of ``mean(Δc²)`` | 0.05 |
     | ``render_mode`` | ``None``, ``"human"`` or ``"rgb_array"`` | ``None`` |
+    | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away) | ``"none"`` |
 
     ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
     ``goal (2,)``, ``centers (K, 2)``, ``velocities (K, 2)``, ``radii (K,)`` to pin them.
@@ -339,12 +345,13 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         action_penalty: float = 0.01,
         smoothness_penalty: float = 0.05,
         render_mode: str | None = None,
+        residual_gate: str = "none",
     ) -> None:
         utils.EzPickle.__init__(
             self, scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range,
             obstacle_radius, goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout,
             workspace_half_width, progress_weight, success_reward, collision_penalty, action_penalty,
-            smoothness_penalty, render_mode,
+            smoothness_penalty, render_mode, residual_gate,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -352,6 +359,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
             goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
             RewardWeights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty),
+            residual_gate,
         )
         self.render_mode = render_mode
         self.task = self.settings.make_task(1)

@@ -20,6 +20,8 @@ from .obstacles import advance_obstacles
 from .scenarios import Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
+#: Residual mode: ``"lambda"`` multiplies the action by the controller's priority weight λ ∈ [0, 1] of the state.
+RESIDUAL_GATES = ("none", "lambda")
 #: Clearances in the observation are clipped to this (world units): beyond it an obstacle is irrelevant.
 CLEARANCE_CLIP = 5.0
 #: Bound of obstacle positions relative to the end-effector, in units of the arm's reach.
@@ -96,6 +98,8 @@ class BatchedTask:
         workspace_half_width: obstacles bounce inside ``[-w, w]²``.
         base_keepout: per-slot keep-out radius around the base for moving obstacles is ``radius + base_keepout``
             (0 disables it).
+        residual_gate: ``"lambda"``: in residual mode the action is first multiplied by the controller's ``λ``
+            (0 away from obstacles), so the agent can only change the command near them; ``"none"``: not gated.
 
     Backend: ``step``, ``_refresh`` and ``observe`` run as compiled kernels (:mod:`.kernels`) when the backend is
     ``"numba"`` -- the process-wide switch (``REDUNDANT_AVOID_BACKEND=numpy|numba``, :func:`.kernels.set_backend`)
@@ -121,7 +125,11 @@ class BatchedTask:
         workspace_half_width: float,
         base_keepout: float,
         max_radius: float,
+        residual_gate: str = "none",
     ) -> None:
+        if residual_gate not in RESIDUAL_GATES:
+            raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
+        self.residual_gate = residual_gate
         self.arm = arm
         self.controller = controller
         self.n_envs = n_envs
@@ -232,6 +240,9 @@ class BatchedTask:
     def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
         assert self.control is not None
+        if self.residual_gate == "lambda" and self.action_mode == "residual":
+            # The residual acts only where the controller's avoiding task does: exactly the controller elsewhere.
+            action = np.clip(action, -1.0, 1.0) * np.clip(self.control.lam, 0.0, 1.0)[:, None]
         if self._use_kernels() and self._kernel_step_ok(action):
             return self._step_kernels(action)
         action = np.clip(action, -1.0, 1.0)

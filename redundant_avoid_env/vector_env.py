@@ -72,6 +72,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         max_episode_steps: int = MAX_EPISODE_STEPS,
         render_mode: str | None = None,
         render_env_indices: Sequence[int] = (0,),
+        residual_gate: str = "none",
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -88,6 +89,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
             scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
             goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
             RewardWeights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty),
+            residual_gate,
         )
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
