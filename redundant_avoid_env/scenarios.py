@@ -26,12 +26,13 @@ Random protocols:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .arm import FloatArray, PlanarArm, clearances_batch, joint_positions_batch
+from .arm import BASE_ANGLE, FloatArray, PlanarArm, clearances_batch, joint_positions_batch
 
 REPORT_Q0_DEGREES = (60.0, 0.0, 0.0, -30.0, 0.0, -30.0)
 REPORT_GOAL = (2.5, -7.5)
@@ -178,6 +179,33 @@ def is_feasible(arm: PlanarArm, instance: Instance, sampling: StrictSampling) ->
     return reachable & start_clear & goal_clear & base_clear
 
 
+def _is_feasible_one(arm: PlanarArm, candidate: Instance, sampling: StrictSampling) -> bool:
+    """:func:`is_feasible` for a batch of one, in plain Python floats: resets sample one candidate at a time, where
+    a dozen numpy calls on 2-element arrays cost ~10x more than the arithmetic. Same tests, same order."""
+    gx, gy = float(candidate.goal[0, 0]), float(candidate.goal[0, 1])
+    goal_norm = math.hypot(gx, gy)
+    if not (arm.inner_reach + sampling.goal_margin <= goal_norm <= arm.reach - sampling.goal_margin):
+        return False
+    centers = candidate.centers[0].tolist()
+    radii = candidate.radii[0].tolist()
+    for (cx, cy), r in zip(centers, radii, strict=True):
+        if math.hypot(cx - gx, cy - gy) - r < sampling.goal_clearance:
+            return False
+        if math.hypot(cx, cy) - r < sampling.base_clearance:
+            return False
+    # Start clearance: every link segment against every obstacle (exact point-segment distance).
+    x, y, angle = 0.0, 0.0, BASE_ANGLE
+    for q, length in zip(candidate.q0[0].tolist(), arm.link_lengths.tolist(), strict=True):
+        angle += q
+        dx, dy = length * math.cos(angle), length * math.sin(angle)
+        for (cx, cy), r in zip(centers, radii, strict=True):
+            t = min(max(((cx - x) * dx + (cy - y) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+            if math.hypot(cx - x - t * dx, cy - y - t * dy) - r < sampling.start_clearance:
+                return False
+        x, y = x + dx, y + dy
+    return True
+
+
 def _draw_candidates(rng: np.random.Generator, n: int, n_joints: int, sampling: StrictSampling) -> Instance:
     c = sampling.coordinate_range
     k = sampling.n_obstacles
@@ -199,7 +227,7 @@ def sample_strict_instance(
     """
     for rejected in range(sampling.max_attempts):
         candidate = _draw_candidates(rng, 1, arm.n_joints, sampling)
-        if is_feasible(arm, candidate, sampling)[0]:
+        if _is_feasible_one(arm, candidate, sampling):
             return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
                             candidate.radii[0], name="random"), rejected
     raise RuntimeError(

@@ -65,12 +65,13 @@ def single_env_case(env_id: str, steps: int, **kwargs: object) -> Callable[[], f
     return run
 
 
-def vector_env_case(num_envs: int, steps: int) -> Callable[[], float]:
+def vector_env_case(num_envs: int, steps: int, action_mode: str = "joint_velocity") -> Callable[[], float]:
     """A timer of ``steps`` batched steps of the vector env: returns env-steps per second.
 
     Reset once; every call goes on stepping. With ``steps`` >= the episode length (200) every window holds each
     sub-env's truncation and autoreset once (more for early terminations): the reset share an RL loop sees."""
-    env = gym.make_vec("RedundantAvoid-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    env = gym.make_vec("RedundantAvoid-v0", num_envs=num_envs, vectorization_mode="vector_entry_point",
+                       action_mode=action_mode)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(steps)]
     env.reset(seed=0)
@@ -108,6 +109,10 @@ def build_cases(steps: int, vector_sizes: list[int], vector_steps: int, evaluati
         cases[f"RedundantAvoid-v0 {mode}"] = ("steps/s", single_env_case("RedundantAvoid-v0", steps, action_mode=mode))
     for n in vector_sizes:
         cases[f"RedundantAvoid-v0 vector N={n}"] = ("env-steps/s", vector_env_case(n, vector_steps))
+    # Residual mode with random residuals: the controller reaches most goals in ~20-40 steps, so resets (the strict
+    # protocol's rejection sampling, in Python per sub-env) weigh far more than with random joint velocities.
+    n = max(vector_sizes)
+    cases[f"RedundantAvoid-v0 vector N={n} residual"] = ("env-steps/s", vector_env_case(n, vector_steps, "residual"))
     if evaluation:
         report = ControllerConfig.report(1.5, trigger_distance=1.2, obstacle_radius=1.0)
         cases["Table-1 eval 5000x200 report controller"] = ("s", evaluation_case(report))

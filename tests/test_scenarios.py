@@ -332,3 +332,18 @@ def test_base_keepout_head_on_reverses_velocity():
     np.testing.assert_allclose(moved[0, 0], [1.7, 0.0], atol=1e-12)
     static, _ = advance_obstacles(np.array([[[0.5, 0.0]]]), np.zeros((1, 1, 2)), radii, 15.0, 2.0)
     np.testing.assert_array_equal(static, [[[0.5, 0.0]]])
+
+
+def test_single_candidate_feasibility_matches_the_batched_check():
+    from redundant_avoid_env.scenarios import _draw_candidates, _is_feasible_one
+
+    rng = np.random.default_rng(5)
+    for k in (1, 3):
+        sampling = StrictSampling(n_obstacles=k)
+        decisions = []
+        for _ in range(3000):
+            candidate = _draw_candidates(rng, 1, 6, sampling)
+            fast = _is_feasible_one(ARM, candidate, sampling)
+            assert fast == bool(is_feasible(ARM, candidate, sampling)[0])
+            decisions.append(fast)
+        assert 0 < sum(decisions) < len(decisions)  # both outcomes were exercised
