@@ -401,7 +401,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if self.render_mode == "human":
             self.render()
         # Python scalars (``.item()``), arrays copied: the info dict owns its values.
-        info = {key: value[0].item() if value.ndim == 1 else value[0].copy() for key, value in step_info.items()}
+        info = {key: value.item() if value.ndim == 1 else value[0].copy() for key, value in step_info.items()}
         return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
 
     # ------------------------------------------------------------------------------------------------------
