@@ -42,8 +42,8 @@ from redundant_avoid_env.task import ACTION_MODES
 ENV_ID = "RedundantAvoid-v0"
 DEFAULT_NAME = "{scenario}_{policy}_ep{episode}"
 #: Env arguments a model's config file may fix (the scenario and render mode always come from the command line).
-MODEL_ENV_KEYS = ("action_mode", "n_obstacles", "residual_scale", "max_joint_speed", "obstacle_speed_range",
-                  "obstacle_radius", "goal_tolerance", "controller")
+MODEL_ENV_KEYS = ("action_mode", "n_obstacles", "residual_scale", "residual_gate", "max_joint_speed",
+                  "obstacle_speed_range", "obstacle_radius", "goal_tolerance", "controller")
 CONFIG_FILES = ("config.json", "args.json")
 GIF_LAST_FRAME_MS = 1500
 
@@ -68,8 +68,11 @@ class PolicySpec:
 
 def read_model_config(model_path: Path) -> dict[str, Any]:
     """The env arguments recorded next to a saved model (``config.json`` or ``args.json``), or ``{}``."""
-    for file_name in CONFIG_FILES:
-        config_path = model_path.parent / file_name
+    from agents.training import find_config
+
+    run_config = find_config(model_path)  # next to the model, or one folder up (checkpoints/, best/)
+    candidates = [model_path.parent / name for name in CONFIG_FILES] + ([run_config] if run_config else [])
+    for config_path in candidates:
         if not config_path.is_file():
             continue
         try:
@@ -137,9 +140,11 @@ def _load_model(spec: PolicySpec, env: gym.Env) -> Act:
             f"{spec.env_kwargs.get('n_obstacles', 1)}); pass the --action-mode the model was trained with or put "
             f"a config.json with its env arguments next to {spec.path.name}"
         )
-    stats_path = spec.path.parent / "vecnormalize.pkl"
+    from agents.training import find_vecnormalize
+
+    stats_path = find_vecnormalize(spec.path)  # vecnormalize.pkl, or a checkpoint's own statistics
     normalizer: VecNormalize | None = None
-    if stats_path.is_file():
+    if stats_path is not None:
         kwargs = spec.env_kwargs
         normalizer = VecNormalize.load(str(stats_path), DummyVecEnv([lambda: gym.make(ENV_ID, **kwargs)]))
         normalizer.training = False
