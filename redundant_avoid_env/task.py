@@ -56,29 +56,6 @@ class RewardWeights:
                 raise ValueError(f"reward weight {name!r} must be a finite number >= 0, got {value!r}")
 
 
-#: Keys of the per-step info arrays, in order (both step paths build them from this one list).
-STEP_INFO_KEYS = (
-    "is_success",
-    "goal_reached",
-    "is_collision",
-    "cost",
-    "n_collisions",
-    "collided",
-    "min_clearance",
-    "episode_min_clearance",
-    "goal_distance",
-    "path_length",
-    "critical_link",
-    "lambda",
-    "controller_action",
-    "reward_progress",
-    "reward_success",
-    "reward_collision",
-    "reward_action",
-    "reward_smoothness",
-)
-
-
 def observation_size(n_joints: int, n_obstacles: int, action_mode: str) -> int:
     return 3 * n_joints + 6 + 6 * n_obstacles + (n_joints if action_mode == "residual" else 0)
 
@@ -306,26 +283,26 @@ class BatchedTask:
         reward = reward_progress + reward_success + reward_collision + reward_action + reward_smoothness
 
         terminated = reached | (self.terminate_on_collision & is_collision)
-        info = dict(zip(STEP_INFO_KEYS, (
-            reached & ~self.collided,
-            reached,
-            is_collision,
-            is_collision.astype(np.float64),
-            self.n_collisions.copy(),
-            self.collided.copy(),
-            clearance,
-            self.episode_min_clearance.copy(),
-            self.goal_distance.copy(),
-            self.path_length.copy(),
-            critical_link,
-            controller_lambda,
-            controller_command,
-            reward_progress,
-            reward_success,
-            reward_collision,
-            reward_action,
-            reward_smoothness,
-        ), strict=True))
+        info = {
+            "is_success": reached & ~self.collided,
+            "goal_reached": reached,
+            "is_collision": is_collision,
+            "cost": is_collision.astype(np.float64),
+            "n_collisions": self.n_collisions.copy(),
+            "collided": self.collided.copy(),
+            "min_clearance": clearance,
+            "episode_min_clearance": self.episode_min_clearance.copy(),
+            "goal_distance": self.goal_distance.copy(),
+            "path_length": self.path_length.copy(),
+            "critical_link": critical_link,
+            "lambda": controller_lambda,
+            "controller_action": controller_command,
+            "reward_progress": reward_progress,
+            "reward_success": reward_success,
+            "reward_collision": reward_collision,
+            "reward_action": reward_action,
+            "reward_smoothness": reward_smoothness,
+        }
         return reward, terminated, info
 
     # ------------------------------------------------------------------------------------------------------
@@ -470,24 +447,24 @@ class BatchedTask:
         self.control = ControllerOutput(joint_velocity, lam, critical_obstacle, critical_link, critical_point,
                                         avoid_direction, link_clearances)
         self.previous_command = command
-        info = dict(zip(STEP_INFO_KEYS, (
-            is_success,
-            reached,
-            is_collision,
-            cost,
-            n_collisions,
-            collided,
-            clearance,
-            episode_min_clearance,
-            goal_distance,
-            path_length,
-            control.critical_link,
-            control.lam,
-            controller_command,
-            reward_progress,
-            reward_success,
-            reward_collision,
-            reward_action,
-            reward_smoothness,
-        ), strict=True))
+        info = {
+            "is_success": is_success,
+            "goal_reached": reached,
+            "is_collision": is_collision,
+            "cost": cost,
+            "n_collisions": n_collisions,
+            "collided": collided,
+            "min_clearance": clearance,
+            "episode_min_clearance": episode_min_clearance,
+            "goal_distance": goal_distance,
+            "path_length": path_length,
+            "critical_link": control.critical_link,
+            "lambda": control.lam,
+            "controller_action": controller_command,
+            "reward_progress": reward_progress,
+            "reward_success": reward_success,
+            "reward_collision": reward_collision,
+            "reward_action": reward_action,
+            "reward_smoothness": reward_smoothness,
+        }
         return reward, terminated, info
