@@ -84,6 +84,7 @@ from redundant_avoid_env.scenarios import (
     REPORT_TRIGGER_DISTANCE,
     Instance,
     StrictSampling,
+    is_feasible,
     sample_report_instances,
     sample_strict_instance,
 )
@@ -251,6 +252,9 @@ def run_baseline(args: argparse.Namespace, arm: PlanarArm) -> Evaluation:
         if args.protocol == "report":
             instances = sample_report_instances(rng, args.episodes, arm.n_joints)
             job = RolloutJob("report", link_lengths, config, instances, frames)
+            # Kept as the report did, but counted: how many the strict protocol would have rejected.
+            infeasible = ~is_feasible(arm, instances, StrictSampling(radius=REPORT_COLLISION_DISTANCE))
+            extra["infeasible_instances"] = int(infeasible.sum())
         else:
             sampling = StrictSampling(speed_range=MOVING_SPEED_RANGE if args.moving else (0.0, 0.0))
             t0 = time.perf_counter()
@@ -442,6 +446,9 @@ def build_outputs(args: argparse.Namespace, evaluation: Evaluation) -> tuple[dic
     if "infeasible_share" in evaluation.extra:
         record["infeasible_share"] = evaluation.extra["infeasible_share"]
         record["rejected_draws"] = evaluation.extra["rejected_draws"]
+    if "infeasible_instances" in evaluation.extra:
+        record["infeasible_instances"] = evaluation.extra["infeasible_instances"]
+        record["infeasible_instance_share"] = evaluation.extra["infeasible_instances"] / summary["episodes"]
     with_report = args.scenario == "random" and args.protocol == "report"
     if with_report:
         record["report_table1"] = {key: {"count": c, "percent": p} for key, (c, p) in REPORT_TABLE1.items()}
@@ -470,6 +477,10 @@ def build_outputs(args: argparse.Namespace, evaluation: Evaluation) -> tuple[dic
         sampling = f" (sampling {record['sampling_seconds']:.2f} s)" if "sampling_seconds" in record else ""
         lines.append(f"Infeasible draws rejected: {rejected} / {rejected + summary['episodes']} "
                      f"= {100 * record['infeasible_share']:.2f} %{sampling}")
+    if "infeasible_instances" in record:
+        lines.append(f"Infeasible instances by the strict criteria (kept, as the report did): "
+                     f"{record['infeasible_instances']} / {summary['episodes']} "
+                     f"= {100 * record['infeasible_instance_share']:.2f} %")
     lines.append(f"Rollout wall time: {evaluation.wall_seconds:.2f} s ({config['workers']} worker"
                  f"{'s' if config['workers'] > 1 else ''})")
     return record, "\n".join(lines)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,6 +73,19 @@ def test_report_protocol(report_run: dict[str, Any]) -> None:
     assert report_run["config"]["controller_config"]["influence_distance"] == pytest.approx(0.2)
     assert report_run["report_table1"]["success"] == {"count": 4004, "percent": 80.08}
     assert "infeasible_share" not in report_run
+    # Nothing is filtered out, but the strict criteria's verdict is counted against the same instances.
+    from redundant_avoid_env.arm import PlanarArm
+    from redundant_avoid_env.scenarios import (
+        REPORT_COLLISION_DISTANCE,
+        StrictSampling,
+        is_feasible,
+        sample_report_instances,
+    )
+
+    instances = sample_report_instances(np.random.default_rng(3), 50)
+    expected = int((~is_feasible(PlanarArm(), instances, StrictSampling(radius=REPORT_COLLISION_DISTANCE))).sum())
+    assert report_run["infeasible_instances"] == expected
+    assert report_run["infeasible_instance_share"] == pytest.approx(expected / 50)
 
 
 def test_same_seed_same_json_and_workers_do_not_matter(tmp_path: Path, report_run: dict[str, Any]) -> None:
