@@ -52,3 +52,11 @@ def advance_obstacles(
             new_velocities = np.where(inside[..., None], reflected, new_velocities)
             moved = np.where(inside[..., None], radial * keepout[..., None], moved)
     return moved, new_velocities
+
+
+def keepout_radii(centers: FloatArray, radii: FloatArray, margin: float) -> FloatArray:
+    """The base keep-out radius of each obstacle, ``min(radius + margin, |centre|)`` (never more than its start
+    distance, so no obstacle jumps at its first step); 0 disables it where ``margin <= 0``."""
+    if margin <= 0:
+        return np.zeros_like(radii)
+    return np.minimum(radii + margin, np.linalg.norm(centers, axis=-1))

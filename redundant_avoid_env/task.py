@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from . import kernels
 from .arm import FloatArray, PlanarArm, joint_positions_batch
 from .controller import ControllerOutput, NullSpaceController
-from .obstacles import advance_obstacles
+from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
@@ -184,10 +184,8 @@ class BatchedTask:
             self.velocities[row, :k] = instance.velocities
             self.radii[row, :k] = instance.radii
             self.active[row, :k] = True
-            # Never larger than the start distance, so that no obstacle jumps at its first step.
-            start_distance = np.linalg.norm(self.centers[row], axis=-1)
-            keepout = np.minimum(self.radii[row] + self.base_keepout, start_distance)
-            self.keepout[row] = np.where(self.active[row] & (self.base_keepout > 0), keepout, 0.0)
+            keepout = keepout_radii(self.centers[row], self.radii[row], self.base_keepout)
+            self.keepout[row] = np.where(self.active[row], keepout, 0.0)
         if use_kernels:
             self._refresh_kernels()
             assert self.control is not None

@@ -76,6 +76,7 @@ from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
 from redundant_avoid_env.evaluation import EpisodeResults, rollout_report, rollout_strict
+from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import (
     NAMED_SCENARIOS,
     RANDOM_FRAMES,
@@ -197,8 +198,8 @@ def stack_instances(instances: Sequence[Instance], name: str) -> Instance:
 
 
 def base_keepout(instance: Instance, margin: float = BASE_KEEPOUT) -> np.ndarray:
-    """The env's keep-out rule per obstacle: ``min(radius + margin, |centre|)``, batched ``(E, K)``."""
-    return np.minimum(instance.radii + margin, np.linalg.norm(instance.centers, axis=-1))
+    """The env's keep-out rule per obstacle (:func:`~redundant_avoid_env.obstacles.keepout_radii`), ``(E, K)``."""
+    return keepout_radii(instance.centers, instance.radii, margin)
 
 
 def sample_strict(rng: np.random.Generator, arm: PlanarArm, sampling: StrictSampling,

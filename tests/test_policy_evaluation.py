@@ -11,6 +11,7 @@ from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.env import EnvSettings
 from redundant_avoid_env.evaluation import rollout_strict
+from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import Instance
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
@@ -41,7 +42,7 @@ def test_residual_zero_policy_matches_the_controller_rollout(speed_range):
     run = run_episodes(_zero_policy, n_episodes=40, seed=3, env_kwargs=env_kwargs, n_envs=8)
     settings = RedundantAvoidVectorEnv(num_envs=1, **env_kwargs).settings
     instances = _episode_set(settings, 3, 40, 8)
-    keepout = np.minimum(instances.radii + settings.base_keepout, np.linalg.norm(instances.centers, axis=-1))
+    keepout = keepout_radii(instances.centers, instances.radii, settings.base_keepout)
     arm = PlanarArm()
     direct = rollout_strict(arm, NullSpaceController(arm, settings.controller_config), instances, frames=200,
                             base_keepout=keepout)
