@@ -251,6 +251,14 @@ def _checked_points_table(n_links: int) -> tuple[NDArray[np.int64], FloatArray]:
     return links.astype(np.int64), s
 
 
+def obstacle_normals(away: FloatArray, gap: FloatArray, direction: FloatArray) -> FloatArray:
+    """Unit vectors from obstacle centres to critical points (``away``, of length ``gap``); where the point sits on
+    the centre the normal is undefined and the link's left normal (of ``direction``) is used, so never NaN."""
+    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1)
+    fallback = fallback / np.linalg.norm(fallback, axis=-1, keepdims=True)
+    return np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
+
+
 def critical_points(
     joint_positions: FloatArray,
     centers: FloatArray,
@@ -284,9 +292,7 @@ def critical_points(
     point = start + s[..., None] * direction
     away = point - centers
     gap = np.sqrt(np.sum(away * away, axis=-1))
-    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1)
-    fallback /= np.linalg.norm(fallback, axis=-1, keepdims=True)
-    normal = np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
+    normal = obstacle_normals(away, gap, direction)
     clearance = np.where(active, gap - radii, np.inf)
     return CriticalPoints(link, s, point, clearance, normal), link_clearances
 
@@ -309,9 +315,7 @@ def critical_points_every_link(
     point = start + s_all[..., None] * direction  # (N, n, K, 2)
     away = point - centers[:, None, :, :]
     gap = np.sqrt(np.sum(away * away, axis=-1))
-    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1)
-    fallback = np.broadcast_to(fallback / np.linalg.norm(fallback, axis=-1, keepdims=True), away.shape)
-    normal = np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
+    normal = obstacle_normals(away, gap, direction)
     link = np.broadcast_to(np.arange(n_links)[None, :, None], (n_batch, n_links, n_obstacles))
     m = n_links * n_obstacles
     crit = CriticalPoints(
