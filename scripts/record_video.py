@@ -127,11 +127,11 @@ def build_policy(spec: PolicySpec, env: gym.Env, seed: int) -> Act:
 
 
 def _load_model(spec: PolicySpec, env: gym.Env) -> Act:
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from agents.training import load_policy
 
     assert spec.path is not None
-    model = PPO.load(str(spec.path), device="cpu")
+    # load_policy finds the VecNormalize statistics (vecnormalize.pkl, or a checkpoint's own) and freezes them.
+    model, normalizer, _ = load_policy(spec.path)
     model_shape = getattr(model.observation_space, "shape", None)
     if model_shape != env.observation_space.shape:
         raise ValueError(
@@ -140,15 +140,6 @@ def _load_model(spec: PolicySpec, env: gym.Env) -> Act:
             f"{spec.env_kwargs.get('n_obstacles', 1)}); pass the --action-mode the model was trained with or put "
             f"a config.json with its env arguments next to {spec.path.name}"
         )
-    from agents.training import find_vecnormalize
-
-    stats_path = find_vecnormalize(spec.path)  # vecnormalize.pkl, or a checkpoint's own statistics
-    normalizer: VecNormalize | None = None
-    if stats_path is not None:
-        kwargs = spec.env_kwargs
-        normalizer = VecNormalize.load(str(stats_path), DummyVecEnv([lambda: gym.make(ENV_ID, **kwargs)]))
-        normalizer.training = False
-        normalizer.norm_reward = False
 
     def act(obs: NDArray[np.float32]) -> Action:
         model_obs = normalizer.normalize_obs(obs) if normalizer is not None else obs
