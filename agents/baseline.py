@@ -88,8 +88,10 @@ class NullSpacePolicy:
         self.n_obstacles: int = settings.n_obstacles
         self.max_joint_speed: float = settings.max_joint_speed
         self.controller = NullSpaceController(settings.arm, settings.controller_config)
-        self.obs_dim: int = observation_size(self.n_joints, self.n_obstacles, self.action_mode)
-        low, high = observation_bounds(self.n_joints, self.n_obstacles, self.action_mode, settings.max_radius)
+        self.obs_dim: int = observation_size(self.n_joints, self.n_obstacles, self.action_mode,
+                                             settings.link_features)
+        low, high = observation_bounds(self.n_joints, self.n_obstacles, self.action_mode, settings.max_radius,
+                                       settings.link_features, settings.arm.reach, settings.max_joint_speed)
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
 

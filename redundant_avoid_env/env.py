@@ -74,10 +74,14 @@ class EnvSettings:
         workspace_half_width: float,
         reward_weights: RewardWeights,
         residual_gate: str = "none",
+        link_features: bool = False,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
         self.residual_gate = residual_gate
+        if not isinstance(link_features, (bool, np.bool_)):
+            raise ValueError(f"link_features must be a bool, got {link_features!r}")
+        self.link_features = bool(link_features)
         if scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if action_mode not in ACTION_MODES:
@@ -134,6 +138,7 @@ class EnvSettings:
             base_keepout=self.base_keepout,
             max_radius=self.max_radius,
             residual_gate=self.residual_gate,
+            link_features=self.link_features,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
@@ -253,12 +258,15 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``+5`` | obstacle ``k`` present (1) or padding (0) | {0, 1} |
     | next ``n`` | each link's clearance to the nearest obstacle, clipped | [-r_max, 5] |
     | next ``n`` (residual only) | controller command, normalized | [-1, 1] |
+    | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the obstacle's approach speed along the normal, the clearance one step ahead under the controller's command (see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
 
     ## Rewards
 
     ``progress · Δ(goal distance) + success · [reached] − collision · [in collision] − action · mean(a²)
-    − smoothness · mean(Δc²)``, with ``c`` the normalized joint-velocity command. Each term is in ``info`` as
-    ``reward_progress``, ``reward_success``, ``reward_collision``, ``reward_action``, ``reward_smoothness``.
+    − smoothness · mean(Δc²) − proximity · Σ_links max(0, 1 − d_link / 0.2)``, with ``c`` the normalized
+    joint-velocity command and ``d_link`` each link's clearance (the last term, off by default, is a dense cost of
+    near misses). Each term is in ``info`` as ``reward_progress``, ``reward_success``, ``reward_collision``,
+    ``reward_action``, ``reward_smoothness``, ``reward_proximity``.
 
     ## Starting state
 
@@ -314,6 +322,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``smoothness_penalty`` | weight of ``mean(Δc²)`` | 0.05 |
     | ``render_mode`` | ``None``, ``"human"`` or ``"rgb_array"`` | ``None`` |
     | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away) | ``"none"`` |
+    | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
+    | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
 
     ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
     ``goal (2,)``, ``centers (K, 2)``, ``velocities (K, 2)``, ``radii (K,)`` to pin them.
@@ -346,27 +356,30 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         smoothness_penalty: float = 0.05,
         render_mode: str | None = None,
         residual_gate: str = "none",
+        proximity_penalty: float = 0.0,
+        link_features: bool = False,
     ) -> None:
         utils.EzPickle.__init__(
             self, scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range,
             obstacle_radius, goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout,
             workspace_half_width, progress_weight, success_reward, collision_penalty, action_penalty,
-            smoothness_penalty, render_mode, residual_gate,
+            smoothness_penalty, render_mode, residual_gate, proximity_penalty, link_features,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.settings = EnvSettings(
             scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
             goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
-            RewardWeights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty),
-            residual_gate,
+            reward_weights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty,
+                           proximity_penalty),
+            residual_gate, link_features,
         )
         self.render_mode = render_mode
         self.task = self.settings.make_task(1)
         n = self.settings.arm.n_joints
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
-        assert low.shape == (observation_size(n, self.settings.n_obstacles, action_mode),)
+        assert low.shape == (observation_size(n, self.settings.n_obstacles, action_mode, self.settings.link_features),)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: Any = None
         self._trail: list[NDArray[np.float64]] = []
@@ -425,6 +438,20 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def reward_weights(progress_weight: float, success_reward: float, collision_penalty: float, action_penalty: float,
+                   smoothness_penalty: float, proximity_penalty: float) -> RewardWeights:
+    """The env's reward arguments as :class:`RewardWeights`, with the errors named after the arguments."""
+    values = {"progress_weight": progress_weight, "success_reward": success_reward,
+              "collision_penalty": collision_penalty, "action_penalty": action_penalty,
+              "smoothness_penalty": smoothness_penalty, "proximity_penalty": proximity_penalty}
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not (
+            np.isfinite(value) and value >= 0
+        ):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return RewardWeights(*(float(v) for v in values.values()))
 
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import kernels
-from .arm import FloatArray, PlanarArm, joint_positions_batch
+from .arm import FloatArray, PlanarArm, joint_positions_batch, segment_closest_points
 from .controller import ControllerOutput, NullSpaceController
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
@@ -28,6 +28,9 @@ CLEARANCE_CLIP = 5.0
 RELATIVE_POSITION_BOUND = 4.0
 #: Bound of obstacle velocity components (world units per step) in the observation.
 VELOCITY_BOUND = 1.0
+#: Clearance (world units) below which the ``proximity`` reward term starts to penalize a link: half the
+#: controller's default safety distance, i.e. closer than the controller itself lets a link come.
+PROXIMITY_MARGIN = 0.2
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class RewardWeights:
     | ``collision`` | ``−w`` on every step the arm intersects an obstacle | 2.0 |
     | ``action`` | ``−w · mean(a²)`` of the (normalized) action | 0.01 |
     | ``smoothness`` | ``−w · mean((ċ_t − ċ_{t−1})²)`` of the normalized joint-velocity command | 0.05 |
+    | ``proximity`` | ``−w · Σ_links max(0, 1 − clearance / PROXIMITY_MARGIN)`` (dense near-miss cost) | 0.0 |
     """
 
     progress: float = 1.0
@@ -48,20 +52,23 @@ class RewardWeights:
     collision: float = 2.0
     action: float = 0.01
     smoothness: float = 0.05
+    proximity: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("progress", "success", "collision", "action", "smoothness"):
+        for name in ("progress", "success", "collision", "action", "smoothness", "proximity"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"reward weight {name!r} must be a finite number >= 0, got {value!r}")
 
 
-def observation_size(n_joints: int, n_obstacles: int, action_mode: str) -> int:
-    return 3 * n_joints + 6 + 6 * n_obstacles + (n_joints if action_mode == "residual" else 0)
+def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_features: bool = False) -> int:
+    size = 3 * n_joints + 6 + 6 * n_obstacles + (n_joints if action_mode == "residual" else 0)
+    return size + (n_joints * (n_joints + 2) if link_features else 0)
 
 
-def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_radius: float) -> tuple[FloatArray,
-                                                                                                      FloatArray]:
+def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_radius: float,
+                       link_features: bool = False, reach: float = 12.0, max_joint_speed: float = 0.2,
+                       ) -> tuple[FloatArray, FloatArray]:
     """Finite ``(low, high)`` of the observation; the layout is documented in the env's docstring."""
     parts_low = [np.full(2 * n_joints, -1.0), np.full(4, -1.0), np.full(2, -2.0)]
     parts_high = [np.full(2 * n_joints, 1.0), np.full(4, 1.0), np.full(2, 2.0)]
@@ -73,7 +80,75 @@ def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_ra
     if action_mode == "residual":
         parts_low.append(np.full(n_joints, -1.0))
         parts_high.append(np.full(n_joints, 1.0))
+    if link_features:
+        # Per link: clearance gradient (n), approach speed, clearance one step ahead; see link_geometry_features.
+        gradient_bound = reach * max_joint_speed  # |∂d/∂c_j| <= distance to joint j (<= reach) x joint speed
+        low = np.concatenate((np.full(n_joints, -gradient_bound), [-2.0 * VELOCITY_BOUND, -max_radius - 1.0]))
+        high = np.concatenate((np.full(n_joints, gradient_bound), [2.0 * VELOCITY_BOUND, CLEARANCE_CLIP]))
+        parts_low.append(np.tile(low, n_joints))
+        parts_high.append(np.tile(high, n_joints))
     return np.concatenate(parts_low), np.concatenate(parts_high)
+
+
+def link_geometry_features(
+    positions: FloatArray,
+    centers: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    active: NDArray[np.bool_],
+    link_lengths: FloatArray,
+    q: FloatArray,
+    command: FloatArray,
+    max_joint_speed: float,
+) -> FloatArray:
+    """``(N, n, n + 2)``: for each link and its nearest active obstacle, what a residual needs to keep it clear.
+
+    Per link ``i``: ``∂d_i/∂c`` (``n``), the change of its clearance per unit of normalized command on each joint
+    (``max_joint_speed · n̂ᵀ J_p``, ``J_p`` the Jacobian of the link's closest point; exact to first order because
+    the closest point slides along the link); the obstacle's approach speed along the normal (``−n̂ · v``, > 0
+    when closing in); and the clearance one step ahead if ``command`` (the controller's) is applied and the
+    obstacle keeps its velocity (exact, not linearized: a fast swing is what it must reveal). Links whose
+    clearance is ``>= CLEARANCE_CLIP`` (or with no obstacle) get zeros and ``CLEARANCE_CLIP``.
+    """
+    n_batch, n_points, _ = positions.shape
+    n = n_points - 1
+    features = np.zeros((n_batch, n, n + 2))
+    features[..., -1] = CLEARANCE_CLIP
+    if centers.shape[1] == 0:
+        return features
+    s_all, distance_all = segment_closest_points(positions, centers)  # (N, n, K)
+    clearance_all = np.where(active[:, None, :], distance_all - radii[:, None, :], np.inf)
+    nearest = np.argmin(clearance_all, axis=2)  # (N, n)
+    clearance = np.take_along_axis(clearance_all, nearest[..., None], axis=2)[..., 0]
+    s = np.take_along_axis(s_all, nearest[..., None], axis=2)[..., 0]
+    center = np.take_along_axis(centers, nearest[..., None], axis=1)  # (N, n, 2)
+    velocity = np.take_along_axis(velocities, nearest[..., None], axis=1)
+    start = positions[:, :-1]
+    direction = positions[:, 1:] - start
+    point = start + s[..., None] * direction
+    away = point - center
+    gap = np.sqrt(np.sum(away * away, axis=-1))
+    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1) / link_lengths[None, :, None]
+    normal = np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
+    # Column j of J_p is perp(p − joint_j) for j <= i, so n̂ᵀ J_p[:, j] = cross(p − joint_j, n̂).
+    lever = point[:, :, None, :] - positions[:, None, :n, :]  # (N, i, j, 2)
+    cross = lever[..., 0] * normal[:, :, None, 1] - lever[..., 1] * normal[:, :, None, 0]
+    gradient = np.where(np.tri(n, dtype=bool)[None], cross, 0.0) * max_joint_speed
+    approach = -np.sum(normal * velocity, axis=-1)
+    next_positions = joint_positions_batch(q + max_joint_speed * command, link_lengths)
+    _, next_distance = segment_closest_points(next_positions, centers + velocities)
+    next_clearance = np.where(active[:, None, :], next_distance - radii[:, None, :], np.inf)
+    ahead = np.take_along_axis(next_clearance, nearest[..., None], axis=2)[..., 0]
+    near = clearance < CLEARANCE_CLIP
+    features[..., :n] = np.where(near[..., None], gradient, 0.0)
+    features[..., n] = np.where(near, approach, 0.0)
+    features[..., n + 1] = np.where(near, np.minimum(ahead, CLEARANCE_CLIP), CLEARANCE_CLIP)
+    return features
+
+
+def proximity_cost(link_clearances: FloatArray) -> FloatArray:
+    """``(N,)`` ``Σ_links max(0, 1 − clearance / PROXIMITY_MARGIN)``: 0 beyond the margin, 1 per link touching."""
+    return np.sum(np.maximum(0.0, 1.0 - link_clearances / PROXIMITY_MARGIN), axis=-1)
 
 
 def wrap_angle(q: FloatArray) -> FloatArray:
@@ -100,6 +175,7 @@ class BatchedTask:
             (0 disables it).
         residual_gate: ``"lambda"``: in residual mode the action is first multiplied by the controller's ``λ``
             (0 away from obstacles), so the agent can only change the command near them; ``"none"``: not gated.
+        link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation.
 
     Backend: ``step``, ``_refresh`` and ``observe`` run as compiled kernels (:mod:`.kernels`) when the backend is
     ``"numba"`` -- the process-wide switch (``REDUNDANT_AVOID_BACKEND=numpy|numba``, :func:`.kernels.set_backend`)
@@ -126,10 +202,12 @@ class BatchedTask:
         base_keepout: float,
         max_radius: float,
         residual_gate: str = "none",
+        link_features: bool = False,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
         self.residual_gate = residual_gate
+        self.link_features = bool(link_features)
         self.arm = arm
         self.controller = controller
         self.n_envs = n_envs
@@ -143,7 +221,9 @@ class BatchedTask:
         self.workspace_half_width = workspace_half_width
         self.base_keepout = base_keepout
         self.max_radius = max_radius
-        self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, action_mode, max_radius)
+        self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, action_mode, max_radius,
+                                                         self.link_features, arm.reach, max_joint_speed)
+        self._base_obs_size = observation_size(arm.n_joints, n_obstacles, action_mode)
 
         n, k = n_envs, n_obstacles
         self.q = np.zeros((n, arm.n_joints))
@@ -242,7 +322,19 @@ class BatchedTask:
             # The residual acts only where the controller's avoiding task does: exactly the controller elsewhere.
             action = np.clip(action, -1.0, 1.0) * np.clip(self.control.lam, 0.0, 1.0)[:, None]
         if self._use_kernels() and self._kernel_step_ok(action):
-            return self._step_kernels(action)
+            reward, terminated, info = self._step_kernels(action)
+        else:
+            reward, terminated, info = self._step_numpy(action)
+        # Not in the kernels: a dense term on the new state's clearances, the same for both backends.
+        if self.weights.proximity:
+            reward_proximity = -self.weights.proximity * proximity_cost(self.link_clearances)
+            reward = reward + reward_proximity
+        else:
+            reward_proximity = np.zeros(self.n_envs)
+        info["reward_proximity"] = reward_proximity
+        return reward, terminated, info
+
+    def _step_numpy(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         action = np.clip(action, -1.0, 1.0)
         controller_command = self.controller_command()
         controller_lambda = self.control.lam
@@ -306,14 +398,20 @@ class BatchedTask:
     # ------------------------------------------------------------------------------------------------------
     def observe(self) -> NDArray[np.float32]:
         """``(N, obs_dim)`` float32 observation of the present state, clipped into its finite bounds."""
+        base = self._base_obs_size
         if self.control is not None and self._use_kernels():
-            out = np.empty((self.n_envs, self.obs_low.shape[0]), dtype=np.float32)
+            out = np.empty((self.n_envs, base), dtype=np.float32)
             kernels.task_observe(
                 self.q, self.positions, self.goal, self.centers, self.velocities, self.radii, self.active,
                 self.control.link_clearances, self.control.joint_velocity, float(self.max_joint_speed),
-                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self.obs_low, self.obs_high, out,
+                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self.obs_low[:base],
+                self.obs_high[:base], out,
             )
-            return out
+            if not self.link_features:
+                return out
+            extra = self._link_features().reshape(self.n_envs, -1)
+            extra = np.clip(extra, self.obs_low[base:], self.obs_high[base:]).astype(np.float32)
+            return np.concatenate((out, extra), axis=1)
         reach = self.arm.reach
         ee = self.positions[:, -1]
         parts = [np.cos(self.q), np.sin(self.q), ee / reach, self.goal / reach, (self.goal - ee) / reach]
@@ -333,8 +431,16 @@ class BatchedTask:
         parts.append(np.minimum(self.link_clearances, CLEARANCE_CLIP))
         if self.action_mode == "residual":
             parts.append(self.controller_command())
+        if self.link_features:
+            parts.append(self._link_features().reshape(self.n_envs, -1))
         observation = np.concatenate(parts, axis=-1)
         return np.clip(observation, self.obs_low, self.obs_high).astype(np.float32)
+
+    def _link_features(self) -> FloatArray:
+        return link_geometry_features(
+            self.positions, self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.active,
+            self.arm.link_lengths, self.q, self.controller_command(), float(self.max_joint_speed),
+        )
 
     # ------------------------------------------------------------------------------------------------------
     # The numba backend: the same numbers as the numpy code above, one compiled pass over the batch.

@@ -24,8 +24,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
 from .controller import ControllerConfig
-from .env import DEFAULT_SPEED_RANGE, EnvSettings, scene_frame, validate_action
-from .task import RewardWeights
+from .env import DEFAULT_SPEED_RANGE, EnvSettings, reward_weights, scene_frame, validate_action
 
 #: Same as the registration's ``max_episode_steps``.
 MAX_EPISODE_STEPS = 200
@@ -73,6 +72,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         render_mode: str | None = None,
         render_env_indices: Sequence[int] = (0,),
         residual_gate: str = "none",
+        proximity_penalty: float = 0.0,
+        link_features: bool = False,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -88,8 +89,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self.settings = EnvSettings(
             scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
             goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
-            RewardWeights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty),
-            residual_gate,
+            reward_weights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty,
+                           proximity_penalty),
+            residual_gate, link_features,
         )
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
