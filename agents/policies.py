@@ -17,7 +17,7 @@ from agents.evaluation import PredictFn
 
 #: Env arguments that belong to the policy (a model only works with the ones it was trained with).
 POLICY_ENV_KEYS = ("action_mode", "residual_scale", "residual_gate", "controller", "max_joint_speed", "link_lengths",
-                   "n_obstacles")
+                   "n_obstacles", "link_features")
 
 
 @dataclass

@@ -258,7 +258,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``+5`` | obstacle ``k`` present (1) or padding (0) | {0, 1} |
     | next ``n`` | each link's clearance to the nearest obstacle, clipped | [-r_max, 5] |
     | next ``n`` (residual only) | controller command, normalized | [-1, 1] |
-    | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the obstacle's approach speed along the normal, the clearance one step ahead under the controller's command (see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
+    | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the clearance's rate of change from the obstacle's motion (< 0: closing in), the clearance one step ahead under the controller's command (see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
 
     ## Rewards
 
@@ -321,7 +321,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``action_penalty`` | weight of ``mean(a²)`` | 0.01 |
     | ``smoothness_penalty`` | weight of ``mean(Δc²)`` | 0.05 |
     | ``render_mode`` | ``None``, ``"human"`` or ``"rgb_array"`` | ``None`` |
-    | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away) | ``"none"`` |
+    | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away); ``"look_ahead"``: by a gate open only where the controller's next step would bring a link within 0.2–0.6 of an obstacle | ``"none"`` |
     | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
     | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
 

@@ -15,13 +15,17 @@ from numpy.typing import NDArray
 
 from . import kernels
 from .arm import FloatArray, PlanarArm, joint_positions_batch, segment_closest_points
-from .controller import ControllerOutput, NullSpaceController
+from .controller import ControllerOutput, NullSpaceController, smooth_lambda
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
-#: Residual mode: ``"lambda"`` multiplies the action by the controller's priority weight λ ∈ [0, 1] of the state.
-RESIDUAL_GATES = ("none", "lambda")
+#: Residual mode: ``"lambda"`` multiplies the action by the controller's priority weight λ ∈ [0, 1] of the state;
+#: ``"look_ahead"`` by a weight that is 1 where the controller's own next step would bring a link within
+#: ``LOOK_AHEAD_GATE[0]`` of an obstacle and 0 where it keeps every link beyond ``LOOK_AHEAD_GATE[1]``.
+RESIDUAL_GATES = ("none", "lambda", "look_ahead")
+#: Clearances (world units) of the ``look_ahead`` gate's half-cosine ramp: fully open at or below the first.
+LOOK_AHEAD_GATE = (0.2, 0.6)
 #: Clearances in the observation are clipped to this (world units): beyond it an obstacle is irrelevant.
 CLEARANCE_CLIP = 5.0
 #: Bound of obstacle positions relative to the end-effector, in units of the arm's reach.
@@ -81,7 +85,7 @@ def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_ra
         parts_low.append(np.full(n_joints, -1.0))
         parts_high.append(np.full(n_joints, 1.0))
     if link_features:
-        # Per link: clearance gradient (n), approach speed, clearance one step ahead; see link_geometry_features.
+        # Per link: clearance gradient (n), clearance rate from the obstacle's motion, clearance one step ahead.
         gradient_bound = reach * max_joint_speed  # |∂d/∂c_j| <= distance to joint j (<= reach) x joint speed
         low = np.concatenate((np.full(n_joints, -gradient_bound), [-2.0 * VELOCITY_BOUND, -max_radius - 1.0]))
         high = np.concatenate((np.full(n_joints, gradient_bound), [2.0 * VELOCITY_BOUND, CLEARANCE_CLIP]))
@@ -105,8 +109,8 @@ def link_geometry_features(
 
     Per link ``i``: ``∂d_i/∂c`` (``n``), the change of its clearance per unit of normalized command on each joint
     (``max_joint_speed · n̂ᵀ J_p``, ``J_p`` the Jacobian of the link's closest point; exact to first order because
-    the closest point slides along the link); the obstacle's approach speed along the normal (``−n̂ · v``, > 0
-    when closing in); and the clearance one step ahead if ``command`` (the controller's) is applied and the
+    the closest point slides along the link); the rate of change of its clearance from the obstacle's own motion
+    (``−n̂ · v`` per step, ``n̂`` from the obstacle to the link, so < 0 when closing in); and the clearance one step ahead if ``command`` (the controller's) is applied and the
     obstacle keeps its velocity (exact, not linearized: a fast swing is what it must reveal). Links whose
     clearance is ``>= CLEARANCE_CLIP`` (or with no obstacle) get zeros and ``CLEARANCE_CLIP``.
     """
@@ -134,14 +138,14 @@ def link_geometry_features(
     lever = point[:, :, None, :] - positions[:, None, :n, :]  # (N, i, j, 2)
     cross = lever[..., 0] * normal[:, :, None, 1] - lever[..., 1] * normal[:, :, None, 0]
     gradient = np.where(np.tri(n, dtype=bool)[None], cross, 0.0) * max_joint_speed
-    approach = -np.sum(normal * velocity, axis=-1)
+    drift = -np.sum(normal * velocity, axis=-1)
     next_positions = joint_positions_batch(q + max_joint_speed * command, link_lengths)
     _, next_distance = segment_closest_points(next_positions, centers + velocities)
     next_clearance = np.where(active[:, None, :], next_distance - radii[:, None, :], np.inf)
     ahead = np.take_along_axis(next_clearance, nearest[..., None], axis=2)[..., 0]
     near = clearance < CLEARANCE_CLIP
     features[..., :n] = np.where(near[..., None], gradient, 0.0)
-    features[..., n] = np.where(near, approach, 0.0)
+    features[..., n] = np.where(near, drift, 0.0)
     features[..., n + 1] = np.where(near, np.minimum(ahead, CLEARANCE_CLIP), CLEARANCE_CLIP)
     return features
 
@@ -174,7 +178,9 @@ class BatchedTask:
         base_keepout: per-slot keep-out radius around the base for moving obstacles is ``radius + base_keepout``
             (0 disables it).
         residual_gate: ``"lambda"``: in residual mode the action is first multiplied by the controller's ``λ``
-            (0 away from obstacles), so the agent can only change the command near them; ``"none"``: not gated.
+            (0 away from obstacles), so the agent can only change the command near them; ``"look_ahead"``: by
+            the gate of :meth:`look_ahead_clearance` (open only where the controller's next step comes close to
+            an obstacle); ``"none"``: not gated.
         link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation.
 
     Backend: ``step``, ``_refresh`` and ``observe`` run as compiled kernels (:mod:`.kernels`) when the backend is
@@ -318,9 +324,9 @@ class BatchedTask:
     def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
         assert self.control is not None
-        if self.residual_gate == "lambda" and self.action_mode == "residual":
-            # The residual acts only where the controller's avoiding task does: exactly the controller elsewhere.
-            action = np.clip(action, -1.0, 1.0) * np.clip(self.control.lam, 0.0, 1.0)[:, None]
+        if self.residual_gate != "none" and self.action_mode == "residual":
+            # The residual acts only where the gate opens: exactly the controller elsewhere.
+            action = np.clip(action, -1.0, 1.0) * self.residual_gate_weight()[:, None]
         if self._use_kernels() and self._kernel_step_ok(action):
             reward, terminated, info = self._step_kernels(action)
         else:
@@ -435,6 +441,26 @@ class BatchedTask:
             parts.append(self._link_features().reshape(self.n_envs, -1))
         observation = np.concatenate(parts, axis=-1)
         return np.clip(observation, self.obs_low, self.obs_high).astype(np.float32)
+
+    def look_ahead_clearance(self) -> FloatArray:
+        """``(N,)`` smallest link clearance after one step of the controller's own command, obstacles moving on
+        (bounces ignored); ``+inf`` without obstacles."""
+        next_positions = joint_positions_batch(self.q + self.max_joint_speed * self.controller_command(),
+                                               self.arm.link_lengths)
+        if self.n_obstacles == 0:
+            return np.full(self.n_envs, np.inf)
+        _, distance = segment_closest_points(next_positions, self.centers + self.velocities)
+        clearance = np.where(self.active[:, None, :], distance - self.radii[:, None, :], np.inf)
+        return np.min(clearance, axis=(1, 2))
+
+    def residual_gate_weight(self) -> FloatArray:
+        """``(N,)`` factor in [0, 1] of the residual action under ``residual_gate`` (1 for ``"none"``)."""
+        assert self.control is not None
+        if self.residual_gate == "lambda":
+            return np.clip(self.control.lam, 0.0, 1.0)
+        if self.residual_gate == "look_ahead":
+            return smooth_lambda(self.look_ahead_clearance(), *LOOK_AHEAD_GATE)
+        return np.ones(self.n_envs)
 
     def _link_features(self) -> FloatArray:
         return link_geometry_features(

@@ -42,7 +42,7 @@ from redundant_avoid_env.task import ACTION_MODES
 ENV_ID = "RedundantAvoid-v0"
 DEFAULT_NAME = "{scenario}_{policy}_ep{episode}"
 #: Env arguments a model's config file may fix (the scenario and render mode always come from the command line).
-MODEL_ENV_KEYS = ("action_mode", "n_obstacles", "residual_scale", "residual_gate", "max_joint_speed",
+MODEL_ENV_KEYS = ("action_mode", "n_obstacles", "residual_scale", "residual_gate", "link_features", "max_joint_speed",
                   "obstacle_speed_range", "obstacle_radius", "goal_tolerance", "controller")
 CONFIG_FILES = ("config.json", "args.json")
 GIF_LAST_FRAME_MS = 1500

@@ -81,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"episodes per evaluation (default {DEFAULT_EVAL_EPISODES})")
     parser.add_argument("--eval-envs", type=int, default=None,
                         help="sub-envs of the eval env (default min(10, eval episodes)); fixes the eval episode set")
+    parser.add_argument("--eval-env", action="append", default=[], metavar="NAME=VALUE",
+                        help="evaluate on other episodes than the training ones: an env argument of the eval env "
+                             "(YAML value), e.g. obstacle_speed_range=[0.05,0.2]; not one the policy depends on")
     parser.add_argument("--eval-seed", type=int, default=None,
                         help=f"seed of the eval env, re-applied at each evaluation (default seed+{EVAL_SEED_OFFSET})")
     parser.add_argument("--no-eval-at-start", dest="eval_at_start", action="store_false",
@@ -94,6 +97,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plot", type=Path, default=None, metavar="RUN_DIR",
                         help="only draw RUN_DIR/learning_curve.png from its learning_curve.csv, then exit")
     return parser
+
+
+def parse_eval_env(parser: argparse.ArgumentParser, items: Sequence[str]) -> dict[str, Any]:
+    """``--eval-env NAME=VALUE`` items as env arguments; the policy's own arguments (observation and action
+    layout) cannot differ between training and evaluation."""
+    import yaml
+
+    from agents.policies import POLICY_ENV_KEYS
+
+    changes: dict[str, Any] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            parser.error(f"--eval-env takes NAME=VALUE, got {item!r}")
+        if name in POLICY_ENV_KEYS or name == "scenario":
+            parser.error(f"--eval-env {name}: the eval env must keep the policy's {name} (choose another argument)")
+        changes[name] = yaml.safe_load(value)
+    return changes
 
 
 def versions() -> dict[str, str]:
@@ -191,6 +212,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             parser.error(f"env_kwargs.{name}={env_kwargs[name]!r} conflicts with --{name.replace('_', '-')} {value}")
     env_kwargs = {"action_mode": action_mode, "scenario": args.scenario, **env_kwargs}
     normalize = hp["normalize"]
+    eval_env_kwargs = {**env_kwargs, **parse_eval_env(parser, args.eval_env)}
     eval_seed = args.eval_seed if args.eval_seed is not None else args.seed + EVAL_SEED_OFFSET
     eval_envs = args.eval_envs if args.eval_envs is not None else max(1, min(10, args.eval_episodes))
 
@@ -225,7 +247,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         if wanted != model.policy_kwargs:
             print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
                   file=sys.stderr)
-    eval_env = make_eval_env(env_kwargs, eval_envs, eval_seed, normalize)
+    eval_env = make_eval_env(eval_env_kwargs, eval_envs, eval_seed, normalize)
     start_timesteps = int(model.num_timesteps)
     remaining = total_timesteps - start_timesteps
     if remaining <= 0:
@@ -261,6 +283,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "eval_seed": eval_seed,
         "n_envs": n_envs,
         "eval": {"freq": args.eval_freq, "episodes": args.eval_episodes, "n_envs": eval_envs,
+                 "env_kwargs": eval_env_kwargs,
                  "deterministic": True, "at_start": args.eval_at_start},
         "checkpoint_freq": args.checkpoint_freq,
         "torch_threads": max(1, args.torch_threads),

@@ -64,8 +64,10 @@ INFO_TYPES: dict[str, type] = {
     "reward_collision": float,
     "reward_action": float,
     "reward_smoothness": float,
+    "reward_proximity": float,
 }
-REWARD_TERMS = ("reward_progress", "reward_success", "reward_collision", "reward_action", "reward_smoothness")
+REWARD_TERMS = ("reward_progress", "reward_success", "reward_collision", "reward_action", "reward_smoothness",
+                "reward_proximity")
 
 
 @pytest.fixture(autouse=True)
@@ -650,6 +652,7 @@ def check_info_episode(transitions: list[tuple], goal_tolerance: float = 0.1) ->
         assert info["is_collision"] == (info["min_clearance"] < 0)
         assert info["reward_collision"] == (-2.0 if info["is_collision"] else 0.0)
         assert info["reward_action"] <= 0.0 and info["reward_smoothness"] <= 0.0
+        assert info["reward_proximity"] == 0.0  # proximity_penalty is off by default
         if t == 1:
             assert info["reward_smoothness"] == 0.0
         assert info["goal_reached"] == (info["goal_distance"] < goal_tolerance)

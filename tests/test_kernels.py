@@ -383,10 +383,12 @@ def assert_info_match(a: dict, b: dict, atol: float, clearances: np.ndarray | No
     ({"action_mode": "residual"}, False, ATOL),
     ({"action_mode": "residual", "n_obstacles": 2, "terminate_on_collision": True}, False, ATOL),
     ({"action_mode": "residual", "n_obstacles": 0, "residual_scale": 0.2}, False, ATOL),
+    ({"action_mode": "residual", "n_obstacles": 2, "link_features": True, "proximity_penalty": 1.0}, False, ATOL),
     # Undamped pseudo-inverses (damping 0) amplify the ~1e-16 rounding differences of every step in closed loop:
     # ~1e-9 after 260 steps. The per-step agreement on such states is checked to 1e-9 above.
     ({"action_mode": "residual", "scenario": "on_path", "controller": ControllerConfig.report(1.5)}, False, 1e-7),
-], ids=["jv", "jv-3-fast", "jv-moving-crossing", "res", "res-2-terminate", "res-no-obstacles", "res-report"])
+], ids=["jv", "jv-3-fast", "jv-moving-crossing", "res", "res-2-terminate", "res-no-obstacles", "res-link-features",
+        "res-report"])
 def test_single_env_episodes_match_numpy(kwargs: dict, exact: bool, atol: float) -> None:
     """obs, reward, terminated, truncated and every info entry along ~2 episodes with resets. In joint_velocity
     mode the state is bit-identical (only the reported controller command carries rounding)."""

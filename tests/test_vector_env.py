@@ -15,7 +15,7 @@ N_ENVS = 4
 STEPS = 400
 INFO_KEYS = ("is_success", "goal_reached", "is_collision", "cost", "n_collisions", "collided", "min_clearance",
              "episode_min_clearance", "goal_distance", "path_length", "critical_link", "lambda", "reward_progress",
-             "reward_success", "reward_collision", "reward_action", "reward_smoothness")
+             "reward_success", "reward_collision", "reward_action", "reward_smoothness", "reward_proximity")
 
 
 def _make_vec(**kwargs):
