@@ -74,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true",
                         help="allow training into an --out that already holds a run (without --resume)")
     parser.add_argument("--resume", type=Path, default=None, metavar="MODEL.zip",
-                        help="continue training this model (a checkpoint or model.zip), with its VecNormalize stats")
+                        help="continue training this model (a checkpoint or model.zip), with its VecNormalize stats "
+                             "and the first run's --hp / --eval-env (given ones override them)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -191,6 +192,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         if not args.resume.is_file():
             parser.error(f"--resume: no model file at {args.resume}")
         previous = resume_config(args.resume)
+        if previous.get("argv"):
+            # The resumed run keeps the first run's overrides; those given now come later and win.
+            first = parser.parse_args(list(previous["argv"][1:]))
+            args.hp = [*first.hp, *args.hp]
+            args.eval_env = args.eval_env or first.eval_env
     action_mode = args.action_mode or previous.get("action_mode")
     if action_mode is None:
         parser.error("--action-mode is required")

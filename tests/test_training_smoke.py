@@ -33,6 +33,11 @@ SMALL = ["--n-envs", "4", "--hp", "n_steps=64", "--hp", "batch_size=128", "--eva
          "4", "--checkpoint-freq", "256", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
 
 
+RESIDUAL_OPTIONS = ["--hp", "env_kwargs.link_features=true", "--hp", "env_kwargs.residual_gate=look_ahead",
+                    "--hp", "env_kwargs.proximity_penalty=1.0", "--hp", "env_kwargs.obstacle_speed_range=[0.05,0.3]",
+                    "--eval-env", "obstacle_speed_range=[0.05,0.2]"]
+
+
 def _train_ppo_module():
     spec = importlib.util.spec_from_file_location("train_ppo", SCRIPT)
     assert spec is not None and spec.loader is not None
@@ -51,12 +56,13 @@ def read_curve(path: Path) -> list[dict[str, str]]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """One 512-step run per action mode."""
+    """One 512-step run per action mode; the residual one with the options of the shipped residual model."""
     root = tmp_path_factory.mktemp("runs")
     result = {}
     for mode in ("residual", "joint_velocity"):
         out = root / mode
-        train_ppo.main(["--action-mode", mode, "--total-timesteps", "512", "--out", str(out), *SMALL])
+        extra = RESIDUAL_OPTIONS if mode == "residual" else []
+        train_ppo.main(["--action-mode", mode, "--total-timesteps", "512", "--out", str(out), *SMALL, *extra])
         result[mode] = out
     return result
 
@@ -77,6 +83,10 @@ def test_training_writes_a_loadable_run(runs: dict[str, Path], mode: str) -> Non
     assert config["hyperparams"]["n_steps"] == 64 and config["hyperparams"]["batch_size"] == 128
     assert {"stable_baselines3", "torch", "numpy"} <= set(config["versions"])
     assert config["wall_time_s"] > 0
+    if mode == "residual":  # trained on faster obstacles than it is evaluated on
+        assert config["env_kwargs"]["obstacle_speed_range"] == [0.05, 0.3]
+        assert config["eval"]["env_kwargs"]["obstacle_speed_range"] == [0.05, 0.2]
+        assert config["env_kwargs"]["link_features"] is True
 
     rows = read_curve(out / "learning_curve.csv")
     assert [int(r["timesteps"]) for r in rows] == [0, 256, 512]  # evaluation before the first update, then every 256
@@ -129,6 +139,14 @@ def test_resume_continues_timesteps_and_logs(runs: dict[str, Path]) -> None:
     assert model.num_timesteps == 768
     assert len(list((out / "tb").iterdir())) == 1  # the same TensorBoard run continues
     assert (out / "checkpoints" / "rl_model_768_steps.zip").is_file()
+
+
+@pytest.mark.parametrize("item", ["link_features=false", "residual_gate=none", "scenario=free", "no_equals_sign"])
+def test_eval_env_cannot_change_what_the_policy_depends_on(tmp_path: Path, item: str) -> None:
+    with pytest.raises(SystemExit):
+        train_ppo.main(["--action-mode", "residual", "--total-timesteps", "512", "--out", str(tmp_path / "run"),
+                        *SMALL, "--eval-env", item])
+    assert not (tmp_path / "run" / "model.zip").exists()
 
 
 def test_refuses_to_overwrite_a_run(runs: dict[str, Path]) -> None:
