@@ -28,10 +28,15 @@ class ResolvedPolicy:
 
 
 def resolve_policy(spec: str, seed: int = 0) -> ResolvedPolicy:
-    """``baseline`` (the analytic controller: residual mode, zero action), ``random`` (uniform joint velocities,
+    """``baseline`` (the analytic controller: residual mode, zero action), ``look_ahead_filter`` (the controller plus
+    the hand-written one-step safety filter of :mod:`agents.look_ahead_filter`), ``random`` (uniform joint velocities,
     seeded) or a path to a saved model (``.zip`` or a run folder from ``scripts/train_ppo.py``)."""
     if spec == "baseline":
         return ResolvedPolicy("baseline", _zeros, {"action_mode": "residual"})
+    if spec == "look_ahead_filter":
+        from agents.look_ahead_filter import ENV_KWARGS, LookAheadFilterPolicy
+
+        return ResolvedPolicy("look_ahead_filter", LookAheadFilterPolicy(), dict(ENV_KWARGS))
     if spec == "random":
         rng = np.random.default_rng(seed)
 
@@ -41,7 +46,8 @@ def resolve_policy(spec: str, seed: int = 0) -> ResolvedPolicy:
         return ResolvedPolicy("random", random_actions, {"action_mode": "joint_velocity"})
     path = Path(spec)
     if not path.exists():
-        raise ValueError(f"policy must be 'baseline', 'random' or a path to a saved model, got {spec!r} (not found)")
+        raise ValueError(f"policy must be 'baseline', 'look_ahead_filter', 'random' or a path to a saved model, got "
+                         f"{spec!r} (not found)")
     from agents.training import load_policy
 
     model, normalizer, config = load_policy(path)

@@ -518,8 +518,9 @@ def make_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--policy", default="baseline",
-                        help="'baseline' (the analytic controller), 'random', or a saved SB3 model (.zip or run "
-                             "folder of scripts/train_ppo.py)")
+                        help="'baseline' (the analytic controller), 'look_ahead_filter' (it plus a hand-written "
+                             "one-step safety filter), 'random', or a saved SB3 model (.zip or run folder of "
+                             "scripts/train_ppo.py)")
     parser.add_argument("--engine", default="auto", choices=ENGINES,
                         help="'rollout': the baseline's batched rollouts (Table 1 as the report counted it); "
                              "'env': any policy on the vector env; 'auto': rollout for the baseline's Table 1 "
@@ -554,8 +555,9 @@ def make_parser() -> argparse.ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = make_parser()
     args = parser.parse_args(argv)
-    if args.policy not in ("baseline", "random") and not Path(args.policy).exists():
-        parser.error(f"--policy must be 'baseline', 'random' or the path of a saved model; {args.policy!r} "
+    if args.policy not in ("baseline", "look_ahead_filter", "random") and not Path(args.policy).exists():
+        parser.error(f"--policy must be 'baseline', 'look_ahead_filter', 'random' or the path of a saved model; "
+                     f"{args.policy!r} "
                      "does not exist")
     if args.policy != "baseline" and (args.controller != "default" or args.constant_lambda):
         parser.error("--controller/--constant-lambda configure the baseline only (its analytic controller)")
