@@ -76,6 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--resume", type=Path, default=None, metavar="MODEL.zip",
                         help="continue training this model (a checkpoint or model.zip), with its VecNormalize stats "
                              "and the first run's --hp / --eval-env (given ones override them)")
+    parser.add_argument("--imitate", choices=("look_ahead_filter",), default=None,
+                        help="warm start: clone this teacher policy (actor and value) before PPO fine-tunes it "
+                             "(agents/imitation.py); look_ahead_filter needs env_kwargs link_features=true and "
+                             "residual_gate=look_ahead")
+    parser.add_argument("--imitate-steps", type=int, default=200_000,
+                        help="env steps of teacher rollouts for --imitate")
+    parser.add_argument("--imitate-epochs", type=int, default=100, help="regression epochs for --imitate")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -116,6 +123,23 @@ def parse_eval_env(parser: argparse.ArgumentParser, items: Sequence[str]) -> dic
             parser.error(f"--eval-env {name}: the eval env must keep the policy's {name} (choose another argument)")
         changes[name] = yaml.safe_load(value)
     return changes
+
+
+def warm_start(parser: argparse.ArgumentParser, args: argparse.Namespace, model: Any, train_env: Any,
+               env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``--imitate``: clone the teacher into ``model`` (see agents/imitation.py); the statistics for config.json."""
+    from agents.imitation import imitate
+    from agents.look_ahead_filter import ENV_KWARGS, LookAheadFilterPolicy
+
+    wrong = {k: v for k, v in ENV_KWARGS.items() if env_kwargs.get(k, False if k == "link_features" else None) != v}
+    if wrong:
+        parser.error(f"--imitate look_ahead_filter needs env_kwargs {ENV_KWARGS}; set {wrong} with --hp env_kwargs.NAME=")
+    teacher = LookAheadFilterPolicy(residual_scale=float(env_kwargs.get("residual_scale", 0.5)))
+    started = time.time()
+    stats = imitate(model, train_env, teacher, n_steps=args.imitate_steps, epochs=args.imitate_epochs, seed=args.seed)
+    stats.update(teacher=args.imitate, wall_time_s=round(time.time() - started, 1))
+    print(f"warm start from {args.imitate}: {stats}", file=sys.stderr)
+    return stats
 
 
 def versions() -> dict[str, str]:
@@ -236,12 +260,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         if normalize is not None and stats_path is None:
             parser.error(f"--resume: {args.resume} was trained with VecNormalize but its statistics are missing "
                          f"(expected a matching *_vecnormalize_*_steps.pkl or {VECNORMALIZE_FILE} next to it)")
+    imitation: dict[str, Any] | None = None
+    if args.imitate is not None and args.resume is not None:
+        parser.error("--imitate warm-starts a new run; a resumed one already has its policy")
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps).
     ppo_kwargs = dict(hp["ppo_kwargs"])
     if args.resume is None:
         train_seed = args.seed
         train_env = make_train_env(env_kwargs, n_envs, train_seed, normalize)
         model = PPO(hp["policy"], train_env, seed=args.seed, device="cpu", verbose=args.verbose, **ppo_kwargs)
+        if args.imitate is not None:
+            imitation = warm_start(parser, args, model, train_env, env_kwargs)
     else:
         train_env = make_train_env(env_kwargs, n_envs, None, normalize, normalize_stats=stats_path)
         load_kwargs = {k: v for k, v in ppo_kwargs.items() if k != "policy_kwargs"}
@@ -305,6 +334,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "versions": versions(),
         "segments": [*earlier, segment],
     }
+    if imitation is not None:
+        config["imitation"] = imitation
+    elif previous.get("imitation") is not None:
+        config["imitation"] = previous["imitation"]
     if args.resume is not None:
         config["resumed_from"] = str(args.resume)
         config["wall_time_s"] = float(sum(s.get("wall_time_s", 0.0) for s in earlier))
