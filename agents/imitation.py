@@ -38,7 +38,7 @@ def imitate(
     teacher: Teacher,
     n_steps: int,
     epochs: int = 30,
-    batch_size: int = 1024,
+    batch_size: int = 256,
     learning_rate: float = 1e-3,
     seed: int = 0,
 ) -> dict[str, Any]:
@@ -118,6 +118,7 @@ def imitate(
         "acting_states": int(acting.size),
         "epochs": epochs,
         "action_mse": float(action_loss),
+        "zero_action_mse": float(th.mean(y ** 2)),
         "value_mse": float(value_loss),
         "mean_abs_target": float(np.mean(np.abs(targets[acting]))) if acting.size else 0.0,
     }

@@ -42,8 +42,9 @@ from redundant_avoid_env.task import ACTION_MODES
 ENV_ID = "RedundantAvoid-v0"
 DEFAULT_NAME = "{scenario}_{policy}_ep{episode}"
 #: Env arguments a model's config file may fix (the scenario and render mode always come from the command line).
+#: (Not obstacle_speed_range: a model may be trained on faster obstacles than the episodes it is shown on.)
 MODEL_ENV_KEYS = ("action_mode", "n_obstacles", "residual_scale", "residual_gate", "link_features", "max_joint_speed",
-                  "obstacle_speed_range", "obstacle_radius", "goal_tolerance", "controller")
+                  "obstacle_radius", "goal_tolerance", "controller")
 CONFIG_FILES = ("config.json", "args.json")
 GIF_LAST_FRAME_MS = 1500
 

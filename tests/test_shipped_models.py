@@ -13,7 +13,8 @@ from agents.policies import resolve_policy
 MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
-@pytest.mark.parametrize("name, action_mode", [("residual_ppo", "residual"), ("direct_ppo", "joint_velocity")])
+@pytest.mark.parametrize("name, action_mode", [("residual_ppo", "residual"), ("residual_ppo_scratch", "residual"),
+                                               ("residual_ppo_lambda", "residual"), ("direct_ppo", "joint_velocity")])
 def test_shipped_model_loads_and_runs(name: str, action_mode: str) -> None:
     policy = resolve_policy(str(MODELS / name))
     assert policy.env_kwargs["action_mode"] == action_mode
@@ -22,7 +23,7 @@ def test_shipped_model_loads_and_runs(name: str, action_mode: str) -> None:
     results = run.results
     assert results.episodes == 6
     assert np.all(np.isfinite(results.path_length))
-    if name == "residual_ppo":
+    if name.startswith("residual_ppo"):
         # It starts from the controller and stays close to it: it reaches most goals without collision.
         assert results.success.sum() >= 4
 
