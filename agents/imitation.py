@@ -41,6 +41,7 @@ def imitate(
     batch_size: int = 256,
     learning_rate: float = 1e-3,
     seed: int = 0,
+    collect_env: VecEnv | None = None,
 ) -> dict[str, Any]:
     """Clone ``teacher`` (raw observations -> actions) into ``model``'s policy; returns fit statistics.
 
@@ -52,21 +53,27 @@ def imitate(
         n_steps: env steps (over all sub-envs) of teacher rollouts.
         epochs, batch_size, learning_rate: of the Adam regression.
         seed: of the minibatch shuffling.
+        collect_env: run the teacher here instead (an unnormalized env with the same observation, e.g. with more
+            sub-envs for speed); ``env``'s normalization statistics are then updated with what it saw.
     """
-    if n_steps < env.num_envs:
-        raise ValueError(f"n_steps must be >= the number of sub-envs ({env.num_envs}), got {n_steps}")
+    rollout_env = collect_env if collect_env is not None else env
+    if n_steps < rollout_env.num_envs:
+        raise ValueError(f"n_steps must be >= the number of sub-envs ({rollout_env.num_envs}), got {n_steps}")
     normalizer = env if isinstance(env, VecNormalize) else None
-    obs = env.reset()
+    wrapped = normalizer if collect_env is None else None  # the env whose steps go through the normalizer
+    obs = rollout_env.reset()
     raw_obs, actions, rewards, dones = [], [], [], []
-    for _ in range(n_steps // env.num_envs):
-        raw = normalizer.get_original_obs() if normalizer is not None else obs
+    for _ in range(n_steps // rollout_env.num_envs):
+        raw = wrapped.get_original_obs() if wrapped is not None else obs
         action = np.asarray(teacher(raw), dtype=np.float32)
         raw_obs.append(np.array(raw, copy=True))
         actions.append(action)
-        obs, reward, done, _infos = env.step(action)
-        rewards.append(normalizer.get_original_reward() if normalizer is not None else reward)
+        obs, reward, done, _infos = rollout_env.step(action)
+        rewards.append(wrapped.get_original_reward() if wrapped is not None else reward)
         dones.append(done.astype(np.float64))
     raw_all = np.stack(raw_obs)  # (T, N, obs_dim)
+    if normalizer is not None and collect_env is not None and normalizer.training:
+        normalizer.obs_rms.update(raw_all.reshape(-1, raw_all.shape[-1]))
     returns = _discounted_returns(np.stack(rewards).astype(np.float64), np.stack(dones), float(model.gamma))
     inputs = raw_all.reshape(-1, raw_all.shape[-1])
     if normalizer is not None:
@@ -117,6 +124,7 @@ def imitate(
         "fitted_states": int(n_a),
         "acting_states": int(acting.size),
         "epochs": epochs,
+        "batch_size": batch_size,
         "action_mse": float(action_loss),
         "zero_action_mse": float(th.mean(y ** 2)),
         "value_mse": float(value_loss),

@@ -83,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--imitate-steps", type=int, default=200_000,
                         help="env steps of teacher rollouts for --imitate")
     parser.add_argument("--imitate-epochs", type=int, default=100, help="regression epochs for --imitate")
+    parser.add_argument("--imitate-batch-size", type=int, default=256, help="regression minibatch for --imitate")
+    parser.add_argument("--imitate-envs", type=int, default=0,
+                        help="run the teacher in an env of this many sub-envs (faster for many steps; 0: the "
+                             "training env)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -136,7 +140,15 @@ def warm_start(parser: argparse.ArgumentParser, args: argparse.Namespace, model:
         parser.error(f"--imitate look_ahead_filter needs env_kwargs {ENV_KWARGS}; set {wrong} with --hp env_kwargs.NAME=")
     teacher = LookAheadFilterPolicy(residual_scale=float(env_kwargs.get("residual_scale", 0.5)))
     started = time.time()
-    stats = imitate(model, train_env, teacher, n_steps=args.imitate_steps, epochs=args.imitate_epochs, seed=args.seed)
+    collect_env = None
+    if args.imitate_envs > 0:
+        from agents.training import make_vec_env
+
+        collect_env = make_vec_env(env_kwargs, args.imitate_envs, args.seed + 20_000)
+    stats = imitate(model, train_env, teacher, n_steps=args.imitate_steps, epochs=args.imitate_epochs,
+                    batch_size=args.imitate_batch_size, seed=args.seed, collect_env=collect_env)
+    if collect_env is not None:
+        collect_env.close()
     stats.update(teacher=args.imitate, wall_time_s=round(time.time() - started, 1))
     print(f"warm start from {args.imitate}: {stats}", file=sys.stderr)
     return stats
