@@ -85,7 +85,7 @@ def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", nargs="+", required=True,
-                        help="'baseline', 'random' or paths of saved models")
+                        help="'baseline', 'look_ahead_filter', 'random' or paths of saved models")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--png", type=Path, default=None)
     parser.add_argument("--markdown", type=Path, default=None)
