@@ -43,14 +43,19 @@ def nearest_clearance(positions, centers, radii, active, nearest=None):
     return np.take_along_axis(clearance, nearest[..., None], axis=2)[..., 0], nearest
 
 
-def test_gradient_matches_finite_differences() -> None:
-    rng = np.random.default_rng(0)
-    q, centers, velocities, radii, active, command = random_scene(rng, 300, 3)
+def featured_scene(seed: int, k: int):
+    """A random batch of scenes, its link features, and each link's present clearance to its nearest obstacle."""
+    q, centers, velocities, radii, active, command = random_scene(np.random.default_rng(seed), 300, k)
     positions = joint_positions_batch(q, LINKS)
     features = link_geometry_features(positions, centers, velocities, radii, active, LINKS, q, command, SPEED)
     base, nearest = nearest_clearance(positions, centers, radii, active)
     near = base < CLEARANCE_CLIP
     assert near.any() and (~near).any()
+    return q, centers, velocities, radii, active, command, positions, features, base, nearest, near
+
+
+def test_gradient_matches_finite_differences() -> None:
+    q, centers, _, radii, active, _, _, features, base, nearest, near = featured_scene(0, 3)
     eps = 1e-6
     for j in range(N):
         step = np.zeros(N)
@@ -64,12 +69,7 @@ def test_gradient_matches_finite_differences() -> None:
 
 
 def test_look_ahead_and_obstacle_drift() -> None:
-    rng = np.random.default_rng(1)
-    q, centers, velocities, radii, active, command = random_scene(rng, 300, 2)
-    positions = joint_positions_batch(q, LINKS)
-    features = link_geometry_features(positions, centers, velocities, radii, active, LINKS, q, command, SPEED)
-    base, nearest = nearest_clearance(positions, centers, radii, active)
-    near = base < CLEARANCE_CLIP
+    q, centers, velocities, radii, active, command, positions, features, base, nearest, near = featured_scene(1, 2)
     ahead, _ = nearest_clearance(joint_positions_batch(q + SPEED * command, LINKS), centers + velocities, radii,
                                  active, nearest)
     np.testing.assert_allclose(features[..., N + 1][near], np.minimum(ahead, CLEARANCE_CLIP)[near], atol=1e-12)
