@@ -229,7 +229,10 @@ class BatchedTask:
         self.max_radius = max_radius
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, action_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed)
-        self._base_obs_size = observation_size(arm.n_joints, n_obstacles, action_mode)
+        self._base_obs_size = base = observation_size(arm.n_joints, n_obstacles, action_mode)
+        # The kernel fills the observation without the link features: its bounds, contiguous, made once.
+        self._base_obs_low = np.ascontiguousarray(self.obs_low[:base])
+        self._base_obs_high = np.ascontiguousarray(self.obs_high[:base])
 
         n, k = n_envs, n_obstacles
         self.q = np.zeros((n, arm.n_joints))
@@ -332,12 +335,12 @@ class BatchedTask:
         else:
             reward, terminated, info = self._step_numpy(action)
         # Not in the kernels: a dense term on the new state's clearances, the same for both backends.
-        if self.weights.proximity:
-            reward_proximity = -self.weights.proximity * proximity_cost(self.link_clearances)
+        proximity = self.weights.proximity
+        if proximity:
+            info["reward_proximity"] = reward_proximity = -proximity * proximity_cost(self.link_clearances)
             reward = reward + reward_proximity
         else:
-            reward_proximity = np.zeros(self.n_envs)
-        info["reward_proximity"] = reward_proximity
+            info["reward_proximity"] = np.zeros(self.n_envs)
         return reward, terminated, info
 
     def _step_numpy(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
@@ -410,8 +413,8 @@ class BatchedTask:
             kernels.task_observe(
                 self.q, self.positions, self.goal, self.centers, self.velocities, self.radii, self.active,
                 self.control.link_clearances, self.control.joint_velocity, float(self.max_joint_speed),
-                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self.obs_low[:base],
-                self.obs_high[:base], out,
+                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self._base_obs_low,
+                self._base_obs_high, out,
             )
             if not self.link_features:
                 return out
