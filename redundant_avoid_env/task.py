@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import kernels
-from .arm import FloatArray, PlanarArm, joint_positions_batch, segment_closest_points
-from .controller import ControllerOutput, NullSpaceController, smooth_lambda
+from .arm import FloatArray, PlanarArm, joint_positions_batch, point_jacobian_from_positions, segment_closest_points
+from .controller import ControllerOutput, NullSpaceController, critical_points_every_link, smooth_lambda
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 
@@ -94,6 +94,23 @@ def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_ra
     return np.concatenate(parts_low), np.concatenate(parts_high)
 
 
+def next_step_clearances(
+    q: FloatArray,
+    command: FloatArray,
+    centers: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    active: NDArray[np.bool_],
+    link_lengths: FloatArray,
+    max_joint_speed: float,
+) -> FloatArray:
+    """``(N, n, K)`` link clearances after one step of ``command`` (normalized), every obstacle moved on by its
+    velocity (bounces ignored); ``+inf`` for inactive obstacles."""
+    next_positions = joint_positions_batch(q + max_joint_speed * command, link_lengths)
+    _, distance = segment_closest_points(next_positions, centers + velocities)
+    return np.where(active[:, None, :], distance - radii[:, None, :], np.inf)
+
+
 def link_geometry_features(
     positions: FloatArray,
     centers: FloatArray,
@@ -110,39 +127,33 @@ def link_geometry_features(
     Per link ``i``: ``∂d_i/∂c`` (``n``), the change of its clearance per unit of normalized command on each joint
     (``max_joint_speed · n̂ᵀ J_p``, ``J_p`` the Jacobian of the link's closest point; exact to first order because
     the closest point slides along the link); the rate of change of its clearance from the obstacle's own motion
-    (``−n̂ · v`` per step, ``n̂`` from the obstacle to the link, so < 0 when closing in); and the clearance one step ahead if ``command`` (the controller's) is applied and the
-    obstacle keeps its velocity (exact, not linearized: a fast swing is what it must reveal). Links whose
-    clearance is ``>= CLEARANCE_CLIP`` (or with no obstacle) get zeros and ``CLEARANCE_CLIP``.
+    (``−n̂ · v`` per step, ``n̂`` from the obstacle to the link, so < 0 when closing in); and the clearance one
+    step ahead if ``command`` (the controller's) is applied and the obstacle keeps its velocity (exact, not
+    linearized: a fast swing is what it must reveal). Links whose clearance is ``>= CLEARANCE_CLIP`` (or with no
+    obstacle) get zeros and ``CLEARANCE_CLIP``.
     """
     n_batch, n_points, _ = positions.shape
     n = n_points - 1
+    n_obstacles = centers.shape[1]
     features = np.zeros((n_batch, n, n + 2))
     features[..., -1] = CLEARANCE_CLIP
-    if centers.shape[1] == 0:
+    if n_obstacles == 0:
         return features
-    s_all, distance_all = segment_closest_points(positions, centers)  # (N, n, K)
-    clearance_all = np.where(active[:, None, :], distance_all - radii[:, None, :], np.inf)
-    nearest = np.argmin(clearance_all, axis=2)  # (N, n)
-    clearance = np.take_along_axis(clearance_all, nearest[..., None], axis=2)[..., 0]
-    s = np.take_along_axis(s_all, nearest[..., None], axis=2)[..., 0]
-    center = np.take_along_axis(centers, nearest[..., None], axis=1)  # (N, n, 2)
+    # Each link's closest point to each obstacle (task index link * K + obstacle), then its nearest obstacle.
+    crit, link_clearances = critical_points_every_link(positions, centers, radii, active)
+    nearest = np.argmin(link_clearances, axis=2)  # (N, n)
+    task = np.arange(n)[None, :] * n_obstacles + nearest  # (N, n)
+    clearance = np.take_along_axis(crit.clearance, task, axis=1)
+    s = np.take_along_axis(crit.s, task, axis=1)
+    normal = np.take_along_axis(crit.normal, task[..., None], axis=1)  # (N, n, 2)
     velocity = np.take_along_axis(velocities, nearest[..., None], axis=1)
-    start = positions[:, :-1]
-    direction = positions[:, 1:] - start
-    point = start + s[..., None] * direction
-    away = point - center
-    gap = np.sqrt(np.sum(away * away, axis=-1))
-    fallback = np.stack((-direction[..., 1], direction[..., 0]), -1) / link_lengths[None, :, None]
-    normal = np.where((gap > 1e-9)[..., None], away / np.maximum(gap, 1e-9)[..., None], fallback)
-    # Column j of J_p is perp(p − joint_j) for j <= i, so n̂ᵀ J_p[:, j] = cross(p − joint_j, n̂).
-    lever = point[:, :, None, :] - positions[:, None, :n, :]  # (N, i, j, 2)
-    cross = lever[..., 0] * normal[:, :, None, 1] - lever[..., 1] * normal[:, :, None, 0]
-    gradient = np.where(np.tri(n, dtype=bool)[None], cross, 0.0) * max_joint_speed
+    point_jacobian = point_jacobian_from_positions(
+        np.repeat(positions, n, axis=0), np.tile(np.arange(n), n_batch), s.reshape(-1)
+    ).reshape(n_batch, n, 2, n)
+    gradient = np.einsum("bid,bidj->bij", normal, point_jacobian) * max_joint_speed
     drift = -np.sum(normal * velocity, axis=-1)
-    next_positions = joint_positions_batch(q + max_joint_speed * command, link_lengths)
-    _, next_distance = segment_closest_points(next_positions, centers + velocities)
-    next_clearance = np.where(active[:, None, :], next_distance - radii[:, None, :], np.inf)
-    ahead = np.take_along_axis(next_clearance, nearest[..., None], axis=2)[..., 0]
+    ahead_all = next_step_clearances(q, command, centers, velocities, radii, active, link_lengths, max_joint_speed)
+    ahead = np.take_along_axis(ahead_all, nearest[..., None], axis=2)[..., 0]
     near = clearance < CLEARANCE_CLIP
     features[..., :n] = np.where(near[..., None], gradient, 0.0)
     features[..., n] = np.where(near, drift, 0.0)
@@ -448,12 +459,10 @@ class BatchedTask:
     def look_ahead_clearance(self) -> FloatArray:
         """``(N,)`` smallest link clearance after one step of the controller's own command, obstacles moving on
         (bounces ignored); ``+inf`` without obstacles."""
-        next_positions = joint_positions_batch(self.q + self.max_joint_speed * self.controller_command(),
-                                               self.arm.link_lengths)
         if self.n_obstacles == 0:
             return np.full(self.n_envs, np.inf)
-        _, distance = segment_closest_points(next_positions, self.centers + self.velocities)
-        clearance = np.where(self.active[:, None, :], distance - self.radii[:, None, :], np.inf)
+        clearance = next_step_clearances(self.q, self.controller_command(), self.centers, self.velocities,
+                                         self.radii, self.active, self.arm.link_lengths, float(self.max_joint_speed))
         return np.min(clearance, axis=(1, 2))
 
     def residual_gate_weight(self) -> FloatArray:
