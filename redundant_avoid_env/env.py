@@ -21,7 +21,7 @@ from .scenarios import (
     sample_report_instance,
     sample_strict_instance,
 )
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, observation_size
+from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight, observation_size
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
@@ -447,10 +447,9 @@ def reward_weights(progress_weight: float, success_reward: float, collision_pena
               "collision_penalty": collision_penalty, "action_penalty": action_penalty,
               "smoothness_penalty": smoothness_penalty, "proximity_penalty": proximity_penalty}
     for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not (
-            np.isfinite(value) and value >= 0
-        ):
+        if isinstance(value, bool):  # a number to RewardWeights, but surely a mistake as an env argument
             raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        check_weight(name, value)
     return RewardWeights(*(float(v) for v in values.values()))
 
 

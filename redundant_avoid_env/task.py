@@ -60,9 +60,13 @@ class RewardWeights:
 
     def __post_init__(self) -> None:
         for name in ("progress", "success", "collision", "action", "smoothness", "proximity"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value >= 0):
-                raise ValueError(f"reward weight {name!r} must be a finite number >= 0, got {value!r}")
+            check_weight(f"reward weight {name!r}", getattr(self, name))
+
+
+def check_weight(label: str, value: object) -> None:
+    """``ValueError`` naming ``label`` unless ``value`` is a finite number >= 0."""
+    if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value >= 0):
+        raise ValueError(f"{label} must be a finite number >= 0, got {value!r}")
 
 
 def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_features: bool = False) -> int:
