@@ -15,6 +15,8 @@ import numpy as np
 
 from agents.evaluation import PredictFn
 
+#: The policies known by name; anything else must be the path of a saved model.
+POLICY_NAMES = ("baseline", "look_ahead_filter", "random")
 #: Env arguments that belong to the policy (a model only works with the ones it was trained with).
 POLICY_ENV_KEYS = ("action_mode", "residual_scale", "residual_gate", "controller", "max_joint_speed", "link_lengths",
                    "n_obstacles", "link_features")
@@ -46,8 +48,7 @@ def resolve_policy(spec: str, seed: int = 0) -> ResolvedPolicy:
         return ResolvedPolicy("random", random_actions, {"action_mode": "joint_velocity"})
     path = Path(spec)
     if not path.exists():
-        raise ValueError(f"policy must be 'baseline', 'look_ahead_filter', 'random' or a path to a saved model, got "
-                         f"{spec!r} (not found)")
+        raise ValueError(f"policy must be one of {POLICY_NAMES} or a path to a saved model, got {spec!r} (not found)")
     from agents.training import load_policy
 
     model, normalizer, config = load_policy(path)

@@ -71,7 +71,7 @@ from typing import Any
 import numpy as np
 
 from agents.evaluation import run_episodes
-from agents.policies import resolve_policy
+from agents.policies import POLICY_NAMES, resolve_policy
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
@@ -555,9 +555,8 @@ def make_parser() -> argparse.ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = make_parser()
     args = parser.parse_args(argv)
-    if args.policy not in ("baseline", "look_ahead_filter", "random") and not Path(args.policy).exists():
-        parser.error(f"--policy must be 'baseline', 'look_ahead_filter', 'random' or the path of a saved model; "
-                     f"{args.policy!r} "
+    if args.policy not in POLICY_NAMES and not Path(args.policy).exists():
+        parser.error(f"--policy must be one of {POLICY_NAMES} or the path of a saved model; {args.policy!r} "
                      "does not exist")
     if args.policy != "baseline" and (args.controller != "default" or args.constant_lambda):
         parser.error("--controller/--constant-lambda configure the baseline only (its analytic controller)")
