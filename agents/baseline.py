@@ -22,48 +22,16 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
+from redundant_avoid_env.config import EnvConfig, config_of
 from redundant_avoid_env.controller import NullSpaceController
-from redundant_avoid_env.env import EnvSettings
-from redundant_avoid_env.task import observation_bounds, observation_size
 
 __all__ = ["NullSpacePolicy", "settings_of"]
 
 
-def settings_of(env: Any) -> EnvSettings:
-    """The :class:`~redundant_avoid_env.env.EnvSettings` of the ``RedundantAvoidEnv`` behind ``env``.
-
-    ``env`` may be the settings themselves, a ``RedundantAvoidEnv``, any Gymnasium wrapper of one, a Gymnasium
-    ``VectorEnv`` (anything with ``settings`` or ``get_attr``) or a Stable-Baselines3 ``VecEnv`` (also wrapped,
-    e.g. in ``VecNormalize``).
-    """
-    if isinstance(env, EnvSettings):
-        return env
-    for candidate in (env, getattr(env, "unwrapped", None)):
-        settings = getattr(candidate, "settings", None) if candidate is not None else None
-        if isinstance(settings, EnvSettings):
-            return settings
-    get_attr = getattr(env, "get_attr", None)
-    if callable(get_attr):
-        # SB3 VecEnv.get_attr(name, indices=None) and gymnasium VectorEnv.get_attr(name) both return one value
-        # per sub-env; the sub-envs of one vector env share their settings.
-        try:
-            values = get_attr("settings")
-        except AttributeError:
-            values = None
-        if values is not None and len(values) and isinstance(values[0], EnvSettings):
-            return values[0]
-    env_method = getattr(env, "env_method", None)
-    if callable(env_method):
-        try:
-            values = env_method("get_wrapper_attr", "settings", indices=[0])
-        except AttributeError:
-            values = None
-        if values and isinstance(values[0], EnvSettings):
-            return values[0]
-    raise TypeError(
-        f"cannot find the settings of a RedundantAvoidEnv behind {type(env).__name__}: pass a RedundantAvoidEnv "
-        "(e.g. gym.make('RedundantAvoid-v0')), a wrapper of one, a vector env of them or its EnvSettings"
-    )
+def settings_of(env: Any) -> EnvConfig:
+    """The :class:`~redundant_avoid_env.config.EnvConfig` of the ``RedundantAvoidEnv`` behind ``env``:
+    :func:`redundant_avoid_env.config.config_of` (a config, an env, a wrapper, a Gymnasium or SB3 vector env)."""
+    return config_of(env)
 
 
 class NullSpacePolicy:
@@ -71,7 +39,7 @@ class NullSpacePolicy:
 
     Args:
         env: a ``RedundantAvoidEnv``, a wrapped one, a Gymnasium ``VectorEnv``, an SB3 ``VecEnv`` or its
-            :class:`EnvSettings`; the policy takes from it the action mode, the arm, the controller settings,
+            :class:`~redundant_avoid_env.config.EnvConfig`; the policy takes from it the action mode, the arm, the controller settings,
             ``max_joint_speed`` and the number of obstacle slots. Only the settings are kept, not the env.
 
     Attributes:
@@ -88,10 +56,9 @@ class NullSpacePolicy:
         self.n_obstacles: int = settings.n_obstacles
         self.max_joint_speed: float = settings.max_joint_speed
         self.controller = NullSpaceController(settings.arm, settings.controller_config)
-        self.obs_dim: int = observation_size(self.n_joints, self.n_obstacles, self.action_mode,
-                                             settings.link_features)
-        low, high = observation_bounds(self.n_joints, self.n_obstacles, self.action_mode, settings.max_radius,
-                                       settings.link_features, settings.arm.reach, settings.max_joint_speed)
+        self.layout = settings.observation_layout
+        self.obs_dim: int = self.layout.size
+        low, high = self.layout.bounds()
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
 
@@ -134,21 +101,14 @@ class NullSpacePolicy:
         """The controller's normalized command ``(N, n)`` in ``[-1, 1]`` for a batch of observations (either mode).
 
         This is what the env reports as ``info["controller_action"]``; in ``residual`` mode the observation
-        carries it too (its last ``n`` entries).
+        carries it too (its ``controller_command`` block).
         """
         obs = np.asarray(observations, dtype=np.float64)
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
             raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
-        n, k = self.n_joints, self.n_obstacles
-        reach = self.arm.reach
-        q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
-        ee = obs[:, 2 * n:2 * n + 2] * reach
-        goal = obs[:, 2 * n + 2:2 * n + 4] * reach
-        slots = obs[:, 2 * n + 6:2 * n + 6 + 6 * k].reshape(obs.shape[0], k, 6)
-        active = slots[..., 5] > 0.5
-        centers = np.where(active[..., None], slots[..., 0:2] * reach + ee[:, None, :], 0.0)
-        velocities = np.where(active[..., None], slots[..., 2:4], 0.0)
-        radii = np.where(active, slots[..., 4], 0.0)
+        layout = self.layout
+        q, goal = layout.joint_angles(obs), layout.goal(obs)
+        centers, velocities, radii, active = layout.obstacles(obs)
         out = self.controller(q, goal, centers, radii, velocities, active)
         return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0)
 

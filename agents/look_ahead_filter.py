@@ -11,8 +11,13 @@ margin, the minimum-norm command change that closes the shortfall to first order
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
+
+from redundant_avoid_env.config import EnvConfig, config_of
+from redundant_avoid_env.observation import ObservationLayout
 
 __all__ = ["ENV_KWARGS", "look_ahead_correction", "LookAheadFilterPolicy"]
 
@@ -39,28 +44,39 @@ class LookAheadFilterPolicy:
     """:func:`look_ahead_correction` as a batched policy on observations of an env made with :data:`ENV_KWARGS`.
 
     Args:
-        n_joints: the arm's joints (the observation's last ``n (n + 2)`` entries are the link features).
-        residual_scale: the env's ``residual_scale`` (the action is the command change divided by it).
+        env: what the observations come from: an env, a wrapper, a vector env, an
+            :class:`~redundant_avoid_env.config.EnvConfig` (anything :func:`~redundant_avoid_env.config.config_of`
+            takes) or an :class:`~redundant_avoid_env.observation.ObservationLayout`; ``None``: the default env
+            with :data:`ENV_KWARGS`. It must have ``link_features=True``.
+        residual_scale: the env's ``residual_scale`` (the action is the command change divided by it); ``None``:
+            the env's (0.5 for a layout or ``None``).
         margin: clearance the filter keeps one step ahead (world units), > 0.
         gain: multiplier of the correction, > 0.
     """
 
-    def __init__(self, n_joints: int = 6, residual_scale: float = 0.5, margin: float = 0.4, gain: float = 1.0
-                 ) -> None:
+    def __init__(self, env: Any = None, residual_scale: float | None = None, margin: float = 0.4,
+                 gain: float = 1.0) -> None:
+        config = None
+        if isinstance(env, ObservationLayout):
+            layout = env
+        else:
+            config = EnvConfig(**ENV_KWARGS) if env is None else config_of(env)
+            layout = config.observation_layout
+        if residual_scale is None:
+            residual_scale = config.residual_scale if config is not None else EnvConfig.residual_scale
         for name, value in (("residual_scale", residual_scale), ("margin", margin), ("gain", gain)):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if n_joints < 1:
-            raise ValueError(f"n_joints must be >= 1, got {n_joints!r}")
-        self.n_joints, self.residual_scale, self.margin, self.gain = n_joints, residual_scale, margin, gain
+        if not layout.link_features:
+            raise ValueError(f"LookAheadFilterPolicy reads the link features: make the env with {ENV_KWARGS}")
+        self.layout = layout
+        self.n_joints = layout.n_joints
+        self.residual_scale, self.margin, self.gain = float(residual_scale), margin, gain
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = np.asarray(observation)
-        n = self.n_joints
-        size = n * (n + 2)
-        if obs.ndim != 2 or obs.shape[1] <= size:
-            raise ValueError(f"observations must have shape (N, obs_dim) with the {size} link features last "
-                             f"(an env made with {ENV_KWARGS}), got {obs.shape}")
-        features = obs[:, -size:].reshape(obs.shape[0], n, n + 2)
-        change = look_ahead_correction(features, self.margin, self.gain)
+        if obs.ndim != 2 or obs.shape[1] != self.layout.size:
+            raise ValueError(f"observations must have shape (N, {self.layout.size}) (an env made with {ENV_KWARGS} "
+                             f"and this arm and obstacle count), got {obs.shape}")
+        change = look_ahead_correction(self.layout.link_feature_blocks(obs), self.margin, self.gain)
         return np.clip(change / self.residual_scale, -1.0, 1.0).astype(np.float32)

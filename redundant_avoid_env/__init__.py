@@ -7,16 +7,20 @@ works without the import.
 from gymnasium.envs.registration import register, registry
 
 from .arm import PlanarArm
+from .config import EnvConfig
 from .controller import ControllerConfig, NullSpaceController
 from .env import RedundantAvoidEnv
+from .observation import ObservationLayout
 from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling
 from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = [
     "ControllerConfig",
+    "EnvConfig",
     "Instance",
     "NAMED_SCENARIOS",
     "NullSpaceController",
+    "ObservationLayout",
     "PlanarArm",
     "RedundantAvoidEnv",
     "RedundantAvoidVectorEnv",

@@ -1,8 +1,7 @@
-"""``RedundantAvoid-v0``: a six-link planar arm reaching a goal among moving circular obstacles."""
+"""``RedundantAvoid-v0``: a planar arm (six links by default) reaching a goal among moving circular obstacles."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -10,216 +9,105 @@ import numpy as np
 from gymnasium import spaces, utils
 from numpy.typing import NDArray
 
-from .arm import PlanarArm
-from .controller import ControllerConfig, NullSpaceController
+from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config
 from .scenarios import (
     ENV_SCENARIO_NAMES,
     NAMED_SCENARIOS,
-    REPORT_COLLISION_DISTANCE,
     Instance,
-    StrictSampling,
     sample_report_instance,
     sample_strict_instance,
 )
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight, observation_size
+from .task import BatchedTask
 
-DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
+__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "draw_instance",
+           "make_controller_config", "validate_action"]
+
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
+#: The former name of :class:`~redundant_avoid_env.config.EnvConfig`.
+EnvSettings = EnvConfig
 
 
-def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    above = number >= low if low_inclusive else number > low
-    if not (np.isfinite(number) and above and number <= high):
-        bracket = "[" if low_inclusive else "("
-        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
-    return number
+def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None
+                  ) -> tuple[Instance, int]:
+    """The next episode's instance under ``config`` from ``rng``, as modified by ``reset`` ``options``; and the
+    number of infeasible draws rejected (0 for named scenarios).
 
-
-def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
-                           ) -> ControllerConfig:
-    """The env's controller settings: the given ones, with the joint-speed limit tied to the action scale so
-    that a zero residual reproduces the controller exactly."""
-    if controller is None:
-        config = ControllerConfig()
-    elif isinstance(controller, ControllerConfig):
-        config = controller
-    elif isinstance(controller, dict):
-        config = ControllerConfig().with_(**controller)
+    Options are checked in full before ``rng`` is touched, so a rejected reset leaves the episode stream as
+    if it had not been called."""
+    options = dict(options or {})
+    unknown = set(options) - set(RESET_OPTION_KEYS)
+    if unknown:
+        raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
+    scenario = options.get("scenario", config.scenario)
+    if scenario not in ENV_SCENARIO_NAMES:
+        raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
+    if scenario != "random" and config.n_obstacles < 1:
+        raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+    sampled_obstacles = config.n_obstacles if scenario == "random" else 1
+    pins = _parse_pins(config, options, sampled_obstacles)
+    if scenario == "random":
+        instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
+    elif scenario == "random_report":
+        instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:
-        raise ValueError(f"controller must be a ControllerConfig, a dict of its fields or None, got {controller!r}")
-    return config.with_(max_joint_speed=min(config.max_joint_speed, max_joint_speed))
+        instance, rejected = NAMED_SCENARIOS[scenario], 0
+    fields = {
+        "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
+        "velocities": instance.velocities, "radii": instance.radii, **pins,
+    }
+    return Instance(**fields, name=str(scenario)), rejected
 
 
-class EnvSettings:
-    """Validated constructor arguments, shared by the single and the vector env."""
-
-    def __init__(
-        self,
-        scenario: str,
-        action_mode: str,
-        residual_scale: float,
-        controller: ControllerConfig | dict[str, Any] | None,
-        n_obstacles: int,
-        obstacle_speed_range: Sequence[float],
-        obstacle_radius: float,
-        goal_tolerance: float,
-        terminate_on_collision: bool,
-        max_joint_speed: float,
-        link_lengths: Sequence[float],
-        base_keepout: float,
-        workspace_half_width: float,
-        reward_weights: RewardWeights,
-        residual_gate: str = "none",
-        link_features: bool = False,
-    ) -> None:
-        if residual_gate not in RESIDUAL_GATES:
-            raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
-        self.residual_gate = residual_gate
-        if not isinstance(link_features, (bool, np.bool_)):
-            raise ValueError(f"link_features must be a bool, got {link_features!r}")
-        self.link_features = bool(link_features)
-        if scenario not in ENV_SCENARIO_NAMES:
-            raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
-        if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or not 0 <= n_obstacles <= 8:
-            raise ValueError(f"n_obstacles must be an integer in [0, 8], got {n_obstacles!r}")
-        if scenario != "random" and n_obstacles < 1:
-            raise ValueError(f"n_obstacles must be >= 1 for the named scenario {scenario!r}, got {n_obstacles}")
-        try:
-            speed_lo, speed_hi = (float(v) for v in obstacle_speed_range)
-        except (TypeError, ValueError):
+def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
+    """The pinned parts of an instance, validated; obstacles not pinned keep ``sampled_obstacles``."""
+    pins: dict[str, np.ndarray] = {}
+    for key in ("q0", "goal", "centers", "velocities", "radii"):
+        if key in options:
+            try:
+                pins[key] = np.array(options[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"options[{key!r}] must be an array of numbers, got {options[key]!r}") from None
+    if "q0" in pins:
+        pins["q0"] = config.arm.validate_q(pins["q0"], "options['q0']")
+    if "goal" in pins:
+        goal, reach = pins["goal"], config.arm.reach
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
+            # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
             raise ValueError(
-                f"obstacle_speed_range must be two numbers (lo, hi), got {obstacle_speed_range!r}"
-            ) from None
-        if not (0.0 <= speed_lo <= speed_hi <= 1.0):
-            raise ValueError(f"obstacle_speed_range must satisfy 0 <= lo <= hi <= 1.0, got {obstacle_speed_range!r}")
-        if not isinstance(terminate_on_collision, (bool, np.bool_)):
-            raise ValueError(f"terminate_on_collision must be a bool, got {terminate_on_collision!r}")
-        self.scenario = scenario
-        self.action_mode = action_mode
-        self.residual_scale = _float_arg("residual_scale", residual_scale, 0.0, 2.0)
-        self.n_obstacles = int(n_obstacles)
-        self.obstacle_speed_range = (speed_lo, speed_hi)
-        self.obstacle_radius = _float_arg("obstacle_radius", obstacle_radius, 0.0, 3.0)
-        self.goal_tolerance = _float_arg("goal_tolerance", goal_tolerance, 0.0, 2.0)
-        self.terminate_on_collision = bool(terminate_on_collision)
-        self.max_joint_speed = _float_arg("max_joint_speed", max_joint_speed, 0.0, np.pi)
-        self.base_keepout = _float_arg("base_keepout", base_keepout, 0.0, 10.0, low_inclusive=True)
-        self.workspace_half_width = _float_arg("workspace_half_width", workspace_half_width, 1.0, 1000.0)
-        self.arm = PlanarArm(link_lengths)
-        self.controller_config = make_controller_config(controller, self.max_joint_speed)
-        self.reward_weights = reward_weights
-        self.sampling = StrictSampling(
-            n_obstacles=self.n_obstacles,
-            radius=self.obstacle_radius,
-            speed_range=self.obstacle_speed_range,
-        )
-        named_radius = max((float(np.max(i.radii)) for i in NAMED_SCENARIOS.values()), default=0.0)
-        self.max_radius = max(self.obstacle_radius, named_radius, REPORT_COLLISION_DISTANCE)
-
-    def make_task(self, n_envs: int) -> BatchedTask:
-        return BatchedTask(
-            arm=self.arm,
-            controller=NullSpaceController(self.arm, self.controller_config),
-            n_envs=n_envs,
-            n_obstacles=self.n_obstacles,
-            action_mode=self.action_mode,
-            max_joint_speed=self.max_joint_speed,
-            residual_scale=self.residual_scale,
-            goal_tolerance=self.goal_tolerance,
-            terminate_on_collision=self.terminate_on_collision,
-            reward_weights=self.reward_weights,
-            workspace_half_width=self.workspace_half_width,
-            base_keepout=self.base_keepout,
-            max_radius=self.max_radius,
-            residual_gate=self.residual_gate,
-            link_features=self.link_features,
-        )
-
-    def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
-        """The next episode's instance from ``rng``, as modified by ``reset`` ``options``; and the number of
-        infeasible draws rejected (0 for named scenarios).
-
-        Options are checked in full before ``rng`` is touched, so a rejected reset leaves the episode stream as
-        if it had not been called."""
-        options = dict(options or {})
-        unknown = set(options) - set(RESET_OPTION_KEYS)
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
-        scenario = options.get("scenario", self.scenario)
-        if scenario not in ENV_SCENARIO_NAMES:
-            raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
-        if scenario != "random" and self.n_obstacles < 1:
-            raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-        sampled_obstacles = self.n_obstacles if scenario == "random" else 1
-        pins = self._parse_pins(options, sampled_obstacles)
-        if scenario == "random":
-            instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
-        elif scenario == "random_report":
-            instance, rejected = sample_report_instance(rng, self.arm.n_joints), 0
-        else:
-            instance, rejected = NAMED_SCENARIOS[scenario], 0
-        fields = {
-            "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
-            "velocities": instance.velocities, "radii": instance.radii, **pins,
-        }
-        return Instance(**fields, name=str(scenario)), rejected
-
-    def _parse_pins(self, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
-        """The pinned parts of an instance, validated; obstacles not pinned keep ``sampled_obstacles``."""
-        pins: dict[str, np.ndarray] = {}
-        for key in ("q0", "goal", "centers", "velocities", "radii"):
-            if key in options:
-                try:
-                    pins[key] = np.array(options[key], dtype=np.float64)
-                except (TypeError, ValueError):
-                    raise ValueError(f"options[{key!r}] must be an array of numbers, got {options[key]!r}") from None
-        if "q0" in pins:
-            pins["q0"] = self.arm.validate_q(pins["q0"], "options['q0']")
-        if "goal" in pins:
-            goal, reach = pins["goal"], self.arm.reach
-            if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
-                # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
-                raise ValueError(
-                    f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
-                    f"got {options['goal']!r}"
-                )
-        k = sampled_obstacles
-        if "centers" in pins:
-            centers = pins["centers"].reshape(0, 2) if pins["centers"].size == 0 else pins["centers"]
-            if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
-                raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
-            if centers.shape[0] > self.n_obstacles:
-                raise ValueError(f"options['centers'] has {centers.shape[0]} obstacles but n_obstacles="
-                                 f"{self.n_obstacles}")
-            pins["centers"] = centers
-            k = centers.shape[0]
-            pins.setdefault("radii", np.full(k, self.obstacle_radius))
-            pins.setdefault("velocities", np.zeros((k, 2)))
-        if "velocities" in pins:
-            velocities = pins["velocities"].reshape(0, 2) if pins["velocities"].size == 0 else pins["velocities"]
-            if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1):
-                raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0, "
-                                 f"got shape {velocities.shape}")
-            pins["velocities"] = velocities
-        if "radii" in pins:
-            radii = pins["radii"]
-            if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(
-                radii > self.max_radius
-            ):
-                # The observation reports radii up to max_radius: a larger one would be clipped there.
-                raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, {self.max_radius}], "
-                                 f"got {options['radii']!r}")
-        return pins
+                f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
+                f"got {options['goal']!r}"
+            )
+    k = sampled_obstacles
+    if "centers" in pins:
+        centers = pins["centers"].reshape(0, 2) if pins["centers"].size == 0 else pins["centers"]
+        if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
+            raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
+        if centers.shape[0] > config.n_obstacles:
+            raise ValueError(f"options['centers'] has {centers.shape[0]} obstacles but n_obstacles="
+                             f"{config.n_obstacles}")
+        pins["centers"] = centers
+        k = centers.shape[0]
+        pins.setdefault("radii", np.full(k, config.obstacle_radius))
+        pins.setdefault("velocities", np.zeros((k, 2)))
+    if "velocities" in pins:
+        velocities = pins["velocities"].reshape(0, 2) if pins["velocities"].size == 0 else pins["velocities"]
+        if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1):
+            raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0, "
+                             f"got shape {velocities.shape}")
+        pins["velocities"] = velocities
+    if "radii" in pins:
+        radii = pins["radii"]
+        if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(
+            radii > config.max_radius
+        ):
+            # The observation reports radii up to max_radius: a larger one would be clipped there.
+            raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, {config.max_radius}], "
+                             f"got {options['radii']!r}")
+    return pins
 
 
 class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils.EzPickle):
-    """A planar six-link arm must bring its end-effector to a goal while no link touches a circular obstacle.
+    """A planar arm (six links by default) must bring its end-effector to a goal while no link touches a circular obstacle.
 
     The arm (revolute joints, base fixed at the origin, zero configuration along +y, links of 2.0) is kinematic:
     the action sets joint velocities. Obstacles move at constant velocity and bounce off the workspace walls
@@ -229,7 +117,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, ``n = 6`` joints. Finite actions outside ``[-1, 1]`` are clipped.
+    ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default). Finite actions outside ``[-1, 1]`` are clipped.
 
     | mode | joint velocity applied (rad per step) |
     |---|---|
@@ -243,7 +131,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ## Observation space
 
     One ``Box`` of float32 with finite bounds; positions are divided by the reach ``R`` (12 by default).
-    ``K = n_obstacles`` slots; a slot without an obstacle is all zeros (its flag is 0).
+    ``K = n_obstacles`` slots; a slot without an obstacle is all zeros (its flag is 0). ``env.observation_layout``
+    (:class:`~redundant_avoid_env.observation.ObservationLayout`) names these blocks, gives their slices and reads
+    them back (joint angles, obstacles in world units, link features).
 
     | index | content | bounds |
     |---|---|---|
@@ -324,6 +214,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away); ``"look_ahead"``: by a gate open only where the controller's next step would bring a link within 0.2–0.6 of an obstacle | ``"none"`` |
     | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
     | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
+    | ``config`` | an :class:`~redundant_avoid_env.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
+    | ``config`` | an :class:`~redundant_avoid_env.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
 
     ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
     ``goal (2,)``, ``centers (K, 2)``, ``velocities (K, 2)``, ``radii (K,)`` to pin them.
@@ -334,63 +226,36 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
-    def __init__(
-        self,
-        scenario: str = "random",
-        action_mode: str = "joint_velocity",
-        residual_scale: float = 0.5,
-        controller: ControllerConfig | dict[str, Any] | None = None,
-        n_obstacles: int = 1,
-        obstacle_speed_range: Sequence[float] = DEFAULT_SPEED_RANGE,
-        obstacle_radius: float = 0.5,
-        goal_tolerance: float = 0.1,
-        terminate_on_collision: bool = False,
-        max_joint_speed: float = 0.2,
-        link_lengths: Sequence[float] = (2.0,) * 6,
-        base_keepout: float = 1.0,
-        workspace_half_width: float = 15.0,
-        progress_weight: float = 1.0,
-        success_reward: float = 10.0,
-        collision_penalty: float = 2.0,
-        action_penalty: float = 0.01,
-        smoothness_penalty: float = 0.05,
-        render_mode: str | None = None,
-        residual_gate: str = "none",
-        proximity_penalty: float = 0.0,
-        link_features: bool = False,
-    ) -> None:
-        utils.EzPickle.__init__(
-            self, scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range,
-            obstacle_radius, goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout,
-            workspace_half_width, progress_weight, success_reward, collision_penalty, action_penalty,
-            smoothness_penalty, render_mode, residual_gate, proximity_penalty, link_features,
-        )
+    def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, **settings: Any) -> None:
+        """``settings``: the arguments above (the fields of :class:`~redundant_avoid_env.config.EnvConfig`), or
+        ``config``: an ``EnvConfig`` made beforehand."""
+        self.config = build_config(config, settings)
+        # Pickled as its fields, so that a pickle is the constructor's keyword arguments.
+        utils.EzPickle.__init__(self, render_mode=render_mode, **self.config.to_kwargs())
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.settings = EnvSettings(
-            scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
-            goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
-            reward_weights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty,
-                           proximity_penalty),
-            residual_gate, link_features,
-        )
         self.render_mode = render_mode
-        self.task = self.settings.make_task(1)
-        n = self.settings.arm.n_joints
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.task = self.config.make_task(1)
+        self.observation_layout = self.config.observation_layout
+        self.action_space = spaces.Box(-1.0, 1.0, (self.config.n_joints,), np.float32)
         low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
-        assert low.shape == (observation_size(n, self.settings.n_obstacles, action_mode, self.settings.link_features),)
+        assert low.shape == (self.observation_layout.size,)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: Any = None
         self._trail: list[NDArray[np.float64]] = []
         self._has_reset = False
+
+    @property
+    def settings(self) -> EnvConfig:
+        """The former name of :attr:`config`."""
+        return self.config
 
     # ------------------------------------------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        instance, rejected = self.settings.draw_instance(self.np_random, options)
+        instance, rejected = draw_instance(self.config, self.np_random, options)
         self.task.load(slice(None), [instance])
         self._has_reset = True
         self._trail = [self.task.positions[0, -1].copy()]
@@ -438,19 +303,6 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def reward_weights(progress_weight: float, success_reward: float, collision_penalty: float, action_penalty: float,
-                   smoothness_penalty: float, proximity_penalty: float) -> RewardWeights:
-    """The env's reward arguments as :class:`RewardWeights`, with the errors named after the arguments."""
-    values = {"progress_weight": progress_weight, "success_reward": success_reward,
-              "collision_penalty": collision_penalty, "action_penalty": action_penalty,
-              "smoothness_penalty": smoothness_penalty, "proximity_penalty": proximity_penalty}
-    for name, value in values.items():
-        if isinstance(value, bool):  # a number to RewardWeights, but surely a mistake as an env argument
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        check_weight(name, value)
-    return RewardWeights(*(float(v) for v in values.values()))
 
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

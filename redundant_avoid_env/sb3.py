@@ -1,8 +1,9 @@
 """Stable-Baselines3 ``VecEnv`` over :class:`~redundant_avoid_env.vector_env.RedundantAvoidVectorEnv`.
 
 ``PPO("MlpPolicy", RedundantAvoidSB3VecEnv(num_envs=16))`` trains on the batched kernels directly (no
-process or Python loop per sub-env). SB3 expects same-step autoreset, which the vector env does natively: done
-sub-envs get ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` as with SB3's own ``DummyVecEnv``.
+process or Python loop per sub-env). SB3 expects same-step autoreset: the adapter builds its vector env with
+``autoreset_mode=AutoresetMode.SAME_STEP`` (whatever the vector env's default), so done sub-envs get
+``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` as with SB3's own ``DummyVecEnv``.
 Wrap it in SB3's ``VecMonitor(venv, info_keywords=...)`` for episode statistics.
 
 stable-baselines3 is an optional dependency (``pip install redundant-avoid[train]``); it is imported here only.
@@ -14,6 +15,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
@@ -45,8 +47,10 @@ class RedundantAvoidSB3VecEnv(VecEnv):
     Args:
         num_envs: number of sub-envs.
         info_keys: info entries to copy into each sub-env's info dict (``None``: every key; costs more).
-        vector_env: an existing :class:`RedundantAvoidVectorEnv` to wrap instead of building one.
-        **env_kwargs: keyword arguments of :class:`RedundantAvoidVectorEnv` / ``RedundantAvoid-v0``.
+        vector_env: an existing :class:`RedundantAvoidVectorEnv` to wrap instead of building one; it must have
+            been built with ``autoreset_mode=AutoresetMode.SAME_STEP``.
+        **env_kwargs: keyword arguments of :class:`RedundantAvoidVectorEnv` / ``RedundantAvoid-v0`` (not
+            ``autoreset_mode``: SB3's semantics need ``SAME_STEP``).
     """
 
     def __init__(
@@ -56,7 +60,16 @@ class RedundantAvoidSB3VecEnv(VecEnv):
         vector_env: RedundantAvoidVectorEnv | None = None,
         **env_kwargs: Any,
     ) -> None:
-        self.venv = vector_env if vector_env is not None else RedundantAvoidVectorEnv(num_envs=num_envs, **env_kwargs)
+        if "autoreset_mode" in env_kwargs:
+            raise ValueError("autoreset_mode is not an argument of RedundantAvoidSB3VecEnv: SB3's VecEnv semantics "
+                             "(terminal_observation) need AutoresetMode.SAME_STEP, which it always uses")
+        if vector_env is None:
+            vector_env = RedundantAvoidVectorEnv(num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP,
+                                                 **env_kwargs)
+        elif vector_env.autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError(f"vector_env must use autoreset_mode=AutoresetMode.SAME_STEP for SB3, got "
+                             f"{vector_env.autoreset_mode}")
+        self.venv = vector_env
         self.render_mode = self.venv.render_mode
         super().__init__(self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self.info_keys = None if info_keys is None else tuple(info_keys)

@@ -70,32 +70,20 @@ def check_weight(label: str, value: object) -> None:
 
 
 def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_features: bool = False) -> int:
-    size = 3 * n_joints + 6 + 6 * n_obstacles + (n_joints if action_mode == "residual" else 0)
-    return size + (n_joints * (n_joints + 2) if link_features else 0)
+    """Length of the observation (:class:`~.observation.ObservationLayout` describes its blocks)."""
+    from .observation import ObservationLayout
+
+    return ObservationLayout(n_joints, n_obstacles, action_mode == "residual", link_features).size
 
 
 def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_radius: float,
                        link_features: bool = False, reach: float = 12.0, max_joint_speed: float = 0.2,
                        ) -> tuple[FloatArray, FloatArray]:
-    """Finite ``(low, high)`` of the observation; the layout is documented in the env's docstring."""
-    parts_low = [np.full(2 * n_joints, -1.0), np.full(4, -1.0), np.full(2, -2.0)]
-    parts_high = [np.full(2 * n_joints, 1.0), np.full(4, 1.0), np.full(2, 2.0)]
-    for _ in range(n_obstacles):
-        parts_low.append(np.array([-RELATIVE_POSITION_BOUND] * 2 + [-VELOCITY_BOUND] * 2 + [0.0, 0.0]))
-        parts_high.append(np.array([RELATIVE_POSITION_BOUND] * 2 + [VELOCITY_BOUND] * 2 + [max_radius, 1.0]))
-    parts_low.append(np.full(n_joints, -max_radius))
-    parts_high.append(np.full(n_joints, CLEARANCE_CLIP))
-    if action_mode == "residual":
-        parts_low.append(np.full(n_joints, -1.0))
-        parts_high.append(np.full(n_joints, 1.0))
-    if link_features:
-        # Per link: clearance gradient (n), clearance rate from the obstacle's motion, clearance one step ahead.
-        gradient_bound = reach * max_joint_speed  # |∂d/∂c_j| <= distance to joint j (<= reach) x joint speed
-        low = np.concatenate((np.full(n_joints, -gradient_bound), [-2.0 * VELOCITY_BOUND, -max_radius - 1.0]))
-        high = np.concatenate((np.full(n_joints, gradient_bound), [2.0 * VELOCITY_BOUND, CLEARANCE_CLIP]))
-        parts_low.append(np.tile(low, n_joints))
-        parts_high.append(np.tile(high, n_joints))
-    return np.concatenate(parts_low), np.concatenate(parts_high)
+    """Finite ``(low, high)`` of the observation: :meth:`~.observation.ObservationLayout.bounds`."""
+    from .observation import ObservationLayout
+
+    return ObservationLayout(n_joints, n_obstacles, action_mode == "residual", link_features, reach, max_radius,
+                             max_joint_speed).bounds()
 
 
 def next_step_clearances(

@@ -1,14 +1,21 @@
-"""``RedundantAvoidVectorEnv``: ``N`` arms stepped at once by the batched numpy kernels.
+"""``RedundantAvoidVectorEnv``: ``N`` arms stepped at once by the batched kernels.
 
 ``gym.make_vec("RedundantAvoid-v0", num_envs=N, vectorization_mode="vector_entry_point")`` builds it. Sub-env ``i``
 is the same episode stream as a single ``RedundantAvoid-v0`` seeded with ``seed + i``: each sub-env owns its
 ``np_random`` and only its resets draw from it, so observations, rewards and infos agree to floating-point noise.
 
-Autoreset: ``AutoresetMode.SAME_STEP``. When sub-env ``i`` terminates or truncates in ``step``, the returned
-observation is already the first one of its next episode; the last observation and the step's info are in
-``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where ``infos["_final_obs"]``) and ``infos["final_info"]``
-(a dict of ``(N, ...)`` arrays with ``_key`` masks). The top-level info arrays are those of the step just taken for
-every sub-env (also the finished ones), plus ``infeasible_draws`` of the episodes the autoreset started.
+Autoreset (``autoreset_mode``, in ``metadata["autoreset_mode"]``; Gymnasium's conventions,
+https://farama.org/Vector-Autoreset-Mode):
+
+| mode | after sub-env ``i`` terminates or truncates in ``step`` |
+|---|---|
+| ``NEXT_STEP`` (default) | the returned observation is the episode's last one; the *next* ``step`` ignores ``i``'s action, starts its new episode and returns its first observation with reward 0, ``terminated = truncated = False``; that step's info arrays are masked out for ``i`` (``infos["_key"][i]`` is False) except ``infeasible_draws`` of the new episode |
+| ``SAME_STEP`` | the returned observation is already the first of the next episode; the last observation and the step's info are in ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where ``infos["_final_obs"]``) and ``infos["final_info"]`` (a dict of ``(N, ...)`` arrays with ``_key`` masks); top-level info arrays are the step's for every sub-env, plus ``infeasible_draws`` of the episodes the autoreset started |
+| ``DISABLED`` | nothing restarts by itself: call ``reset(options={"reset_mask": terminated | truncated})``; stepping a finished sub-env raises ``gymnasium.error.ResetNeeded`` |
+
+Choose it with ``gym.make_vec(..., vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP)``
+(Gymnasium 1.2 and 1.4 pass ``make_vec``'s keyword arguments to a vector entry point and refuse ``vector_kwargs``
+there), or ``RedundantAvoidVectorEnv(num_envs, autoreset_mode=...)``; the mode's name (``"same_step"``) also works.
 """
 
 from __future__ import annotations
@@ -23,11 +30,23 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
-from .controller import ControllerConfig
-from .env import DEFAULT_SPEED_RANGE, EnvSettings, reward_weights, scene_frame, validate_action
+from .config import EnvConfig, build_config
+from .env import draw_instance, scene_frame, validate_action
 
 #: Same as the registration's ``max_episode_steps``.
 MAX_EPISODE_STEPS = 200
+
+
+def autoreset_mode_of(value: AutoresetMode | str) -> AutoresetMode:
+    """``value`` as an :class:`AutoresetMode` (its value ``"next_step"`` etc. or its name ``"NEXT_STEP"`` too)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        for mode in AutoresetMode:
+            if value in (mode.value, mode.name):
+                return mode
+    raise ValueError(f"autoreset_mode must be one of {[m.value for m in AutoresetMode]} (an AutoresetMode), "
+                     f"got {value!r}")
 
 
 class RedundantAvoidVectorEnv(VectorEnv):
@@ -38,6 +57,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         max_episode_steps: truncation length (the single env gets it from its registration's ``TimeLimit``).
         render_mode: ``None`` or ``"rgb_array"``; ``render()`` returns a tuple of frames of ``render_env_indices``.
         render_env_indices: the sub-envs to render (default: sub-env 0).
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default), ``SAME_STEP`` or ``DISABLED`` (module docstring).
+        config: an :class:`~redundant_avoid_env.config.EnvConfig`, or instead
         other keyword arguments: exactly those of :class:`RedundantAvoidEnv`.
 
     ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i`` (a list seeds each one). ``reset(options=...)`` takes the
@@ -45,35 +66,17 @@ class RedundantAvoidVectorEnv(VectorEnv):
     sub-env; ``"reset_mask"`` (bool ``(N,)``) resets only some sub-envs.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
         num_envs: int = 1,
-        scenario: str = "random",
-        action_mode: str = "joint_velocity",
-        residual_scale: float = 0.5,
-        controller: ControllerConfig | dict[str, Any] | None = None,
-        n_obstacles: int = 1,
-        obstacle_speed_range: Sequence[float] = DEFAULT_SPEED_RANGE,
-        obstacle_radius: float = 0.5,
-        goal_tolerance: float = 0.1,
-        terminate_on_collision: bool = False,
-        max_joint_speed: float = 0.2,
-        link_lengths: Sequence[float] = (2.0,) * 6,
-        base_keepout: float = 1.0,
-        workspace_half_width: float = 15.0,
-        progress_weight: float = 1.0,
-        success_reward: float = 10.0,
-        collision_penalty: float = 2.0,
-        action_penalty: float = 0.01,
-        smoothness_penalty: float = 0.05,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         render_mode: str | None = None,
         render_env_indices: Sequence[int] = (0,),
-        residual_gate: str = "none",
-        proximity_penalty: float = 0.0,
-        link_features: bool = False,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        config: EnvConfig | None = None,
+        **settings: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -86,29 +89,33 @@ class RedundantAvoidVectorEnv(VectorEnv):
         indices = [int(i) for i in render_env_indices]
         if any(not 0 <= i < num_envs for i in indices) or not indices:
             raise ValueError(f"render_env_indices must be non-empty indices in [0, {num_envs - 1}], got {indices}")
-        self.settings = EnvSettings(
-            scenario, action_mode, residual_scale, controller, n_obstacles, obstacle_speed_range, obstacle_radius,
-            goal_tolerance, terminate_on_collision, max_joint_speed, link_lengths, base_keepout, workspace_half_width,
-            reward_weights(progress_weight, success_reward, collision_penalty, action_penalty, smoothness_penalty,
-                           proximity_penalty),
-            residual_gate, link_features,
-        )
+        self.autoreset_mode = autoreset_mode_of(autoreset_mode)
+        self.config = build_config(config, settings)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode
         self.render_env_indices = indices
-        self.task = self.settings.make_task(self.num_envs)
-        n = self.settings.arm.n_joints
-        self.single_action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.task = self.config.make_task(self.num_envs)
+        self.observation_layout = self.config.observation_layout
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self.config.n_joints,), np.float32)
         low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self._generators: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._has_reset = False
+        #: Sub-envs whose episode ended in the last step (NEXT_STEP: restarted by the next step; DISABLED: must
+        #: be reset before they are stepped again).
+        self._ended = np.zeros(self.num_envs, dtype=bool)
         self._trails: dict[int, list[NDArray[np.float64]]] = {i: [] for i in indices}
         self._renderers: dict[int, Any] = {}
         self.closed = False
+
+    @property
+    def settings(self) -> EnvConfig:
+        """The former name of :attr:`config`."""
+        return self.config
 
     # ------------------------------------------------------------------------------------------------------
     @property
@@ -144,11 +151,12 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 raise ValueError(f"options['env_options'] must have {self.num_envs} entries, got {len(per_env)}")
         rows = np.flatnonzero(mask)
         draws = [
-            self.settings.draw_instance(self._generators[i], per_env[i] if per_env is not None else options)
+            draw_instance(self.config, self._generators[i], per_env[i] if per_env is not None else options)
             for i in rows
         ]
         self.task.load(rows, [instance for instance, _ in draws])
         self._has_reset = True
+        self._ended[rows] = False
         for i in self._trails:
             if mask[i]:
                 self._trails[i] = [self.task.positions[i, -1].copy()]
@@ -162,35 +170,59 @@ class RedundantAvoidVectorEnv(VectorEnv):
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._has_reset:
             raise gym.error.ResetNeeded("Call reset() before step().")
-        action_array = validate_action(actions, (self.num_envs, self.settings.arm.n_joints))
+        action_array = validate_action(actions, (self.num_envs, self.config.n_joints))
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and np.any(self._ended):
+            raise gym.error.ResetNeeded(
+                f"sub-envs {np.flatnonzero(self._ended).tolist()} have ended (autoreset_mode=DISABLED): reset them "
+                "with reset(options={'reset_mask': mask}) before stepping"
+            )
+        # NEXT_STEP: the rows that ended last step are stepped with the rest (a wasted row, not a branch) and
+        # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
+        restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
         reward, terminated, step_info = self.task.step(action_array)
         truncated = (self.task.elapsed >= self.max_episode_steps) & ~terminated
-        observation = self.task.observe()
-        for i in self._trails:
+        done = terminated | truncated
+        for i in self._trails:  # (a restarted row's trail starts again in _restart)
             self._trails[i].append(self.task.positions[i, -1].copy())
         infos: dict[str, Any] = {}
-        mask = np.ones(self.num_envs, dtype=bool)
+        stepped = np.ones(self.num_envs, dtype=bool) if restart is None else ~restart
         for key, value in step_info.items():
             infos[key] = value
-            infos["_" + key] = mask
-        done = terminated | truncated
-        if np.any(done):
-            rows = np.flatnonzero(done)
-            infos["final_obs"] = observation.copy()
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = {**{k: v.copy() for k, v in step_info.items()},
-                                   **{"_" + k: done.copy() for k in step_info}}
-            draws = [self.settings.draw_instance(self._generators[i], None) for i in rows]
-            self.task.load(rows, [instance for instance, _ in draws])
-            observation[rows] = self.task.observe()[rows]
-            rejected = np.zeros(self.num_envs, dtype=np.int64)
-            rejected[rows] = [r for _, r in draws]
-            infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
-            infos["_infeasible_draws"] = done.copy()
-            for i in self._trails:
-                if done[i]:
-                    self._trails[i] = [self.task.positions[i, -1].copy()]
+            infos["_" + key] = stepped
+        if mode == AutoresetMode.SAME_STEP:
+            observation = self.task.observe()
+            if np.any(done):
+                infos["final_obs"] = observation.copy()
+                infos["_final_obs"] = done.copy()
+                infos["final_info"] = {**{k: v.copy() for k, v in step_info.items()},
+                                       **{"_" + k: done.copy() for k in step_info}}
+                self._restart(np.flatnonzero(done), infos)
+                observation[done] = self.task.observe()[done]
+        else:
+            if restart is not None and np.any(restart):
+                reward[restart] = 0.0
+                terminated[restart] = False
+                truncated[restart] = False
+                done[restart] = False
+                self._restart(np.flatnonzero(restart), infos)
+            observation = self.task.observe()
+            self._ended = done
         return observation, reward, terminated, truncated, infos
+
+    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
+        """New episodes in ``rows`` from their own generators; ``infeasible_draws`` of them into ``infos``."""
+        draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
+        self.task.load(rows, [instance for instance, _ in draws])
+        rejected = np.zeros(self.num_envs, dtype=np.int64)
+        rejected[rows] = [r for _, r in draws]
+        started = np.zeros(self.num_envs, dtype=bool)
+        started[rows] = True
+        infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
+        infos["_infeasible_draws"] = started
+        for i in self._trails:
+            if started[i]:
+                self._trails[i] = [self.task.positions[i, -1].copy()]
 
     # ------------------------------------------------------------------------------------------------------
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
@@ -214,6 +246,6 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self._renderers = {}
 
     def __repr__(self) -> str:
-        return f"RedundantAvoidVectorEnv(num_envs={self.num_envs}, scenario={self.settings.scenario!r}, " \
-               f"action_mode={self.settings.action_mode!r})"
+        return (f"RedundantAvoidVectorEnv(num_envs={self.num_envs}, scenario={self.config.scenario!r}, "
+                f"action_mode={self.config.action_mode!r}, autoreset_mode={self.autoreset_mode.name})")
 

@@ -1,0 +1,287 @@
+"""``EnvConfig``: the env's settings, validated once, shared by the single env, the vector env and the task.
+
+``gym.make("RedundantAvoid-v0", **kwargs)`` and ``RedundantAvoidVectorEnv(num_envs, **kwargs)`` build one from
+their keyword arguments (the field names below are the env's argument names); both also take a ready one::
+
+    config = EnvConfig(action_mode="residual", n_obstacles=2, link_lengths=(3.0,) * 4)
+    env = gym.make("RedundantAvoid-v0", config=config)
+    venv = RedundantAvoidVectorEnv(num_envs=64, config=config.with_(scenario="moving"))
+
+Every field is checked in ``__post_init__`` and normalized (numbers to ``float``, sequences to tuples,
+``controller`` to a :class:`ControllerConfig` whose joint-speed limit is tied to ``max_joint_speed``), so two
+configs that build the same env compare equal, hash alike and pickle as their fields. ``render_mode`` is not a
+setting of the task: each env takes it apart.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .arm import PlanarArm
+from .controller import ControllerConfig
+from .scenarios import ENV_SCENARIO_NAMES, NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, StrictSampling
+from .task import ACTION_MODES, RESIDUAL_GATES, RewardWeights, check_weight
+
+if TYPE_CHECKING:  # imported lazily at run time: observation.py and task.py import this module's neighbours
+    from .observation import ObservationLayout
+    from .scenarios import Instance
+    from .task import BatchedTask
+
+__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "config_of", "make_controller_config"]
+
+DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
+#: The reward arguments and the :class:`RewardWeights` field each sets.
+REWARD_ARGUMENTS = {"progress_weight": "progress", "success_reward": "success", "collision_penalty": "collision",
+                    "action_penalty": "action", "smoothness_penalty": "smoothness",
+                    "proximity_penalty": "proximity"}
+
+
+def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    above = number >= low if low_inclusive else number > low
+    if not (np.isfinite(number) and above and number <= high):
+        bracket = "[" if low_inclusive else "("
+        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    return number
+
+
+def _bool_arg(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
+                           ) -> ControllerConfig:
+    """The env's controller settings: the given ones, with the joint-speed limit tied to the action scale so
+    that a zero residual reproduces the controller exactly."""
+    if controller is None:
+        config = ControllerConfig()
+    elif isinstance(controller, ControllerConfig):
+        config = controller
+    elif isinstance(controller, dict):
+        config = ControllerConfig().with_(**controller)
+    else:
+        raise ValueError(f"controller must be a ControllerConfig, a dict of its fields or None, got {controller!r}")
+    return config.with_(max_joint_speed=min(config.max_joint_speed, max_joint_speed))
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The settings of ``RedundantAvoid-v0`` (the table of arguments is in :class:`~.env.RedundantAvoidEnv`).
+
+    Derived, not fields: :attr:`arm` (:class:`PlanarArm` of ``link_lengths``), :attr:`sampling` (the strict
+    protocol's :class:`StrictSampling`), :attr:`max_radius` (largest obstacle radius an episode can have),
+    :attr:`reward_weights`, :attr:`observation_layout`.
+    """
+
+    scenario: str = "random"
+    action_mode: str = "joint_velocity"
+    residual_scale: float = 0.5
+    controller: ControllerConfig | dict[str, Any] | None = None
+    n_obstacles: int = 1
+    obstacle_speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE
+    obstacle_radius: float = 0.5
+    goal_tolerance: float = 0.1
+    terminate_on_collision: bool = False
+    max_joint_speed: float = 0.2
+    link_lengths: tuple[float, ...] = (2.0,) * 6
+    base_keepout: float = 1.0
+    workspace_half_width: float = 15.0
+    progress_weight: float = 1.0
+    success_reward: float = 10.0
+    collision_penalty: float = 2.0
+    action_penalty: float = 0.01
+    smoothness_penalty: float = 0.05
+    residual_gate: str = "none"
+    proximity_penalty: float = 0.0
+    link_features: bool = False
+
+    arm: PlanarArm = field(init=False, repr=False, compare=False)
+    sampling: StrictSampling = field(init=False, repr=False, compare=False)
+    max_radius: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        # The checks (and their messages) of the env's constructor arguments.
+        if self.residual_gate not in RESIDUAL_GATES:
+            raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
+        put("link_features", _bool_arg("link_features", self.link_features))
+        if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
+            raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        n_obstacles = self.n_obstacles
+        if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or not 0 <= n_obstacles <= 8:
+            raise ValueError(f"n_obstacles must be an integer in [0, 8], got {n_obstacles!r}")
+        if self.scenario != "random" and n_obstacles < 1:
+            raise ValueError(f"n_obstacles must be >= 1 for the named scenario {self.scenario!r}, got {n_obstacles}")
+        put("n_obstacles", int(n_obstacles))
+        try:
+            speed_lo, speed_hi = (float(v) for v in self.obstacle_speed_range)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"obstacle_speed_range must be two numbers (lo, hi), got {self.obstacle_speed_range!r}"
+            ) from None
+        if not (0.0 <= speed_lo <= speed_hi <= 1.0):
+            raise ValueError(
+                f"obstacle_speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.obstacle_speed_range!r}"
+            )
+        put("obstacle_speed_range", (speed_lo, speed_hi))
+        put("terminate_on_collision", _bool_arg("terminate_on_collision", self.terminate_on_collision))
+        put("residual_scale", _float_arg("residual_scale", self.residual_scale, 0.0, 2.0))
+        put("obstacle_radius", _float_arg("obstacle_radius", self.obstacle_radius, 0.0, 3.0))
+        put("goal_tolerance", _float_arg("goal_tolerance", self.goal_tolerance, 0.0, 2.0))
+        put("max_joint_speed", _float_arg("max_joint_speed", self.max_joint_speed, 0.0, np.pi))
+        put("base_keepout", _float_arg("base_keepout", self.base_keepout, 0.0, 10.0, low_inclusive=True))
+        put("workspace_half_width", _float_arg("workspace_half_width", self.workspace_half_width, 1.0, 1000.0))
+        arm = PlanarArm(self.link_lengths)  # validates link_lengths
+        put("link_lengths", tuple(float(v) for v in arm.link_lengths))
+        put("arm", arm)
+        put("controller", make_controller_config(self.controller, self.max_joint_speed))
+        for name in REWARD_ARGUMENTS:
+            value = getattr(self, name)
+            if isinstance(value, bool):  # a number to RewardWeights, but surely a mistake as an env argument
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            check_weight(name, value)
+            put(name, float(value))
+        put("sampling", StrictSampling(n_obstacles=self.n_obstacles, radius=self.obstacle_radius,
+                                       speed_range=self.obstacle_speed_range))
+        named_radius = max((float(np.max(i.radii)) for i in NAMED_SCENARIOS.values()), default=0.0)
+        put("max_radius", max(self.obstacle_radius, named_radius, REPORT_COLLISION_DISTANCE))
+
+    # -- derived -------------------------------------------------------------------------------------------
+    @property
+    def controller_config(self) -> ControllerConfig:
+        """``controller`` (always a :class:`ControllerConfig` once validated)."""
+        assert isinstance(self.controller, ControllerConfig)
+        return self.controller
+
+    @property
+    def n_joints(self) -> int:
+        return self.arm.n_joints
+
+    @property
+    def reward_weights(self) -> RewardWeights:
+        return RewardWeights(**{term: getattr(self, name) for name, term in REWARD_ARGUMENTS.items()})
+
+    @property
+    def observation_layout(self) -> ObservationLayout:
+        from .observation import ObservationLayout
+
+        return ObservationLayout.of(self)
+
+    # -- building ------------------------------------------------------------------------------------------
+    def with_(self, **changes: Any) -> EnvConfig:
+        """A copy with ``changes`` (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_kwargs(self, plain: bool = False) -> dict[str, Any]:
+        """The fields as env keyword arguments (``EnvConfig(**config.to_kwargs()) == config``); ``plain``: JSON
+        types only (``controller`` as a dict of its fields, tuples as lists)."""
+        kwargs = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        if plain:
+            kwargs["controller"] = dataclasses.asdict(self.controller_config)
+            kwargs["obstacle_speed_range"] = list(self.obstacle_speed_range)
+            kwargs["link_lengths"] = list(self.link_lengths)
+        return kwargs
+
+    def make_task(self, n_envs: int) -> BatchedTask:
+        """The :class:`~.task.BatchedTask` of ``n_envs`` episodes under these settings."""
+        from .controller import NullSpaceController
+        from .task import BatchedTask
+
+        return BatchedTask(
+            arm=self.arm,
+            controller=NullSpaceController(self.arm, self.controller_config),
+            n_envs=n_envs,
+            n_obstacles=self.n_obstacles,
+            action_mode=self.action_mode,
+            max_joint_speed=self.max_joint_speed,
+            residual_scale=self.residual_scale,
+            goal_tolerance=self.goal_tolerance,
+            terminate_on_collision=self.terminate_on_collision,
+            reward_weights=self.reward_weights,
+            workspace_half_width=self.workspace_half_width,
+            base_keepout=self.base_keepout,
+            max_radius=self.max_radius,
+            residual_gate=self.residual_gate,
+            link_features=self.link_features,
+        )
+
+    def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
+        """:func:`redundant_avoid_env.env.draw_instance` under these settings."""
+        from .env import draw_instance
+
+        return draw_instance(self, rng, options)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # The fields only: the derived arm (GTSAM objects) and sampling are rebuilt on unpickling.
+        return (_from_kwargs, (self.to_kwargs(),))
+
+
+def _from_kwargs(kwargs: dict[str, Any]) -> EnvConfig:
+    return EnvConfig(**kwargs)
+
+
+def config_of(env: Any) -> EnvConfig:
+    """The :class:`EnvConfig` behind ``env``.
+
+    ``env`` may be the config itself, a ``RedundantAvoidEnv``, any Gymnasium wrapper of one, a Gymnasium
+    ``VectorEnv`` (anything with ``config`` or ``get_attr``) or a Stable-Baselines3 ``VecEnv`` (also wrapped,
+    e.g. in ``VecNormalize``).
+    """
+    if isinstance(env, EnvConfig):
+        return env
+    for candidate in (env, getattr(env, "unwrapped", None), getattr(env, "venv", None)):
+        config = getattr(candidate, "config", None) if candidate is not None else None
+        if isinstance(config, EnvConfig):
+            return config
+    get_attr = getattr(env, "get_attr", None)
+    if callable(get_attr):
+        # SB3 VecEnv.get_attr(name, indices=None) and gymnasium VectorEnv.get_attr(name) both return one value
+        # per sub-env; the sub-envs of one vector env share their settings.
+        try:
+            values = get_attr("config")
+        except AttributeError:
+            values = None
+        if values is not None and len(values) and isinstance(values[0], EnvConfig):
+            return values[0]
+    env_method = getattr(env, "env_method", None)
+    if callable(env_method):
+        try:
+            values = env_method("get_wrapper_attr", "config", indices=[0])
+        except AttributeError:
+            values = None
+        if values and isinstance(values[0], EnvConfig):
+            return values[0]
+    raise TypeError(
+        f"cannot find the settings of a RedundantAvoidEnv behind {type(env).__name__}: pass a RedundantAvoidEnv "
+        "(e.g. gym.make('RedundantAvoid-v0')), a wrapper of one, a vector env of them or its EnvConfig"
+    )
+
+
+def build_config(config: EnvConfig | None, settings: dict[str, Any]) -> EnvConfig:
+    """An env constructor's settings: ``config``, or ``EnvConfig(**settings)``; ``TypeError`` for both or for
+    an unknown argument (as a constructor with those named arguments would raise)."""
+    if config is not None:
+        if not isinstance(config, EnvConfig):
+            raise ValueError(f"config must be an EnvConfig or None, got {config!r}")
+        if settings:
+            raise TypeError(f"give either config or the env arguments {sorted(settings)}, not both")
+        return config
+    names = {f.name for f in dataclasses.fields(EnvConfig) if f.init}
+    unknown = sorted(set(settings) - names)
+    if unknown:
+        raise TypeError(f"unexpected keyword argument(s) {unknown}; the env's arguments are {sorted(names)}")
+    return EnvConfig(**settings)
+
