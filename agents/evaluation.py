@@ -54,7 +54,7 @@ def run_episodes(
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     n_envs = int(min(n_envs, n_episodes))
-    venv = RedundantAvoidVectorEnv(num_envs=n_envs, **(env_kwargs or {}))
+    venv = RedundantAvoidVectorEnv(num_envs=n_envs, autoreset_mode="SameStep", **(env_kwargs or {}))  # final_info
     settings = venv.settings
     quota = episode_quota(n_episodes, n_envs)
     offsets = np.concatenate(([0], np.cumsum(quota)[:-1]))

@@ -10,7 +10,7 @@ https://farama.org/Vector-Autoreset-Mode):
 | mode | after sub-env ``i`` terminates or truncates in ``step`` |
 |---|---|
 | ``NEXT_STEP`` (default) | the returned observation is the episode's last one; the *next* ``step`` ignores ``i``'s action, starts its new episode and returns its first observation with reward 0, ``terminated = truncated = False``; that step's info arrays are masked out for ``i`` (``infos["_key"][i]`` is False) except ``infeasible_draws`` of the new episode |
-| ``SAME_STEP`` | the returned observation is already the first of the next episode; the last observation and the step's info are in ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where ``infos["_final_obs"]``) and ``infos["final_info"]`` (a dict of ``(N, ...)`` arrays with ``_key`` masks); top-level info arrays are the step's for every sub-env, plus ``infeasible_draws`` of the episodes the autoreset started |
+| ``SAME_STEP`` | the returned observation is already the first of the next episode; the last observation and the step's info are in ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where ``infos["_final_obs"]``) and ``infos["final_info"]`` (a dict of ``(N, ...)`` arrays with ``_key`` masks); the top-level info arrays are masked out (``_key`` False) for ``i`` as in Gymnasium, but still hold the step's values, plus ``infeasible_draws`` of the episodes the autoreset started |
 | ``DISABLED`` | nothing restarts by itself: call ``reset(options={"reset_mask": terminated | truncated})``; stepping a finished sub-env raises ``gymnasium.error.ResetNeeded`` |
 
 Choose it with ``gym.make_vec(..., vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP)``
@@ -181,15 +181,23 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
         reward, terminated, step_info = self.task.step(action_array)
-        truncated = (self.task.elapsed >= self.max_episode_steps) & ~terminated
+        # As Gymnasium's TimeLimit (so as the single env): truncated at the limit even when also terminated.
+        truncated = self.task.elapsed >= self.max_episode_steps
         done = terminated | truncated
         for i in self._trails:  # (a restarted row's trail starts again in _restart)
             self._trails[i].append(self.task.positions[i, -1].copy())
+        # Gymnasium's masks: a step's info is valid where the sub-env was stepped and is not restarting now
+        # (the values under a False mask are still that step's numbers: SB3's adapter reads them).
+        if restart is not None:
+            valid = ~restart
+        elif mode == AutoresetMode.SAME_STEP:
+            valid = ~done
+        else:
+            valid = np.ones(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {}
-        stepped = np.ones(self.num_envs, dtype=bool) if restart is None else ~restart
         for key, value in step_info.items():
             infos[key] = value
-            infos["_" + key] = stepped
+            infos["_" + key] = valid
         if mode == AutoresetMode.SAME_STEP:
             observation = self.task.observe()
             if np.any(done):

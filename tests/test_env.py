@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import json
 import pickle
 import re
 import subprocess
@@ -25,8 +26,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
-from redundant_avoid_env import NAMED_SCENARIOS, RedundantAvoidEnv
-from redundant_avoid_env.controller import NullSpaceController
+from redundant_avoid_env import NAMED_SCENARIOS, EnvConfig, RedundantAvoidEnv
+from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.scenarios import Instance
 
@@ -77,24 +78,8 @@ def _headless_sdl(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
 
 
-def make(**kwargs: Any) -> gym.Env:
-    return gym.make(ENV_ID, **kwargs)
 
 
-def run_episode(env: gym.Env, seed: int | None, actions: np.ndarray = ACTIONS, options: dict | None = None,
-                render: bool = False) -> list[tuple]:
-    """``[(obs, info), (obs, reward, terminated, truncated, info), ...]`` until the episode ends or the actions
-    run out."""
-    obs, info = env.reset(seed=seed, options=options)
-    transitions: list[tuple] = [(obs, info)]
-    for action in actions:
-        out = env.step(action)
-        if render:
-            env.render()
-        transitions.append(out)
-        if out[2] or out[3]:
-            break
-    return transitions
 
 
 def assert_same_transitions(a: list[tuple], b: list[tuple]) -> None:
@@ -119,8 +104,8 @@ def wrap(angle: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def test_make_after_import_and_spec() -> None:
-    env = make()
+def test_make_after_import_and_spec(make_env: Any) -> None:
+    env = make_env()
     assert isinstance(env.unwrapped, RedundantAvoidEnv)
     assert env.spec is not None and env.spec.id == ENV_ID
     assert env.spec.max_episode_steps == MAX_STEPS
@@ -143,9 +128,9 @@ def test_make_with_module_prefix_in_fresh_subprocess(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_episode_truncates_at_200_steps(mode: str) -> None:
+def test_episode_truncates_at_200_steps(make_env: Any, mode: str) -> None:
     # "failure" never reaches its goal (residual), a zero joint velocity never moves (joint_velocity).
-    env = make(scenario="failure", action_mode=mode)
+    env = make_env(scenario="failure", action_mode=mode)
     env.reset(seed=0)
     for t in range(1, MAX_STEPS + 1):
         _, _, terminated, truncated, _ = env.step(ZERO)
@@ -162,30 +147,30 @@ def test_episode_truncates_at_200_steps(mode: str) -> None:
 
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
 @pytest.mark.parametrize("mode", MODES)
-def test_gymnasium_and_sb3_checkers_pass_without_warnings(mode: str, render_mode: str | None) -> None:
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(make_env: Any, mode: str, render_mode: str | None) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = make(action_mode=mode, render_mode=render_mode)
+        env = make_env(action_mode=mode, render_mode=render_mode)
         gym_check_env(env.unwrapped)  # also builds (and closes) a copy in every render mode, human included
         sb3_check_env(env)
         env.close()
 
 
-def test_checkers_pass_in_human_mode_headless() -> None:
+def test_checkers_pass_in_human_mode_headless(make_env: Any) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = make(action_mode="residual", render_mode="human")
+        env = make_env(action_mode="residual", render_mode="human")
         gym_check_env(env.unwrapped)
         env.close()
-        other = make(render_mode="human")
+        other = make_env(render_mode="human")
         sb3_check_env(other)
         other.close()
 
 
-def test_human_env_survives_another_human_env_being_closed() -> None:
-    first = make(render_mode="human")
+def test_human_env_survives_another_human_env_being_closed(make_env: Any) -> None:
+    first = make_env(render_mode="human")
     first.reset(seed=0)
-    second = make(render_mode="human")
+    second = make_env(render_mode="human")
     second.reset(seed=1)
     second.close()
     try:
@@ -210,8 +195,8 @@ DETERMINISM_CASES = [
 
 @pytest.mark.parametrize("kwargs", DETERMINISM_CASES)
 @pytest.mark.parametrize("mode", MODES)
-def test_same_seed_same_episode(mode: str, kwargs: dict) -> None:
-    env_a, env_b = make(action_mode=mode, **kwargs), make(action_mode=mode, **kwargs)
+def test_same_seed_same_episode(make_env: Any, run_episode: Any, mode: str, kwargs: dict) -> None:
+    env_a, env_b = make_env(action_mode=mode, **kwargs), make_env(action_mode=mode, **kwargs)
     first = run_episode(env_a, seed=7)
     assert_same_transitions(first, run_episode(env_b, seed=7))
     # The next (unseeded) episodes continue the same random stream.
@@ -221,16 +206,16 @@ def test_same_seed_same_episode(mode: str, kwargs: dict) -> None:
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_different_seeds_different_random_starts(mode: str) -> None:
-    env = make(action_mode=mode)
+def test_different_seeds_different_random_starts(make_env: Any, mode: str) -> None:
+    env = make_env(action_mode=mode)
     observations = [env.reset(seed=seed)[0] for seed in range(5)]
     for i in range(5):
         for j in range(i):
             assert not np.array_equal(observations[i], observations[j]), (i, j)
 
 
-def test_named_scenario_start_does_not_depend_on_seed() -> None:
-    env = make(scenario="moving")
+def test_named_scenario_start_does_not_depend_on_seed(make_env: Any) -> None:
+    env = make_env(scenario="moving")
     obs_0, _ = env.reset(seed=0)
     obs_1, _ = env.reset(seed=1)
     np.testing.assert_array_equal(obs_0, obs_1)
@@ -286,8 +271,8 @@ RESIDUAL_CASES = [
 
 
 @pytest.mark.parametrize(("kwargs", "seed", "options"), RESIDUAL_CASES)
-def test_zero_residual_reproduces_rollout_strict(kwargs: dict, seed: int, options: dict | None) -> None:
-    env = make(action_mode="residual", **kwargs)
+def test_zero_residual_reproduces_rollout_strict(make_env: Any, kwargs: dict, seed: int, options: dict | None) -> None:
+    env = make_env(action_mode="residual", **kwargs)
     env.reset(seed=seed, options=options)
     task = env.unwrapped.task
     settings = env.unwrapped.settings
@@ -332,9 +317,9 @@ def test_zero_residual_reproduces_rollout_strict(kwargs: dict, seed: int, option
     assert result.min_clearance[0] == pytest.approx(infos[-1]["episode_min_clearance"], abs=1e-9)  # start included
 
 
-def test_pinned_bounce_instance_really_bounces() -> None:
+def test_pinned_bounce_instance_really_bounces(make_env: Any) -> None:
     # Guard for the case above: the obstacle's velocity flips at the base keep-out within the episode.
-    env = make(action_mode="residual")
+    env = make_env(action_mode="residual")
     env.reset(seed=0, options=PINNED_BOUNCE)
     velocities = []
     for _ in range(40):
@@ -344,8 +329,8 @@ def test_pinned_bounce_instance_really_bounces() -> None:
 
 
 @pytest.mark.parametrize("scenario", ["random", "moving"])
-def test_residual_observation_tail_is_next_controller_action(scenario: str) -> None:
-    env = make(action_mode="residual", scenario=scenario, n_obstacles=2)
+def test_residual_observation_tail_is_next_controller_action(make_env: Any, scenario: str) -> None:
+    env = make_env(action_mode="residual", scenario=scenario, n_obstacles=2)
     obs, _ = env.reset(seed=3)
     for action in ACTIONS[:60]:
         next_obs, _, terminated, truncated, info = env.step(action)
@@ -358,8 +343,8 @@ def test_residual_observation_tail_is_next_controller_action(scenario: str) -> N
             break
 
 
-def test_zero_residual_applies_controller_action() -> None:
-    env = make(action_mode="residual", scenario="moving")
+def test_zero_residual_applies_controller_action(make_env: Any) -> None:
+    env = make_env(action_mode="residual", scenario="moving")
     env.reset(seed=0)
     for _ in range(30):
         q_before = env.unwrapped.task.q[0].copy()
@@ -375,8 +360,8 @@ def test_zero_residual_applies_controller_action() -> None:
 
 
 @pytest.mark.parametrize("name", [name for name in NAMED_SCENARIOS if name != "failure"])
-def test_named_scenarios_succeed_with_zero_residual(name: str) -> None:
-    env = make(scenario=name, action_mode="residual")
+def test_named_scenarios_succeed_with_zero_residual(make_env: Any, run_episode: Any, name: str) -> None:
+    env = make_env(scenario=name, action_mode="residual")
     transitions = run_episode(env, seed=0, actions=np.zeros((MAX_STEPS, N_JOINTS), np.float32))
     assert transitions[0][1]["scenario"] == name
     _, _, terminated, truncated, info = transitions[-1]
@@ -405,8 +390,9 @@ BAD_ACTIONS = [
 
 @pytest.mark.parametrize(("bad", "message"), BAD_ACTIONS)
 @pytest.mark.parametrize("mode", MODES)
-def test_bad_action_raises_and_leaves_episode_untouched(mode: str, bad: Any, message: str) -> None:
-    env, reference = make(action_mode=mode), make(action_mode=mode)
+def test_bad_action_raises_and_leaves_episode_untouched(make_env: Any, run_episode: Any, mode: str, bad: Any,
+                                                        message: str) -> None:
+    env, reference = make_env(action_mode=mode), make_env(action_mode=mode)
     expected = run_episode(reference, seed=11, actions=ACTIONS[:40])
     obs, info = env.reset(seed=11)
     got: list[tuple] = [(obs, info)]
@@ -422,8 +408,8 @@ def test_bad_action_raises_and_leaves_episode_untouched(mode: str, bad: Any, mes
     assert_same_transitions(got, expected)
 
 
-def test_bad_actions_do_not_count_towards_the_time_limit() -> None:
-    env = make(scenario="failure")  # joint_velocity: a zero action keeps the arm still, the goal is never reached
+def test_bad_actions_do_not_count_towards_the_time_limit(make_env: Any) -> None:
+    env = make_env(scenario="failure")  # joint_velocity: a zero action keeps the arm still, the goal is never reached
     env.reset(seed=0)
     for t in range(1, MAX_STEPS + 1):
         if t % 40 == 1:
@@ -435,14 +421,14 @@ def test_bad_actions_do_not_count_towards_the_time_limit() -> None:
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_out_of_range_actions_are_clipped(mode: str) -> None:
+def test_out_of_range_actions_are_clipped(make_env: Any, run_episode: Any, mode: str) -> None:
     rng = np.random.default_rng(5)
     raw = rng.uniform(-6.0, 6.0, size=(40, N_JOINTS)).astype(np.float32)
     raw[0] = 5.0
     raw[1] = -5.0
     clipped = np.clip(raw, -1.0, 1.0)
-    expected = run_episode(make(action_mode=mode), 2, clipped)
-    assert_same_transitions(run_episode(make(action_mode=mode), 2, raw), expected)
+    expected = run_episode(make_env(action_mode=mode), 2, clipped)
+    assert_same_transitions(run_episode(make_env(action_mode=mode), 2, raw), expected)
 
 
 BAD_CONSTRUCTOR_ARGS = [
@@ -493,9 +479,9 @@ def test_bad_constructor_argument_raises_naming_it(name: str, value: Any) -> Non
 
 @pytest.mark.filterwarnings("ignore:.*render_mode='ansi' that is not in the possible render_modes")
 @pytest.mark.parametrize(("name", "value"), [("scenario", "nowhere"), ("n_obstacles", 9), ("render_mode", "ansi")])
-def test_bad_constructor_argument_through_gym_make(name: str, value: Any) -> None:
+def test_bad_constructor_argument_through_gym_make(make_env: Any, name: str, value: Any) -> None:
     with pytest.raises(ValueError, match=re.escape(name)):
-        make(**{name: value})
+        make_env(**{name: value})
 
 
 def test_named_scenario_needs_an_obstacle_slot() -> None:
@@ -523,14 +509,14 @@ BAD_RESET_OPTIONS = [
 
 
 @pytest.mark.parametrize(("options", "message"), BAD_RESET_OPTIONS)
-def test_bad_reset_options_raise(options: dict, message: str | None) -> None:
-    env = make()
+def test_bad_reset_options_raise(make_env: Any, options: dict, message: str | None) -> None:
+    env = make_env()
     with pytest.raises(ValueError, match=None if message is None else re.escape(message)):
         env.reset(seed=0, options=options)
 
 
-def test_reset_options_pin_the_instance() -> None:
-    env = make(n_obstacles=2)
+def test_reset_options_pin_the_instance(make_env: Any) -> None:
+    env = make_env(n_obstacles=2)
     options = {"q0": np.zeros(N_JOINTS), "goal": [3.0, 4.0], "centers": [[3.0, 6.0]], "radii": [0.7]}
     env.reset(seed=0, options=options)
     task = env.unwrapped.task
@@ -545,11 +531,11 @@ def test_reset_options_pin_the_instance() -> None:
     np.testing.assert_array_equal(env.unwrapped.task.radii[0], [0.5, 0.5])
 
 
-def test_step_before_reset_raises_reset_needed() -> None:
+def test_step_before_reset_raises_reset_needed(make_env: Any) -> None:
     with pytest.raises(gym.error.ResetNeeded):
         RedundantAvoidEnv().step(ZERO)
     with pytest.raises(gym.error.ResetNeeded):
-        make().step(ZERO)
+        make_env().step(ZERO)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -567,8 +553,8 @@ OBSERVATION_CASES = [
 
 
 @pytest.mark.parametrize("kwargs", OBSERVATION_CASES)
-def test_observations_stay_in_space(kwargs: dict) -> None:
-    env = make(**kwargs)
+def test_observations_stay_in_space(make_env: Any, kwargs: dict) -> None:
+    env = make_env(**kwargs)
     space = env.observation_space
     n_obstacles = kwargs.get("n_obstacles", 1)
     expected_size = 3 * N_JOINTS + 6 + 6 * n_obstacles + (N_JOINTS if kwargs.get("action_mode") == "residual" else 0)
@@ -588,8 +574,8 @@ def test_observations_stay_in_space(kwargs: dict) -> None:
     assert checked == 250
 
 
-def test_observation_layout_of_a_pinned_instance() -> None:
-    env = make(action_mode="residual", n_obstacles=2)
+def test_observation_layout_of_a_pinned_instance(make_env: Any) -> None:
+    env = make_env(action_mode="residual", n_obstacles=2)
     options = {"q0": np.zeros(N_JOINTS), "goal": [3.0, 4.0], "centers": [[3.0, 6.0]], "velocities": [[0.05, -0.02]],
                "radii": [0.5]}
     obs, info = env.reset(seed=0, options=options)
@@ -619,8 +605,8 @@ def test_observation_layout_of_a_pinned_instance() -> None:
     np.testing.assert_allclose(obs[2 * n:2 * n + 2], ee_of(q) / REACH, atol=1e-6)
 
 
-def test_padding_slots_are_zero_for_a_named_scenario() -> None:
-    env = make(scenario="moving", n_obstacles=3, action_mode="residual")
+def test_padding_slots_are_zero_for_a_named_scenario(make_env: Any, run_episode: Any) -> None:
+    env = make_env(scenario="moving", n_obstacles=3, action_mode="residual")
     transitions = run_episode(env, seed=0, actions=np.zeros((MAX_STEPS, N_JOINTS), np.float32))
     base = 3 * N_JOINTS - N_JOINTS + 6  # 2n + 6
     for t in transitions:
@@ -673,13 +659,13 @@ def check_info_episode(transitions: list[tuple], goal_tolerance: float = 0.1) ->
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_info_contents_and_cumulative_counters(mode: str) -> None:
+def test_info_contents_and_cumulative_counters(make_env: Any, run_episode: Any, mode: str) -> None:
     # the arm is first swept into the obstacle in its way, then driven at random: the episode has collisions
-    collisions = check_info_episode(run_episode(make(action_mode=mode), 0, COLLIDING_ACTIONS, options=IN_THE_WAY))
+    collisions = check_info_episode(run_episode(make_env(action_mode=mode), 0, COLLIDING_ACTIONS, options=IN_THE_WAY))
     assert collisions > 0
-    check_info_episode(run_episode(make(scenario="random", n_obstacles=3, action_mode=mode), seed=4))
-    check_info_episode(run_episode(make(scenario="random_report", action_mode=mode), seed=2))
-    successful = run_episode(make(scenario="free", action_mode="residual"), seed=0, actions=np.zeros((200, 6)))
+    check_info_episode(run_episode(make_env(scenario="random", n_obstacles=3, action_mode=mode), seed=4))
+    check_info_episode(run_episode(make_env(scenario="random_report", action_mode=mode), seed=2))
+    successful = run_episode(make_env(scenario="free", action_mode="residual"), seed=0, actions=np.zeros((200, 6)))
     check_info_episode(successful)
     assert successful[-1][4]["reward_success"] == 10.0
 
@@ -691,8 +677,8 @@ def test_info_contents_and_cumulative_counters(mode: str) -> None:
 
 
 @pytest.mark.parametrize("terminate", [True, False])
-def test_terminate_on_collision_when_driving_into_an_obstacle(terminate: bool) -> None:
-    env = make(terminate_on_collision=terminate)
+def test_terminate_on_collision_when_driving_into_an_obstacle(make_env: Any, terminate: bool) -> None:
+    env = make_env(terminate_on_collision=terminate)
     _, info = env.reset(seed=0, options=IN_THE_WAY)
     assert info["min_clearance"] > 0
     for t in range(1, 20):  # noqa: B007 - t is used after the loop
@@ -710,8 +696,8 @@ def test_terminate_on_collision_when_driving_into_an_obstacle(terminate: bool) -
         assert env.step(SWEEP_RIGHT)[2] is False  # the episode goes on
 
 
-def test_terminate_on_collision_with_an_obstacle_pinned_on_a_link() -> None:
-    env = make(terminate_on_collision=True)
+def test_terminate_on_collision_with_an_obstacle_pinned_on_a_link(make_env: Any) -> None:
+    env = make_env(terminate_on_collision=True)
     options = {"q0": np.zeros(N_JOINTS), "goal": [-6.0, -6.0], "centers": [[0.0, 6.0]], "radii": [0.5]}
     _, info = env.reset(seed=0, options=options)
     assert info["min_clearance"] < 0  # a pinned start may be in collision
@@ -720,7 +706,7 @@ def test_terminate_on_collision_with_an_obstacle_pinned_on_a_link() -> None:
     assert info["is_collision"] is True and info["collided"] is True
     assert info["n_collisions"] >= 1
     # without the flag the same start just keeps colliding
-    env = make(terminate_on_collision=False)
+    env = make_env(terminate_on_collision=False)
     env.reset(seed=0, options=options)
     assert env.step(ZERO)[2] is False
 
@@ -735,8 +721,8 @@ def test_terminate_on_collision_with_an_obstacle_pinned_on_a_link() -> None:
     {"scenario": "moving", "action_mode": "residual", "n_obstacles": 2, "residual_scale": 0.3,
      "controller": {"ee_speed": 0.4}, "render_mode": "rgb_array"},
 ])
-def test_pickle_round_trip(kwargs: dict) -> None:
-    env = make(**kwargs)
+def test_pickle_round_trip(make_env: Any, run_episode: Any, kwargs: dict) -> None:
+    env = make_env(**kwargs)
     clone = pickle.loads(pickle.dumps(env))
     assert clone.observation_space == env.observation_space
     assert clone.unwrapped.settings.controller_config == env.unwrapped.settings.controller_config
@@ -746,12 +732,12 @@ def test_pickle_round_trip(kwargs: dict) -> None:
     np.testing.assert_array_equal(unwrapped_clone.reset(seed=1)[0], env.reset(seed=1)[0])
 
 
-def test_async_vector_env_spawn() -> None:
+def test_async_vector_env_spawn(make_env: Any) -> None:
     fns = [functools.partial(gym.make, FULL_ENV_ID, action_mode="residual")] * 2
     vec = gym.vector.AsyncVectorEnv(fns, context="spawn")
     try:
         obs, _ = vec.reset(seed=[0, 1])
-        reference = make(action_mode="residual")
+        reference = make_env(action_mode="residual")
         np.testing.assert_array_equal(obs[0], reference.reset(seed=0)[0])
         np.testing.assert_array_equal(obs[1], reference.reset(seed=1)[0])
         for _ in range(3):
@@ -789,8 +775,9 @@ KEYWORDS = ("is_success", "collided", "n_collisions", "episode_min_clearance")
     pytest.param({}, False, id="collisions"),
     pytest.param({"scenario": "free", "action_mode": "residual"}, True, id="success"),
 ])
-def test_monitor_records_info_keywords(tmp_path: Path, kwargs: dict, zero: bool) -> None:
-    env = Monitor(make(**kwargs), filename=str(tmp_path / "run"), info_keywords=KEYWORDS)
+def test_monitor_records_info_keywords(make_env: Any, run_episode: Any, tmp_path: Path, kwargs: dict,
+                                      zero: bool) -> None:
+    env = Monitor(make_env(**kwargs), filename=str(tmp_path / "run"), info_keywords=KEYWORDS)
     if zero:
         transitions = run_episode(env, seed=0, actions=np.zeros_like(ACTIONS))
     else:
@@ -818,15 +805,15 @@ class ZeroModel:
         return np.zeros((observation.shape[0], N_JOINTS), dtype=np.float32), None
 
 
-def test_evaluate_policy_with_a_zero_model() -> None:
-    expected = run_episode(make(scenario="free", action_mode="residual"), 0, np.zeros_like(ACTIONS))
-    env = Monitor(make(scenario="free", action_mode="residual"))
+def test_evaluate_policy_with_a_zero_model(make_env: Any, run_episode: Any) -> None:
+    expected = run_episode(make_env(scenario="free", action_mode="residual"), 0, np.zeros_like(ACTIONS))
+    env = Monitor(make_env(scenario="free", action_mode="residual"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rewards, lengths = evaluate_policy(ZeroModel(), env, n_eval_episodes=2, return_episode_rewards=True)
     assert lengths == [len(expected) - 1] * 2
     assert rewards == pytest.approx([sum(t[1] for t in expected[1:])] * 2, abs=1e-5)
-    mean, std = evaluate_policy(ZeroModel(), Monitor(make()), n_eval_episodes=2)
+    mean, std = evaluate_policy(ZeroModel(), Monitor(make_env()), n_eval_episodes=2)
     assert np.isfinite(mean) and np.isfinite(std)
 
 
@@ -835,8 +822,8 @@ def test_evaluate_policy_with_a_zero_model() -> None:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def test_rgb_array_frames() -> None:
-    env = make(render_mode="rgb_array", scenario="moving", action_mode="residual")
+def test_rgb_array_frames(make_env: Any) -> None:
+    env = make_env(render_mode="rgb_array", scenario="moving", action_mode="residual")
     env.reset(seed=0)
     first = env.render()
     assert isinstance(first, np.ndarray) and first.dtype == np.uint8 and first.shape == (600, 600, 3)
@@ -851,8 +838,8 @@ def test_rgb_array_frames() -> None:
     env.close()
 
 
-def test_render_without_render_mode_warns_and_returns_none() -> None:
-    env = make()
+def test_render_without_render_mode_warns_and_returns_none(make_env: Any) -> None:
+    env = make_env()
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
@@ -861,8 +848,8 @@ def test_render_without_render_mode_warns_and_returns_none() -> None:
 
 
 @pytest.mark.parametrize("render_mode", ["rgb_array", "human"])
-def test_close_twice_and_render_after_close(render_mode: str) -> None:
-    env = make(render_mode=render_mode)
+def test_close_twice_and_render_after_close(make_env: Any, render_mode: str) -> None:
+    env = make_env(render_mode=render_mode)
     env.reset(seed=0)
     env.step(ZERO)
     env.render()
@@ -885,10 +872,117 @@ def test_render_before_reset_raises() -> None:
 
 
 @pytest.mark.parametrize("render_mode", ["rgb_array", "human"])
-def test_rendering_does_not_change_the_trajectory(render_mode: str) -> None:
+def test_rendering_does_not_change_the_trajectory(make_env: Any, run_episode: Any, render_mode: str) -> None:
     actions = ACTIONS[:60] if render_mode == "rgb_array" else ACTIONS[:8]  # human mode keeps 20 fps
-    plain = run_episode(make(action_mode="residual", n_obstacles=2), seed=5, actions=actions)
-    rendering = make(action_mode="residual", n_obstacles=2, render_mode=render_mode)
+    plain = run_episode(make_env(action_mode="residual", n_obstacles=2), seed=5, actions=actions)
+    rendering = make_env(action_mode="residual", n_obstacles=2, render_mode=render_mode)
     rendered = run_episode(rendering, seed=5, actions=actions, render=True)
     rendering.close()
     assert_same_transitions(plain, rendered)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# EnvConfig and ObservationLayout
+# ----------------------------------------------------------------------------------------------------------
+
+
+def test_env_config_is_the_env_arguments_validated_once(make_env: Any, run_episode: Any) -> None:
+    kwargs = {"scenario": "moving", "action_mode": "residual", "n_obstacles": 2, "controller": {"ee_speed": 0.4},
+              "obstacle_speed_range": [0.1, 0.2], "link_lengths": [2.0] * 6}
+    config = EnvConfig(**kwargs)
+    # Normalized: the same env however its arguments are spelled.
+    assert config.obstacle_speed_range == (0.1, 0.2) and config.link_lengths == (2.0,) * 6
+    assert config.controller == ControllerConfig(ee_speed=0.4) and config == config.with_()
+    assert config == EnvConfig(**config.to_kwargs()) and hash(config) == hash(EnvConfig(**config.to_kwargs()))
+    assert pickle.loads(pickle.dumps(config)) == config
+    plain = json.loads(json.dumps(config.to_kwargs(plain=True)))
+    assert EnvConfig(**plain) == config
+    by_config = make_env(config=config)
+    assert by_config.unwrapped.config == make_env(**kwargs).unwrapped.config
+    assert_same_transitions(run_episode(by_config, 3, ACTIONS[:30]), run_episode(make_env(**kwargs), 3, ACTIONS[:30]))
+    # The controller's joint-speed limit is tied to the action scale (a zero residual is the controller).
+    assert EnvConfig(max_joint_speed=0.1).controller.max_joint_speed == 0.1
+    with pytest.raises(ValueError, match="residual_scale"):
+        config.with_(residual_scale=5.0)
+    with pytest.raises(TypeError, match="not both"):
+        RedundantAvoidEnv(config=config, n_obstacles=2)
+    with pytest.raises(TypeError, match="no_such_argument"):
+        make_env(no_such_argument=1)
+
+
+@pytest.mark.parametrize(("name", "value"), [(n, v) for n, v in BAD_CONSTRUCTOR_ARGS if n != "render_mode"])
+def test_env_config_rejects_what_the_env_rejects(name: str, value: Any) -> None:
+    with pytest.raises(ValueError, match=re.escape(name)):
+        EnvConfig(**{name: value})
+
+
+@pytest.mark.parametrize("kwargs", [
+    {},
+    {"action_mode": "residual", "n_obstacles": 3},
+    {"action_mode": "residual", "link_features": True, "n_obstacles": 2},
+    {"link_lengths": (3.0,) * 4, "n_obstacles": 0},
+    {"link_lengths": (1.5,) * 8, "action_mode": "residual", "link_features": True},
+])
+def test_observation_layout_builds_the_env_observation(make_env: Any, kwargs: dict) -> None:
+    env = make_env(**kwargs)
+    layout = env.unwrapped.observation_layout
+    low, high = layout.bounds()
+    np.testing.assert_array_equal(low.astype(np.float32), env.observation_space.low)
+    np.testing.assert_array_equal(high.astype(np.float32), env.observation_space.high)
+    # The blocks tile the observation in order.
+    stops = [s.start for s in layout.slices.values()] + [layout.size]
+    assert stops[0] == 0 and all(a.stop == b for a, b in zip(layout.slices.values(), stops[1:], strict=True))
+    assert env.observation_space.shape == (layout.size,)
+    n, rng = layout.n_joints, np.random.default_rng(1)
+    obs, _ = env.reset(seed=4)
+    for _ in range(60):
+        task = env.unwrapped.task
+        ee, reach = task.positions[:, -1], task.arm.reach
+        active = task.active[..., None]
+        slots = np.concatenate((np.where(active, (task.centers - ee[:, None]) / reach, 0.0),
+                                np.where(active, task.velocities, 0.0), np.where(task.active, task.radii, 0.0)[..., None],
+                                task.active[..., None].astype(float)), axis=-1)
+        blocks = {"cos_q": np.cos(task.q), "sin_q": np.sin(task.q), "end_effector": ee / reach,
+                  "goal": task.goal / reach, "goal_offset": (task.goal - ee) / reach, "obstacles": slots,
+                  "link_clearance": np.minimum(task.link_clearances, 5.0)}
+        if layout.residual:
+            blocks["controller_command"] = task.controller_command()
+        if layout.link_features:
+            blocks["link_features"] = task._link_features()
+        np.testing.assert_array_equal(layout.build(**blocks)[0], obs)
+        # The readers give back the state, to float32 rounding.
+        np.testing.assert_allclose(layout.joint_angles(obs), wrap(task.q[0]), atol=1e-5)
+        np.testing.assert_allclose(layout.goal(obs), task.goal[0], atol=1e-5)
+        centers, velocities, radii, present = layout.obstacles(obs[None])
+        np.testing.assert_array_equal(present[0], task.active[0])
+        np.testing.assert_allclose(centers[0], np.where(task.active[0, :, None], task.centers[0], 0.0), atol=1e-4)
+        obs, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, n).astype(np.float32))
+        if terminated or truncated:
+            obs, _ = env.reset()
+    with pytest.raises(ValueError, match="build needs exactly the blocks"):
+        layout.build(cos_q=np.zeros((1, n)))
+
+
+def test_observation_layout_slices_are_the_documented_indices() -> None:
+    n, k = N_JOINTS, 2
+    layout = EnvConfig(action_mode="residual", n_obstacles=k, link_features=True).observation_layout
+    documented = {"cos_q": (0, n), "sin_q": (n, 2 * n), "end_effector": (2 * n, 2 * n + 2),
+                  "goal": (2 * n + 2, 2 * n + 4), "goal_offset": (2 * n + 4, 2 * n + 6),
+                  "obstacles": (2 * n + 6, 2 * n + 6 + 6 * k), "link_clearance": (2 * n + 6 + 6 * k, 3 * n + 6 + 6 * k),
+                  "controller_command": (3 * n + 6 + 6 * k, 4 * n + 6 + 6 * k),
+                  "link_features": (4 * n + 6 + 6 * k, 4 * n + 6 + 6 * k + n * (n + 2))}
+    assert {name: (s.start, s.stop) for name, s in layout.slices.items()} == documented
+
+
+@pytest.mark.parametrize("link_lengths", [(3.0,) * 4, (1.5,) * 8, (4.0, 3.0, 2.0)])
+def test_other_joint_counts_pass_the_checkers(make_env: Any, run_episode: Any, link_lengths: tuple) -> None:
+    for mode in MODES:
+        env = make_env(action_mode=mode, link_lengths=link_lengths, n_obstacles=2)
+        n = len(link_lengths)
+        assert env.action_space.shape == (n,)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            gym_check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+        transitions = run_episode(env, seed=0)
+        assert len(transitions) > 1 and transitions[-1][0].shape == env.observation_space.shape

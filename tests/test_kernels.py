@@ -415,7 +415,7 @@ def test_vector_env_episodes_match_numpy() -> None:
     def run(backend: str) -> list:
         with kernels.use_backend(backend):
             env = gym.make_vec("RedundantAvoid-v0", num_envs=5, vectorization_mode="vector_entry_point",
-                               n_obstacles=2, action_mode="joint_velocity")
+                               n_obstacles=2, action_mode="joint_velocity", autoreset_mode="SameStep")
             rng = np.random.default_rng(2)
             records = [env.reset(seed=5)]
             for _ in range(215):
