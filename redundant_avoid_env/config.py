@@ -73,6 +73,13 @@ def make_controller_config(controller: ControllerConfig | dict[str, Any] | None,
     return config.with_(max_joint_speed=min(config.max_joint_speed, max_joint_speed))
 
 
+def named_scenario_arm_message(scenario: str, n_joints: int) -> str:
+    """Why a named scenario (the report's start of its own arm) cannot start an arm of ``n_joints``."""
+    return (f"scenario {scenario!r} starts the report's {NAMED_SCENARIOS[scenario].q0.size}-joint arm, but "
+            f"link_lengths has {n_joints} links: use scenario 'random' or 'random_report', or pin "
+            f"options['q0'] at reset")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """The settings of ``RedundantAvoid-v0`` (the table of arguments is in :class:`~.env.RedundantAvoidEnv`).
@@ -145,6 +152,8 @@ class EnvConfig:
         put("base_keepout", _float_arg("base_keepout", self.base_keepout, 0.0, 10.0, low_inclusive=True))
         put("workspace_half_width", _float_arg("workspace_half_width", self.workspace_half_width, 1.0, 1000.0))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
+        if self.scenario in NAMED_SCENARIOS and NAMED_SCENARIOS[self.scenario].q0.size != arm.n_joints:
+            raise ValueError(named_scenario_arm_message(self.scenario, arm.n_joints))
         put("link_lengths", tuple(float(v) for v in arm.link_lengths))
         put("arm", arm)
         put("controller", make_controller_config(self.controller, self.max_joint_speed))

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces, utils
 from numpy.typing import NDArray
 
-from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config
+from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config, named_scenario_arm_message
 from .scenarios import (
     ENV_SCENARIO_NAMES,
     NAMED_SCENARIOS,
@@ -51,6 +51,8 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
         instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:
         instance, rejected = NAMED_SCENARIOS[scenario], 0
+        if "q0" not in pins and instance.q0.shape != (config.arm.n_joints,):
+            raise ValueError(named_scenario_arm_message(scenario, config.arm.n_joints))
     fields = {
         "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
         "velocities": instance.velocities, "radii": instance.radii, **pins,
@@ -107,7 +109,8 @@ def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: i
 
 
 class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils.EzPickle):
-    """A planar arm (six links by default) must bring its end-effector to a goal while no link touches a circular obstacle.
+    """A planar arm (six links by default) must bring its end-effector to a goal while no link touches a circular
+    obstacle.
 
     The arm (revolute joints, base fixed at the origin, zero configuration along +y, links of 2.0) is kinematic:
     the action sets joint velocities. Obstacles move at constant velocity and bounce off the workspace walls
@@ -117,7 +120,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default). Finite actions outside ``[-1, 1]`` are clipped.
+    ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default). Finite actions outside
+    ``[-1, 1]`` are clipped.
 
     | mode | joint velocity applied (rad per step) |
     |---|---|
@@ -214,8 +218,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away); ``"look_ahead"``: by a gate open only where the controller's next step would bring a link within 0.2–0.6 of an obstacle | ``"none"`` |
     | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
     | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
-    | ``config`` | an :class:`~redundant_avoid_env.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
-    | ``config`` | an :class:`~redundant_avoid_env.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
+    | ``config`` | an :class:`~.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
 
     ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
     ``goal (2,)``, ``centers (K, 2)``, ``velocities (K, 2)``, ``radii (K,)`` to pin them.

@@ -940,7 +940,8 @@ def test_observation_layout_builds_the_env_observation(make_env: Any, kwargs: di
         ee, reach = task.positions[:, -1], task.arm.reach
         active = task.active[..., None]
         slots = np.concatenate((np.where(active, (task.centers - ee[:, None]) / reach, 0.0),
-                                np.where(active, task.velocities, 0.0), np.where(task.active, task.radii, 0.0)[..., None],
+                                np.where(active, task.velocities, 0.0),
+                                np.where(task.active, task.radii, 0.0)[..., None],
                                 task.active[..., None].astype(float)), axis=-1)
         blocks = {"cos_q": np.cos(task.q), "sin_q": np.sin(task.q), "end_effector": ee / reach,
                   "goal": task.goal / reach, "goal_offset": (task.goal - ee) / reach, "obstacles": slots,
@@ -986,3 +987,13 @@ def test_other_joint_counts_pass_the_checkers(make_env: Any, run_episode: Any, l
         sb3_check_env(env.unwrapped, warn=True)
         transitions = run_episode(env, seed=0)
         assert len(transitions) > 1 and transitions[-1][0].shape == env.observation_space.shape
+
+
+def test_named_scenarios_need_the_reports_arm(make_env: Any) -> None:
+    with pytest.raises(ValueError, match="scenario 'moving' starts the report's 6-joint arm"):
+        EnvConfig(scenario="moving", link_lengths=(3.0,) * 4)
+    env = make_env(link_lengths=(3.0,) * 4)
+    with pytest.raises(ValueError, match="link_lengths has 4 links"):
+        env.reset(seed=0, options={"scenario": "on_path"})
+    obs, info = env.reset(seed=0, options={"scenario": "on_path", "q0": np.zeros(4)})  # a pinned start is fine
+    assert info["scenario"] == "on_path" and obs.shape == env.observation_space.shape

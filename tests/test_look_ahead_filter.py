@@ -3,6 +3,8 @@ degenerate inputs, input validation, and that it removes collisions the controll
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -64,3 +66,32 @@ def test_filter_removes_collisions_of_the_controller() -> None:
     assert base.collided.sum() >= 15
     assert ours.collided.sum() <= 0.6 * base.collided.sum()
     assert ours.success.sum() >= base.success.sum()
+
+
+@pytest.mark.parametrize("link_lengths", [(3.0,) * 4, (1.5,) * 8])
+def test_filter_reads_the_layout_of_other_arms(make_env: Any, link_lengths: tuple) -> None:
+    env = make_env(link_lengths=link_lengths, n_obstacles=6, obstacle_speed_range=(0.3, 0.6), residual_scale=0.4,
+                   **ENV_KWARGS)
+    policy = LookAheadFilterPolicy(env)
+    n = len(link_lengths)
+    assert policy.n_joints == n and policy.residual_scale == 0.4
+    obs, _ = env.reset(seed=0)
+    layout = env.unwrapped.observation_layout
+    corrected = 0
+    for _ in range(1000):
+        action = policy(obs[None])[0]
+        assert action.shape == (n,)
+        expected = look_ahead_correction(env.unwrapped.task._link_features()) / 0.4
+        np.testing.assert_allclose(action, np.clip(expected[0], -1, 1), atol=1e-5)
+        corrected += bool(np.any(action != 0))
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs, _ = env.reset()
+        if corrected >= 5:
+            break
+    assert corrected >= 5  # the filter acted (its numbers are checked against the features above)
+    np.testing.assert_array_equal(layout.link_feature_blocks(obs).shape, (n, n + 2))
+    with pytest.raises(ValueError, match="link features"):
+        LookAheadFilterPolicy(make_env(link_lengths=link_lengths))
+    with pytest.raises(ValueError, match="observations must have shape"):
+        LookAheadFilterPolicy()(obs[None])  # the default arm's layout: another size

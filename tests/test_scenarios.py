@@ -22,8 +22,6 @@ from redundant_avoid_env.scenarios import (
     sample_strict_instance,
 )
 
-ARM = PlanarArm()
-
 # The report's values (module table / report section 3), typed in independently of the module.
 EXPECTED = {
     "free": ((20.0, 20.0), (0.0, 0.0), (2.5, -7.5)),
@@ -67,9 +65,9 @@ def test_unknown_scenario_raises(name):
 
 
 @pytest.fixture(scope="module")
-def named_rollout():
+def named_rollout(arm):
     names = list(NAMED_SCENARIOS)
-    results = rollout_strict(ARM, NullSpaceController(ARM), batch_of([named_scenario(n) for n in names]), frames=200)
+    results = rollout_strict(arm, NullSpaceController(arm), batch_of([named_scenario(n) for n in names]), frames=200)
     return {name: i for i, name in enumerate(names)}, results
 
 
@@ -83,10 +81,10 @@ def test_named_scenarios_reach_goal_without_collision(named_rollout, name):
     assert results.min_clearance[i] > 0
 
 
-def test_named_scenarios_match_a_plain_loop(named_rollout):
+def test_named_scenarios_match_a_plain_loop(arm, named_rollout):
     # the batched rollout against a direct per-scenario loop of the controller's single-call API
     index, results = named_rollout
-    ctl = NullSpaceController(ARM)
+    ctl = NullSpaceController(arm)
     for name in ("arm_blocked", "moving"):
         inst = named_scenario(name)
         q, centers = inst.q0.copy(), inst.centers.copy()
@@ -94,21 +92,21 @@ def test_named_scenarios_match_a_plain_loop(named_rollout):
         for frame in range(1, 201):
             q = q + ctl.joint_velocity(q, inst.goal, centers, inst.radii, inst.velocities)
             centers = centers + inst.velocities  # no wall is hit in these scenarios within 200 frames
-            lowest = min(lowest, ARM.clearances(q, centers, inst.radii).min())
-            if np.linalg.norm(ARM.joint_positions(q)[-1] - inst.goal) < 0.1:
+            lowest = min(lowest, arm.clearances(q, centers, inst.radii).min())
+            if np.linalg.norm(arm.joint_positions(q)[-1] - inst.goal) < 0.1:
                 arrived = frame
                 break
         assert arrived == results.steps_to_goal[index[name]]
         assert lowest == pytest.approx(results.min_clearance[index[name]], abs=1e-9)
 
 
-def test_failure_scenario_stalls_safely(named_rollout):
+def test_failure_scenario_stalls_safely(arm, named_rollout):
     # Observed (and as in the report's Figure 6): the arm is held off the obstacle at about the safety distance and
     # never collides, but it cannot get round it to the goal in 200 frames.
     index, results = named_rollout
     i = index["failure"]
     inst = named_scenario("failure")
-    start = np.linalg.norm(ARM.joint_positions(inst.q0)[-1] - inst.goal)
+    start = np.linalg.norm(arm.joint_positions(inst.q0)[-1] - inst.goal)
     assert not results.collided[i]
     assert not results.reached[i] and results.steps_to_goal[i] == -1
     assert results.min_clearance[i] > 0.3
@@ -153,27 +151,27 @@ def test_report_sampling_deterministic_per_seed():
 # ----------------------------------------------------------------------------------------------------------
 
 
-def strict_draws(seed: int, sampling: StrictSampling, n: int) -> list[tuple[Instance, int]]:
+def strict_draws(arm: PlanarArm, seed: int, sampling: StrictSampling, n: int) -> list[tuple[Instance, int]]:
     rng = np.random.default_rng(seed)
-    return [sample_strict_instance(rng, ARM, sampling) for _ in range(n)]
+    return [sample_strict_instance(rng, arm, sampling) for _ in range(n)]
 
 
 @pytest.mark.parametrize("sampling", [StrictSampling(), StrictSampling(n_obstacles=3, speed_range=(0.05, 0.2)),
                                       StrictSampling(radius=1.0, goal_margin=1.0, start_clearance=0.6)],
                          ids=["default", "three-moving", "tight"])
-def test_strict_instances_are_feasible(sampling):
-    draws = strict_draws(1, sampling, 40)
+def test_strict_instances_are_feasible(arm, sampling):
+    draws = strict_draws(arm, 1, sampling, 40)
     k = sampling.n_obstacles
     for inst, rejected in draws:
         assert isinstance(rejected, int) and rejected >= 0
         assert inst.q0.shape == (6,) and inst.goal.shape == (2,)
         assert inst.centers.shape == (k, 2) and inst.velocities.shape == (k, 2) and inst.radii.shape == (k,)
         batch = batch_of([inst])
-        assert is_feasible(ARM, batch, sampling)[0]
+        assert is_feasible(arm, batch, sampling)[0]
         # the criteria, independently (GTSAM clearances)
         goal_norm = np.linalg.norm(inst.goal)
-        assert goal_norm <= ARM.reach - sampling.goal_margin
-        assert np.all(ARM.clearances(inst.q0, inst.centers, inst.radii) >= sampling.start_clearance)
+        assert goal_norm <= arm.reach - sampling.goal_margin
+        assert np.all(arm.clearances(inst.q0, inst.centers, inst.radii) >= sampling.start_clearance)
         assert np.all(np.linalg.norm(inst.centers - inst.goal, axis=1) - inst.radii >= sampling.goal_clearance)
         assert np.all(np.linalg.norm(inst.centers, axis=1) - inst.radii >= sampling.base_clearance)
         assert np.all(np.abs(inst.goal) <= sampling.coordinate_range)
@@ -186,9 +184,9 @@ def test_strict_instances_are_feasible(sampling):
     assert sum(r for _, r in draws) > 0  # the random draws do get rejected sometimes
 
 
-def test_strict_sampling_deterministic_per_seed():
+def test_strict_sampling_deterministic_per_seed(arm):
     sampling = StrictSampling(n_obstacles=2, speed_range=(0.0, 0.1))
-    a, b, c = strict_draws(7, sampling, 10), strict_draws(7, sampling, 10), strict_draws(8, sampling, 10)
+    a, b, c = strict_draws(arm, 7, sampling, 10), strict_draws(arm, 7, sampling, 10), strict_draws(arm, 8, sampling, 10)
     for (x, rx), (y, ry) in zip(a, b, strict=True):
         assert rx == ry
         for field in ("q0", "goal", "centers", "velocities", "radii"):
@@ -197,12 +195,12 @@ def test_strict_sampling_deterministic_per_seed():
     assert not np.array_equal(np.stack([x.goal for x, _ in a]), np.stack([x.goal for x, _ in c]))
 
 
-def test_strict_static_by_default():
-    for inst, _ in strict_draws(3, StrictSampling(), 10):
+def test_strict_static_by_default(arm):
+    for inst, _ in strict_draws(arm, 3, StrictSampling(), 10):
         np.testing.assert_array_equal(inst.velocities, 0.0)
 
 
-def test_is_feasible_rejects_each_violation():
+def test_is_feasible_rejects_each_violation(arm):
     sampling = StrictSampling()
     q0 = np.zeros(6)  # stretched along +y
     good = Instance(q0, np.array([5.0, 0.0]), np.array([[-6.0, -6.0]]), np.zeros((1, 2)), np.array([0.5]))
@@ -214,13 +212,13 @@ def test_is_feasible_rejects_each_violation():
         "base_covered": Instance(q0, good.goal, np.array([[-0.9, -0.2]]), good.velocities, good.radii),
     }
     batch = batch_of([good, *bad.values()])
-    np.testing.assert_array_equal(is_feasible(ARM, batch, sampling), [True] + [False] * len(bad))
+    np.testing.assert_array_equal(is_feasible(arm, batch, sampling), [True] + [False] * len(bad))
 
 
-def test_strict_sampling_gives_up_with_runtime_error():
+def test_strict_sampling_gives_up_with_runtime_error(arm):
     impossible = StrictSampling(goal_margin=11.9, max_attempts=20)  # goal within 0.1 of the base
     with pytest.raises(RuntimeError, match="no feasible instance"):
-        sample_strict_instance(np.random.default_rng(0), ARM, impossible)
+        sample_strict_instance(np.random.default_rng(0), arm, impossible)
 
 
 @pytest.mark.parametrize("kwargs,field", [
@@ -334,7 +332,7 @@ def test_base_keepout_head_on_reverses_velocity():
     np.testing.assert_array_equal(static, [[[0.5, 0.0]]])
 
 
-def test_single_candidate_feasibility_matches_the_batched_check():
+def test_single_candidate_feasibility_matches_the_batched_check(arm):
     from redundant_avoid_env.scenarios import _draw_candidates, _is_feasible_one
 
     rng = np.random.default_rng(5)
@@ -343,7 +341,7 @@ def test_single_candidate_feasibility_matches_the_batched_check():
         decisions = []
         for _ in range(3000):
             candidate = _draw_candidates(rng, 1, 6, sampling)
-            fast = _is_feasible_one(ARM, candidate, sampling)
-            assert fast == bool(is_feasible(ARM, candidate, sampling)[0])
+            fast = _is_feasible_one(arm, candidate, sampling)
+            assert fast == bool(is_feasible(arm, candidate, sampling)[0])
             decisions.append(fast)
         assert 0 < sum(decisions) < len(decisions)  # both outcomes were exercised

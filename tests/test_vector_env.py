@@ -173,7 +173,8 @@ def test_disabled_mode_refuses_to_step_a_finished_sub_env() -> None:
 @pytest.mark.parametrize("wrap", [
     pytest.param(lambda env: vector_wrappers.NormalizeObservation(env), id="NormalizeObservation"),
     pytest.param(lambda env: vector_wrappers.FlattenObservation(env), id="FlattenObservation"),
-    pytest.param(lambda env: vector_wrappers.TransformObservation(env, lambda obs: 2.0 * obs), id="TransformObservation"),
+    pytest.param(lambda env: vector_wrappers.TransformObservation(env, lambda obs: 2.0 * obs),
+                 id="TransformObservation"),
     pytest.param(lambda env: vector_wrappers.RecordEpisodeStatistics(env), id="RecordEpisodeStatistics"),
 ])
 def test_gymnasium_vector_wrappers_run_on_the_default_mode(wrap: Any) -> None:
