@@ -899,6 +899,8 @@ def test_env_config_is_the_env_arguments_validated_once(make_env: Any, run_episo
     assert EnvConfig(**plain) == config
     by_config = make_env(config=config)
     assert by_config.unwrapped.config == make_env(**kwargs).unwrapped.config
+    clone = pickle.loads(pickle.dumps(by_config.unwrapped))  # EzPickle keeps the config's fields
+    assert clone.config == config and clone.observation_space == by_config.observation_space
     assert_same_transitions(run_episode(by_config, 3, ACTIONS[:30]), run_episode(make_env(**kwargs), 3, ACTIONS[:30]))
     # The controller's joint-speed limit is tied to the action scale (a zero residual is the controller).
     assert EnvConfig(max_joint_speed=0.1).controller.max_joint_speed == 0.1
