@@ -255,7 +255,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        for renderer in self._renderers.values():
+        # (getattr: Gymnasium 1.2's __del__ closes even an env whose constructor raised)
+        for renderer in getattr(self, "_renderers", {}).values():
             renderer.close()
         self._renderers = {}
 
