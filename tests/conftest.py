@@ -89,14 +89,21 @@ def _run_policy_episode(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray]
             return info
 
 
-def _roll_vector_env(venv: gym.vector.VectorEnv, actions: np.ndarray, seed: int) -> tuple[tuple, list[tuple]]:
-    """``venv.reset(seed=seed)`` and ``[venv.step(a) for a in actions]``, the infos copied."""
-    reset = venv.reset(seed=seed)
-    records = []
+def _roll_vector_env(venv: gym.vector.VectorEnv, actions: np.ndarray, seed: int | None) -> list[tuple]:
+    """``[(obs, info), (obs, reward, terminated, truncated, info), ...]`` of ``venv.reset(seed=seed)`` and a step
+    per action (arrays copied). With ``autoreset_mode`` DISABLED the finished sub-envs are reset
+    (``reset_mask``) after each step, and ``(mask, that reset's observation)`` ends the step's tuple."""
+    disabled = venv.metadata.get("autoreset_mode") == gym.vector.AutoresetMode.DISABLED
+    records: list[tuple] = [venv.reset(seed=seed)]
     for action in actions:
         obs, reward, terminated, truncated, info = venv.step(action)
-        records.append((obs.copy(), np.array(reward), np.array(terminated), np.array(truncated), info))
-    return reset, records
+        record = [obs.copy(), np.array(reward), np.array(terminated), np.array(truncated), info]
+        done = terminated | truncated
+        if disabled and np.any(done):
+            reset_obs, _ = venv.reset(options={"reset_mask": done})
+            record.append((done, reset_obs.copy()))
+        records.append(tuple(record))
+    return records
 
 
 @pytest.fixture(scope="session")
@@ -112,6 +119,6 @@ def run_policy_episode() -> Callable[..., dict]:
 
 
 @pytest.fixture(scope="session")
-def roll_vector_env() -> Callable[..., tuple[tuple, list[tuple]]]:
+def roll_vector_env() -> Callable[..., list[tuple]]:
     """``roll_vector_env(venv, actions (T, N, n), seed)``: the reset and the ``T`` step results."""
     return _roll_vector_env

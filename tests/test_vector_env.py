@@ -47,24 +47,9 @@ def make_sync(mode: AutoresetMode, num_envs: int = N_ENVS, **kwargs: Any) -> gym
                         vector_kwargs={"autoreset_mode": mode}, **kwargs)
 
 
-def roll(venv: gym.vector.VectorEnv, actions: np.ndarray, seed: int, mode: AutoresetMode) -> list[tuple]:
-    """``[(obs, info), (obs, reward, terminated, truncated, info), ...]``; with autoreset DISABLED the finished
-    sub-envs are reset (``reset_mask``) after the step, and that reset's observation is recorded as well."""
-    records: list[tuple] = [venv.reset(seed=seed)]
-    for action in actions:
-        obs, reward, terminated, truncated, info = venv.step(action)
-        record = [obs.copy(), np.array(reward), np.array(terminated), np.array(truncated), info]
-        done = terminated | truncated
-        if mode == AutoresetMode.DISABLED and np.any(done):
-            reset_obs, _ = venv.reset(options={"reset_mask": done})
-            record.append((done, reset_obs.copy()))
-        records.append(tuple(record))
-    return records
-
-
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.name)
 @pytest.mark.parametrize("kwargs", CASES)
-def test_each_autoreset_mode_matches_sync_vector_env(mode: AutoresetMode, kwargs: dict) -> None:
+def test_each_autoreset_mode_matches_sync_vector_env(roll_vector_env: Any, mode: AutoresetMode, kwargs: dict) -> None:
     ours = make_vec(mode, max_episode_steps=EPISODE_STEPS, **kwargs)
     theirs = make_sync(mode, max_episode_steps=EPISODE_STEPS, **kwargs)
     assert isinstance(ours.unwrapped, RedundantAvoidVectorEnv)
@@ -73,7 +58,7 @@ def test_each_autoreset_mode_matches_sync_vector_env(mode: AutoresetMode, kwargs
     assert n == len(kwargs.get("link_lengths", (2.0,) * 6))
     scale = 0.3 if kwargs["action_mode"] == "residual" else 1.0
     actions = (scale * np.random.default_rng(1).uniform(-1, 1, (STEPS, N_ENVS, n))).astype(np.float32)
-    a, b = roll(ours, actions, 10, mode), roll(theirs, actions, 10, mode)
+    a, b = roll_vector_env(ours, actions, 10), roll_vector_env(theirs, actions, 10)
     np.testing.assert_allclose(a[0][0], b[0][0], atol=1e-9)
     episodes = 0
     for t, (x, y) in enumerate(zip(a[1:], b[1:], strict=True)):
