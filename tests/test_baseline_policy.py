@@ -92,6 +92,12 @@ def test_settings_from_vector_envs(make_env: Any) -> None:
     actions, _ = policy.predict(observations)
     assert actions.shape == (2, 6)
     assert settings_of(make_env().unwrapped.settings) is not None
+    from redundant_avoid_env.sb3 import RedundantAvoidSB3VecEnv
+
+    ours = VecNormalize(RedundantAvoidSB3VecEnv(num_envs=2, link_lengths=(3.0,) * 4, action_mode="residual"))
+    assert settings_of(ours).link_lengths == (3.0,) * 4 and NullSpacePolicy(ours).n_joints == 4
+    native = gym.make_vec("RedundantAvoid-v0", num_envs=2, vectorization_mode="vector_entry_point", n_obstacles=3)
+    assert NullSpacePolicy(native).n_obstacles == 3
 
 
 def test_errors_tell_what_to_do(make_env: Any) -> None:
