@@ -1,24 +1,136 @@
-"""One evaluation harness for every policy: the same seeded episodes, the batched vector env, the same metrics.
+"""One evaluation harness for every policy, as a library: ``evaluate(policy, episodes=..., seed=..., ...) -> report``.
 
-Episodes are identified by (sub-env ``i``, episode ``j`` of that sub-env). Sub-env ``i`` is seeded ``seed + i`` and
-draws its episodes from its own generator at each reset, independently of what the policy does; so every policy
-is evaluated on exactly the same goals, starts and obstacle motions.
+::
+
+    from agents.evaluation import evaluate
+    report = evaluate("baseline", episodes=5000, seed=0, controller="report")        # the report's Table 1
+    report = evaluate("models/residual_ppo", episodes=2000, seed=123, protocol="strict", moving=True)
+    report = evaluate("baseline", episodes=200, protocol="strict", link_lengths=(3.0,) * 4)   # any arm
+    print(report.to_markdown()); open("r.json", "w").write(report.to_json())
+
+What is run (``engine="auto"``):
+
+| ``scenario`` | ``protocol`` | policy | engine: instances and rollout |
+|---|---|---|---|
+| ``random`` | ``report`` | baseline | rollout: ``sample_report_instances``, ``rollout_report`` (Table 1's count) |
+| ``random`` | ``report`` | others | env: ``random_report`` scenario (same distribution, unfiltered), strict scoring |
+| ``random`` | ``strict`` | any | env: feasible draws of the ``random`` scenario, 200 steps |
+| a name / ``all`` | (ignored) | any | env: that named scenario (each), ``frames`` (100) steps |
+
+The baseline with ``controller="report"`` always runs on the rollouts (``rollout_report`` / ``rollout_strict``),
+since the env would cap its unlimited joint speed at ``max_joint_speed``. Env arguments given as keywords
+(``link_lengths``, ``n_obstacles``, a level's settings, ...) go to the env engine; the rollout engine honours
+``link_lengths`` only (``auto`` picks the env engine for any other).
+
+On the env engine every policy meets the same seeded episodes: episodes are identified by (sub-env ``i``, episode
+``j`` of that sub-env); sub-env ``i`` of ``n_envs`` is seeded ``seed + i`` and draws its episodes from its own
+generator at each reset, independently of what the policy does, so every policy is evaluated on exactly the same
+goals, starts and obstacle motions.
+
+Controllers: ``report`` — ``ControllerConfig.report(alpha)`` (the report's notebook; under the report protocol
+triggered 1.2 from the obstacle centre, whose collision distance is 1.0); ``default`` — ``ControllerConfig()``
+(``alpha`` ignored unless ``constant_lambda``). ``alpha`` defaults to 1.5 for ``scenario="random"`` (Table 1)
+and 1.0 for named scenarios. ``moving`` (strict protocol): speed uniform in [0.05, 0.2] per step, random heading,
+base keep-out as in the env.
+
+Timing: ``wall_seconds`` is the rollout only, ``total_seconds`` all of :func:`evaluate` (sampling, rollout,
+tables). The rollout engine splits the batch into ``workers`` processes (default: the CPUs, at most 8; 1 below
+1000 episodes); the numbers do not depend on it. Success and collision rates carry Wilson 95 % intervals.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import inspect
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from redundant_avoid_env.evaluation import EpisodeResults
+from agents.reports import (
+    REPORT_TABLE1,
+    markdown_metrics,
+    markdown_scenarios,
+    markdown_table1,
+    rate_intervals,
+    to_json,
+    wilson_interval,
+    write_text,
+)
+from redundant_avoid_env.arm import PlanarArm
+from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
+from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
+from redundant_avoid_env.evaluation import EpisodeResults, rollout_report, rollout_strict
+from redundant_avoid_env.obstacles import keepout_radii
+from redundant_avoid_env.scenarios import (
+    NAMED_SCENARIOS,
+    RANDOM_FRAMES,
+    REPORT_COLLISION_DISTANCE,
+    REPORT_FRAMES,
+    REPORT_TRIGGER_DISTANCE,
+    Instance,
+    StrictSampling,
+    is_feasible,
+    sample_report_instances,
+    sample_strict_instance,
+)
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+__all__ = [
+    "CONTROLLERS",
+    "ENGINES",
+    "PROTOCOLS",
+    "SCENARIO_CHOICES",
+    "EvaluationReport",
+    "EvaluationRun",
+    "EvaluationSettings",
+    "episode_quota",
+    "evaluate",
+    "run_episodes",
+    "wilson_interval",
+]
 
 #: ``predict(observations (N, obs_dim)) -> actions (N, n)``.
 PredictFn = Callable[[NDArray[np.float32]], NDArray[np.float32]]
+
+PROTOCOLS = ("report", "strict")
+CONTROLLERS = ("default", "report")
+SCENARIO_CHOICES = ("random", "all", *NAMED_SCENARIOS)
+MOVING_SPEED_RANGE = DEFAULT_SPEED_RANGE  # the env's default (the report's moving obstacles: 0.134, 0.17)
+ENGINES = ("auto", "rollout", "env")
+BASE_KEEPOUT = 1.0  # as the env's default: keep-out radius = min(radius + 1.0, start distance)
+RANDOM_ALPHA = 1.5  # Table 1
+NAMED_ALPHA = 1.0  # in every figure of the report
+PARALLEL_MIN_EPISODES = 1000
+MAX_WORKERS = 8
+#: Env arguments the rollout engine honours (it has no env: only the arm).
+ROLLOUT_ENV_KEYS = ("link_lengths",)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The env engine: any policy on the vector env
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _same_step_kwargs() -> dict[str, Any]:
+    """``autoreset_mode=SAME_STEP`` if the vector env takes it: :func:`run_episodes` reads the finished episode's
+    ``final_info`` on the step that ends it (Gymnasium's default became NEXT_STEP)."""
+    try:
+        parameters = inspect.signature(RedundantAvoidVectorEnv.__init__).parameters
+    except (TypeError, ValueError):
+        return {}
+    if "autoreset_mode" not in parameters:
+        return {}
+    from gymnasium.vector import AutoresetMode
+
+    return {"autoreset_mode": AutoresetMode.SAME_STEP}
 
 
 @dataclass
@@ -37,25 +149,30 @@ def episode_quota(n_episodes: int, n_envs: int) -> NDArray[np.int64]:
 
 
 def run_episodes(
-    predict: PredictFn,
+    predict: Any,
     n_episodes: int,
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
     n_envs: int = 64,
 ) -> EvaluationRun:
-    """Run ``n_episodes`` episodes of ``RedundantAvoid-v0`` (built with ``env_kwargs``) under ``predict``.
+    """Run ``n_episodes`` episodes of ``RedundantAvoid-v0`` (built with ``env_kwargs``) under ``predict`` (a batched
+    function, or a :class:`~agents.policies.ResolvedPolicy`, built here for the env).
 
     Returns per-episode results ordered by (sub-env, episode), with the strict protocol's metrics: success is
     reaching the goal with no collision before; ``steps_to_goal`` is -1 for episodes that did not reach it;
     ``smoothness`` is the RMS change of the applied joint velocity (rad per step) between steps.
     """
-    import time
-
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     n_envs = int(min(n_envs, n_episodes))
-    venv = RedundantAvoidVectorEnv(num_envs=n_envs, **(env_kwargs or {}))
+    venv = RedundantAvoidVectorEnv(num_envs=n_envs, **(env_kwargs or {}), **_same_step_kwargs())
     settings = venv.settings
+    if hasattr(predict, "build"):
+        try:
+            predict = predict.build(venv)
+        except Exception:
+            venv.close()
+            raise
     quota = episode_quota(n_episodes, n_envs)
     offsets = np.concatenate(([0], np.cumsum(quota)[:-1]))
     finished = np.zeros(n_envs, dtype=np.int64)
@@ -114,3 +231,452 @@ def run_episodes(
     results = EpisodeResults(success, collided, reached, min_clearance, steps_to_goal, path_length, smoothness,
                              final_distance)
     return EvaluationRun(results, wall, env_steps, infeasible_draws)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Rollouts (parallel over contiguous chunks of the batch)
+# ----------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RolloutJob:
+    """Everything a worker process needs to run one chunk (picklable)."""
+
+    protocol: str  # "report" or "strict"
+    link_lengths: tuple[float, ...]
+    config: ControllerConfig
+    instances: Instance
+    frames: int
+    base_keepout: np.ndarray | float = 0.0
+
+
+def _run_job(job: RolloutJob) -> EpisodeResults:
+    arm = PlanarArm(job.link_lengths)
+    controller = NullSpaceController(arm, job.config)
+    if job.protocol == "report":
+        return rollout_report(arm, controller, job.instances, frames=job.frames)
+    return rollout_strict(arm, controller, job.instances, frames=job.frames, base_keepout=job.base_keepout)
+
+
+def _slice_instance(instance: Instance, rows: slice) -> Instance:
+    return Instance(instance.q0[rows], instance.goal[rows], instance.centers[rows], instance.velocities[rows],
+                    instance.radii[rows], name=instance.name)
+
+
+def concatenate_results(results: Sequence[EpisodeResults]) -> EpisodeResults:
+    if len(results) == 1:
+        return results[0]
+    names = EpisodeResults.__dataclass_fields__
+    return EpisodeResults(**{name: np.concatenate([getattr(r, name) for r in results]) for name in names})
+
+
+def default_workers(n_episodes: int) -> int:
+    if n_episodes < PARALLEL_MIN_EPISODES:
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, MAX_WORKERS))
+
+
+def run_rollout(job: RolloutJob, workers: int) -> EpisodeResults:
+    """``job`` split into ``workers`` contiguous chunks run in worker processes; results in episode order."""
+    n = job.instances.q0.shape[0]
+    workers = max(1, min(workers, n))
+    if workers == 1:
+        return _run_job(job)
+    bounds = np.linspace(0, n, workers + 1).astype(int)
+    keepout = np.asarray(job.base_keepout, dtype=np.float64)
+    jobs = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        rows = slice(int(lo), int(hi))
+        jobs.append(RolloutJob(job.protocol, job.link_lengths, job.config, _slice_instance(job.instances, rows),
+                               job.frames, keepout[rows] if keepout.ndim else job.base_keepout))
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method)) as pool:
+        return concatenate_results(list(pool.map(_run_job, jobs)))
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Instances
+# ----------------------------------------------------------------------------------------------------------
+
+
+def stack_instances(instances: Sequence[Instance], name: str) -> Instance:
+    return Instance(
+        np.stack([i.q0 for i in instances]),
+        np.stack([i.goal for i in instances]),
+        np.stack([i.centers for i in instances]),
+        np.stack([i.velocities for i in instances]),
+        np.stack([i.radii for i in instances]),
+        name=name,
+    )
+
+
+def base_keepout(instance: Instance, margin: float = BASE_KEEPOUT) -> np.ndarray:
+    """The env's keep-out rule per obstacle (:func:`~redundant_avoid_env.obstacles.keepout_radii`), ``(E, K)``."""
+    return keepout_radii(instance.centers, instance.radii, margin)
+
+
+def sample_strict(rng: np.random.Generator, arm: PlanarArm, sampling: StrictSampling,
+                  n_episodes: int) -> tuple[Instance, int]:
+    """``n_episodes`` feasible strict instances drawn one by one, stacked, and the number of rejected draws."""
+    accepted = []
+    rejected = 0
+    for _ in range(n_episodes):
+        instance, n_rejected = sample_strict_instance(rng, arm, sampling)
+        accepted.append(instance)
+        rejected += n_rejected
+    return stack_instances(accepted, "random-strict"), rejected
+
+
+# ----------------------------------------------------------------------------------------------------------
+# What to evaluate
+# ----------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """The arguments of :func:`evaluate`, validated once (``ValueError`` naming the option)."""
+
+    policy: Any = "baseline"  # a name, a path, or a ResolvedPolicy
+    episodes: int = 5000
+    seed: int = 0
+    scenario: str = "random"
+    protocol: str = "report"
+    controller: str = "default"
+    alpha: float | None = None
+    constant_lambda: bool = False
+    controller_options: Mapping[str, Any] = field(default_factory=dict)
+    moving: bool = False
+    frames: int | None = None
+    workers: int | None = None
+    engine: str = "auto"
+    n_envs: int = 64
+    trust_pickle: bool = False
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, choices in (("scenario", SCENARIO_CHOICES), ("protocol", PROTOCOLS), ("controller", CONTROLLERS),
+                              ("engine", ENGINES)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
+        for name in ("episodes", "n_envs", "frames", "workers"):
+            value = getattr(self, name)
+            if value is None and name in ("frames", "workers"):
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        if self.alpha is not None and not (isinstance(self.alpha, (int, float)) and np.isfinite(self.alpha)
+                                           and self.alpha >= 0):
+            raise ValueError(f"alpha must be finite and >= 0, got {self.alpha!r}")
+        if not self.is_baseline and (self.controller != "default" or self.constant_lambda):
+            raise ValueError("controller/constant_lambda (--controller/--constant-lambda) configure the baseline only "
+                             "(its analytic controller)")
+        if self.engine == "rollout" and not self.is_baseline:
+            raise ValueError("engine rollout (--engine rollout) runs the baseline only; other policies need the env "
+                             "engine")
+        if self.engine == "rollout" and set(self.env_kwargs) - set(ROLLOUT_ENV_KEYS):
+            raise ValueError(f"engine rollout takes only the env arguments {ROLLOUT_ENV_KEYS}, got "
+                             f"{sorted(self.env_kwargs)}; use engine env")
+        if self.controller_options and self.controller != "default":
+            raise ValueError("controller_options (--controller-option) change the default controller only")
+        try:
+            ControllerConfig().with_(**dict(self.controller_options))
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"controller_options (--controller-option): {error}") from None
+        if self.constant_lambda and self.controller != "default":
+            raise ValueError("constant_lambda (--constant-lambda) only applies to controller default (the report "
+                             "controller's lambda is always the constant alpha)")
+        if self.moving and not (self.scenario == "random" and self.protocol == "strict"):
+            raise ValueError("moving (--moving) only applies to scenario random with protocol strict (the report "
+                             "protocol's obstacles are static; named scenarios fix their own motion)")
+        for key in ("scenario", "max_episode_steps", "obstacle_speed_range"):
+            if key in self.env_kwargs:
+                raise ValueError(f"env argument {key!r} is the evaluation's (scenario / frames / moving), not an "
+                                 "env keyword of evaluate()")
+
+    @property
+    def is_baseline(self) -> bool:
+        return self.policy == "baseline" or getattr(self.policy, "name", None) == "baseline"
+
+    @property
+    def policy_label(self) -> str:
+        return str(self.policy) if isinstance(self.policy, (str, Path)) else str(getattr(self.policy, "name", "policy"))
+
+    def engine_to_run(self) -> str:
+        """``rollout``: the baseline on the batched rollouts (Table 1 as the report counted, or the report's
+        controller, whose unlimited joint speed the env would cap); ``env``: any policy on the vector env."""
+        if self.engine != "auto":
+            return self.engine
+        table1 = self.scenario == "random" and self.protocol == "report"
+        rollout_ok = not set(self.env_kwargs) - set(ROLLOUT_ENV_KEYS)
+        return "rollout" if self.is_baseline and rollout_ok and (table1 or self.controller == "report") else "env"
+
+    def controller_config(self, scenario_is_random: bool) -> ControllerConfig:
+        alpha = self.alpha if self.alpha is not None else (RANDOM_ALPHA if scenario_is_random else NAMED_ALPHA)
+        if self.controller == "report":
+            if scenario_is_random and self.protocol == "report":
+                return ControllerConfig.report(alpha, trigger_distance=REPORT_TRIGGER_DISTANCE,
+                                               obstacle_radius=REPORT_COLLISION_DISTANCE)
+            return ControllerConfig.report(alpha)
+        config = ControllerConfig()
+        if self.constant_lambda:
+            config = config.with_(lambda_mode="constant", alpha=alpha)
+        return config.with_(**dict(self.controller_options))
+
+
+@dataclass
+class Evaluation:
+    """What an engine returns: per-block results and whatever the JSON should also hold."""
+
+    results: dict[str, EpisodeResults]  # "random" or one entry per named scenario
+    wall_seconds: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def run_baseline(s: EvaluationSettings) -> Evaluation:
+    """The analytic controller under the batched rollouts."""
+    arm = PlanarArm(*([tuple(s.env_kwargs["link_lengths"])] if "link_lengths" in s.env_kwargs else []))
+    link_lengths = tuple(float(x) for x in arm.link_lengths)
+    extra: dict[str, Any] = {}
+    if s.scenario == "random":
+        config = s.controller_config(scenario_is_random=True)
+        frames = s.frames if s.frames is not None else RANDOM_FRAMES
+        rng = np.random.default_rng(s.seed)
+        workers = s.workers if s.workers is not None else default_workers(s.episodes)
+        if s.protocol == "report":
+            instances = sample_report_instances(rng, s.episodes, arm.n_joints)
+            job = RolloutJob("report", link_lengths, config, instances, frames)
+            # Kept as the report did, but counted: how many the strict protocol would have rejected.
+            infeasible = ~is_feasible(arm, instances, StrictSampling(radius=REPORT_COLLISION_DISTANCE))
+            extra["infeasible_instances"] = int(infeasible.sum())
+        else:
+            sampling = StrictSampling(speed_range=MOVING_SPEED_RANGE if s.moving else (0.0, 0.0))
+            t0 = time.perf_counter()
+            instances, rejected = sample_strict(rng, arm, sampling, s.episodes)
+            extra["sampling_seconds"] = time.perf_counter() - t0
+            extra["rejected_draws"] = rejected
+            extra["infeasible_share"] = rejected / (rejected + s.episodes)
+            extra["sampling"] = asdict(sampling)
+            job = RolloutJob("strict", link_lengths, config, instances, frames, base_keepout(instances))
+        t0 = time.perf_counter()
+        results = run_rollout(job, workers)
+        wall = time.perf_counter() - t0
+        extra.update(frames=frames, workers=workers, controller_config=asdict(config))
+        return Evaluation({"random": results}, wall, extra)
+
+    config = s.controller_config(scenario_is_random=False)
+    frames = s.frames if s.frames is not None else REPORT_FRAMES
+    names = list(NAMED_SCENARIOS) if s.scenario == "all" else [s.scenario]
+    out: dict[str, EpisodeResults] = {}
+    wall = 0.0
+    for name in names:
+        instance = stack_instances([NAMED_SCENARIOS[name]], name)
+        job = RolloutJob("strict", link_lengths, config, instance, frames, base_keepout(instance))
+        t0 = time.perf_counter()
+        out[name] = run_rollout(job, 1)
+        wall += time.perf_counter() - t0
+    extra.update(frames=frames, workers=1, controller_config=asdict(config))
+    return Evaluation(out, wall, extra)
+
+
+def run_policy(s: EvaluationSettings) -> Evaluation:
+    """Any policy on the vector env: the same seeded episodes for all (see the module docstring).
+
+    ``protocol="report"`` runs the env's ``random_report`` scenario: the Table-1 distribution, unfiltered, scored
+    with the strict metric (exact segment clearance, success on first arrival).
+    """
+    from agents.policies import ResolvedPolicy, resolve_policy
+
+    policy = s.policy if isinstance(s.policy, ResolvedPolicy) else resolve_policy(s.policy, s.seed,
+                                                                                  trust_pickle=s.trust_pickle)
+    policy_env_kwargs = dict(policy.env_kwargs)
+    if s.is_baseline:
+        policy_env_kwargs["controller"] = s.controller_config(scenario_is_random=s.scenario == "random")
+    extra: dict[str, Any] = {"policy_name": policy.name,
+                             "policy_env_kwargs": {k: v for k, v in policy_env_kwargs.items() if k != "controller"}}
+    if s.scenario == "random":
+        frames = s.frames if s.frames is not None else RANDOM_FRAMES
+        if s.protocol == "report":
+            episode_kwargs: dict[str, Any] = {"scenario": "random_report"}
+        else:
+            speed = MOVING_SPEED_RANGE if s.moving else (0.0, 0.0)
+            episode_kwargs = {"scenario": "random", "obstacle_speed_range": speed}
+        blocks = {"random": (episode_kwargs, s.episodes)}
+    else:
+        frames = s.frames if s.frames is not None else REPORT_FRAMES
+        names = list(NAMED_SCENARIOS) if s.scenario == "all" else [s.scenario]
+        blocks = {name: ({"scenario": name}, 1) for name in names}
+    out: dict[str, EpisodeResults] = {}
+    wall = 0.0
+    infeasible = 0
+    for name, (episode_kwargs, n_episodes) in blocks.items():
+        env_kwargs = {**policy_env_kwargs, **dict(s.env_kwargs), **episode_kwargs, "max_episode_steps": frames}
+        run = run_episodes(policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs)
+        out[name] = run.results
+        wall += run.wall_seconds
+        infeasible += run.infeasible_draws
+    if s.scenario == "random" and s.protocol == "strict":
+        extra["rejected_draws"] = infeasible
+        extra["infeasible_share"] = infeasible / (infeasible + s.episodes)
+    settings = RedundantAvoidVectorEnv(num_envs=1, **policy_env_kwargs, **dict(s.env_kwargs),
+                                       **episode_kwargs).settings
+    if s.scenario == "random" and s.protocol == "strict":
+        extra["sampling"] = asdict(settings.sampling)
+    if s.env_kwargs:
+        extra["env_kwargs"] = dict(s.env_kwargs)
+    extra.update(frames=frames, workers=1, n_envs=min(s.n_envs, s.episodes), engine="env",
+                 controller_config=asdict(settings.controller_config))
+    return Evaluation(out, wall, extra)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The report
+# ----------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class EvaluationReport:
+    """An evaluation's results, its JSON record and its Markdown text."""
+
+    results: dict[str, EpisodeResults]
+    record: dict[str, Any]
+    markdown: str
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return {k: v for k, v in self.record.items() if k in ("episodes", "success_rate", "collision_rate",
+                                                             "not_reached_rate", "table", "success_rate_ci95",
+                                                             "collision_rate_ci95")}
+
+    @property
+    def success_rate(self) -> float:
+        return float(self.record["success_rate"])
+
+    @property
+    def success_interval(self) -> tuple[float, float]:
+        """Wilson 95 % interval of the success rate."""
+        lo, hi = self.record["success_rate_ci95"]
+        return float(lo), float(hi)
+
+    def to_markdown(self) -> str:
+        return self.markdown
+
+    def to_json(self) -> str:
+        """Strict JSON (non-finite numbers as ``null``)."""
+        return to_json(self.record)
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(self.to_json())
+
+    def write(self, json_path: str | Path | None = None, markdown_path: str | Path | None = None) -> None:
+        write_text(None if markdown_path is None else Path(markdown_path), self.markdown)
+        write_text(None if json_path is None else Path(json_path), self.to_json())
+
+
+def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationReport:
+    combined = concatenate_results(list(evaluation.results.values()))
+    summary = combined.summary()
+    config = {
+        "policy": s.policy_label,
+        "scenario": s.scenario,
+        "protocol": s.protocol if s.scenario == "random" else "strict (named scenario)",
+        "episodes_requested": s.episodes if s.scenario == "random" else None,
+        "seed": s.seed,
+        "controller": s.controller,
+        "alpha": evaluation.extra["controller_config"]["alpha"],
+        "constant_lambda": s.constant_lambda,
+        "moving": s.moving,
+        "frames": evaluation.extra["frames"],
+        "workers": evaluation.extra["workers"],
+        "controller_config": evaluation.extra["controller_config"],
+    }
+    for key in ("sampling", "engine", "n_envs", "policy_name", "policy_env_kwargs", "env_kwargs"):
+        if key in evaluation.extra:
+            config[key] = evaluation.extra[key]
+    config.setdefault("engine", "rollout")
+    if s.scenario == "random" and s.protocol == "strict":
+        config["base_keepout_margin"] = BASE_KEEPOUT
+    record: dict[str, Any] = dict(summary)
+    record.update(rate_intervals(summary))
+    record["config"] = config
+    if "infeasible_share" in evaluation.extra:
+        record["infeasible_share"] = evaluation.extra["infeasible_share"]
+        record["rejected_draws"] = evaluation.extra["rejected_draws"]
+    if "infeasible_instances" in evaluation.extra:
+        record["infeasible_instances"] = evaluation.extra["infeasible_instances"]
+        record["infeasible_instance_share"] = evaluation.extra["infeasible_instances"] / summary["episodes"]
+    with_report = s.scenario == "random" and s.protocol == "report"
+    if with_report:
+        record["report_table1"] = {key: {"count": c, "percent": p} for key, (c, p) in REPORT_TABLE1.items()}
+    if s.scenario != "random":
+        record["scenarios"] = {name: r.summary() | {"final_distance": float(r.final_distance[0]),
+                                                    "steps_to_goal": int(r.steps_to_goal[0])}
+                               for name, r in evaluation.results.items()}
+    record["wall_seconds"] = evaluation.wall_seconds
+    if "sampling_seconds" in evaluation.extra:
+        record["sampling_seconds"] = evaluation.extra["sampling_seconds"]
+
+    alpha_note = f", alpha {config['alpha']}" if s.controller == "report" or s.constant_lambda else ""
+    label = s.policy_label
+    if s.scenario == "random":
+        moving = ", moving obstacles" if s.moving else ""
+        title = (f"## {label} ({s.controller} controller{alpha_note}) — random, {s.protocol} protocol"
+                 f"{moving}: {summary['episodes']} episodes x {config['frames']} frames, seed {s.seed}")
+    else:
+        title = (f"## {label} ({s.controller} controller{alpha_note}) — named scenario"
+                 f"{'s' if s.scenario == 'all' else ''}, strict metrics, {config['frames']} frames")
+    lines = [title, ""]
+    if s.scenario != "random":
+        lines += markdown_scenarios(evaluation.results) + [""]
+    lines += markdown_table1(summary, with_report) + [""] + markdown_metrics(summary) + [""]
+    if "infeasible_share" in record:
+        rejected = record["rejected_draws"]
+        sampling = f" (sampling {record['sampling_seconds']:.2f} s)" if "sampling_seconds" in record else ""
+        lines.append(f"Infeasible draws rejected: {rejected} / {rejected + summary['episodes']} "
+                     f"= {100 * record['infeasible_share']:.2f} %{sampling}")
+    if "infeasible_instances" in record:
+        lines.append(f"Infeasible instances by the strict criteria (kept, as the report did): "
+                     f"{record['infeasible_instances']} / {summary['episodes']} "
+                     f"= {100 * record['infeasible_instance_share']:.2f} %")
+    lines.append(f"Rollout wall time: {evaluation.wall_seconds:.2f} s ({config['workers']} worker"
+                 f"{'s' if config['workers'] > 1 else ''})")
+    return EvaluationReport(evaluation.results, record, "\n".join(lines))
+
+
+def evaluate(
+    policy: Any = "baseline",
+    episodes: int = 5000,
+    seed: int = 0,
+    *,
+    scenario: str = "random",
+    protocol: str = "report",
+    controller: str = "default",
+    alpha: float | None = None,
+    constant_lambda: bool = False,
+    controller_options: Mapping[str, Any] | None = None,
+    moving: bool = False,
+    frames: int | None = None,
+    workers: int | None = None,
+    engine: str = "auto",
+    n_envs: int = 64,
+    trust_pickle: bool = False,
+    **env_kwargs: Any,
+) -> EvaluationReport:
+    """Evaluate ``policy`` (a registered name, a policy path, or a :class:`~agents.policies.ResolvedPolicy`) on
+    seeded episodes; see the module docstring for what runs. Extra keywords are env arguments (e.g.
+    ``link_lengths``, ``n_obstacles`` or a level's settings). ``trust_pickle`` allows loading an SB3 pickle."""
+    started = time.perf_counter()
+    settings = EvaluationSettings(policy, episodes, seed, scenario, protocol, controller, alpha, constant_lambda,
+                                  dict(controller_options or {}), moving, frames, workers, engine, n_envs,
+                                  trust_pickle, dict(env_kwargs))
+    evaluation = (run_baseline if settings.engine_to_run() == "rollout" else run_policy)(settings)
+    report = build_report(settings, evaluation)
+    report.record["total_seconds"] = time.perf_counter() - started
+    report.markdown += (f"\nTotal time (sampling, rollout, output; imports excluded): "
+                        f"{report.record['total_seconds']:.2f} s")
+    return report

@@ -1,73 +1,281 @@
-"""Policies by name for the evaluation scripts: ``baseline``, ``random`` or a saved SB3 model.
+"""One policy resolver for every front end (evaluate, compare, ablation, record-video, demo, imitation).
 
-Each resolves to a batched ``predict(observations) -> actions`` and the env keyword arguments the policy needs
-(its action mode and, for a model, what it was trained with). The episode set (scenario, obstacles, time limit)
-is the evaluation's, never the policy's: every policy runs on the same episodes.
+A policy is named (``baseline``, ``look_ahead_filter``, ``random``, anything registered with
+:func:`register_policy`) or a path: an ``mlp-v1`` folder (a shipped model, a finished ``train_ppo`` run, an RLlib
+export), or, with ``trust_pickle=True`` only, a Stable-Baselines3 ``.zip`` / run folder.
+
+:func:`resolve_policy` turns it into a :class:`ResolvedPolicy`: the env arguments the policy needs (its action
+mode and, for a model, what it was trained with) and ``build(env) -> predict`` which makes the batched
+``predict(observations (N, obs_dim)) -> actions (N, n_joints)`` for the env it will act in (so no joint count is
+assumed: the arm is the env's). The episode set (scenario, obstacles, time limit) is the evaluation's, never the
+policy's: every policy runs on the same episodes.
+
+Registering a new policy is one line, here or in user code::
+
+    register_policy("planner", "agents.planner:PlannerPolicy", env_kwargs={"action_mode": "residual"})
+
+The factory (an object or a ``"module:attr"`` string imported on first use) is called as ``factory(env)`` or,
+if it takes a ``seed`` argument, ``factory(env, seed=seed)``; ``env`` is the (vector) env the policy acts in. It
+returns a callable ``observations -> actions`` or an object with SB3's ``predict(obs, deterministic=True)``.
 """
 
 from __future__ import annotations
 
+import importlib
+import inspect
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from agents.evaluation import PredictFn
+from agents.look_ahead_filter import ENV_KWARGS as LOOK_AHEAD_ENV_KWARGS
 
-#: The policies known by name; anything else must be the path of a saved model.
-POLICY_NAMES = ("baseline", "look_ahead_filter", "random")
+__all__ = [
+    "POLICY_ENV_KEYS",
+    "PolicyEntry",
+    "PredictFn",
+    "ResolvedPolicy",
+    "as_predict",
+    "register_policy",
+    "registered_policies",
+    "resolve_policy",
+]
+
+#: ``predict(observations (N, obs_dim)) -> actions (N, n)``.
+PredictFn = Callable[[NDArray[np.float32]], NDArray[np.float32]]
 #: Env arguments that belong to the policy (a model only works with the ones it was trained with).
 POLICY_ENV_KEYS = ("action_mode", "residual_scale", "residual_gate", "controller", "max_joint_speed", "link_lengths",
                    "n_obstacles", "link_features")
+ACTION_MODES = ("residual", "joint_velocity")
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    """A named policy: how to build it, the env arguments it needs and the action modes it can act in."""
+
+    name: str
+    factory: Any  # callable or "module:attr"
+    env_kwargs: Mapping[str, Any]
+    action_modes: tuple[str, ...]
+    description: str = ""
+
+    def load_factory(self) -> Callable[..., Any]:
+        if isinstance(self.factory, str):
+            module, _, attr = self.factory.partition(":")
+            if not attr:
+                raise ValueError(f"policy {self.name!r}: factory string must be 'module:attr', got {self.factory!r}")
+            return getattr(importlib.import_module(module), attr)
+        return self.factory
+
+
+_REGISTRY: dict[str, PolicyEntry] = {}
+
+
+def register_policy(name: str, factory: Any, env_kwargs: Mapping[str, Any] | None = None,
+                    action_modes: Sequence[str] | None = None, description: str = "") -> None:
+    """Make ``name`` a policy of every front end (see the module docstring). ``action_modes`` defaults to the
+    ``action_mode`` of ``env_kwargs`` only (``residual`` if none is given)."""
+    if not isinstance(name, str) or not name or "/" in name or name.endswith(".zip"):
+        raise ValueError(f"policy name must be a non-empty word (not a path), got {name!r}")
+    kwargs = dict(env_kwargs or {})
+    kwargs.setdefault("action_mode", "residual")
+    modes = tuple(action_modes) if action_modes is not None else (kwargs["action_mode"],)
+    bad = [m for m in (*modes, kwargs["action_mode"]) if m not in ACTION_MODES]
+    if bad:
+        raise ValueError(f"action modes must be among {ACTION_MODES}, got {bad}")
+    _REGISTRY[name] = PolicyEntry(name, factory, kwargs, modes, description)
+
+
+def registered_policies() -> tuple[str, ...]:
+    """The names :func:`resolve_policy` knows, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "POLICY_NAMES":  # always the current registry
+        return registered_policies()
+    raise AttributeError(name)
+
+
+def as_predict(policy: Any) -> PredictFn:
+    """A batched ``observations -> actions`` function from a callable or an SB3-style ``predict`` object."""
+    predict = getattr(policy, "predict", None)
+    if callable(predict):
+        def predict_fn(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+            out = predict(observation, deterministic=True)
+            return np.asarray(out[0] if isinstance(out, tuple) else out, dtype=np.float32)
+
+        return predict_fn
+    if callable(policy):
+        return policy
+    raise TypeError(f"a policy factory must return a callable or an object with predict(), got {type(policy).__name__}")
+
+
+def _spaces(env: Any) -> tuple[int, int]:
+    """``(observation width, number of joints)`` of a single or vector env."""
+    obs_space = getattr(env, "single_observation_space", None) or env.observation_space
+    act_space = getattr(env, "single_action_space", None) or env.action_space
+    return int(np.prod(obs_space.shape)), int(act_space.shape[-1])
 
 
 @dataclass
 class ResolvedPolicy:
+    """What a policy spec resolves to. ``build(env)`` returns its batched predict for that env."""
+
     name: str
-    predict: PredictFn
+    builder: Callable[[Any, int], PredictFn]
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    kind: str = "named"  # "named" or "model"
+    source: str = ""
+
+    def build(self, env: Any) -> PredictFn:
+        return self.builder(env, self.seed)
+
+    @property
+    def predict(self) -> PredictFn:
+        """``build`` for a default env with :attr:`env_kwargs` (built lazily, on the first batch it sees)."""
+        cache: dict[str, PredictFn] = {}
+
+        def predict(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+            if "fn" not in cache:
+                from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+                env = RedundantAvoidVectorEnv(num_envs=1, **self.env_kwargs)
+                cache["fn"] = self.build(env)
+                env.close()
+            return cache["fn"](observation)
+
+        return predict
 
 
-def resolve_policy(spec: str, seed: int = 0) -> ResolvedPolicy:
-    """``baseline`` (the analytic controller: residual mode, zero action), ``look_ahead_filter`` (the controller plus
-    the hand-written one-step safety filter of :mod:`agents.look_ahead_filter`), ``random`` (uniform joint velocities,
-    seeded) or a path to a saved model (``.zip`` or a run folder from ``scripts/train_ppo.py``)."""
-    if spec == "baseline":
-        return ResolvedPolicy("baseline", _zeros, {"action_mode": "residual"})
-    if spec == "look_ahead_filter":
-        from agents.look_ahead_filter import ENV_KWARGS, LookAheadFilterPolicy
+def _named(entry: PolicyEntry, seed: int, action_mode: str | None) -> ResolvedPolicy:
+    env_kwargs = dict(entry.env_kwargs)
+    if action_mode is not None and action_mode != env_kwargs["action_mode"]:
+        if action_mode not in entry.action_modes:
+            raise ValueError(f"policy {entry.name!r} acts in action_mode {entry.action_modes}, not {action_mode!r}")
+        env_kwargs["action_mode"] = action_mode
 
-        return ResolvedPolicy("look_ahead_filter", LookAheadFilterPolicy(), dict(ENV_KWARGS))
-    if spec == "random":
-        rng = np.random.default_rng(seed)
+    def builder(env: Any, seed: int) -> PredictFn:
+        factory = entry.load_factory()
+        try:
+            takes_seed = "seed" in inspect.signature(factory).parameters
+        except (TypeError, ValueError):
+            takes_seed = False
+        return as_predict(factory(env, seed=seed) if takes_seed else factory(env))
 
-        def random_actions(observation: np.ndarray) -> np.ndarray:
-            return rng.uniform(-1.0, 1.0, (observation.shape[0], 6)).astype(np.float32)
+    return ResolvedPolicy(entry.name, builder, env_kwargs, seed, "named", entry.name)
 
-        return ResolvedPolicy("random", random_actions, {"action_mode": "joint_velocity"})
+
+def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None = None,
+                   trust_pickle: bool = False) -> ResolvedPolicy:
+    """A registered name or the path of a policy (see the module docstring); ``ValueError`` with the fix.
+
+    ``action_mode`` chooses the mode of a named policy that can act in several (``baseline``: residual with zero
+    actions, or joint_velocity with :class:`agents.NullSpacePolicy`); a model keeps the one it was trained with.
+    ``trust_pickle`` allows unpickling a Stable-Baselines3 file (only for files you trust).
+    """
+    if isinstance(spec, str) and spec in _REGISTRY:
+        return _named(_REGISTRY[spec], seed, action_mode)
     path = Path(spec)
     if not path.exists():
-        raise ValueError(f"policy must be one of {POLICY_NAMES} or a path to a saved model, got {spec!r} (not found)")
-    from agents.training import load_policy
+        raise ValueError(f"policy must be one of {registered_policies()} or the path of a saved model (a policy "
+                         f"folder or an SB3 .zip), got {str(spec)!r} (not found)")
+    from agents.model_files import WEIGHTS_FILE, load_mlp_policy
+    from agents.runs import RunFolder
 
-    model, normalizer, config = load_policy(path)
+    folder = path.parent if path.name == WEIGHTS_FILE else RunFolder.pickle_free_twin(path) or path
+    if RunFolder(folder).is_policy():
+        mlp = load_mlp_policy(folder)
+        config = mlp.config
+        name = folder.name
+        predict_of_model: Callable[[], PredictFn] = lambda: mlp  # noqa: E731
+        observation_dim = mlp.observation_dim
+        action_dim = mlp.action_dim
+        source = str(folder)
+    else:
+        from agents.model_files import load_sb3
+
+        model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
+        model_path = RunFolder.model_file(path)
+        name = model_path.parent.name if model_path.name in (RunFolder.MODEL, RunFolder.BEST_MODEL) else model_path.stem
+        observation_dim = int(np.prod(model.observation_space.shape))
+        action_dim = int(np.prod(model.action_space.shape))
+        source = str(model_path)
+
+        def predict_of_model() -> PredictFn:
+            def model_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+                obs = normalizer.normalize_obs(observation) if normalizer is not None else observation
+                action, _ = model.predict(obs, deterministic=True)
+                return np.asarray(action, dtype=np.float32)
+
+            return model_actions
+
     trained = dict(config.get("env_kwargs") or {})
     if "action_mode" not in trained and "action_mode" in config:
         trained["action_mode"] = config["action_mode"]
     if "action_mode" not in trained:
-        raise ValueError(f"{spec}: no config.json with the model's action_mode next to it; train it with "
-                         "scripts/train_ppo.py, which writes one")
+        if action_mode is None:
+            raise ValueError(f"{spec}: no config.json with the model's action_mode next to it; pass the "
+                             "--action-mode the model was trained with (or train it with train_ppo, which writes one)")
+        trained["action_mode"] = action_mode
+    elif action_mode is not None and action_mode != trained["action_mode"]:
+        raise ValueError(f"{spec} was trained with action_mode={trained['action_mode']!r}, not {action_mode!r}")
     env_kwargs = {key: trained[key] for key in POLICY_ENV_KEYS if key in trained}
+    if "obstacle_speed_range" in env_kwargs:
+        env_kwargs["obstacle_speed_range"] = tuple(env_kwargs["obstacle_speed_range"])
 
-    def model_actions(observation: np.ndarray) -> np.ndarray:
-        obs = normalizer.normalize_obs(observation) if normalizer is not None else observation
-        action, _ = model.predict(obs, deterministic=True)
-        return np.asarray(action, dtype=np.float32)
+    def builder(env: Any, seed: int) -> PredictFn:
+        env_obs, env_act = _spaces(env)
+        if (env_obs, env_act) != (observation_dim, action_dim):
+            raise ValueError(
+                f"{source}: the policy takes observations of size {observation_dim} and gives {action_dim} actions, "
+                f"but the env has observations of size {env_obs} and {env_act} joints (policy env arguments "
+                f"{env_kwargs}); pass the --action-mode the model was trained with, or evaluate it on the env "
+                "it was trained for")
+        return predict_of_model()
 
-    name = path.parent.name if path.name in ("model.zip", "best_model.zip") else path.stem
-    return ResolvedPolicy(name, model_actions, env_kwargs)
+    return ResolvedPolicy(name, builder, env_kwargs, seed, "model", source)
 
 
-def _zeros(observation: np.ndarray) -> np.ndarray:
-    return np.zeros((observation.shape[0], 6), dtype=np.float32)
+# ----------------------------------------------------------------------------------------------------------
+# The built-in policies: registered here, in the one place
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _baseline(env: Any) -> Any:
+    """Residual mode: zero residual (the controller exactly); joint_velocity: :class:`agents.NullSpacePolicy`."""
+    from agents.baseline import NullSpacePolicy, settings_of
+
+    if settings_of(env).action_mode == "residual":
+        n_joints = _spaces(env)[1]
+        return lambda observation: np.zeros((np.shape(observation)[0], n_joints), dtype=np.float32)
+    return NullSpacePolicy(env)
+
+
+def _look_ahead_filter(env: Any) -> Any:
+    from agents.baseline import settings_of
+    from agents.look_ahead_filter import LookAheadFilterPolicy
+
+    return LookAheadFilterPolicy(n_joints=_spaces(env)[1], residual_scale=float(settings_of(env).residual_scale))
+
+
+def _random(env: Any, seed: int = 0) -> PredictFn:
+    rng = np.random.default_rng(seed)
+    n_joints = _spaces(env)[1]
+
+    def random_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        return rng.uniform(-1.0, 1.0, (np.shape(observation)[0], n_joints)).astype(np.float32)
+
+    return random_actions
+
+
+register_policy("baseline", _baseline, {"action_mode": "residual"}, ("residual", "joint_velocity"),
+                "the analytic null-space controller (residual mode, zero action)")
+register_policy("look_ahead_filter", _look_ahead_filter, LOOK_AHEAD_ENV_KWARGS,
+                description="the controller plus the hand-written one-step safety filter")
+register_policy("random", _random, {"action_mode": "joint_velocity"}, ("joint_velocity", "residual"),
+                "uniform joint velocities, seeded")

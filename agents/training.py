@@ -23,8 +23,6 @@ import copy
 import csv
 import inspect
 import json
-import re
-import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +35,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
+from agents.runs import RunFolder
 from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
 from redundant_avoid_env.task import ACTION_MODES
 
@@ -64,7 +63,8 @@ __all__ = [
 ]
 
 ENV_ID = "RedundantAvoid-v0"
-DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "ppo.yml"
+#: Shipped as package data (agents/hyperparams/, also reachable as the checkout's hyperparams/ link).
+DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 CONFIG_FILE = "config.json"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 #: Episode-level info entries VecMonitor copies into ``info["episode"]`` (and so into ``model.ep_info_buffer``).
@@ -82,7 +82,6 @@ RESERVED_PPO_ARGS = ("self", "policy", "env", "tensorboard_log", "verbose", "see
 FLOAT_KEYS = ("gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm", "target_kl", "learning_rate",
               "clip_range", "clip_range_vf")
 INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs", "sde_sample_freq", "stats_window_size")
-_CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -341,26 +340,13 @@ def make_eval_env(
 
 
 def find_vecnormalize(model_path: str | Path) -> Path | None:
-    """The VecNormalize statistics that belong to a saved model: ``<prefix>_vecnormalize_<N>_steps.pkl`` for a
-    CheckpointCallback checkpoint ``<prefix>_<N>_steps.zip``, else ``vecnormalize.pkl`` in the model's folder."""
-    path = Path(model_path)
-    match = _CHECKPOINT_RE.match(path.stem)
-    if match:
-        candidate = path.with_name(f"{match['prefix']}_vecnormalize_{match['steps']}_steps.pkl")
-        if candidate.is_file():
-            return candidate
-    candidate = path.with_name(VECNORMALIZE_FILE)
-    return candidate if candidate.is_file() else None
+    """The VecNormalize statistics of a saved model (see :meth:`agents.runs.RunFolder.find_vecnormalize`)."""
+    return RunFolder.find_vecnormalize(model_path)
 
 
 def find_config(model_path: str | Path) -> Path | None:
     """The run's ``config.json``: next to the model, else one folder up (checkpoints/, best/)."""
-    path = Path(model_path)
-    for folder in (path.parent, path.parent.parent):
-        candidate = folder / CONFIG_FILE
-        if candidate.is_file():
-            return candidate
-    return None
+    return RunFolder.find_config(model_path)
 
 
 class _SpacesEnv(gym.Env):
@@ -377,41 +363,38 @@ class _SpacesEnv(gym.Env):
         raise RuntimeError("stand-in env of a loaded VecNormalize: normalize observations with normalize_obs()")
 
 
-def _resolve_model_path(path: str | Path) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        path = path / "model.zip"
-    elif path.suffix != ".zip" and path.with_suffix(".zip").is_file():
-        path = path.with_suffix(".zip")
-    if not path.is_file():
-        raise FileNotFoundError(f"no model at {path}: give a model .zip or a run folder holding model.zip")
-    return path
-
-
 def load_policy(
-    path: str | Path, device: str = "cpu", vecnormalize_path: str | Path | None = None
+    path: str | Path, device: str = "cpu", vecnormalize_path: str | Path | None = None, *, trust_pickle: bool = False
 ) -> tuple[PPO, VecNormalize | None, dict[str, Any]]:
     """``(model, vecnormalize, config)`` of a saved PPO model (a ``.zip`` or a run folder with ``model.zip``).
+
+    SB3's files are pickles: this unpickles them, so it runs only with ``trust_pickle=True`` (your own runs, e.g.
+    to resume training). Evaluate pickle-free with :func:`agents.policies.resolve_policy` on the run folder.
+    A run trained with VecNormalize whose statistics are missing is a ``ValueError`` (its actions would be wrong).
 
     ``vecnormalize`` (``None`` if the run did not normalize) is frozen (``training=False``, ``norm_reward=False``)
     and bound to a stand-in env: use ``vecnormalize.normalize_obs(obs)`` on raw observations before
     ``model.predict``. ``config`` is the run's ``config.json`` (``{}`` if there is none); ``config["env_kwargs"]``
     (with ``action_mode``) rebuilds the env, e.g. with :func:`make_eval_env`.
     """
-    model_path = _resolve_model_path(path)
-    model = PPO.load(str(model_path), device=device)
+    from agents.model_files import PICKLE_WARNING, check_sb3_zip
+
+    model_path = check_sb3_zip(RunFolder.model_file(path))
+    if not trust_pickle:
+        raise ValueError(f"{model_path} {PICKLE_WARNING}")
     config_path = find_config(model_path)
-    config: dict[str, Any] = json.loads(config_path.read_text()) if config_path is not None else {}
+    config: dict[str, Any] = RunFolder(config_path.parent).read_config() if config_path is not None else {}
     stats = Path(vecnormalize_path) if vecnormalize_path is not None else find_vecnormalize(model_path)
+    if stats is None and config.get("normalize"):
+        raise ValueError(f"{model_path} was trained with VecNormalize but no statistics were found next to it "
+                         f"({VECNORMALIZE_FILE} or a matching checkpoint .pkl): its actions would be wrong")
+    model = PPO.load(str(model_path), device=device)
     normalizer: VecNormalize | None = None
     if stats is not None:
         spaces_env = DummyVecEnv([lambda: _SpacesEnv(model.observation_space, model.action_space)])
         normalizer = VecNormalize.load(str(stats), spaces_env)
         normalizer.training = False
         normalizer.norm_reward = False
-    elif config.get("normalize"):
-        warnings.warn(f"{model_path} was trained with VecNormalize but no statistics were found next to it "
-                      f"({VECNORMALIZE_FILE} or a matching checkpoint .pkl): its actions will be wrong", stacklevel=2)
     return model, normalizer, config
 
 

@@ -1,0 +1,575 @@
+"""The command line: ``redundant-avoid evaluate|compare|ablation|demo|record-video|train|bench|convert ...``.
+
+Each command is ``<name>_main(argv) -> int`` over the library (:func:`agents.evaluation.evaluate`,
+:func:`agents.policies.resolve_policy`, :mod:`agents.video`, :mod:`agents.train`); the files under ``scripts/``
+call them, so ``python scripts/evaluate.py ...`` and ``redundant-avoid evaluate ...`` are the same program.
+Every option a command takes is in its ``--help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ablation_main", "bench_main", "compare_main", "convert_main", "demo_main", "evaluate_main", "main",
+           "plot_learning_curves_main", "record_video_main", "train_main"]
+
+TRUST_PICKLE_HELP = ("allow loading a Stable-Baselines3 .zip/.pkl: these are pickles and a crafted one runs code "
+                     "on load; only for files you trust (shipped models and finished runs load pickle-free)")
+POLICY_HELP = ("a registered policy ({names}) or the path of a saved model: a policy folder (redundant-avoid/"
+               "mlp-v1: models/NAME, a finished train run, an RLlib export) or, with --trust-pickle, an SB3 .zip")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _alpha(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"alpha must be finite and >= 0, got {value}")
+    return value
+
+
+def parse_assignments(items: Sequence[str], option: str) -> dict[str, Any]:
+    """``NAME=VALUE`` items (VALUE as JSON, else the text) as a dict; ``ValueError`` naming ``option``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        name, _, text = item.partition("=")
+        if not name or not text:
+            raise ValueError(f"{option} takes NAME=VALUE, got {item!r}")
+        try:
+            out[name] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name] = text
+    return out
+
+
+def _policy_names() -> str:
+    from agents.policies import registered_policies
+
+    return ", ".join(registered_policies())
+
+
+# ----------------------------------------------------------------------------------------------------------
+# evaluate
+# ----------------------------------------------------------------------------------------------------------
+
+
+def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool = True) -> None:
+    """The options of :func:`agents.evaluation.evaluate` (shared by ``evaluate`` and ``compare``)."""
+    from agents.evaluation import CONTROLLERS, ENGINES, PROTOCOLS, SCENARIO_CHOICES
+
+    if single_policy:
+        parser.add_argument("--policy", default="baseline", help=POLICY_HELP.format(names=_policy_names()))
+        parser.add_argument("--engine", default="auto", choices=ENGINES,
+                            help="'rollout': the baseline's batched rollouts (Table 1 as the report counted it); "
+                                 "'env': any policy on the vector env; 'auto': rollout for the baseline's Table 1 "
+                                 "and the report controller, env otherwise")
+    parser.add_argument("--n-envs", type=_positive_int, default=64, help="sub-envs of the vector env (engine env)")
+    parser.add_argument("--scenario", default="random", choices=SCENARIO_CHOICES,
+                        help="'random' (a protocol's random instances), a named scenario, or 'all' named ones")
+    parser.add_argument("--protocol", default="report", choices=PROTOCOLS,
+                        help="random instances: the report's Table-1 protocol or our strict one")
+    parser.add_argument("--episodes", type=_positive_int, default=5000, help="random episodes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes")
+    parser.add_argument("--controller", default="default", choices=CONTROLLERS,
+                        help="'report': ControllerConfig.report(alpha); 'default': ControllerConfig() (baseline only)")
+    parser.add_argument("--alpha", type=_alpha, default=None,
+                        help="constant lambda of the report controller (default 1.5 random, 1.0 named)")
+    parser.add_argument("--constant-lambda", action="store_true",
+                        help="default controller with a constant lambda = --alpha instead of the smooth one")
+    parser.add_argument("--controller-option", action="append", default=[], metavar="FIELD=VALUE",
+                        help="change a ControllerConfig field of the default controller, e.g. "
+                             "priority=ee_first or checked_points=every_link (repeatable)")
+    parser.add_argument("--moving", action="store_true",
+                        help="strict protocol: moving obstacles (speed 0.05-0.2 per step, base keep-out)")
+    parser.add_argument("--frames", type=_positive_int, default=None,
+                        help="frames per episode (default 200 random, 100 named as the report)")
+    parser.add_argument("--workers", type=_positive_int, default=None,
+                        help="worker processes of the rollout engine (default: CPUs, at most 8; 1 below 1000 "
+                             "episodes)")
+    parser.add_argument("--env", action="append", default=[], metavar="NAME=VALUE",
+                        help="an env argument (JSON value), e.g. link_lengths=[3,3,3,3] or n_obstacles=3 "
+                             "(repeatable)")
+    parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    parser.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
+    parser.add_argument("--markdown", type=Path, default=None, help="write the Markdown report here")
+
+
+def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """:func:`~agents.evaluation.evaluate` keywords from parsed options; bad combinations are parser errors."""
+    from agents.evaluation import EvaluationSettings
+
+    try:
+        options = parse_assignments(args.controller_option, "--controller-option")
+        env_kwargs = parse_assignments(args.env, "--env")
+    except ValueError as error:
+        parser.error(str(error))
+    kwargs = dict(episodes=args.episodes, seed=args.seed, scenario=args.scenario, protocol=args.protocol,
+                  controller=args.controller, alpha=args.alpha, constant_lambda=args.constant_lambda,
+                  controller_options=options, moving=args.moving, frames=args.frames, workers=args.workers,
+                  n_envs=args.n_envs, trust_pickle=args.trust_pickle)
+    if hasattr(args, "engine"):
+        kwargs["engine"] = args.engine
+    policy = getattr(args, "policy", "baseline")
+    try:
+        EvaluationSettings(policy, **{k: v for k, v in kwargs.items()}, env_kwargs=env_kwargs)
+    except ValueError as error:
+        parser.error(str(error))
+    if args.alpha is not None and args.controller == "default" and not args.constant_lambda:
+        print("note: --alpha is ignored by the default controller (smooth lambda); add --constant-lambda to use "
+              "it", file=sys.stderr)
+    return {**kwargs, **env_kwargs}
+
+
+def evaluate_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid evaluate",
+        description="Evaluate a policy on the redundant-arm obstacle-avoidance task (the report's Table 1). See "
+                    "agents.evaluation for what runs.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    add_evaluation_options(parser)
+    return parser
+
+
+def _check_policy(parser: argparse.ArgumentParser, policy: str) -> None:
+    from agents.policies import registered_policies
+
+    if policy not in registered_policies() and not Path(policy).exists():
+        parser.error(f"--policy must be one of {registered_policies()} or the path of a saved model; {policy!r} "
+                     "does not exist")
+
+
+def evaluate_main(argv: Sequence[str] | None = None) -> int:
+    from agents.evaluation import evaluate
+
+    parser = evaluate_parser()
+    args = parser.parse_args(argv)
+    _check_policy(parser, args.policy)
+    kwargs = evaluation_kwargs(parser, args)
+    try:
+        report = evaluate(args.policy, **kwargs)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(report.to_markdown())
+    report.write(args.json, args.markdown)
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------------------
+# compare and ablation
+# ----------------------------------------------------------------------------------------------------------
+
+
+def compare_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid compare",
+        description="Several policies side by side on the same seeded episodes (the env engine: sub-env i of "
+                    "--n-envs is seeded seed + i): a Markdown table, JSON and a bar chart.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--policies", nargs="+", required=True, help=POLICY_HELP.format(names=_policy_names()))
+    parser.add_argument("--png", type=Path, default=None, help="write a bar chart here (needs matplotlib)")
+    add_evaluation_options(parser, single_policy=False)
+    return parser
+
+
+METRICS = (("success_rate", "success"), ("collision_rate", "collision"), ("not_reached_rate", "timeout"))
+
+
+def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(rows)
+    x = np.arange(len(METRICS))
+    width = 0.8 / max(len(names), 1)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for k, name in enumerate(names):
+        values = [100 * rows[name][key] for key, _ in METRICS]
+        bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, values, width, label=Path(name).name or name)
+        ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=1)
+    ax.set_xticks(x, [label for _, label in METRICS])
+    ax.set_ylabel("% of episodes")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=max(len(names), 1), frameon=False)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def compare(policies: Sequence[Any], **kwargs: Any) -> dict[str, dict[str, Any]]:
+    """``{policy: JSON record}``, every policy on the env engine with the same ``evaluate`` keywords."""
+    from agents.evaluation import evaluate
+
+    return {str(policy): evaluate(policy, engine="env", **kwargs).record for policy in policies}
+
+
+def compare_main(argv: Sequence[str] | None = None) -> int:
+    from agents.reports import markdown_comparison, to_json, write_text
+
+    parser = compare_parser()
+    args = parser.parse_args(argv)
+    for policy in args.policies:
+        _check_policy(parser, policy)
+    kwargs = evaluation_kwargs(parser, args)
+    if any(p != "baseline" for p in args.policies) and (args.controller != "default" or args.constant_lambda):
+        parser.error("--controller/--constant-lambda configure the baseline only (its analytic controller)")
+    try:
+        rows = compare(args.policies, **kwargs)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    first = next(iter(rows.values()))["config"]
+    title = (f"{first['scenario']} / {first['protocol']}{' / moving' if first.get('moving') else ''}: "
+             f"{first.get('episodes_requested') or len(first)} episodes, seed {first['seed']}")
+    text = f"## {title}\n\n{markdown_comparison(rows)}"
+    print(text)
+    write_text(args.markdown, text)
+    write_text(args.json, to_json(rows))
+    if args.png is not None:
+        bar_chart(rows, args.png, title)
+    return 0
+
+
+ABLATION_VARIANTS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "avoid_task=full (2-D task, the report's)": {"avoid_task": "full"},
+    "priority=ee_first (eq. 6)": {"priority": "ee_first"},
+    "unilateral=false (equality task)": {"unilateral": False},
+    "avoid_speed_mode=constant (0.2)": {"avoid_speed_mode": "constant"},
+    "lambda_mode=constant (alpha 1)": {"lambda_mode": "constant"},
+    "ee_in_null_space=optimal": {"ee_in_null_space": "optimal"},
+    "checked_points=every_link": {"checked_points": "every_link"},
+    "checked_points=joints_and_midpoints": {"checked_points": "joints_and_midpoints"},
+    "obstacle_feedforward=false": {"obstacle_feedforward": False},
+}
+
+
+def ablation_main(argv: Sequence[str] | None = None) -> int:
+    from agents.evaluation import evaluate
+    from agents.reports import rate_intervals, to_json, write_text
+
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid ablation",
+        description="Each ControllerConfig switch against the default, on the strict protocol (static and moving "
+                    "obstacles); every variant meets the same seeded episodes.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--episodes", type=_positive_int, default=2000, help="episodes per cell")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes")
+    parser.add_argument("--n-envs", type=_positive_int, default=64, help="sub-envs of the vector env")
+    parser.add_argument("--markdown", type=Path, default=None, help="write the table here")
+    parser.add_argument("--json", type=Path, default=None, help="write every cell's summary as JSON here")
+    args = parser.parse_args(argv)
+    rows: dict[str, dict[str, dict]] = {}
+    for label, options in ABLATION_VARIANTS.items():
+        rows[label] = {}
+        for setting, moving in (("static", False), ("moving", True)):
+            report = evaluate("baseline", args.episodes, args.seed, protocol="strict", moving=moving,
+                              controller_options=options, engine="env", n_envs=args.n_envs)
+            rows[label][setting] = report.record
+        print(label, {s: (r["success_rate"], r["collision_rate"]) for s, r in rows[label].items()}, flush=True)
+    lines = [
+        f"Strict protocol, {args.episodes} episodes per cell, seed {args.seed} "
+        "(`redundant-avoid ablation`): success [Wilson 95 %] / collision / not reached.",
+        "",
+        "| controller | static obstacle | moving obstacle (0.05–0.2 per step) |",
+        "|---|---|---|",
+    ]
+    for label, cells in rows.items():
+        text = []
+        for c in (cells["static"], cells["moving"]):
+            lo, hi = rate_intervals(c)["success_rate_ci95"]
+            text.append(f"{100 * c['success_rate']:.2f} [{100 * lo:.2f}, {100 * hi:.2f}] / "
+                        f"{100 * c['collision_rate']:.2f} / {100 * c['not_reached_rate']:.2f} %")
+        lines.append(f"| {label} | {text[0]} | {text[1]} |")
+    table = "\n".join(lines)
+    print(table)
+    write_text(args.markdown, table)
+    write_text(args.json, to_json(rows))
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------------------
+# record-video and demo
+# ----------------------------------------------------------------------------------------------------------
+
+
+def record_video_parser() -> argparse.ArgumentParser:
+    from agents.video import DEFAULT_NAME
+    from redundant_avoid_env.scenarios import SCENARIO_NAMES
+    from redundant_avoid_env.task import ACTION_MODES
+
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid record-video",
+        description="Record episodes of RedundantAvoid-v0 as MP4 (libx264, yuv420p) and small GIFs; runs headless. "
+                    "Episode k uses seed --seed + k; files are named --name + .mp4/.gif.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--scenario", nargs="+", default=["moving_crossing"], metavar="NAME",
+                        help=f"one or more of {', '.join(SCENARIO_NAMES)}, or 'all' (every named scenario)")
+    parser.add_argument("--policy", default="baseline", help=POLICY_HELP.format(names=_policy_names()))
+    parser.add_argument("--out", type=Path, default=Path("videos"), help="output folder (created)")
+    parser.add_argument("--action-mode", choices=ACTION_MODES, default=None,
+                        help="action mode of a policy that has several (baseline: residual with zero actions, or "
+                             "joint_velocity with NullSpacePolicy), or of a model without a config.json")
+    parser.add_argument("--n-obstacles", type=int, default=None, help="obstacle slots (default: the policy's/env's)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    parser.add_argument("--episodes", type=int, default=1, help="episodes per scenario")
+    parser.add_argument("--fps", type=int, default=20, help="frames per second")
+    parser.add_argument("--max-steps", type=int, default=None, help="truncate episodes (default: the env's 200)")
+    parser.add_argument("--gif", action=argparse.BooleanOptionalAction, default=True, help="write a GIF")
+    parser.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=True, help="write an MP4")
+    parser.add_argument("--gif-size", type=int, default=300, help="GIF size in pixels")
+    parser.add_argument("--gif-every", type=int, default=2, help="keep every k-th frame in the GIF")
+    parser.add_argument("--name", default=DEFAULT_NAME,
+                        help="file name template without extension; fields {scenario} {policy} {episode} {seed}")
+    parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    return parser
+
+
+def record_video_main(argv: Sequence[str] | None = None) -> int:
+    from agents.policies import resolve_policy
+    from agents.video import output_stem, record
+    from redundant_avoid_env.scenarios import NAMED_SCENARIOS, SCENARIO_NAMES
+
+    parser = record_video_parser()
+    args = parser.parse_args(argv)
+    scenarios = list(NAMED_SCENARIOS) if args.scenario == ["all"] else args.scenario
+    unknown = [s for s in scenarios if s not in SCENARIO_NAMES]
+    if unknown:
+        parser.error(f"unknown scenario(s) {unknown}; choose from {', '.join(SCENARIO_NAMES)} or 'all'")
+    for option in ("episodes", "fps", "gif_size", "gif_every"):
+        if getattr(args, option) < 1:
+            parser.error(f"--{option.replace('_', '-')} must be >= 1, got {getattr(args, option)}")
+    if args.max_steps is not None and args.max_steps < 1:
+        parser.error(f"--max-steps must be >= 1, got {args.max_steps}")
+    if not (args.mp4 or args.gif):
+        parser.error("--no-mp4 and --no-gif together would write nothing")
+    try:
+        output_stem(args.name, "s", "p", 0, 0)
+        policy = resolve_policy(args.policy, args.seed, action_mode=args.action_mode, trust_pickle=args.trust_pickle)
+        if args.n_obstacles is not None:
+            policy.env_kwargs.setdefault("n_obstacles", args.n_obstacles)
+        for scenario in scenarios:
+            record(scenario, policy, args.out, seed=args.seed, episodes=args.episodes, fps=args.fps, mp4=args.mp4,
+                   gif=args.gif, gif_size=args.gif_size, gif_every=args.gif_every, name=args.name,
+                   max_steps=args.max_steps)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+DEMO_VIDEO_SCENARIO = "moving_crossing"
+#: The report's name of each scenario, for the demo's table.
+REPORT_NAMES = {
+    "free": "Scenario I (no obstacle in reach)",
+    "arm_blocked": "Scenario II (obstacle at the arm)",
+    "on_path": "Scenario III (obstacle on the path)",
+    "moving": "Scenario IV, run 1 (moving)",
+    "moving_crossing": "Scenario IV, run 2 (moving, crossing)",
+    "failure": "failure case",
+}
+
+
+def demo_table(results: Sequence[Any]) -> str:
+    """Markdown table of the demo's episode outcomes (:class:`agents.video.EpisodeRecord`)."""
+    lines = [
+        "| scenario | report | success | collided | steps to goal | min clearance | path length |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        steps = str(r.steps_to_goal) if r.steps_to_goal is not None else f"not reached ({r.steps} steps)"
+        lines.append(
+            f"| {r.scenario} | {REPORT_NAMES.get(r.scenario, '')} | {'yes' if r.success else 'no'} | "
+            f"{'yes' if r.collided else 'no'} | {steps} | {r.min_clearance:.3f} | {r.path_length:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def demo_main(argv: Sequence[str] | None = None) -> int:
+    from agents.policies import resolve_policy
+    from agents.video import DEFAULT_NAME, make_env, output_stem, run_episode, single_act, write_gif, write_mp4
+    from redundant_avoid_env.scenarios import NAMED_SCENARIOS
+    from redundant_avoid_env.task import ACTION_MODES
+
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid demo",
+        description="The analytic null-space controller on every scenario of the report: a metrics table and one "
+                    f"video ({DEMO_VIDEO_SCENARIO}). residual mode: zero actions (the controller exactly); "
+                    "joint_velocity: NullSpacePolicy on the observations.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("videos"), help="folder of the video files (created)")
+    parser.add_argument("--action-mode", choices=ACTION_MODES, default="residual",
+                        help="residual: zero actions; joint_velocity: NullSpacePolicy")
+    parser.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
+                        help=f"write an MP4 and a GIF of {DEMO_VIDEO_SCENARIO}")
+    parser.add_argument("--fps", type=_positive_int, default=20, help="frames per second of the video")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    policy = resolve_policy("baseline", 0, action_mode=args.action_mode)
+    results, video_files = [], []
+    for scenario in NAMED_SCENARIOS:
+        render = args.video and scenario == DEMO_VIDEO_SCENARIO
+        env = make_env(scenario, policy.env_kwargs, render=render)
+        try:
+            result = run_episode(env, single_act(policy, env), seed=0, render=render)
+        finally:
+            env.close()
+        if render:
+            stem = output_stem(DEFAULT_NAME, scenario, policy.name, 0, 0)
+            video_files.append(write_mp4(result.frames, args.out / f"{stem}.mp4", args.fps))
+            video_files.append(write_gif(result.frames, args.out / f"{stem}.gif", args.fps))
+            result.frames = []
+        results.append(result)
+    print(f"Null-space controller ({args.action_mode} mode) on the report's scenarios:\n")
+    print(demo_table(results))
+    print()
+    for path in video_files:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------------------
+# train, convert, plots, bench
+# ----------------------------------------------------------------------------------------------------------
+
+
+def train_main(argv: Sequence[str] | None = None) -> int:
+    from agents.train import main as train
+
+    train(argv)
+    return 0
+
+
+def convert_main(argv: Sequence[str] | None = None) -> int:
+    from agents.model_files import convert_sb3
+
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid convert",
+        description="Convert a Stable-Baselines3 PPO model (.zip + vecnormalize.pkl + config.json) into the "
+                    "pickle-free redundant-avoid/mlp-v1 format. Unpickles the SB3 files once: --trust-pickle.")
+    parser.add_argument("model", type=Path, help="an SB3 model .zip or a run folder holding model.zip")
+    parser.add_argument("--out", type=Path, default=None, help="policy folder to write (default: the model's)")
+    parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    args = parser.parse_args(argv)
+    try:
+        print(convert_sb3(args.model, args.out, trust_pickle=args.trust_pickle))
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def plot_learning_curves_main(argv: Sequence[str] | None = None) -> int:
+    from agents.training import read_learning_curve
+
+    parser = argparse.ArgumentParser(
+        prog="redundant-avoid plot-learning-curves",
+        description="Success and collision rate vs timesteps of several training runs on one figure (each run "
+                    "folder's learning_curve.csv).")
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders (or learning_curve.csv files)")
+    parser.add_argument("--labels", nargs="*", default=None, help="legend labels (default: the folder names)")
+    parser.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    args = parser.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = args.labels or [run.name for run in args.runs]
+    if len(labels) != len(args.runs):
+        parser.error(f"--labels gives {len(labels)} labels for {len(args.runs)} runs")
+    fig, (ax_success, ax_collision) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for run, label in zip(args.runs, labels, strict=True):
+        curve = read_learning_curve(run)
+        steps = curve["timesteps"] / 1e6
+        ax_success.plot(steps, 100 * curve["success_rate"], marker=".", label=label)
+        ax_collision.plot(steps, 100 * curve["collision_rate"], marker=".", label=label)
+    ax_success.set_ylabel("eval success rate (%)")
+    ax_collision.set_ylabel("eval collision rate (%)")
+    for ax in (ax_success, ax_collision):
+        ax.set_xlabel("timesteps (millions)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("PPO on RedundantAvoid-v0 (fixed seeded evaluation set of train_ppo)", fontsize=10)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=120)
+    plt.close(fig)
+    print(args.out)
+    return 0
+
+
+def bench_main(argv: Sequence[str] | None = None) -> int:
+    """The env benchmark: ``redundant_avoid_env.bench.main(argv)`` if the package has it, else the checkout's
+    ``scripts/bench_env.py`` ``main(argv)`` (the benchmark is the env's, kept by its developers)."""
+    import importlib
+    import importlib.util
+
+    try:
+        module = importlib.import_module("redundant_avoid_env.bench")
+    except ModuleNotFoundError:
+        script = Path(__file__).resolve().parents[1] / "scripts" / "bench_env.py"
+        if not script.is_file():
+            print("error: the benchmark is not installed with the package; run scripts/bench_env.py from a checkout",
+                  file=sys.stderr)
+            return 2
+        spec = importlib.util.spec_from_file_location("bench_env", script)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    return int(module.main(list(argv) if argv is not None else None) or 0)
+
+
+COMMANDS: dict[str, tuple[Callable[[Sequence[str] | None], int], str]] = {
+    "evaluate": (evaluate_main, "evaluate a policy (Table 1, strict protocol, named scenarios)"),
+    "compare": (compare_main, "several policies side by side on the same seeded episodes"),
+    "ablation": (ablation_main, "each controller switch against the default"),
+    "demo": (demo_main, "the controller on every named scenario, with a video"),
+    "record-video": (record_video_main, "MP4/GIF of episodes under any policy"),
+    "train": (train_main, "train PPO (Stable-Baselines3) into a run folder"),
+    "convert": (convert_main, "convert an SB3 model into the pickle-free mlp-v1 format (--trust-pickle)"),
+    "plot-learning-curves": (plot_learning_curves_main, "learning curves of several runs on one figure"),
+    "bench": (bench_main, "steps per second against Reacher-v5 (the env's benchmark)"),
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``redundant-avoid COMMAND [options]``; ``redundant-avoid COMMAND --help`` lists a command's options."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        width = max(map(len, COMMANDS))
+        lines = [f"  {name:<{width}}  {text}" for name, (_, text) in COMMANDS.items()]
+        print("usage: redundant-avoid COMMAND [options]   (COMMAND --help for its options)\n\ncommands:\n"
+              + "\n".join(lines), file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
+        return 0 if argv[:1] in (["-h"], ["--help"]) else 2
+    command, _ = COMMANDS[argv[0]]
+    return int(command(argv[1:]) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
