@@ -71,3 +71,79 @@ def test_same_seed_same_results_and_policies_see_the_same_episodes():
 def test_bad_episode_count():
     with pytest.raises(ValueError, match="n_episodes"):
         run_episodes(_zero_policy, 0, seed=0)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The library API: evaluate(), the one policy registry, any joint count
+# ----------------------------------------------------------------------------------------------------------
+
+
+def test_wilson_interval_matches_known_values():
+    from agents.reports import wilson_interval
+
+    lo, hi = wilson_interval(4004, 5000)  # Table 1's success count
+    assert lo == pytest.approx(0.78950, abs=1e-5) and hi == pytest.approx(0.81164, abs=1e-5)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+    assert wilson_interval(0, 10)[1] == pytest.approx(0.27753, abs=1e-5)
+    with pytest.raises(ValueError, match="successes"):
+        wilson_interval(11, 10)
+
+
+def test_evaluate_returns_a_report_with_intervals():
+    import json
+
+    from agents.evaluation import evaluate
+
+    report = evaluate("baseline", episodes=30, seed=1, protocol="strict", n_envs=6)
+    record = json.loads(report.to_json())
+    assert record["episodes"] == 30 and record["config"]["engine"] == "env"
+    lo, hi = report.success_interval
+    assert lo <= report.success_rate <= hi and record["success_rate_ci95"] == [lo, hi]
+    assert "success 95 % CI (Wilson)" in report.to_markdown() and "| Success! |" in report.to_markdown()
+    with pytest.raises(ValueError, match="moving"):
+        evaluate("baseline", episodes=5, moving=True)
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate("baseline", episodes=0)
+
+
+def test_builtin_policies_work_on_a_four_link_arm():
+    """No joint count is assumed: the arm is the env's (it was 6 in agents/policies.py)."""
+    from agents.evaluation import evaluate
+    from agents.policies import resolve_policy
+
+    arm = {"link_lengths": (3.0,) * 4}
+    for name in ("baseline", "random", "look_ahead_filter"):
+        policy = resolve_policy(name, seed=0)
+        venv = RedundantAvoidVectorEnv(num_envs=3, **policy.env_kwargs, **arm)
+        obs, _ = venv.reset(seed=0)
+        action = policy.build(venv)(obs)
+        assert action.shape == (3, 4), name
+        venv.step(action)
+        venv.close()
+    report = evaluate("baseline", episodes=8, seed=0, protocol="strict", n_envs=4, **arm)
+    assert report.record["episodes"] == 8 and report.record["config"]["env_kwargs"] == arm
+    table1 = evaluate("baseline", episodes=8, seed=0, controller="report", **arm)  # the rollout engine, 4 joints
+    assert table1.record["config"]["engine"] == "rollout" and table1.record["episodes"] == 8
+
+
+def test_a_policy_registered_in_one_line_is_everywhere(tmp_path):
+    """register_policy once: evaluate, compare, record-video and the imitation warm start all take it."""
+    from agents import policies
+    from agents.cli import compare_main, evaluate_main, record_video_main
+
+    policies.register_policy("half_speed_test", "helpers_policies:HalfSpeedPolicy",
+                             {"action_mode": "joint_velocity"})
+    try:
+        assert "half_speed_test" in policies.registered_policies()
+        assert evaluate_main(["--policy", "half_speed_test", "--protocol", "strict", "--episodes", "4",
+                              "--n-envs", "2"]) == 0
+        assert compare_main(["--policies", "baseline", "half_speed_test", "--protocol", "strict", "--episodes",
+                             "4", "--n-envs", "2"]) == 0
+        assert record_video_main(["--scenario", "free", "--policy", "half_speed_test", "--out", str(tmp_path),
+                                  "--max-steps", "3", "--no-mp4", "--gif-size", "32"]) == 0
+        assert (tmp_path / "free_half_speed_test_ep0.gif").is_file()
+        teacher = policies.resolve_policy("half_speed_test").build(
+            RedundantAvoidVectorEnv(num_envs=2, action_mode="joint_velocity"))
+        assert teacher(np.zeros((2, 30), np.float32)).shape == (2, 6)
+    finally:
+        policies._REGISTRY.pop("half_speed_test", None)

@@ -1,14 +1,13 @@
-"""Tests of ``scripts/record_video.py`` and ``scripts/demo.py``: they run headless and write playable files."""
+"""Tests of ``scripts/record_video.py`` and ``scripts/demo.py``: they run headless and write playable files; every
+policy of the one resolver records (look_ahead_filter included, which the old script's own resolver rejected)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 
 import imageio.v3 as iio
 import pytest
@@ -24,15 +23,6 @@ def run_script(name: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=120)
-
-
-def load_record_video() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("record_video", SCRIPTS / "record_video.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("record_video", module)  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_record_video_writes_mp4_and_gif(tmp_path: Path) -> None:
@@ -81,16 +71,31 @@ def test_record_video_runs_a_saved_sb3_model(tmp_path: Path, capsys: pytest.Capt
     venv.save(str(run / "vecnormalize.pkl"))
     (run / "config.json").write_text(json.dumps({"action_mode": "residual", "total_timesteps": 0}))
 
-    record_video = load_record_video()
-    code = record_video.main(["--scenario", "moving", "--policy", str(run / "model.zip"), "--out", str(tmp_path / "v"),
+    from agents.cli import record_video_main
+
+    # SB3's files are pickles: refused without consent, before anything runs.
+    code = record_video_main(["--scenario", "moving", "--policy", str(run / "model.zip"), "--out", str(tmp_path / "v"),
                               "--max-steps", "5", "--no-mp4"])
+    assert code == 2
+    assert "--trust-pickle" in capsys.readouterr().err
+    code = record_video_main(["--scenario", "moving", "--policy", str(run / "model.zip"), "--out", str(tmp_path / "v"),
+                              "--max-steps", "5", "--no-mp4", "--trust-pickle"])
     assert code == 0
     assert "steps=5" in capsys.readouterr().out
-    assert len(iio.imread(tmp_path / "v" / "moving_model_ep0.gif", index=None)) > 1
+    assert len(iio.imread(tmp_path / "v" / "moving_run_ep0.gif", index=None)) > 1
 
     # Without the config file, the default joint_velocity mode does not fit the model: a clear error.
     (run / "config.json").unlink()
-    code = record_video.main(["--scenario", "moving", "--policy", str(run / "model.zip"), "--out",
-                              str(tmp_path / "v"), "--max-steps", "5", "--no-mp4"])
+    code = record_video_main(["--scenario", "moving", "--policy", str(run / "model.zip"), "--out",
+                              str(tmp_path / "v"), "--max-steps", "5", "--no-mp4", "--trust-pickle"])
     assert code == 2
     assert "--action-mode the model was trained with" in capsys.readouterr().err
+
+
+def test_record_video_takes_every_registered_policy(tmp_path: Path) -> None:
+    from agents.cli import record_video_main
+
+    code = record_video_main(["--scenario", "moving", "--policy", "look_ahead_filter", "--out", str(tmp_path),
+                              "--max-steps", "4", "--no-mp4", "--gif-size", "64"])
+    assert code == 0
+    assert (tmp_path / "moving_look_ahead_filter_ep0.gif").stat().st_size > 0

@@ -70,8 +70,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 @pytest.mark.parametrize("mode", ["residual", "joint_velocity"])
 def test_training_writes_a_loadable_run(runs: dict[str, Path], mode: str) -> None:
     out = runs[mode]
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "learning_curve.csv", "learning_curve.png",
-                 "evaluations.npz", "best/best_model.zip", "best/vecnormalize.pkl",
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "weights.safetensors", "learning_curve.csv",
+                 "learning_curve.png", "evaluations.npz", "best/best_model.zip", "best/vecnormalize.pkl",
+                 "best/config.json", "best/weights.safetensors",
                  "checkpoints/rl_model_256_steps.zip", "checkpoints/rl_model_vecnormalize_256_steps.pkl"):
         assert (out / name).is_file(), name
     assert any((out / "tb").rglob("events.out.tfevents.*"))
@@ -94,7 +95,9 @@ def test_training_writes_a_loadable_run(runs: dict[str, Path], mode: str) -> Non
         assert 0.0 <= float(row["success_rate"]) <= 1.0 and 0.0 <= float(row["collision_rate"]) <= 1.0
         assert int(row["n_episodes"]) == 4 and np.isfinite(float(row["mean_reward"]))
 
-    model, vecnormalize, loaded_config = load_policy(out / "model.zip")
+    with pytest.raises(ValueError, match="trust_pickle"):  # SB3's files are pickles: only with consent
+        load_policy(out / "model.zip")
+    model, vecnormalize, loaded_config = load_policy(out / "model.zip", trust_pickle=True)
     assert vecnormalize is not None and not vecnormalize.training
     assert loaded_config["action_mode"] == mode
     env = make_eval_env(loaded_config["env_kwargs"], n_envs=3, seed=0)
@@ -105,6 +108,19 @@ def test_training_writes_a_loadable_run(runs: dict[str, Path], mode: str) -> Non
     single, _ = model.predict(vecnormalize.normalize_obs(obs[0]), deterministic=True)
     assert single.shape == (6,) and env.action_space.contains(single.astype(np.float32))
     env.close()
+
+    # The run folder (and best/) is a pickle-free mlp-v1 policy with the same actions as SB3's loader.
+    from agents.model_files import FORMAT
+    from agents.policies import resolve_policy
+    from agents.runs import RunFolder
+
+    assert RunFolder(out).is_policy() and RunFolder(out / "best").is_policy()
+    assert loaded_config["format"] == FORMAT and loaded_config["status"] == "finished"
+    for path in (out, out / "model.zip"):  # model.zip resolves to its pickle-free twin
+        policy = resolve_policy(str(path))
+        assert policy.kind == "model" and policy.source == str(out)
+        np.testing.assert_allclose(policy.predict(obs), action, atol=1e-5)
+        assert policy.env_kwargs["action_mode"] == mode
 
 
 def test_residual_policy_starts_near_zero() -> None:
@@ -135,8 +151,11 @@ def test_resume_continues_timesteps_and_logs(runs: dict[str, Path]) -> None:
     assert [s["start_timesteps"] for s in config["segments"]] == [256]  # the later first-run segment is dropped
     rows = read_curve(out / "learning_curve.csv")
     assert [int(r["timesteps"]) for r in rows] == [0, 256, 512, 768]
-    model, _, _ = load_policy(out)
+    model, _, _ = load_policy(out, trust_pickle=True)
     assert model.num_timesteps == 768
+    from agents.model_files import load_mlp_policy
+
+    assert load_mlp_policy(out).config["total_timesteps"] == 768  # the exported policy is the resumed one
     assert len(list((out / "tb").iterdir())) == 1  # the same TensorBoard run continues
     assert (out / "checkpoints" / "rl_model_768_steps.zip").is_file()
 
