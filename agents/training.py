@@ -4,9 +4,11 @@
   schedules, ``policy_kwargs`` and ``normalize`` given as strings, ``--hp KEY=VALUE`` overrides) to PPO arguments.
 * :func:`make_train_env` / :func:`make_eval_env`: ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, seeded, optionally
   in a ``VecNormalize`` (the eval one frozen: ``training=False``, ``norm_reward=False``).
-* :func:`load_policy`: a saved model with its ``VecNormalize`` statistics and the run's ``config.json``::
+* :func:`load_policy`: a saved SB3 model with its ``VecNormalize`` statistics and the run's ``config.json``; these
+  are pickles, so it needs ``trust_pickle=True`` (your own runs: to resume, or to convert). To evaluate, use the
+  pickle-free run folder with :func:`agents.policies.resolve_policy` instead::
 
-      model, vecnormalize, config = load_policy("runs/ppo_residual/model.zip")
+      model, vecnormalize, config = load_policy("runs/ppo_residual/model.zip", trust_pickle=True)
       env = make_eval_env(config["env_kwargs"], n_envs=1, seed=0)    # raw observations
       obs = env.reset()
       action, _ = model.predict(vecnormalize.normalize_obs(obs) if vecnormalize else obs, deterministic=True)
@@ -22,7 +24,6 @@ from __future__ import annotations
 import copy
 import csv
 import inspect
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -426,8 +427,7 @@ def plot_learning_curve(run_dir: str | Path, out: str | Path | None = None, titl
     if not len(curve.get("timesteps", [])):
         raise ValueError(f"{run_dir}/learning_curve.csv has no evaluations yet")
     if title is None:
-        config_path = run_dir / CONFIG_FILE
-        mode = json.loads(config_path.read_text()).get("action_mode", "") if config_path.is_file() else ""
+        mode = RunFolder(run_dir).read_config().get("action_mode", "")
         title = f"PPO on {ENV_ID}" + (f" ({mode})" if mode else "")
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     ax.plot(curve["timesteps"], 100 * curve["success_rate"], marker="o", ms=3, label="success rate")
