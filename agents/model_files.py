@@ -54,8 +54,8 @@ SB3_ZIP_ENTRIES = ("data", "policy.pth")
 PICKLE_WARNING = (
     "is a Stable-Baselines3 file: model.zip holds cloudpickled entries and vecnormalize.pkl is a pickle, and "
     "unpickling a crafted file runs arbitrary code on this machine. Load it only if you trust where it came from: "
-    "pass --trust-pickle (Python: trust_pickle=True), or convert it once with agents.model_files.sb3_to_mlp into "
-    "the pickle-free redundant-avoid/mlp-v1 format"
+    "pass --trust-pickle (Python: trust_pickle=True), or convert it once into the pickle-free redundant-avoid/mlp-v1 "
+    "format with `redundant-avoid convert --trust-pickle PATH`"
 )
 
 
