@@ -192,6 +192,10 @@ def run_episodes(
     env_steps = 0
     start = time.perf_counter()
     observation, reset_info = venv.reset(seed=seed)
+    # A stateful policy (e.g. one that plans at reset) learns which sub-envs start a new episode.
+    episode_start = getattr(predict, "episode_start", None)
+    if episode_start is not None:
+        episode_start(np.ones(n_envs, dtype=bool))
     pending_rejected = np.asarray(reset_info["infeasible_draws"], dtype=np.int64).copy()
     infeasible_draws = 0
     while np.any(finished < quota):
@@ -208,6 +212,8 @@ def run_episodes(
         change_sq += np.where(steps > 1, np.sum((velocity - previous) ** 2, axis=-1), 0.0)
         previous = velocity
         done = terminated | truncated
+        if episode_start is not None and np.any(done):
+            episode_start(np.asarray(done, dtype=bool))  # same-step autoreset: ``observation`` starts them
         for i in np.flatnonzero(done):
             if finished[i] < quota[i]:
                 e = offsets[i] + finished[i]

@@ -101,17 +101,27 @@ def __getattr__(name: str) -> Any:
 
 
 def as_predict(policy: Any) -> PredictFn:
-    """A batched ``observations -> actions`` function from a callable or an SB3-style ``predict`` object."""
+    """A batched ``observations -> actions`` function from a callable or an SB3-style ``predict`` object.
+
+    A stateful policy may define ``episode_start(mask)``: the harness calls it with a boolean ``(N,)`` mask of the
+    sub-envs whose next observation starts an episode (all of them after the first reset), before it asks for
+    their actions; the returned function keeps it as its ``episode_start`` attribute.
+    """
     predict = getattr(policy, "predict", None)
     if callable(predict):
         def predict_fn(observation: NDArray[np.float32]) -> NDArray[np.float32]:
             out = predict(observation, deterministic=True)
             return np.asarray(out[0] if isinstance(out, tuple) else out, dtype=np.float32)
-
-        return predict_fn
-    if callable(policy):
-        return policy
-    raise TypeError(f"a policy factory must return a callable or an object with predict(), got {type(policy).__name__}")
+    elif callable(policy):
+        def predict_fn(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+            return policy(observation)
+    else:
+        raise TypeError(f"a policy factory must return a callable or an object with predict(), got "
+                        f"{type(policy).__name__}")
+    episode_start = getattr(policy, "episode_start", None)
+    if callable(episode_start):
+        predict_fn.episode_start = episode_start  # type: ignore[attr-defined]
+    return predict_fn
 
 
 def _spaces(env: Any) -> tuple[int, int]:

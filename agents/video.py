@@ -34,7 +34,13 @@ Act = Callable[[NDArray[np.float32]], Action]
 def single_act(policy: ResolvedPolicy, env: gym.Env) -> Act:
     """The policy built for ``env``, acting on one observation at a time."""
     predict = policy.build(env)
-    return lambda obs: np.asarray(predict(np.asarray(obs)[None]), dtype=np.float32).reshape(-1)
+
+    def act(obs: NDArray[np.float32]) -> Action:
+        return np.asarray(predict(np.asarray(obs)[None]), dtype=np.float32).reshape(-1)
+
+    if hasattr(predict, "episode_start"):
+        act.episode_start = predict.episode_start  # type: ignore[attr-defined]
+    return act
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -72,6 +78,8 @@ def make_env(scenario: str, env_kwargs: dict[str, Any] | None = None, render: bo
 def run_episode(env: gym.Env, act: Act, seed: int, render: bool = True) -> EpisodeRecord:
     """Run one episode from ``reset(seed=seed)``; with ``render``, keep every frame (the start included)."""
     obs, info = env.reset(seed=seed)
+    if hasattr(act, "episode_start"):
+        act.episode_start(np.ones(1, dtype=bool))
     scenario = str(info["scenario"])
     frames = [env.render()] if render else []
     steps, total_reward = 0, 0.0

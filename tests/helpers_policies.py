@@ -15,3 +15,21 @@ class HalfSpeedPolicy:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         return 0.5 * self.inner(observation)
+
+
+class CountingPolicy:
+    """Zero residuals, counting the episode starts the harness reports (a stand-in for a planner)."""
+
+    instances: list = []
+
+    def __init__(self, env) -> None:
+        self.n_joints = env.single_action_space.shape[-1] if hasattr(env, "single_action_space") \
+            else env.action_space.shape[-1]
+        self.starts: list[np.ndarray] = []
+        CountingPolicy.instances.append(self)
+
+    def episode_start(self, mask: np.ndarray) -> None:
+        self.starts.append(np.array(mask))
+
+    def predict(self, observation, deterministic=True):
+        return np.zeros((len(observation), self.n_joints), np.float32), None

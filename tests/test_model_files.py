@@ -209,6 +209,10 @@ def test_converted_sb3_model_gives_the_same_actions(tmp_path: Path) -> None:
     (run / "config.json").write_text(json.dumps({"action_mode": "residual", "normalize": {"norm_obs": True},
                                                  "env_kwargs": {"action_mode": "residual"}}))
     sb3_model, normalizer, _ = load_sb3(run, trust_pickle=True)
+    from agents.cli import convert_main
+
+    assert convert_main([str(run), "--out", str(tmp_path / "refused")]) == 2  # no consent, nothing written
+    assert not (tmp_path / "refused").exists()
     convert_sb3(run, tmp_path / "converted", trust_pickle=True)
     policy = resolve_policy(str(tmp_path / "converted"))
     obs = np.random.default_rng(3).normal(0, 2, (64, sb3_model.observation_space.shape[0])).astype(np.float32)

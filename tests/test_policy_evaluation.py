@@ -147,3 +147,23 @@ def test_a_policy_registered_in_one_line_is_everywhere(tmp_path):
         assert teacher(np.zeros((2, 30), np.float32)).shape == (2, 6)
     finally:
         policies._REGISTRY.pop("half_speed_test", None)
+
+
+def test_a_stateful_policy_hears_of_every_episode_start():
+    from helpers_policies import CountingPolicy
+
+    from agents import policies
+
+    policies.register_policy("counting_test", "helpers_policies:CountingPolicy", {"action_mode": "residual"})
+    try:
+        run = run_episodes(policies.resolve_policy("counting_test"), 7, seed=0,
+                           env_kwargs={"action_mode": "residual", "max_episode_steps": 20}, n_envs=3)
+        starts = np.array(CountingPolicy.instances[-1].starts)
+        assert starts[0].all()  # the first reset starts every sub-env
+        # Every finished episode is followed by a start in its sub-env: at least the quota of each.
+        assert (starts[1:].sum(axis=0) >= episode_quota(7, 3)).all()
+        zero = run_episodes(_zero_policy, 7, seed=0, env_kwargs={"action_mode": "residual", "max_episode_steps": 20},
+                            n_envs=3)
+        np.testing.assert_array_equal(run.results.success, zero.results.success)
+    finally:
+        policies._REGISTRY.pop("counting_test", None)
