@@ -267,10 +267,9 @@ def _baseline(env: Any) -> Any:
 
 
 def _look_ahead_filter(env: Any) -> Any:
-    from agents.baseline import settings_of
     from agents.look_ahead_filter import LookAheadFilterPolicy
 
-    return LookAheadFilterPolicy(n_joints=_spaces(env)[1], residual_scale=float(settings_of(env).residual_scale))
+    return LookAheadFilterPolicy(env)
 
 
 def _random(env: Any, seed: int = 0) -> PredictFn:
