@@ -61,7 +61,9 @@ from contextlib import contextmanager
 import numpy as np
 
 try:  # numba is a dependency; the numpy reference still works without it
-    from numba import njit, prange
+    from numba import prange
+
+    from ._jit import njit  # numba's njit, with a cache that survives a read-only file system
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is missing
