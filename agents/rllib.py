@@ -1,0 +1,363 @@
+"""Ray on RedundantAvoid. RLlib: the PPO config, the episode metrics, checkpoints, and an export of the trained policy
+to the pickle-free ``redundant-avoid/mlp-v1`` folder that the project's own evaluation harness loads without Ray.
+
+Needs the ``rllib`` extra (``bash scripts/setup.sh rllib`` makes ``.venv-rllib``: ``ray[rllib]`` pins
+``gymnasium==1.2.2``, so it lives in its own environment). Importing this module without Ray raises ``ImportError``.
+
+* :func:`ppo_config`: RLlib PPO (new API stack) on any registered env id. RLlib vectorizes the *single* env itself
+  (``gym_env_vectorize_mode="sync"``, Gymnasium's next-step autoreset, which RLlib's sampler assumes); the env is named
+  ``"redundant_avoid_env:<id>"`` so that every env-runner process, on any machine, imports the package (and so
+  registers the ids) before making it.
+* :func:`log_episode_metrics`: the ``on_episode_end`` callback; ``is_success``, ``collided`` and
+  ``episode_min_clearance`` of each finished episode, averaged by RLlib over the last episodes of each env runner
+  (``result["env_runners"]["is_success"]`` ...).
+* :func:`train`: ``algo.train()`` for some iterations, with checkpoints (``Algorithm.save_to_path``).
+* :func:`export_mlp_v1`: the deterministic actor (encoder + mean half of the policy head) as
+  ``config.json`` + ``weights.safetensors``; the export checks itself against RLlib's own deterministic actions.
+
+Ray Tune over the project's SB3 training:
+
+* :func:`sb3_ppo_trial`: a Tune function trainable; SB3 PPO with the ``hyperparams/ppo.yml`` entry of its action mode,
+  the trial's sampled values written over it, trained in chunks; after each chunk the deterministic policy runs on the
+  same seeded validation episodes (:func:`agents.evaluation.run_episodes`) and ``tune.report`` gets the success rate
+  with its Wilson 95 % interval. It uses :func:`agents.training.load_hyperparams`, :func:`~agents.training.
+  resolve_hyperparams` and :func:`~agents.training.make_train_env` and calls ``PPO(...).learn`` itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import ray  # noqa: F401 - fail early and clearly where the rllib extra is missing
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+__all__ = [
+    "EPISODE_METRICS",
+    "MLP_V1_FORMAT",
+    "actor_layers",
+    "export_mlp_v1",
+    "load_module",
+    "log_episode_metrics",
+    "ppo_config",
+    "rllib_deterministic_actions",
+    "sb3_ppo_trial",
+    "train",
+    "wilson_interval",
+    "worker_env_id",
+]
+
+#: The ``info`` entries of an episode's last step that :func:`log_episode_metrics` logs (mean over episodes).
+EPISODE_METRICS = ("is_success", "collided", "episode_min_clearance")
+MLP_V1_FORMAT = "redundant-avoid/mlp-v1"
+_ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
+
+
+def worker_env_id(env_id: str) -> str:
+    """``env_id`` in Gymnasium's ``module:id`` form, so that ``gym.make`` imports the package in the process that makes
+    the env (RLlib's env runners are other processes, possibly on other machines)."""
+    return env_id if ":" in env_id else f"redundant_avoid_env:{env_id}"
+
+
+def log_episode_metrics(*, episode: Any, metrics_logger: Any = None, env_runner: Any = None, **kwargs: Any) -> None:
+    """RLlib ``on_episode_end`` callback: log :data:`EPISODE_METRICS` from the episode's last ``info``."""
+    if metrics_logger is None:
+        return
+    info = episode.get_infos(-1)
+    window = getattr(getattr(env_runner, "config", None), "metrics_num_episodes_for_smoothing", 100)
+    for key in EPISODE_METRICS:
+        if key in info:
+            metrics_logger.log_value(key, float(info[key]), reduce="mean", window=window)
+
+
+def ppo_config(
+    env_id: str = "RedundantAvoid-v0",
+    env_kwargs: Mapping[str, Any] | None = None,
+    *,
+    num_env_runners: int = 0,
+    num_envs_per_env_runner: int = 8,
+    hidden_sizes: Sequence[int] = (128, 128),
+    activation: str = "tanh",
+    train_batch_size: int = 4000,
+    minibatch_size: int = 500,
+    num_epochs: int = 10,
+    lr: float = 3e-4,
+    gamma: float = 0.99,
+    lambda_: float = 0.95,
+    seed: int = 0,
+) -> PPOConfig:
+    """RLlib PPO on ``env_id`` (built with ``env_kwargs``): ``num_env_runners`` sampling processes (0: sample in the
+    driver) of ``num_envs_per_env_runner`` envs each, separate actor and critic MLPs of ``hidden_sizes``."""
+    if activation not in _ACTIVATIONS.values():
+        raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS.values())}, got {activation!r}")
+    for name, value in (("num_env_runners", num_env_runners), ("num_envs_per_env_runner", num_envs_per_env_runner),
+                        ("train_batch_size", train_batch_size), ("minibatch_size", minibatch_size),
+                        ("num_epochs", num_epochs)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (0 if name == "num_env_runners" else 1):
+            raise ValueError(f"{name} must be an integer >= {0 if name == 'num_env_runners' else 1}, got {value!r}")
+    if minibatch_size > train_batch_size:
+        raise ValueError(f"minibatch_size ({minibatch_size}) must be <= train_batch_size ({train_batch_size})")
+    return (
+        PPOConfig()
+        .environment(env=worker_env_id(env_id), env_config=dict(env_kwargs or {}))
+        .env_runners(
+            num_env_runners=num_env_runners,
+            num_envs_per_env_runner=num_envs_per_env_runner,
+            gym_env_vectorize_mode="sync",  # RLlib's own vectorization of the single env: next-step autoreset
+        )
+        .training(
+            train_batch_size_per_learner=train_batch_size,
+            minibatch_size=minibatch_size,
+            num_epochs=num_epochs,
+            lr=lr,
+            gamma=gamma,
+            lambda_=lambda_,
+        )
+        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=list(hidden_sizes), fcnet_activation=activation,
+                                                   vf_share_layers=False))
+        .callbacks(on_episode_end=log_episode_metrics)
+        .debugging(seed=seed)
+    )
+
+
+def train(
+    algo: Any,
+    iterations: int,
+    checkpoint_dir: str | Path | None = None,
+    checkpoint_every: int = 0,
+    on_result: Callable[[int, dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """``iterations`` calls of ``algo.train()``; a checkpoint in ``checkpoint_dir/iter_NNNN`` every
+    ``checkpoint_every`` iterations (0: none) and ``checkpoint_dir/final`` at the end. Returns each iteration's
+    summary (see :func:`summary`)."""
+    summaries = []
+    for i in range(1, iterations + 1):
+        result = algo.train()
+        row = summary(result)
+        row["iteration"] = i
+        summaries.append(row)
+        if on_result is not None:
+            on_result(i, row)
+        if checkpoint_dir is not None and checkpoint_every and i % checkpoint_every == 0:
+            algo.save_to_path(str(Path(checkpoint_dir) / f"iter_{i:04d}"))
+    if checkpoint_dir is not None:
+        algo.save_to_path(str(Path(checkpoint_dir) / "final"))
+    return summaries
+
+
+def summary(result: Mapping[str, Any]) -> dict[str, Any]:
+    """The figures of one ``algo.train()`` result worth printing: steps, episodes, return and :data:`EPISODE_METRICS`
+    (NaN where no episode ended yet)."""
+    runners = result.get("env_runners", {})
+
+    def get(key: str) -> float:
+        value = runners.get(key)
+        return float(value) if value is not None else math.nan
+
+    row = {
+        "env_steps": int(result.get("num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime", 0))),
+        "episodes": int(runners.get("num_episodes_lifetime", 0) or 0),
+        "episode_return_mean": get("episode_return_mean"),
+        "episode_len_mean": get("episode_len_mean"),
+    }
+    row.update({key: get(key) for key in EPISODE_METRICS})
+    return row
+
+
+def load_module(checkpoint: str | Path) -> Any:
+    """The default policy's RLModule from an algorithm checkpoint folder (as written by :func:`train`)."""
+    from ray.rllib.core import DEFAULT_MODULE_ID
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    path = Path(checkpoint) / "learner_group" / "learner" / "rl_module" / DEFAULT_MODULE_ID
+    if not path.is_dir():
+        raise ValueError(f"checkpoint {checkpoint!s} has no {path.relative_to(checkpoint)}: not an RLlib algorithm "
+                         "checkpoint of a single-agent PPO")
+    return RLModule.from_checkpoint(path)
+
+
+def actor_layers(module: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
+    """The deterministic actor of RLlib's default PPO torch module as ``([(weight (out, in), bias (out,)), ...],
+    activation)``: the actor encoder's layers, then the policy head's, the last one cut to the Gaussian mean (the
+    first half of its outputs). Raises ``ValueError`` for a module this format cannot hold."""
+    import torch.nn as nn
+
+    encoder = module.encoder
+    actor = getattr(encoder, "actor_encoder", None) or getattr(encoder, "encoder", None)
+    if actor is None or not hasattr(module, "pi"):
+        raise ValueError(f"not RLlib's default PPO module (no actor encoder / pi head): {type(module).__name__}")
+    sequence = []
+    for part in (actor, module.pi):
+        for leaf in part.modules():
+            if next(leaf.children(), None) is not None:
+                continue  # containers
+            if isinstance(leaf, nn.Linear):
+                sequence.append(leaf)
+            elif type(leaf).__name__ in _ACTIVATIONS:
+                sequence.append(_ACTIVATIONS[type(leaf).__name__])
+            elif isinstance(leaf, nn.Identity):
+                continue
+            else:
+                raise ValueError(f"the mlp-v1 format holds Linear layers and one activation; found {leaf!r}")
+    linears = [m for m in sequence if not isinstance(m, str)]
+    activations = {m for m in sequence if isinstance(m, str)}
+    pattern_ok = bool(linears) and all(
+        isinstance(m, str) == (i % 2 == 1) for i, m in enumerate(sequence)
+    ) and not isinstance(sequence[-1], str)
+    if not pattern_ok or len(activations) > 1:
+        raise ValueError(f"expected Linear (activation Linear)* with one activation, got {sequence}")
+    layers = [(m.weight.detach().cpu().numpy().astype(np.float32), m.bias.detach().cpu().numpy().astype(np.float32))
+              for m in linears]
+    n_act = int(np.prod(module.action_space.shape))
+    weight, bias = layers[-1]
+    if weight.shape[0] == 2 * n_act:  # mean and log-std; free_log_std modules output the mean only
+        layers[-1] = (weight[:n_act].copy(), bias[:n_act].copy())
+    elif weight.shape[0] != n_act:
+        raise ValueError(f"policy head outputs {weight.shape[0]} values for a {n_act}-dim action")
+    return layers, (activations.pop() if activations else "tanh")
+
+
+def rllib_deterministic_actions(module: Any, observations: np.ndarray) -> np.ndarray:
+    """RLlib's own deterministic actions for a batch of observations: ``forward_inference``, the action distribution's
+    deterministic sample, then RLlib's ``unsquash_action`` into the action space (what its env runners send to the env
+    with ``explore=False``)."""
+    import torch
+    from ray.rllib.utils.spaces.space_utils import unsquash_action
+
+    with torch.no_grad():
+        out = module.forward_inference({"obs": torch.as_tensor(np.asarray(observations, dtype=np.float32))})
+    dist = module.get_inference_action_dist_cls().from_logits(out["action_dist_inputs"])
+    actions = dist.to_deterministic().sample().cpu().numpy()
+    return np.stack([unsquash_action(a, module.action_space) for a in actions]).astype(np.float32)
+
+
+def export_mlp_v1(
+    module: Any,
+    path: str | Path,
+    *,
+    env_id: str = "RedundantAvoid-v0",
+    env_kwargs: Mapping[str, Any] | None = None,
+    source: str = "",
+    check_observations: np.ndarray | None = None,
+) -> Path:
+    """Write ``module``'s deterministic policy as a ``redundant-avoid/mlp-v1`` folder at ``path`` (``config.json`` +
+    ``weights.safetensors``; no pickle). Before writing, the numpy forward of the exported layers is checked against
+    :func:`rllib_deterministic_actions` on ``check_observations`` (default: 256 samples of the observation space);
+    a mismatch above 1e-5 raises ``RuntimeError``. Returns ``path``."""
+    from safetensors.numpy import save_file
+
+    layers, activation = actor_layers(module)
+    obs_dim = int(np.prod(module.observation_space.shape))
+    if layers[0][0].shape[1] != obs_dim:
+        raise ValueError(f"first layer takes {layers[0][0].shape[1]} inputs, observation has {obs_dim}")
+    if check_observations is None:
+        space = module.observation_space
+        rng = np.random.default_rng(0)
+        low = np.maximum(space.low, -10.0)
+        high = np.minimum(space.high, 10.0)
+        check_observations = rng.uniform(low, high, (256, obs_dim)).astype(np.float32)
+    ours = mlp_forward(layers, activation, check_observations)
+    theirs = rllib_deterministic_actions(module, check_observations)
+    error = float(np.max(np.abs(ours - theirs)))
+    if not error <= 1e-5:
+        raise RuntimeError(f"exported policy differs from RLlib's deterministic actions by {error:.3g}")
+    env_id = env_id.split(":", 1)[-1]
+    config = {
+        "format": MLP_V1_FORMAT,
+        "env_id": env_id,
+        "env_kwargs": dict(env_kwargs or {}),
+        "observation_dim": obs_dim,
+        "action_dim": int(layers[-1][0].shape[0]),
+        "hidden_sizes": [int(w.shape[0]) for w, _ in layers[:-1]],
+        "activation": activation,
+        "observation_mean": None,
+        "observation_var": None,
+        "observation_clip": None,
+        "epsilon": 1e-8,
+        "trained_by": "rllib",
+        "source": source,
+    }
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    tensors = {}
+    for i, (weight, bias) in enumerate(layers):
+        tensors[f"layers.{i}.weight"] = np.ascontiguousarray(weight)
+        tensors[f"layers.{i}.bias"] = np.ascontiguousarray(bias)
+    save_file(tensors, str(out / "weights.safetensors"), metadata={"format": MLP_V1_FORMAT})
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    return out
+
+
+def mlp_forward(layers: Sequence[tuple[np.ndarray, np.ndarray]], activation: str, observations: np.ndarray
+                ) -> np.ndarray:
+    """The mlp-v1 forward (no observation normalization): hidden layers with ``activation``, the last one linear, the
+    action clipped to [-1, 1]."""
+    x = np.asarray(observations, dtype=np.float64)
+    act = np.tanh if activation == "tanh" else (lambda v: np.maximum(v, 0.0))
+    for i, (weight, bias) in enumerate(layers):
+        x = x @ weight.T.astype(np.float64) + bias.astype(np.float64)
+        if i < len(layers) - 1:
+            x = act(x)
+    return np.clip(x, -1.0, 1.0).astype(np.float32)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score 95 % interval of a success rate ``successes / n``."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
+    """Ray Tune trainable: SB3 PPO on ``RedundantAvoid-v0``.
+
+    ``config``: ``action_mode`` (the ``hyperparams/ppo.yml`` entry ``RedundantAvoid-v0-<action_mode>``), ``hp`` (values
+    written over that entry: the sampled hyperparameters, plus fixed ones such as ``n_timesteps``), ``chunks`` (reports
+    per trial, default 1), ``eval_episodes``, ``eval_seed`` (validation episodes, the same for every trial; never the
+    test seeds), ``seed``. Reports ``success_rate``, ``success_low``/``success_high`` (Wilson 95 %), ``collision_rate``,
+    ``timesteps`` after each chunk."""
+    import torch
+    from ray import tune
+    from stable_baselines3 import PPO
+
+    from agents.evaluation import run_episodes
+    from agents.training import load_hyperparams, make_train_env, resolve_hyperparams
+
+    torch.set_num_threads(1)  # one CPU per trial: PPO's small MLPs gain nothing from more threads
+    action_mode = str(config.get("action_mode", "residual"))
+    _, entry = load_hyperparams(action_mode=action_mode)
+    entry = {**entry, **dict(config.get("hp") or {})}
+    hp = resolve_hyperparams(entry)
+    env_kwargs = {**hp["env_kwargs"], "action_mode": action_mode}
+    seed = int(config.get("seed", 0))
+    venv = make_train_env(env_kwargs, hp["n_envs"], seed, hp["normalize"])
+    model = PPO(hp["policy"], venv, seed=seed, verbose=0, device="cpu", **hp["ppo_kwargs"])
+    total = int(hp["n_timesteps"] or 0)
+    chunks = max(1, int(config.get("chunks", 1)))
+    normalizer = venv if hp["normalize"] is not None else None
+
+    def predict(observation: np.ndarray) -> np.ndarray:
+        obs = normalizer.normalize_obs(observation) if normalizer is not None else observation
+        return model.predict(obs, deterministic=True)[0]
+
+    for chunk in range(1, chunks + 1):
+        model.learn(total_timesteps=total * chunk // chunks - model.num_timesteps, reset_num_timesteps=False)
+        run = run_episodes(predict, int(config.get("eval_episodes", 200)), int(config.get("eval_seed", 555)),
+                           env_kwargs)
+        n = len(run.results.success)
+        wins = int(np.sum(run.results.success))
+        low, high = wilson_interval(wins, n)
+        tune.report({
+            "success_rate": wins / n, "success_low": low, "success_high": high,
+            "collision_rate": float(np.mean(run.results.collided)), "eval_episodes": n,
+            "timesteps": int(model.num_timesteps),
+        })
+    venv.close()
