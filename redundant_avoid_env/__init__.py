@@ -25,6 +25,11 @@ __all__ = [
 ]
 
 MAX_EPISODE_STEPS = 200
+#: ``spec.reward_threshold``: the analytic controller's mean return on the default env (18.2 over 10 000 seeded
+#: episodes, seed 123; 18.1 over 5000, seed 0), so a policy above it does as well as the baseline.
+REWARD_THRESHOLD = 18.0
+#: The heading ``gymnasium.pprint_registry()`` lists this package's envs under.
+REGISTRY_HEADING = "redundant_avoid_env"
 
 if "RedundantAvoid-v0" not in registry:
     register(
@@ -32,4 +37,9 @@ if "RedundantAvoid-v0" not in registry:
         entry_point="redundant_avoid_env.env:RedundantAvoidEnv",
         vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        reward_threshold=REWARD_THRESHOLD,
     )
+    # pprint_registry() heads a spec's group with its namespace, else with a guess from the entry point ("env" here).
+    # A namespaced id ("redundant_avoid_env/RedundantAvoid-v0") would rename the id every user and model config
+    # holds, so only the heading is set; lookups go by the id string and are unaffected.
+    registry["RedundantAvoid-v0"].namespace = REGISTRY_HEADING

@@ -138,6 +138,24 @@ def _link_colours(n: int) -> list[tuple[int, int, int]]:
     return [tuple(int(round(c)) for c in row) for row in rgb]
 
 
+_warned_headless = False
+
+
+def _warn_if_headless(driver: str) -> None:
+    """Warn once per process when SDL fell back to a driver without a screen (no display: SDL picks "offscreen"), so
+    human mode does not silently show nothing; an explicit ``SDL_VIDEODRIVER`` of that driver is the user's choice."""
+    global _warned_headless
+    if _warned_headless or driver not in ("offscreen", "dummy"):
+        return
+    if os.environ.get("SDL_VIDEODRIVER", "").strip().lower() == driver:
+        return
+    _warned_headless = True
+    import warnings
+
+    warnings.warn(f"render_mode='human': no display, SDL fell back to its {driver!r} video driver, so no window is "
+                  "shown; use render_mode='rgb_array' (frames as arrays) or set DISPLAY", RuntimeWarning, stacklevel=4)
+
+
 def _nice_grid_step(world_half_width: float, pixels: int) -> float:
     # Lines about every 40+ px at a 1-2-5 spacing read as a ruler without turning into noise.
     target = 40.0 * (2.0 * world_half_width) / pixels
@@ -229,6 +247,7 @@ class ArmRenderer:
                 ) from exc
             pg.display.set_caption("redundant-avoid")
             self._clock = pg.time.Clock()
+            _warn_if_headless(pg.display.get_driver())
         self._is_open = True
 
     @staticmethod
