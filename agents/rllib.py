@@ -136,6 +136,8 @@ def train(
     ``checkpoint_every`` iterations (0: none) and ``checkpoint_dir/final`` at the end. Returns each iteration's
     summary (see :func:`summary`)."""
     summaries = []
+    if checkpoint_dir is not None:
+        checkpoint_dir = Path(checkpoint_dir).resolve()  # RLlib takes a relative path for a URI with no scheme
     for i in range(1, iterations + 1):
         result = algo.train()
         row = summary(result)
@@ -160,7 +162,7 @@ def summary(result: Mapping[str, Any]) -> dict[str, Any]:
         return float(value) if value is not None else math.nan
 
     row = {
-        "env_steps": int(result.get("num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime", 0))),
+        "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
         "episodes": int(runners.get("num_episodes_lifetime", 0) or 0),
         "episode_return_mean": get("episode_return_mean"),
         "episode_len_mean": get("episode_len_mean"),

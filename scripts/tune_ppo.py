@@ -29,6 +29,8 @@ SEARCH_SPACE = {
     "n_epochs": tune.choice([5, 10, 20]),
 }
 
+REPORTED = ("success_rate", "success_low", "success_high", "collision_rate", "eval_episodes", "timesteps")
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -86,9 +88,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"trial failed: {result.error}", file=sys.stderr)
             continue
         sampled = {key: result.config["hp"][key] for key in SEARCH_SPACE}
-        rows.append({"trial": str(result.metrics.get("trial_id", Path(result.path).name)), "hyperparams": sampled, **result.metrics_dataframe.iloc[-1][
-            ["success_rate", "success_low", "success_high", "collision_rate", "eval_episodes", "timesteps"]
-        ].to_dict()})
+        last = result.metrics  # the trial's last tune.report
+        rows.append({"trial": str(last.get("trial_id", Path(result.path).name)), "hyperparams": sampled,
+                     **{key: last[key] for key in REPORTED}})
     rows.sort(key=lambda r: -r["success_rate"])
     print(f"\n{len(rows)} of {len(grid)} trials finished; validation episodes: seed {args.eval_seed}")
     print("| trial | " + " | ".join(SEARCH_SPACE) + " | success (95 % Wilson) | collisions | steps |")

@@ -77,7 +77,8 @@ def test_reward_threshold_is_the_baseline_mean_return() -> None:
     threshold = gym.spec("RedundantAvoid-v0").reward_threshold
     baseline = _mean_return("residual", lambda obs, rng: np.zeros((obs.shape[0], 6), np.float32), 3)
     assert abs(baseline - threshold) < 1.0, baseline
-    random = _mean_return("joint_velocity", lambda obs, rng: rng.uniform(-1, 1, (obs.shape[0], 6)).astype(np.float32), 1)
+    random = _mean_return("joint_velocity",
+                          lambda obs, rng: rng.uniform(-1, 1, (obs.shape[0], 6)).astype(np.float32), 1)
     assert random < threshold - 10.0, random
 
 

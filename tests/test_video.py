@@ -7,11 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import gymnasium as gym
+import imageio.v3 as iio
 import numpy as np
 
 import redundant_avoid_env  # noqa: F401
-
-import imageio.v3 as iio
 
 
 def read_video(path: Path) -> np.ndarray:
@@ -23,11 +22,11 @@ def test_gymnasium_record_video_writes_mp4(tmp_path: Path) -> None:
     env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda episode: episode == 0,
                                    name_prefix="arm")
     env.reset(seed=0)
-    steps = 0
-    for steps in range(1, 201):
+    steps, done = 0, False
+    while not done:
         _, _, terminated, truncated, _ = env.step(np.zeros(6, np.float32))
-        if terminated or truncated:
-            break
+        steps += 1
+        done = terminated or truncated
     env.close()
     videos = sorted((tmp_path / "videos").glob("arm-episode-0.mp4"))
     assert videos, sorted(p.name for p in (tmp_path / "videos").iterdir())
@@ -44,8 +43,8 @@ def test_sb3_vec_video_recorder_writes_mp4(tmp_path: Path) -> None:
     from redundant_avoid_env.sb3 import RedundantAvoidSB3VecEnv
 
     venv = RedundantAvoidSB3VecEnv(num_envs=2, action_mode="residual", render_mode="rgb_array")
-    venv = VecVideoRecorder(venv, str(tmp_path / "videos"), record_video_trigger=lambda step: step == 0, video_length=30,
-                            name_prefix="sb3")
+    venv = VecVideoRecorder(venv, str(tmp_path / "videos"), record_video_trigger=lambda step: step == 0,
+                            video_length=30, name_prefix="sb3")
     venv.seed(0)
     venv.reset()
     for _ in range(40):

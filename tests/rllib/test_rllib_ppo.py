@@ -30,8 +30,8 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     out = tmp_path_factory.mktemp("rllib") / "run"
     cmd = [sys.executable, str(ROOT / "scripts" / "train_rllib.py"), "--iterations", "1", "--env-runners", "1",
            "--envs-per-runner", "2", "--train-batch-size", "400", "--minibatch-size", "200", "--epochs", "1",
-           "--hidden", "16", "16", "--num-cpus", "2", "--out", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
+           "--hidden", "16", "16", "--num-cpus", "2", "--out", "run"]  # relative, as a user types it
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=out.parent)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return out, proc.stdout
 
