@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.address:
         ray.init(address=args.address)
     else:
-        ray.init(num_cpus=args.num_cpus, include_dashboard=False)
+        ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False)  # never an existing one
     print(f"ray: {ray.cluster_resources().get('CPU', 0):.0f} CPUs on {len(ray.nodes())} node(s)", flush=True)
     config = ppo_config(
         args.env_id, env_kwargs, num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner,

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.address:
         ray.init(address=args.address)
     else:
-        ray.init(num_cpus=args.num_cpus, include_dashboard=False)
+        ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False)  # never an existing one
     param_space = {
         "action_mode": args.action_mode,
         "hp": {**SEARCH_SPACE, **fixed, "n_timesteps": args.timesteps},
