@@ -7,7 +7,9 @@
 * :func:`rollout_strict` — our metric: exact segment clearance; success is the end-effector first coming within
   ``goal_tolerance`` of the goal with no collision before; obstacles move (and bounce) as in the env.
 
-Both step every episode of the batch at once with the numpy kernels: no Python loop over episodes.
+Both are runs of the env's task core (:class:`~redundant_avoid_env.task.BatchedTask` in ``"controller"`` action
+mode: the controller's raw command, angles not wrapped), every episode of the batch at once; they differ only in
+the task's collision rule (``"report_points"`` / ``"segments"``) and in what is scored when.
 """
 
 from __future__ import annotations
@@ -17,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .arm import FloatArray, PlanarArm, clearances_batch, joint_positions_batch
-from .controller import NullSpaceController, _checked_points_table
-from .obstacles import advance_obstacles
-from .scenarios import REPORT_COLLISION_DISTANCE, Instance
+from .arm import FloatArray, PlanarArm
+from .controller import NullSpaceController
+from .scenarios import Instance
+from .task import BatchedTask, RewardWeights
 
 WORKSPACE_HALF_WIDTH = 15.0
 
@@ -66,53 +68,47 @@ class EpisodeResults:
         }
 
 
-def _report_collision(positions: FloatArray, centers: FloatArray) -> NDArray[np.bool_]:
-    """Any joint or link midpoint within the report's collision distance of any centre, ``(E,)``."""
-    midpoints = 0.5 * (positions[:, 1:] + positions[:, :-1])
-    points = np.concatenate((positions, midpoints), axis=1)
-    gaps = np.linalg.norm(points[:, :, None, :] - centers[:, None, :, :], axis=-1)
-    return np.any(gaps < REPORT_COLLISION_DISTANCE, axis=(1, 2))
-
-
-def _report_min_gap(positions: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
-    n_links = positions.shape[1] - 1
-    links, s = _checked_points_table(n_links)
-    points = positions[:, links] + s[None, :, None] * (positions[:, links + 1] - positions[:, links])
-    gaps = np.linalg.norm(points[:, :, None, :] - centers[:, None, :, :], axis=-1) - radii[:, None, :]
-    return np.min(gaps, axis=(1, 2))
+def protocol_task(arm: PlanarArm, controller: NullSpaceController, instances: Instance, tolerance: float,
+                  collision_rule: str, keepout: FloatArray | float = 0.0) -> BatchedTask:
+    """A :class:`BatchedTask` loaded with the batched ``instances`` (``q0 (E, n)`` …), stepping the controller's
+    raw command under ``collision_rule``; ``keepout`` is each obstacle's base keep-out radius (``(E, K)`` or a
+    scalar; 0: none)."""
+    n_episodes, n_obstacles = instances.radii.shape
+    task = BatchedTask(
+        arm, controller, n_episodes, n_obstacles, "controller", max_joint_speed=1.0, residual_scale=0.0,
+        goal_tolerance=tolerance, terminate_on_collision=False, reward_weights=RewardWeights(),
+        workspace_half_width=WORKSPACE_HALF_WIDTH, base_keepout=0.0,
+        max_radius=float(np.max(instances.radii, initial=1.0)), collision_rule=collision_rule, wrap_angles=False,
+    )
+    task.load_arrays(np.arange(n_episodes), instances.q0, instances.goal, instances.centers, instances.velocities,
+                     instances.radii, np.full(n_episodes, n_obstacles))
+    task.keepout = np.ascontiguousarray(np.broadcast_to(keepout, (n_episodes, n_obstacles)), dtype=np.float64)
+    return task
 
 
 def rollout_report(
     arm: PlanarArm, controller: NullSpaceController, instances: Instance, frames: int = 200, tolerance: float = 0.1
 ) -> EpisodeResults:
     """Run a batch of instances (``q0 (E, n)`` …) under the report's Table-1 protocol."""
-    q = instances.q0.copy()
-    centers = instances.centers.copy()
-    velocities = instances.velocities.copy()
-    n_episodes = q.shape[0]
-    active = np.ones(instances.radii.shape, dtype=bool)
-    collided = np.zeros(n_episodes, dtype=bool)
-    min_clearance = np.full(n_episodes, np.inf)
-    steps_to_goal = np.full(n_episodes, -1, dtype=np.int64)
-    path_length = np.zeros(n_episodes)
+    task = protocol_task(arm, controller, instances, tolerance, "report_points")
+    n_episodes, n = instances.q0.shape
+    no_action = np.zeros((n_episodes, n))
+    collided = task.collided.copy()  # frame 0 (the start) is checked too
+    min_clearance = task.min_clearance.copy()
+    steps_to_goal = np.where(task.goal_distance < tolerance, 0, -1)
     change_sq = np.zeros(n_episodes)
-    previous = np.zeros_like(q)
-    positions = joint_positions_batch(q, arm.link_lengths)
+    previous = task.control.joint_velocity
     for frame in range(frames):
-        collided |= _report_collision(positions, centers)
-        min_clearance = np.minimum(min_clearance, _report_min_gap(positions, centers, instances.radii))
-        distance = np.linalg.norm(positions[:, -1] - instances.goal, axis=-1)
-        steps_to_goal = np.where((steps_to_goal < 0) & (distance < tolerance), frame, steps_to_goal)
-        out = controller.from_positions(positions, instances.goal, centers, instances.radii, velocities, active)
-        qdot = out.joint_velocity
-        change_sq += np.sum((qdot - previous) ** 2, axis=-1) if frame else 0.0
+        qdot = task.control.joint_velocity
+        if frame:
+            change_sq += np.sum((qdot - previous) ** 2, axis=-1)
         previous = qdot
-        q = q + qdot
-        centers, velocities = advance_obstacles(centers, velocities, instances.radii, WORKSPACE_HALF_WIDTH)
-        new_positions = joint_positions_batch(q, arm.link_lengths)
-        path_length += np.linalg.norm(new_positions[:, -1] - positions[:, -1], axis=-1)
-        positions = new_positions
-    final_distance = np.linalg.norm(positions[:, -1] - instances.goal, axis=-1)
+        _, _, info = task.step(no_action)
+        if frame + 1 < frames:  # frames 1 … frames-1 are checked before their update; the last state is not
+            collided |= info["is_collision"]
+            min_clearance = np.minimum(min_clearance, task.min_clearance)
+            steps_to_goal = np.where((steps_to_goal < 0) & (task.goal_distance < tolerance), frame + 1, steps_to_goal)
+    final_distance = task.goal_distance.copy()
     reached = final_distance < tolerance
     steps_to_goal = np.where((steps_to_goal < 0) & reached, frames, steps_to_goal)
     return EpisodeResults(
@@ -121,7 +117,7 @@ def rollout_report(
         reached=reached,
         min_clearance=min_clearance,
         steps_to_goal=steps_to_goal,
-        path_length=path_length,
+        path_length=task.path_length.copy(),
         smoothness=np.sqrt(change_sq / max(frames - 1, 1) / arm.n_joints),
         final_distance=final_distance,
     )
@@ -135,50 +131,39 @@ def rollout_strict(
     tolerance: float = 0.1,
     base_keepout: FloatArray | float = 0.0,
 ) -> EpisodeResults:
-    """Run a batch of instances under the strict protocol: exact clearance, success on first arrival."""
-    q = instances.q0.copy()
-    centers = instances.centers.copy()
-    velocities = instances.velocities.copy()
-    radii = instances.radii
-    n_episodes = q.shape[0]
-    active = np.ones(radii.shape, dtype=bool)
+    """Run a batch of instances under the strict protocol: exact clearance, success on first arrival (after
+    which the episode's figures are frozen). ``base_keepout``: each obstacle's keep-out radius."""
+    task = protocol_task(arm, controller, instances, tolerance, "segments", base_keepout)
+    n_episodes, n = instances.q0.shape
+    no_action = np.zeros((n_episodes, n))
     done = np.zeros(n_episodes, dtype=bool)
-    collided = np.zeros(n_episodes, dtype=bool)
+    # The start counts: a pinned instance may begin in collision (the strict sampler never draws one).
+    collided = task.collided.copy()
     reached = np.zeros(n_episodes, dtype=bool)
-    min_clearance = np.full(n_episodes, np.inf)
+    min_clearance = task.min_clearance.copy()
     steps_to_goal = np.full(n_episodes, -1, dtype=np.int64)
     path_length = np.zeros(n_episodes)
+    final_distance = task.goal_distance.copy()
     change_sq = np.zeros(n_episodes)
     n_changes = np.zeros(n_episodes)
-    previous = np.zeros_like(q)
-    positions = joint_positions_batch(q, arm.link_lengths)
-    if radii.shape[1]:
-        # The start counts: a pinned instance may begin in collision (the strict sampler never draws one).
-        min_clearance = np.min(clearances_batch(positions, centers, radii), axis=(1, 2))
-        collided = min_clearance < 0
+    previous = np.zeros((n_episodes, n))
     for frame in range(1, frames + 1):
-        out = controller.from_positions(positions, instances.goal, centers, radii, velocities, active)
-        qdot = np.where(done[:, None], 0.0, out.joint_velocity)
+        qdot = np.where(done[:, None], 0.0, task.control.joint_velocity)
         if frame > 1:
             change_sq += np.where(done, 0.0, np.sum((qdot - previous) ** 2, axis=-1))
             n_changes += ~done
         previous = qdot
-        q = q + qdot
-        moved, moved_velocities = advance_obstacles(centers, velocities, radii, WORKSPACE_HALF_WIDTH, base_keepout)
-        centers = np.where(done[:, None, None], centers, moved)
-        velocities = np.where(done[:, None, None], velocities, moved_velocities)
-        new_positions = joint_positions_batch(q, arm.link_lengths)
-        path_length += np.where(done, 0.0, np.linalg.norm(new_positions[:, -1] - positions[:, -1], axis=-1))
-        positions = new_positions
-        clearance = np.min(clearances_batch(positions, centers, radii), axis=(1, 2)) if radii.shape[1] else np.inf
-        min_clearance = np.where(done, min_clearance, np.minimum(min_clearance, clearance))
-        collided |= ~done & (clearance < 0)
-        distance = np.linalg.norm(positions[:, -1] - instances.goal, axis=-1)
-        arrived = ~done & (distance < tolerance)
+        task.step(no_action)
+        live = ~done
+        path_length = np.where(live, task.path_length, path_length)
+        final_distance = np.where(live, task.goal_distance, final_distance)
+        clearance = task.min_clearance
+        min_clearance = np.where(live, np.minimum(min_clearance, clearance), min_clearance)
+        collided |= live & (clearance < 0)
+        arrived = live & (task.goal_distance < tolerance)
         steps_to_goal = np.where(arrived, frame, steps_to_goal)
         reached |= arrived
         done |= arrived
-    final_distance = np.linalg.norm(positions[:, -1] - instances.goal, axis=-1)
     return EpisodeResults(
         success=reached & ~collided,
         collided=collided,

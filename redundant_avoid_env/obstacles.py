@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .arm import FloatArray
 
 
@@ -20,7 +21,8 @@ def advance_obstacles(
     half_width: float,
     base_keepout: FloatArray | float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
-    """One step of motion with wall (and base keep-out) reflections; returns new ``(centers, velocities)``.
+    """One step of motion with wall (and base keep-out) reflections; returns new ``(centers, velocities)``
+    (:func:`.kernels.advance_obstacle` for every obstacle).
 
     Args:
         centers, velocities, radii: the obstacles, batched ``(N, K, ...)``.
@@ -28,29 +30,16 @@ def advance_obstacles(
         base_keepout: radius ``(N, K)`` or scalar of a disc around the base that obstacle centres bounce off;
             0 disables it.
     """
-    moved = centers + velocities
-    new_velocities = velocities.copy()
-    limit = np.maximum(half_width - radii, 0.0)[..., None]  # (N, K, 1)
-    over = moved > limit
-    under = moved < -limit
-    # Mirror the overshoot back inside; a static obstacle outside the box stays where it was put.
-    moving = np.any(velocities != 0.0, axis=-1, keepdims=True)
-    moved = np.where(over & moving, 2 * limit - moved, moved)
-    moved = np.where(under & moving, -2 * limit - moved, moved)
-    new_velocities = np.where((over | under) & moving, -new_velocities, new_velocities)
-
-    keepout = np.broadcast_to(np.asarray(base_keepout, dtype=np.float64), radii.shape)
-    if np.any(keepout > 0):
-        distance = np.linalg.norm(moved, axis=-1)
-        inside = (distance < keepout) & (keepout > 0) & moving[..., 0]
-        if np.any(inside):
-            radial = np.where(
-                (distance > 1e-12)[..., None], moved / np.maximum(distance, 1e-12)[..., None], np.array([1.0, 0.0])
-            )
-            inward = np.sum(new_velocities * radial, axis=-1, keepdims=True)
-            reflected = new_velocities - 2.0 * np.minimum(inward, 0.0) * radial
-            new_velocities = np.where(inside[..., None], reflected, new_velocities)
-            moved = np.where(inside[..., None], radial * keepout[..., None], moved)
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    velocities = np.ascontiguousarray(np.broadcast_to(velocities, centers.shape), dtype=np.float64)
+    shape = centers.shape[:-1]
+    radii = np.ascontiguousarray(np.broadcast_to(radii, shape), dtype=np.float64)
+    keepout = np.ascontiguousarray(np.broadcast_to(np.asarray(base_keepout, dtype=np.float64), shape))
+    flat = (-1,) + centers.shape[-2:]
+    moved, new_velocities = np.empty(centers.shape), np.empty(centers.shape)
+    kernels.advance_obstacles_batch(centers.reshape(flat), velocities.reshape(flat), radii.reshape(flat[:-1]),
+                                    float(half_width), keepout.reshape(flat[:-1]), moved.reshape(flat),
+                                    new_velocities.reshape(flat))
     return moved, new_velocities
 
 

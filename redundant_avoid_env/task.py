@@ -14,12 +14,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import kernels
-from .arm import FloatArray, PlanarArm, joint_positions_batch, point_jacobian_from_positions, segment_closest_points
-from .controller import ControllerOutput, NullSpaceController, critical_points_every_link, smooth_lambda
-from .obstacles import advance_obstacles, keepout_radii
-from .scenarios import Instance
+from .arm import FloatArray, PlanarArm
+from .controller import ControllerOutput, NullSpaceController
+from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
+#: The task also steps ``"controller"``: the controller's raw command (no normalization, no speed clip), which
+#: is what the evaluation protocols run.
+TASK_ACTION_MODES = ACTION_MODES + ("controller",)
+#: Collision rules: exact link-segment clearance below 0, or the report's (Table 1) joints and link midpoints
+#: within ``REPORT_COLLISION_DISTANCE`` of an obstacle centre.
+COLLISION_RULES = ("segments", "report_points")
 #: Residual mode: ``"lambda"`` multiplies the action by the controller's priority weight λ ∈ [0, 1] of the state;
 #: ``"look_ahead"`` by a weight that is 1 where the controller's own next step would bring a link within
 #: ``LOOK_AHEAD_GATE[0]`` of an obstacle and 0 where it keeps every link beyond ``LOOK_AHEAD_GATE[1]``.
@@ -49,6 +54,9 @@ class RewardWeights:
     | ``action`` | ``−w · mean(a²)`` of the (normalized) action | 0.01 |
     | ``smoothness`` | ``−w · mean((ċ_t − ċ_{t−1})²)`` of the normalized joint-velocity command | 0.05 |
     | ``proximity`` | ``−w · Σ_links max(0, 1 − clearance / PROXIMITY_MARGIN)`` (dense near-miss cost) | 0.0 |
+
+    The terms are :data:`.kernels.REWARD_TERMS`, their formulas :func:`.kernels.reward_terms`: a new term is a
+    field here, an entry there and its formula.
     """
 
     progress: float = 1.0
@@ -59,8 +67,12 @@ class RewardWeights:
     proximity: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("progress", "success", "collision", "action", "smoothness", "proximity"):
+        for name in kernels.REWARD_TERMS:
             check_weight(f"reward weight {name!r}", getattr(self, name))
+
+    def as_array(self) -> FloatArray:
+        """The weights in the kernels' order (:data:`.kernels.REWARD_TERMS`)."""
+        return np.array([getattr(self, name) for name in kernels.REWARD_TERMS], dtype=np.float64)
 
 
 def check_weight(label: str, value: object) -> None:
@@ -98,23 +110,6 @@ def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_ra
     return np.concatenate(parts_low), np.concatenate(parts_high)
 
 
-def next_step_clearances(
-    q: FloatArray,
-    command: FloatArray,
-    centers: FloatArray,
-    velocities: FloatArray,
-    radii: FloatArray,
-    active: NDArray[np.bool_],
-    link_lengths: FloatArray,
-    max_joint_speed: float,
-) -> FloatArray:
-    """``(N, n, K)`` link clearances after one step of ``command`` (normalized), every obstacle moved on by its
-    velocity (bounces ignored); ``+inf`` for inactive obstacles."""
-    next_positions = joint_positions_batch(q + max_joint_speed * command, link_lengths)
-    _, distance = segment_closest_points(next_positions, centers + velocities)
-    return np.where(active[:, None, :], distance - radii[:, None, :], np.inf)
-
-
 def link_geometry_features(
     positions: FloatArray,
     centers: FloatArray,
@@ -134,40 +129,15 @@ def link_geometry_features(
     (``−n̂ · v`` per step, ``n̂`` from the obstacle to the link, so < 0 when closing in); and the clearance one
     step ahead if ``command`` (the controller's) is applied and the obstacle keeps its velocity (exact, not
     linearized: a fast swing is what it must reveal). Links whose clearance is ``>= CLEARANCE_CLIP`` (or with no
-    obstacle) get zeros and ``CLEARANCE_CLIP``.
+    obstacle) get zeros and ``CLEARANCE_CLIP``. (:func:`.kernels.link_features_row`, over a batch.)
     """
     n_batch, n_points, _ = positions.shape
-    n = n_points - 1
-    n_obstacles = centers.shape[1]
-    features = np.zeros((n_batch, n, n + 2))
-    features[..., -1] = CLEARANCE_CLIP
-    if n_obstacles == 0:
-        return features
-    # Each link's closest point to each obstacle (task index link * K + obstacle), then its nearest obstacle.
-    crit, link_clearances = critical_points_every_link(positions, centers, radii, active)
-    nearest = np.argmin(link_clearances, axis=2)  # (N, n)
-    task = np.arange(n)[None, :] * n_obstacles + nearest  # (N, n)
-    clearance = np.take_along_axis(crit.clearance, task, axis=1)
-    s = np.take_along_axis(crit.s, task, axis=1)
-    normal = np.take_along_axis(crit.normal, task[..., None], axis=1)  # (N, n, 2)
-    velocity = np.take_along_axis(velocities, nearest[..., None], axis=1)
-    point_jacobian = point_jacobian_from_positions(
-        np.repeat(positions, n, axis=0), np.tile(np.arange(n), n_batch), s.reshape(-1)
-    ).reshape(n_batch, n, 2, n)
-    gradient = np.einsum("bid,bidj->bij", normal, point_jacobian) * max_joint_speed
-    drift = -np.sum(normal * velocity, axis=-1)
-    ahead_all = next_step_clearances(q, command, centers, velocities, radii, active, link_lengths, max_joint_speed)
-    ahead = np.take_along_axis(ahead_all, nearest[..., None], axis=2)[..., 0]
-    near = clearance < CLEARANCE_CLIP
-    features[..., :n] = np.where(near[..., None], gradient, 0.0)
-    features[..., n] = np.where(near, drift, 0.0)
-    features[..., n + 1] = np.where(near, np.minimum(ahead, CLEARANCE_CLIP), CLEARANCE_CLIP)
-    return features
-
-
-def proximity_cost(link_clearances: FloatArray) -> FloatArray:
-    """``(N,)`` ``Σ_links max(0, 1 − clearance / PROXIMITY_MARGIN)``: 0 beyond the margin, 1 per link touching."""
-    return np.sum(np.maximum(0.0, 1.0 - link_clearances / PROXIMITY_MARGIN), axis=-1)
+    out = np.empty((n_batch, n_points - 1, n_points + 1))
+    f64 = _f64
+    kernels.link_features_batch(f64(q), f64(positions), f64(centers), f64(velocities), f64(radii),
+                                np.ascontiguousarray(active, dtype=np.bool_), f64(link_lengths), f64(command),
+                                float(max_joint_speed), CLEARANCE_CLIP, out)
+    return out
 
 
 def wrap_angle(q: FloatArray) -> FloatArray:
@@ -175,15 +145,25 @@ def wrap_angle(q: FloatArray) -> FloatArray:
     return np.mod(q + np.pi, 2 * np.pi) - np.pi
 
 
+def _f64(x: object) -> FloatArray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_2D = np.zeros((0, 0))
+_NO_3D = np.zeros((0, 0, 2))
+
+
 class BatchedTask:
-    """``N`` episodes of the task stepped together.
+    """``N`` episodes of the task stepped together, by one compiled kernel (:func:`.kernels.task_update`).
 
     Args:
         arm: the arm model.
         controller: the analytic controller (its command is the residual mode's base and is logged in ``info``).
         n_envs: batch size ``N``.
         n_obstacles: obstacle slots ``K``; an instance with fewer obstacles leaves the rest inactive.
-        action_mode: ``"joint_velocity"`` or ``"residual"``.
+        action_mode: ``"joint_velocity"``, ``"residual"`` or ``"controller"`` (the controller's raw command, the
+            action ignored: the evaluation protocols).
         max_joint_speed: joint speed (rad per step) that a normalized command of 1 means.
         residual_scale: residual mode: normalized command ``= clip(controller / max_joint_speed + scale · a)``.
         goal_tolerance: the goal is reached when the end-effector is within this distance.
@@ -197,15 +177,13 @@ class BatchedTask:
             the gate of :meth:`look_ahead_clearance` (open only where the controller's next step comes close to
             an obstacle); ``"none"``: not gated.
         link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation.
+        collision_rule: ``"segments"`` (exact clearance < 0) or ``"report_points"`` (the report's Table-1 rule;
+            ``min_clearance`` is then over the report's checked points).
+        wrap_angles: keep joint angles in ``[-π, π)`` (the envs); the evaluation protocols do not wrap.
 
-    Backend: ``step``, ``_refresh`` and ``observe`` run as compiled kernels (:mod:`.kernels`) when the backend is
-    ``"numba"`` -- the process-wide switch (``REDUNDANT_AVOID_BACKEND=numpy|numba``, :func:`.kernels.set_backend`)
-    unless the attribute :attr:`backend` pins one for this task. The numpy code below is the reference and the
-    fallback (a controller that is not a plain :class:`NullSpaceController`, a configuration the kernels leave out).
+    State: the arrays below are replaced, never written into, by :meth:`step` and :meth:`load`, so arrays handed
+    out (``info``, observations) stay as they were.
     """
-
-    #: ``"numpy"``, ``"numba"`` or ``None`` (follow :func:`.kernels.get_backend`).
-    backend: str | None = None
 
     def __init__(
         self,
@@ -224,9 +202,15 @@ class BatchedTask:
         max_radius: float,
         residual_gate: str = "none",
         link_features: bool = False,
+        collision_rule: str = "segments",
+        wrap_angles: bool = True,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
+        if action_mode not in TASK_ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {TASK_ACTION_MODES}, got {action_mode!r}")
+        if collision_rule not in COLLISION_RULES:
+            raise ValueError(f"collision_rule must be one of {COLLISION_RULES}, got {collision_rule!r}")
         self.residual_gate = residual_gate
         self.link_features = bool(link_features)
         self.arm = arm
@@ -242,375 +226,201 @@ class BatchedTask:
         self.workspace_half_width = workspace_half_width
         self.base_keepout = base_keepout
         self.max_radius = max_radius
-        self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, action_mode, max_radius,
+        self.collision_rule = collision_rule
+        self.wrap_angles = bool(wrap_angles)
+        obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
+        self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed)
-        self._base_obs_size = base = observation_size(arm.n_joints, n_obstacles, action_mode)
-        # The kernel fills the observation without the link features: its bounds, contiguous, made once.
-        self._base_obs_low = np.ascontiguousarray(self.obs_low[:base])
-        self._base_obs_high = np.ascontiguousarray(self.obs_high[:base])
+        self._lengths = _f64(arm.link_lengths)
+        t = np.zeros(kernels.N_TASK_PARAMS)
+        t[kernels.T_ACTION_MODE] = TASK_ACTION_MODES.index(action_mode)
+        t[kernels.T_MAX_JOINT_SPEED] = max_joint_speed
+        t[kernels.T_RESIDUAL_SCALE] = residual_scale
+        t[kernels.T_TOLERANCE] = goal_tolerance
+        t[kernels.T_TERMINATE] = bool(terminate_on_collision)
+        t[kernels.T_HALF_WIDTH] = workspace_half_width
+        t[kernels.T_WRAP] = self.wrap_angles
+        t[kernels.T_GATE] = RESIDUAL_GATES.index(residual_gate)
+        t[kernels.T_GATE_LOW], t[kernels.T_GATE_HIGH] = LOOK_AHEAD_GATE
+        t[kernels.T_COLLISION_RULE] = COLLISION_RULES.index(collision_rule)
+        t[kernels.T_REPORT_DISTANCE] = REPORT_COLLISION_DISTANCE
+        t[kernels.T_LINK_FEATURES] = self.link_features
+        t[kernels.T_CLEARANCE_CLIP] = CLEARANCE_CLIP
+        t[kernels.T_REACH] = arm.reach
+        t[kernels.T_PROXIMITY_MARGIN] = PROXIMITY_MARGIN
+        t[kernels.T_BASE_KEEPOUT] = base_keepout
+        self._t = t
+        self._w = reward_weights.as_array()
+        self._config: object = None
+        self._p = np.zeros(kernels.N_CONTROLLER_PARAMS)
 
-        n, k = n_envs, n_obstacles
-        self.q = np.zeros((n, arm.n_joints))
+        n, k, joints = n_envs, n_obstacles, arm.n_joints
         self.goal = np.zeros((n, 2))
-        self.centers = np.zeros((n, k, 2))
-        self.velocities = np.zeros((n, k, 2))
         self.radii = np.zeros((n, k))
         self.active = np.zeros((n, k), dtype=bool)
         self.keepout = np.zeros((n, k))
-        self.elapsed = np.zeros(n, dtype=np.int64)
-        self.collided = np.zeros(n, dtype=bool)
-        self.n_collisions = np.zeros(n, dtype=np.int64)
-        self.episode_min_clearance = np.full(n, np.inf)
-        self.path_length = np.zeros(n)
-        self.previous_command = np.zeros((n, arm.n_joints))
-        self.goal_distance = np.zeros(n)
-        self.positions = np.zeros((n, arm.n_joints + 1, 2))
-        self.control: ControllerOutput | None = None
+        self._packs = self._empty_packs()
+        for pack in self._packs:
+            pack[...] = 0
+        self._floats[kernels.F_EPISODE_MIN] = np.inf
+        self._loaded = False
 
-    # ------------------------------------------------------------------------------------------------------
-    def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:
-        """Start new episodes in ``rows`` from ``instances`` (one per row) and refresh the derived state."""
-        index = np.arange(self.n_envs)[rows]
-        use_kernels = self._use_kernels()
-        for row, instance in zip(index, instances, strict=True):
-            k = instance.n_obstacles
-            if k > self.n_obstacles:
-                raise ValueError(f"instance has {k} obstacles but the env has n_obstacles={self.n_obstacles} slots")
-            if use_kernels and self._load_row_kernels(int(row), instance, k):
-                continue
-            self.q[row] = wrap_angle(instance.q0)
-            self.goal[row] = instance.goal
-            self.centers[row] = 0.0
-            self.velocities[row] = 0.0
-            self.radii[row] = 0.0
-            self.active[row] = False
-            self.centers[row, :k] = instance.centers
-            self.velocities[row, :k] = instance.velocities
-            self.radii[row, :k] = instance.radii
-            self.active[row, :k] = True
-            keepout = keepout_radii(self.centers[row], self.radii[row], self.base_keepout)
-            self.keepout[row] = np.where(self.active[row], keepout, 0.0)
-        if use_kernels:
-            self._refresh_kernels()
-            assert self.control is not None
-            kernels.load_finish(np.ascontiguousarray(index, dtype=np.int64), self.elapsed, self.collided,
-                                self.n_collisions, self.path_length, self.previous_command,
-                                self.control.link_clearances, self.episode_min_clearance)
-            return
-        self.elapsed[index] = 0
-        self.collided[index] = False
-        self.n_collisions[index] = 0
-        self.path_length[index] = 0.0
-        self.previous_command[index] = 0.0
-        self._refresh()
-        clearance = self.min_clearance
-        self.episode_min_clearance[index] = clearance[index]
-        # A start in collision counts: the strict protocol never samples one, a pinned instance may.
-        self.collided[index] = clearance[index] < 0
-        self.n_collisions[index] = self.collided[index]
+    # -- the state, as views of the packs the kernel writes -------------------------------------------------
+    def _empty_packs(self) -> tuple[np.ndarray, ...]:
+        n, k, joints = self.n_envs, self.n_obstacles, self.arm.n_joints
+        return (np.empty((n, joints + 1, 2)), np.empty((4, n, joints)), np.empty((kernels.N_FLOAT_ROWS, n)),
+                np.empty((4, n), dtype=np.int64), np.empty((2, n, 2)), np.empty((n, joints, k)),
+                np.empty((2, n, k, 2)), np.empty((5, n), dtype=np.bool_),
+                np.empty((n, self.obs_low.shape[0]), dtype=np.float32))
 
-    def _refresh(self) -> None:
-        """Recompute what depends on the state: joint positions, clearances, goal distance, controller."""
-        if self._use_kernels():
-            self._refresh_kernels()
-            return
-        self.positions = joint_positions_batch(self.q, self.arm.link_lengths)
-        self.goal_distance = np.linalg.norm(self.positions[:, -1] - self.goal, axis=-1)
-        self.control = self.controller.from_positions(
-            self.positions, self.goal, self.centers, np.where(self.active, self.radii, 0.0), self.velocities,
-            self.active,
-        )
+    @property
+    def _packs(self) -> tuple[np.ndarray, ...]:
+        return (self.positions, self._joints, self._floats, self._ints, self._points, self._lclr, self._moved,
+                self._bools, self._obs)
+
+    @_packs.setter
+    def _packs(self, packs: tuple[np.ndarray, ...]) -> None:
+        (self.positions, self._joints, self._floats, self._ints, self._points, self._lclr, self._moved,
+         self._bools, self._obs) = packs
+
+    q = property(lambda self: self._joints[kernels.J_Q], doc="``(N, n)`` joint angles.")
+    previous_command = property(lambda self: self._joints[kernels.J_COMMAND],
+                                doc="``(N, n)`` the last step's normalized command (0 after a load).")
+    centers = property(lambda self: self._moved[0], doc="``(N, K, 2)`` obstacle centres.")
+    velocities = property(lambda self: self._moved[1], doc="``(N, K, 2)`` obstacle velocities per step.")
+    goal_distance = property(lambda self: self._floats[kernels.F_GOAL_DISTANCE])
+    episode_min_clearance = property(lambda self: self._floats[kernels.F_EPISODE_MIN])
+    path_length = property(lambda self: self._floats[kernels.F_PATH_LENGTH])
+    min_clearance = property(lambda self: self._floats[kernels.F_MIN_CLEARANCE],
+                             doc="``(N,)`` the present clearance under the collision rule (``+inf``: none).")
+    elapsed = property(lambda self: self._ints[kernels.I_ELAPSED])
+    n_collisions = property(lambda self: self._ints[kernels.I_N_COLLISIONS])
+    collided = property(lambda self: self._bools[kernels.B_COLLIDED])
+
+    @property
+    def control(self) -> ControllerOutput | None:
+        """The controller's output for the present state (``None`` before the first :meth:`load`)."""
+        if not self._loaded:
+            return None
+        return ControllerOutput(self._joints[kernels.J_JOINT_VELOCITY], self._floats[kernels.F_LAMBDA],
+                                self._ints[kernels.I_CRITICAL_OBSTACLE], self._ints[kernels.I_CRITICAL_LINK],
+                                self._points[0], self._points[1], self._lclr)
 
     @property
     def link_clearances(self) -> FloatArray:
         """``(N, n)`` each link's clearance to its nearest active obstacle (``+inf`` if none)."""
-        assert self.control is not None
         if self.n_obstacles == 0:
             return np.full(self.q.shape, np.inf)
-        return np.min(self.control.link_clearances, axis=2)
-
-    @property
-    def min_clearance(self) -> FloatArray:
-        return np.min(self.link_clearances, axis=1)
+        return np.min(self._lclr, axis=2)
 
     def controller_command(self) -> FloatArray:
         """The controller's command for the present state, normalized to ``[-1, 1]``."""
-        assert self.control is not None
-        return np.clip(self.control.joint_velocity / self.max_joint_speed, -1.0, 1.0)
+        return np.clip(self._joints[kernels.J_JOINT_VELOCITY] / self.max_joint_speed, -1.0, 1.0)
+
+    def _controller_params(self) -> FloatArray:
+        config = self.controller.config
+        if config is not self._config:
+            self._config, self._p = config, kernels.controller_params(config)
+        return self._p
+
+    # ------------------------------------------------------------------------------------------------------
+    def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:
+        """Start new episodes in ``rows`` from ``instances`` (one per row)."""
+        index = np.arange(self.n_envs)[rows]
+        if len(index) != len(instances):
+            raise ValueError(f"load got {len(instances)} instances for {len(index)} rows")
+        n, k_slots = self.arm.n_joints, self.n_obstacles
+        r = len(instances)
+        q0 = np.zeros((r, n))
+        goal = np.zeros((r, 2))
+        centers = np.zeros((r, k_slots, 2))
+        velocities = np.zeros((r, k_slots, 2))
+        radii = np.zeros((r, k_slots))
+        counts = np.zeros(r, dtype=np.int64)
+        for e, instance in enumerate(instances):
+            k = instance.n_obstacles
+            if k > k_slots:
+                raise ValueError(f"instance has {k} obstacles but the env has n_obstacles={k_slots} slots")
+            q0[e] = instance.q0
+            goal[e] = instance.goal
+            centers[e, :k] = instance.centers
+            velocities[e, :k] = instance.velocities
+            radii[e, :k] = instance.radii
+            counts[e] = k
+        self.load_arrays(index, q0, goal, centers, velocities, radii, counts)
+
+    def load_arrays(self, rows: NDArray[np.int64], q0: FloatArray, goal: FloatArray, centers: FloatArray,
+                    velocities: FloatArray, radii: FloatArray, counts: NDArray[np.int64]) -> None:
+        """:meth:`load` from batched arrays: ``q0 (R, n)``, ``goal (R, 2)``, ``centers/velocities (R, K, 2)``,
+        ``radii (R, K)`` (``K`` the task's slots) and ``counts (R,)`` obstacles in use per row."""
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        # Copies, written in place by the kernel: arrays handed out before stay as they were.
+        packs = tuple(pack.copy() for pack in self._packs)
+        self.goal, self.radii, self.active, self.keepout = (self.goal.copy(), self.radii.copy(), self.active.copy(),
+                                                            self.keepout.copy())
+        pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
+        kernels.task_update(True, rows, _f64(q0), _f64(goal), _f64(centers), _f64(velocities), _f64(radii),
+                            np.ascontiguousarray(counts, dtype=np.int64), _NO_2D, self.goal, self.radii,
+                            self.active, self.keepout, self._lengths, self._controller_params(), self._t, self._w,
+                            self.obs_low, self.obs_high, pos, joints, floats, ints, moved, bools,
+                            pos, joints, floats, ints, points, lclr, moved, bools, obs)
+        self._packs = packs
+        self._loaded = True
 
     # ------------------------------------------------------------------------------------------------------
     def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
-        assert self.control is not None
-        if self.residual_gate != "none" and self.action_mode == "residual":
-            # The residual acts only where the gate opens: exactly the controller elsewhere.
-            action = np.clip(action, -1.0, 1.0) * self.residual_gate_weight()[:, None]
-        if self._use_kernels() and self._kernel_step_ok(action):
-            reward, terminated, info = self._step_kernels(action)
-        else:
-            reward, terminated, info = self._step_numpy(action)
-        # Not in the kernels: a dense term on the new state's clearances, the same for both backends.
-        proximity = self.weights.proximity
-        if proximity:
-            info["reward_proximity"] = reward_proximity = -proximity * proximity_cost(self.link_clearances)
-            reward = reward + reward_proximity
-        else:
-            info["reward_proximity"] = np.zeros(self.n_envs)
-        return reward, terminated, info
-
-    def _step_numpy(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
-        action = np.clip(action, -1.0, 1.0)
-        controller_command = self.controller_command()
-        controller_lambda = self.control.lam
-        critical_link = self.control.critical_link
-        if self.action_mode == "residual":
-            command = np.clip(controller_command + self.residual_scale * action, -1.0, 1.0)
-        else:
-            command = action
-        previous_distance = self.goal_distance
-        previous_ee = self.positions[:, -1]
-
-        self.q = wrap_angle(self.q + self.max_joint_speed * command)
-        self.centers, self.velocities = advance_obstacles(
-            self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.workspace_half_width,
-            self.keepout,
-        )
-        self._refresh()
-
-        clearance = self.min_clearance
-        is_collision = clearance < 0
-        reached = self.goal_distance < self.goal_tolerance
-        self.elapsed += 1
-        self.n_collisions += is_collision
-        self.collided |= is_collision
-        self.episode_min_clearance = np.minimum(self.episode_min_clearance, clearance)
-        self.path_length += np.linalg.norm(self.positions[:, -1] - previous_ee, axis=-1)
-
-        w = self.weights
-        reward_progress = w.progress * (previous_distance - self.goal_distance)
-        reward_success = w.success * reached
-        reward_collision = -w.collision * is_collision
-        reward_action = -w.action * np.mean(action * action, axis=-1)
-        change = command - self.previous_command
-        reward_smoothness = np.where(self.elapsed > 1, -w.smoothness * np.mean(change * change, axis=-1), 0.0)
-        self.previous_command = command
-        reward = reward_progress + reward_success + reward_collision + reward_action + reward_smoothness
-
-        terminated = reached | (self.terminate_on_collision & is_collision)
+        old_pos, old_joints, old_floats, old_ints, _, _, old_moved, old_bools, _ = self._packs
+        action = np.ascontiguousarray(action, dtype=np.float64)
+        if action.shape != old_joints.shape[1:]:
+            raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
+        packs = self._empty_packs()
+        pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
+        kernels.task_update(False, _NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D, _NO_ROWS, action, self.goal,
+                            self.radii, self.active, self.keepout, self._lengths, self._controller_params(), self._t,
+                            self._w, self.obs_low, self.obs_high, old_pos, old_joints, old_floats, old_ints,
+                            old_moved, old_bools, pos, joints, floats, ints, points, lclr, moved, bools, obs)
+        self._packs = packs
+        k = kernels
         info = {
-            "is_success": reached & ~self.collided,
-            "goal_reached": reached,
-            "is_collision": is_collision,
-            "cost": is_collision.astype(np.float64),
-            "n_collisions": self.n_collisions.copy(),
-            "collided": self.collided.copy(),
-            "min_clearance": clearance,
-            "episode_min_clearance": self.episode_min_clearance.copy(),
-            "goal_distance": self.goal_distance.copy(),
-            "path_length": self.path_length.copy(),
-            "critical_link": critical_link,
-            "lambda": controller_lambda,
-            "controller_action": controller_command,
-            "reward_progress": reward_progress,
-            "reward_success": reward_success,
-            "reward_collision": reward_collision,
-            "reward_action": reward_action,
-            "reward_smoothness": reward_smoothness,
+            "is_success": bools[k.B_SUCCESS],
+            "goal_reached": bools[k.B_REACHED],
+            "is_collision": bools[k.B_COLLISION],
+            "cost": floats[k.F_COST],
+            "n_collisions": ints[k.I_N_COLLISIONS],
+            "collided": bools[k.B_COLLIDED],
+            "min_clearance": floats[k.F_MIN_CLEARANCE],
+            "episode_min_clearance": floats[k.F_EPISODE_MIN],
+            "goal_distance": floats[k.F_GOAL_DISTANCE],
+            "path_length": floats[k.F_PATH_LENGTH],
+            "critical_link": old_ints[k.I_CRITICAL_LINK],
+            "lambda": old_floats[k.F_LAMBDA],
+            "controller_action": joints[k.J_CONTROLLER_ACTION],
         }
-        return reward, terminated, info
+        for term, name in enumerate(k.REWARD_TERMS):
+            info["reward_" + name] = floats[k.F_TERMS + term]
+        return floats[k.F_REWARD], bools[k.B_TERMINATED], info
 
     # ------------------------------------------------------------------------------------------------------
     def observe(self) -> NDArray[np.float32]:
-        """``(N, obs_dim)`` float32 observation of the present state, clipped into its finite bounds."""
-        base = self._base_obs_size
-        if self.control is not None and self._use_kernels():
-            out = np.empty((self.n_envs, base), dtype=np.float32)
-            kernels.task_observe(
-                self.q, self.positions, self.goal, self.centers, self.velocities, self.radii, self.active,
-                self.control.link_clearances, self.control.joint_velocity, float(self.max_joint_speed),
-                self._arm_reach(), self.action_mode == "residual", CLEARANCE_CLIP, self._base_obs_low,
-                self._base_obs_high, out,
-            )
-            if not self.link_features:
-                return out
-            extra = self._link_features().reshape(self.n_envs, -1)
-            extra = np.clip(extra, self.obs_low[base:], self.obs_high[base:]).astype(np.float32)
-            return np.concatenate((out, extra), axis=1)
-        reach = self.arm.reach
-        ee = self.positions[:, -1]
-        parts = [np.cos(self.q), np.sin(self.q), ee / reach, self.goal / reach, (self.goal - ee) / reach]
-        if self.n_obstacles:
-            relative = (self.centers - ee[:, None, :]) / reach
-            mask = self.active[..., None]
-            obstacle = np.concatenate(
-                (
-                    np.where(mask, relative, 0.0),
-                    np.where(mask, self.velocities, 0.0),
-                    np.where(self.active, self.radii, 0.0)[..., None],
-                    self.active[..., None].astype(np.float64),
-                ),
-                axis=-1,
-            )
-            parts.append(obstacle.reshape(self.n_envs, -1))
-        parts.append(np.minimum(self.link_clearances, CLEARANCE_CLIP))
-        if self.action_mode == "residual":
-            parts.append(self.controller_command())
-        if self.link_features:
-            parts.append(self._link_features().reshape(self.n_envs, -1))
-        observation = np.concatenate(parts, axis=-1)
-        return np.clip(observation, self.obs_low, self.obs_high).astype(np.float32)
+        """``(N, obs_dim)`` float32 observation of the present state, clipped into its finite bounds (computed by
+        the last step or load; a fresh array after each)."""
+        return self._obs
 
     def look_ahead_clearance(self) -> FloatArray:
         """``(N,)`` smallest link clearance after one step of the controller's own command, obstacles moving on
         (bounces ignored); ``+inf`` without obstacles."""
-        if self.n_obstacles == 0:
-            return np.full(self.n_envs, np.inf)
-        clearance = next_step_clearances(self.q, self.controller_command(), self.centers, self.velocities,
-                                         self.radii, self.active, self.arm.link_lengths, float(self.max_joint_speed))
-        return np.min(clearance, axis=(1, 2))
+        out = np.empty(self.n_envs)
+        kernels.look_ahead_batch(self.q, self._joints[kernels.J_JOINT_VELOCITY], self.centers, self.velocities,
+                                 self.radii, self.active, self._lengths, float(self.max_joint_speed), out)
+        return out
 
     def residual_gate_weight(self) -> FloatArray:
         """``(N,)`` factor in [0, 1] of the residual action under ``residual_gate`` (1 for ``"none"``)."""
-        assert self.control is not None
         if self.residual_gate == "lambda":
-            return np.clip(self.control.lam, 0.0, 1.0)
+            return np.clip(self._floats[kernels.F_LAMBDA], 0.0, 1.0)
         if self.residual_gate == "look_ahead":
-            return smooth_lambda(self.look_ahead_clearance(), *LOOK_AHEAD_GATE)
+            low, high = LOOK_AHEAD_GATE
+            x = np.clip((self.look_ahead_clearance() - low) / (high - low), 0.0, 1.0)
+            return 0.5 * (1.0 + np.cos(np.pi * x))
         return np.ones(self.n_envs)
-
-    def _link_features(self) -> FloatArray:
-        return link_geometry_features(
-            self.positions, self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.active,
-            self.arm.link_lengths, self.q, self.controller_command(), float(self.max_joint_speed),
-        )
-
-    # ------------------------------------------------------------------------------------------------------
-    # The numba backend: the same numbers as the numpy code above, one compiled pass over the batch.
-    # ------------------------------------------------------------------------------------------------------
-    _kernel_key: tuple | None = None
-    _kernel_supported = False
-    _kernel_params: FloatArray | None = None
-
-    def _use_kernels(self) -> bool:
-        backend = self.backend if self.backend is not None else kernels.get_backend()
-        if backend != "numba" or not kernels.HAVE_NUMBA or type(self.controller) is not NullSpaceController:
-            return False
-        config = self.controller.config
-        if self._kernel_key is None or self._kernel_key[0] is not config or self._kernel_key[1] != self.n_obstacles:
-            self._kernel_key = (config, self.n_obstacles)
-            self._kernel_supported = kernels.supports(config, self.n_obstacles)
-            self._kernel_params = kernels.controller_params(config) if self._kernel_supported else None
-        return self._kernel_supported
-
-    def _refresh_kernels(self) -> None:
-        n_envs, n = self.q.shape
-        positions = np.empty((n_envs, n + 1, 2))
-        joint_velocity = np.empty((n_envs, n))
-        fctl = np.empty((2, n_envs))
-        ictl = np.empty((2, n_envs), dtype=np.int64)
-        pctl = np.empty((2, n_envs, 2))
-        link_clearances = np.empty((n_envs, n, self.n_obstacles))
-        kernels.task_refresh(self.q, self.goal, self.centers, self.radii, self.velocities, self.active,
-                             self.arm.link_lengths, self._kernel_params, positions, joint_velocity, fctl, ictl, pctl,
-                             link_clearances)
-        self.positions = positions
-        self.goal_distance, lam = fctl
-        critical_obstacle, critical_link = ictl
-        critical_point, avoid_direction = pctl
-        self.control = ControllerOutput(joint_velocity, lam, critical_obstacle, critical_link, critical_point,
-                                        avoid_direction, link_clearances)
-
-    _reach_of: tuple | None = None
-
-    def _arm_reach(self) -> float:
-        """``arm.reach`` (a sum over the links) cached per arm and link-length array."""
-        arm = self.arm
-        if self._reach_of is None or self._reach_of[0] is not arm or self._reach_of[1] is not arm.link_lengths:
-            self._reach_of = (arm, arm.link_lengths, float(arm.reach))
-        return self._reach_of[2]
-
-    def _load_row_kernels(self, row: int, instance: Instance, k: int) -> bool:
-        """``load``'s per-row writes by a kernel; ``False`` (nothing written) where numpy's broadcasting rules must
-        decide: arrays not of the exact shapes ``q0 (n,)``, ``goal (2,)``, ``centers/velocities (k, 2)``,
-        ``radii (k,)``."""
-        f64 = kernels._f64
-        q0, goal, centers = f64(instance.q0), f64(instance.goal), f64(instance.centers)
-        velocities, radii = f64(instance.velocities), f64(instance.radii)
-        if (q0.shape != self.q.shape[1:] or goal.shape != (2,) or centers.shape != (k, 2)
-                or velocities.shape != (k, 2) or radii.shape != (k,)):
-            return False
-        kernels.load_row(row, q0, goal, centers, velocities, radii, self.q, self.goal, self.centers, self.velocities,
-                         self.radii, self.active, self.keepout, float(self.base_keepout))
-        return True
-
-    _task_key: tuple | None = None
-    _task_array: FloatArray | None = None
-
-    def _task_params(self) -> FloatArray:
-        w = self.weights
-        key = (self.action_mode, self.max_joint_speed, self.residual_scale, self.goal_tolerance,
-               self.terminate_on_collision, w.progress, w.success, w.collision, w.action, w.smoothness,
-               self.workspace_half_width)
-        if key != self._task_key:
-            self._task_key = key
-            self._task_array = np.array((key[0] == "residual",) + key[1:], dtype=np.float64)
-        return self._task_array  # type: ignore[return-value]
-
-    def _kernel_step_ok(self, action: FloatArray) -> bool:
-        return isinstance(action, np.ndarray) and action.shape == self.q.shape
-
-    def _step_kernels(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
-        control = self.control
-        assert control is not None
-        n_envs, n = self.q.shape
-        k = self.n_obstacles
-        positions = np.empty((n_envs, n + 1, 2))
-        nst = np.empty((4, n_envs, n))
-        fst = np.empty((14, n_envs))
-        ist = np.empty((3, n_envs), dtype=np.int64)
-        pst = np.empty((2, n_envs, 2))
-        link_clearances = np.empty((n_envs, n, k))
-        cv = np.empty((2, n_envs, k, 2))
-        bst = np.empty((5, n_envs), dtype=np.bool_)
-        args = (np.ascontiguousarray(action, dtype=np.float64), self.q, self.goal, self.centers, self.velocities,
-                self.radii, self.active, self.keepout, control.joint_velocity, self.positions, self.goal_distance,
-                self.elapsed, self.n_collisions, self.collided, self.episode_min_clearance, self.path_length,
-                self.previous_command, self.arm.link_lengths, self._kernel_params, self._task_params(),
-                positions, nst, fst, ist, pst, link_clearances, cv, bst)
-        if n_envs >= kernels.PARALLEL_THRESHOLD:
-            kernels.task_step_parallel(*args, kernels.PARALLEL_CHUNK)
-        else:
-            kernels.task_step(*args)
-        self.positions = positions
-        self.q, joint_velocity, command, controller_command = nst
-        (self.goal_distance, lam, goal_distance, clearance, self.episode_min_clearance, episode_min_clearance,
-         path_length, cost, reward_progress, reward_success, reward_collision, reward_action, reward_smoothness,
-         reward) = fst
-        critical_obstacle, critical_link, n_collisions = ist
-        critical_point, avoid_direction = pst
-        self.centers, self.velocities = cv
-        is_collision, reached, terminated, is_success, collided = bst
-        self.control = ControllerOutput(joint_velocity, lam, critical_obstacle, critical_link, critical_point,
-                                        avoid_direction, link_clearances)
-        self.previous_command = command
-        info = {
-            "is_success": is_success,
-            "goal_reached": reached,
-            "is_collision": is_collision,
-            "cost": cost,
-            "n_collisions": n_collisions,
-            "collided": collided,
-            "min_clearance": clearance,
-            "episode_min_clearance": episode_min_clearance,
-            "goal_distance": goal_distance,
-            "path_length": path_length,
-            "critical_link": control.critical_link,
-            "lambda": control.lam,
-            "controller_action": controller_command,
-            "reward_progress": reward_progress,
-            "reward_success": reward_success,
-            "reward_collision": reward_collision,
-            "reward_action": reward_action,
-            "reward_smoothness": reward_smoothness,
-        }
-        return reward, terminated, info
