@@ -1,9 +1,10 @@
-"""The numba kernels (:mod:`redundant_avoid_env.kernels`) against the numpy reference they replace.
+"""The compiled hot path (:mod:`redundant_avoid_env.kernels`, the package's only implementation) against the numpy
+oracle under ``tests/oracle/`` (the numpy implementation it replaced).
 
 Per call: every ``ControllerOutput`` field to 1e-9 (float64, absolute; integers exactly) on random batches for a
 covering set of ``ControllerConfig`` combinations, several obstacles, inactive slots, and the degenerate geometry
 (obstacle centre on a link, on a joint, on the base; stretched arm). Per episode: the single env, the vector env
-(autoresets included) and ``BatchedTask`` stepped by both backends from the same seeds.
+(autoresets included) and ``BatchedTask`` stepped by the kernels and by the oracle from the same seeds.
 
 Where the two can differ at all: numpy's matmul/solve/SVD sum in BLAS/LAPACK order, the kernels left to right, so
 float results differ by rounding (~1e-16). In ``joint_velocity`` mode the controller does not feed back into the
@@ -19,6 +20,7 @@ import os
 import subprocess
 import sys
 import zlib
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -33,7 +35,8 @@ from redundant_avoid_env.obstacles import advance_obstacles
 from redundant_avoid_env.scenarios import sample_report_instances
 from redundant_avoid_env.task import BatchedTask, RewardWeights
 
-pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")
+from oracle import controller as oracle_controller
+from oracle import task as oracle_task
 
 ATOL = 1e-9
 ARM = PlanarArm()
@@ -41,14 +44,23 @@ REPORT = ControllerConfig.report(1.5, trigger_distance=1.2, obstacle_radius=1.0)
 
 
 def reference(config: ControllerConfig, *args: object) -> ControllerOutput:
-    with kernels.use_backend("numpy"):
-        return NullSpaceController(ARM, config).from_positions(*args)  # type: ignore[arg-type]
+    return ControllerOutput(*oracle_controller.NullSpaceController(ARM, config).from_positions(*args))  # type: ignore
 
 
 def compiled(config: ControllerConfig, *args: object) -> ControllerOutput:
-    out = kernels.controller_output(config, *args)  # type: ignore[arg-type]
-    assert out is not None, "the kernels should handle this configuration"
-    return ControllerOutput(*out)
+    return NullSpaceController(ARM, config).from_positions(*args)  # type: ignore[arg-type]
+
+
+def task_rows(config: ControllerConfig, n_obstacles: int) -> int:
+    tasks = n_obstacles * (ARM.n_links if config.checked_points == "every_link" else 1)
+    return tasks * (2 if config.avoid_task == "full" else 1)
+
+
+def ill_posed(config: ControllerConfig) -> bool:
+    """Exact pseudo-inverses with ``ee_in_null_space="optimal"`` and ``avoid_first``: ``J_e (I - J_A⁺ J_A)`` is
+    exactly rank one whenever the critical point is the end-effector, and whether an SVD keeps its rounding-noise
+    second singular value (``~1e-15 s_max``, at the cutoff) decides the command: no two SVDs agree there."""
+    return config.damping == 0.0 and config.ee_in_null_space == "optimal" and config.priority == "avoid_first"
 
 
 def assert_outputs_match(ref: ControllerOutput, out: ControllerOutput, atol: float = ATOL) -> None:
@@ -125,9 +137,17 @@ def test_controller_kernel_matches_numpy_on_random_batches(config: ControllerCon
     rng = np.random.default_rng(zlib.crc32(config_id(config).encode()))
     for n_obstacles in (0, 1, 2, 3):
         batch = random_batch(rng, 96, n_obstacles)
-        if not kernels.supports(config, n_obstacles):
-            # Left to numpy: the dispatching call is the reference itself.
-            assert kernels.controller_output(config, *batch) is None
+        if ill_posed(config) and n_obstacles:
+            assert np.all(np.isfinite(compiled(config, *batch).joint_velocity))
+            continue
+        if config.damping == 0.0 and task_rows(config, n_obstacles) > 2:
+            # Exact pseudo-inverses of 3+ rows: where the rows are dependent to ~1e-15 (two critical points on one
+            # link) whether a singular value survives numpy's cutoff is rounding; the command then jumps.
+            ref, out = reference(config, *batch), compiled(config, *batch)
+            error = np.max(np.abs(ref.joint_velocity - out.joint_velocity), axis=1)
+            assert np.all(np.isfinite(out.joint_velocity)) and np.mean(error > ATOL) <= 0.03, np.sort(error)[-5:]
+            keep = error <= ATOL
+            assert_outputs_match(ControllerOutput(*(x[keep] for x in ref)), ControllerOutput(*(x[keep] for x in out)))
             continue
         assert_outputs_match(reference(config, *batch), compiled(config, *batch))
         # Without obstacle velocities (feedforward off by absence) and every slot inactive.
@@ -171,9 +191,6 @@ def test_controller_kernel_matches_numpy_on_degenerate_geometry(config: Controll
     batch = special_geometry()
     for k in (1, 2):
         sliced = (batch[0], batch[1], batch[2][:, :k], batch[3][:, :k], batch[4][:, :k], batch[5][:, :k])
-        if not kernels.supports(config, k):
-            assert kernels.controller_output(config, *sliced) is None
-            continue
         ref, out = reference(config, *sliced), compiled(config, *sliced)
         assert_outputs_match(ref, out)
         assert np.all(np.isfinite(out.joint_velocity))
@@ -194,25 +211,30 @@ def test_report_controller_matches_numpy_along_table1_rollouts() -> None:
         centers, velocities = advance_obstacles(centers, velocities, instances.radii, WORKSPACE_HALF_WIDTH)
 
 
-def test_unsupported_configurations_fall_back_to_numpy() -> None:
-    assert not kernels.supports(ControllerConfig(damping=0.0), 3)  # 3 exact pseudo-inverse rows
-    assert not kernels.supports(ControllerConfig(damping=0.0, avoid_task="full"), 2)
-    assert not kernels.supports(ControllerConfig(damping=0.0, ee_in_null_space="optimal"), 1)
-    assert not kernels.supports(ControllerConfig(damping=0.0, checked_points="every_link"), 1)
-    assert kernels.supports(REPORT, 1) and kernels.supports(ControllerConfig(damping=0.0), 2)
-    config = ControllerConfig(damping=0.0)
-    batch = random_batch(np.random.default_rng(0), 32, 3)
-    with kernels.use_backend("numba"):
-        dispatched = NullSpaceController(ARM, config).from_positions(*batch)
-    for a, b in zip(reference(config, *batch), dispatched, strict=True):
-        np.testing.assert_array_equal(a, b)
+def test_exact_pseudo_inverse_of_many_rows_matches_numpy_svd() -> None:
+    """``damping = 0`` with more than two task rows (one-sided Jacobi over every row pair) and rank-deficient
+    rows: the Moore–Penrose inverse as numpy's SVD gives it, with numpy's cutoff."""
+    rng = np.random.default_rng(4)
+    for m in (3, 4, 6, 8):
+        for rank in (m, max(m - 2, 1)):
+            jac = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, ARM.n_joints))
+            out = np.empty((ARM.n_joints, m))
+            kernels.damped_pseudo_inverse(jac, m, ARM.n_joints, 0.0, out, np.empty((m, m)), np.empty((m, 6)),
+                                          np.empty((m, 7)), np.empty((m, m)))
+            np.testing.assert_allclose(out, np.linalg.pinv(jac), atol=1e-9)
+            damped = np.empty((ARM.n_joints, m))
+            kernels.damped_pseudo_inverse(jac, m, ARM.n_joints, 0.1, damped, np.empty((m, m)), np.empty((m, 6)),
+                                          np.empty((m, 7)), np.empty((m, m)))
+            np.testing.assert_allclose(damped, jac.T @ np.linalg.inv(jac @ jac.T + 0.01 * np.eye(m)), atol=1e-9)
 
 
 def test_kernels_are_not_fooled_by_odd_inputs() -> None:
-    """Broadcastable or oddly typed arguments: the dispatch hands them to numpy or converts them, same result."""
+    """Broadcastable or oddly typed arguments are converted: same result as the reference."""
     positions, goal, centers, radii, velocities, active = random_batch(np.random.default_rng(1), 8, 2)
     config = ControllerConfig()
-    assert kernels.controller_output(config, positions, goal[0], centers, radii, velocities, active) is None
+    assert_outputs_match(reference(config, positions, np.broadcast_to(goal[0], goal.shape), centers, radii,
+                                   velocities, active),
+                         compiled(config, positions, goal[0], centers, radii, velocities, active))
     odd = (np.asfortranarray(positions), goal.astype(np.float32), centers[:, ::-1][:, ::-1], radii.astype(np.float32),
            velocities, active.astype(np.int64))
     assert_outputs_match(reference(config, *odd), compiled(config, *odd))
@@ -225,16 +247,31 @@ def test_kernels_are_not_fooled_by_odd_inputs() -> None:
 
 def make_task(backend: str, n_envs: int, n_obstacles: int, action_mode: str, config: ControllerConfig,
               **kwargs: object) -> BatchedTask:
-    task = BatchedTask(
-        arm=ARM, controller=NullSpaceController(ARM, config.with_(max_joint_speed=min(config.max_joint_speed, 0.2))),
+    """The package's task (``backend="numba"``) or the oracle's (``"numpy"``)."""
+    config = config.with_(max_joint_speed=min(config.max_joint_speed, 0.2))
+    if backend == "numpy":
+        task_type, controller = oracle_task.BatchedTask, oracle_controller.NullSpaceController(ARM, config)
+    else:
+        task_type, controller = BatchedTask, NullSpaceController(ARM, config)
+    return task_type(
+        arm=ARM, controller=controller,
         n_envs=n_envs, n_obstacles=n_obstacles, action_mode=action_mode, max_joint_speed=0.2,
         residual_scale=float(kwargs.get("residual_scale", 0.5)), goal_tolerance=float(kwargs.get("tolerance", 0.1)),
         terminate_on_collision=bool(kwargs.get("terminate", False)), reward_weights=RewardWeights(),
         workspace_half_width=float(kwargs.get("half_width", 15.0)), base_keepout=float(kwargs.get("keepout", 1.0)),
-        max_radius=3.0,
+        max_radius=3.0, residual_gate=str(kwargs.get("gate", "none")), link_features=bool(kwargs.get("features", False)),
     )
-    task.backend = backend
-    return task
+
+
+def sync(fast: BatchedTask, ref: oracle_task.BatchedTask) -> None:
+    """Write the reference's state into the compiled task's state arrays (their views of its packs)."""
+    for name in ("q", "centers", "velocities", "positions", "goal_distance", "episode_min_clearance",
+                 "previous_command", "path_length"):
+        getattr(fast, name)[...] = getattr(ref, name)
+    fast_control, ref_control = fast.control, ref.control
+    assert fast_control is not None and ref_control is not None
+    for a, b in zip(fast_control, ref_control, strict=True):
+        a[...] = b
 
 
 def task_instances(rng: np.random.Generator, n_envs: int, n_obstacles: int, half_width: float):
@@ -288,10 +325,13 @@ def assert_tasks_match(a: BatchedTask, b: BatchedTask, atol: float) -> None:
     ("residual", 2, ControllerConfig(), {"half_width": 8.0}),
     ("residual", 1, ControllerConfig(avoid_task="full", priority="ee_first"), {"keepout": 0.0, "tolerance": 0.5}),
     ("residual", 2, REPORT.with_(max_joint_speed=0.2), {"residual_scale": 1.5}),
-], ids=["jv-default", "jv-every-link-3", "jv-no-obstacles", "res-walls", "res-full-ee-first", "res-report"])
+    ("residual", 2, ControllerConfig(), {"gate": "look_ahead", "features": True}),
+    ("residual", 3, ControllerConfig(), {"gate": "lambda", "features": True}),
+], ids=["jv-default", "jv-every-link-3", "jv-no-obstacles", "res-walls", "res-full-ee-first", "res-report",
+        "res-look-ahead-features", "res-lambda-features-3"])
 def test_batched_task_step_matches_numpy(action_mode: str, n_obstacles: int, config: ControllerConfig,
                                          kwargs: dict) -> None:
-    """Step by step from identical states (the numba task is re-synced to the numpy one after each comparison, so
+    """Step by step from identical states (the compiled task is re-synced to the oracle after each comparison, so
     that every step is checked from exactly the reference state), with loads of new rows in between."""
     rng = np.random.default_rng(7)
     n_envs = 12
@@ -307,7 +347,7 @@ def test_batched_task_step_matches_numpy(action_mode: str, n_obstacles: int, con
         r_fast, t_fast, i_fast = fast.step(action)
         np.testing.assert_allclose(r_ref, r_fast, atol=ATOL, rtol=0)
         np.testing.assert_array_equal(t_ref, t_fast)
-        assert list(i_ref) == list(i_fast)
+        assert sorted(i_ref) == sorted(i_fast)
         for key in i_ref:
             assert_close(i_ref[key], i_fast[key], ATOL, key)
         assert_tasks_match(ref, fast, atol=ATOL)
@@ -317,10 +357,7 @@ def test_batched_task_step_matches_numpy(action_mode: str, n_obstacles: int, con
             ref.load(rows, new)
             fast.load(rows, new)
             assert_tasks_match(ref, fast, atol=ATOL)
-        for name in ("q", "centers", "velocities", "positions", "goal_distance", "episode_min_clearance",
-                     "previous_command", "path_length"):
-            setattr(fast, name, getattr(ref, name).copy())
-        fast.control = ControllerOutput(*(x.copy() for x in ref.control))  # type: ignore[union-attr]
+        sync(fast, ref)
 
 
 def test_batched_task_returns_fresh_arrays() -> None:
@@ -343,9 +380,23 @@ def test_batched_task_returns_fresh_arrays() -> None:
 # ----------------------------------------------------------------------------------------------------------
 
 
+def with_oracle_task(env: gym.Env) -> gym.Env:
+    """``env`` stepping the oracle's numpy task instead of the kernels (built from the same settings)."""
+    base = env.unwrapped
+    task = base.task
+    base.task = oracle_task.BatchedTask(
+        task.arm, oracle_controller.NullSpaceController(task.arm, task.controller.config), task.n_envs,
+        task.n_obstacles, task.action_mode, task.max_joint_speed, task.residual_scale, task.goal_tolerance,
+        task.terminate_on_collision, task.weights, task.workspace_half_width, task.base_keepout, task.max_radius,
+        task.residual_gate, task.link_features)
+    return env
+
+
 def run_single_env(backend: str, steps: int, seed: int, **kwargs: object) -> list:
-    with kernels.use_backend(backend):
+    if True:
         env = gym.make("RedundantAvoid-v0", **kwargs)
+        if backend == "numpy":
+            with_oracle_task(env)
         rng = np.random.default_rng(seed)
         obs, info = env.reset(seed=seed)
         records = [("reset", obs, info, None)]
@@ -413,9 +464,11 @@ def test_single_env_episodes_match_numpy(kwargs: dict, exact: bool, atol: float)
 def test_vector_env_episodes_match_numpy() -> None:
     """Autoreset included (past the 200-step truncation): observations, rewards, flags, infos, final_obs/info."""
     def run(backend: str) -> list:
-        with kernels.use_backend(backend):
+        if True:
             env = gym.make_vec("RedundantAvoid-v0", num_envs=5, vectorization_mode="vector_entry_point",
                                n_obstacles=2, action_mode="joint_velocity")
+            if backend == "numpy":
+                with_oracle_task(env)
             rng = np.random.default_rng(2)
             records = [env.reset(seed=5)]
             for _ in range(215):
@@ -441,37 +494,27 @@ def test_vector_env_episodes_match_numpy() -> None:
 
 
 # ----------------------------------------------------------------------------------------------------------
-# The switch
+# Debuggable as plain Python
 # ----------------------------------------------------------------------------------------------------------
 
 
-def test_backend_switch() -> None:
-    previous = kernels.get_backend()
-    with kernels.use_backend("numpy"):
-        assert kernels.get_backend() == "numpy"
-        with kernels.use_backend("numba"):
-            assert kernels.get_backend() == "numba"
-        assert kernels.get_backend() == "numpy"
-    assert kernels.get_backend() == previous
-    with pytest.raises(ValueError, match="backend"):
-        kernels.set_backend("cuda")
-    task = make_task("numpy", 1, 1, "residual", ControllerConfig())
-    assert not task._use_kernels()
-    task.backend = None
-    with kernels.use_backend("numba"):
-        assert task._use_kernels()
-
-
-@pytest.mark.parametrize(("value", "expected"), [("numpy", "numpy"), ("NUMBA", "numba"), ("", "numba")])
-def test_backend_environment_variable(value: str, expected: str) -> None:
-    env = {**os.environ, "REDUNDANT_AVOID_BACKEND": value}
-    code = "from redundant_avoid_env import kernels; print(kernels.get_backend())"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == expected
-
-
-def test_backend_environment_variable_rejects_unknown_names() -> None:
-    env = {**os.environ, "REDUNDANT_AVOID_BACKEND": "fortran"}
-    code = "import redundant_avoid_env.kernels"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.returncode != 0 and "REDUNDANT_AVOID_BACKEND" in out.stderr
+def test_row_functions_run_as_plain_python_with_jit_disabled() -> None:
+    """``NUMBA_DISABLE_JIT=1`` runs the very same row functions interpreted: the same episode to rounding."""
+    code = (
+        "import numpy as np, gymnasium as gym, redundant_avoid_env\n"
+        "env = gym.make('RedundantAvoid-v0', action_mode='residual', n_obstacles=2, link_features=True,"
+        " residual_gate='look_ahead', proximity_penalty=1.0)\n"
+        "obs, _ = env.reset(seed=3)\n"
+        "rows = [obs]\n"
+        "for a in np.random.default_rng(0).uniform(-1, 1, (5, 6)):\n"
+        "    obs, r, *_ = env.step(a)\n"
+        "    rows.append(np.append(obs, r))\n"
+        "print(repr(np.concatenate(rows).tolist()))\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    results = []
+    for disable in ("1", "0"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable, "PYTHONPATH": str(root)}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        results.append(np.array(eval(out.stdout)))  # noqa: S307  (our own subprocess's repr of a float list)
+    np.testing.assert_allclose(results[0], results[1], atol=1e-6, rtol=0)
