@@ -183,13 +183,15 @@ class ControllerOutput(NamedTuple):
 
 
 def _f64(x: object) -> FloatArray:
-    return np.ascontiguousarray(x, dtype=np.float64)
+    """C-contiguous, writeable float64 (one compiled signature per kernel: numba types read-only arrays apart)."""
+    array = np.ascontiguousarray(x, dtype=np.float64)
+    return array if array.flags.writeable else array.copy()
 
 
 def _critical_points(positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_],
                      mode: str, n_tasks: int) -> tuple[CriticalPoints, FloatArray]:
     positions, centers, radii = _f64(positions), _f64(centers), _f64(radii)
-    active = np.ascontiguousarray(active, dtype=np.bool_)
+    active = np.array(active, dtype=np.bool_)
     n_batch, n_points, _ = positions.shape
     link = np.empty((n_batch, n_tasks), dtype=np.int64)
     s, clearance = np.empty((n_batch, n_tasks)), np.empty((n_batch, n_tasks))
@@ -307,7 +309,7 @@ class NullSpaceController:
         goal = _f64(np.broadcast_to(goal, (n_batch, 2)))
         centers = _f64(np.broadcast_to(centers, (n_batch, k_obs, 2)))
         radii = _f64(np.broadcast_to(radii, (n_batch, k_obs)))
-        active = np.ascontiguousarray(np.broadcast_to(active, (n_batch, k_obs)), dtype=np.bool_)
+        active = np.array(np.broadcast_to(active, (n_batch, k_obs)), dtype=np.bool_)
         has_velocities = velocities is not None
         velocities = (_f64(np.broadcast_to(velocities, (n_batch, k_obs, 2))) if has_velocities
                       else np.zeros((n_batch, k_obs, 2)))

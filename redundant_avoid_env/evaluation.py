@@ -82,7 +82,7 @@ def protocol_task(arm: PlanarArm, controller: NullSpaceController, instances: In
     )
     task.load_arrays(np.arange(n_episodes), instances.q0, instances.goal, instances.centers, instances.velocities,
                      instances.radii, np.full(n_episodes, n_obstacles))
-    task.keepout = np.ascontiguousarray(np.broadcast_to(keepout, (n_episodes, n_obstacles)), dtype=np.float64)
+    task.keepout = np.array(np.broadcast_to(keepout, (n_episodes, n_obstacles)), dtype=np.float64)
     return task
 
 

@@ -30,11 +30,11 @@ def advance_obstacles(
         base_keepout: radius ``(N, K)`` or scalar of a disc around the base that obstacle centres bounce off;
             0 disables it.
     """
-    centers = np.ascontiguousarray(centers, dtype=np.float64)
-    velocities = np.ascontiguousarray(np.broadcast_to(velocities, centers.shape), dtype=np.float64)
+    centers = np.array(centers, dtype=np.float64)
+    velocities = np.array(np.broadcast_to(velocities, centers.shape), dtype=np.float64)
     shape = centers.shape[:-1]
-    radii = np.ascontiguousarray(np.broadcast_to(radii, shape), dtype=np.float64)
-    keepout = np.ascontiguousarray(np.broadcast_to(np.asarray(base_keepout, dtype=np.float64), shape))
+    radii = np.array(np.broadcast_to(radii, shape), dtype=np.float64)
+    keepout = np.array(np.broadcast_to(np.asarray(base_keepout, dtype=np.float64), shape))
     flat = (-1,) + centers.shape[-2:]
     moved, new_velocities = np.empty(centers.shape), np.empty(centers.shape)
     kernels.advance_obstacles_batch(centers.reshape(flat), velocities.reshape(flat), radii.reshape(flat[:-1]),

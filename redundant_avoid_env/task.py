@@ -135,7 +135,7 @@ def link_geometry_features(
     out = np.empty((n_batch, n_points - 1, n_points + 1))
     f64 = _f64
     kernels.link_features_batch(f64(q), f64(positions), f64(centers), f64(velocities), f64(radii),
-                                np.ascontiguousarray(active, dtype=np.bool_), f64(link_lengths), f64(command),
+                                np.array(active, dtype=np.bool_), f64(link_lengths), f64(command),
                                 float(max_joint_speed), CLEARANCE_CLIP, out)
     return out
 
@@ -146,7 +146,9 @@ def wrap_angle(q: FloatArray) -> FloatArray:
 
 
 def _f64(x: object) -> FloatArray:
-    return np.ascontiguousarray(x, dtype=np.float64)
+    """C-contiguous, writeable float64 (one compiled signature per kernel: numba types read-only arrays apart)."""
+    array = np.ascontiguousarray(x, dtype=np.float64)
+    return array if array.flags.writeable else array.copy()
 
 
 _NO_ROWS = np.zeros(0, dtype=np.int64)
@@ -353,14 +355,14 @@ class BatchedTask:
                     velocities: FloatArray, radii: FloatArray, counts: NDArray[np.int64]) -> None:
         """:meth:`load` from batched arrays: ``q0 (R, n)``, ``goal (R, 2)``, ``centers/velocities (R, K, 2)``,
         ``radii (R, K)`` (``K`` the task's slots) and ``counts (R,)`` obstacles in use per row."""
-        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        rows = np.array(rows, dtype=np.int64)
         # Copies, written in place by the kernel: arrays handed out before stay as they were.
         packs = tuple(pack.copy() for pack in self._packs)
         self.goal, self.radii, self.active, self.keepout = (self.goal.copy(), self.radii.copy(), self.active.copy(),
                                                             self.keepout.copy())
         pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
         kernels.task_update(True, rows, _f64(q0), _f64(goal), _f64(centers), _f64(velocities), _f64(radii),
-                            np.ascontiguousarray(counts, dtype=np.int64), _NO_2D, self.goal, self.radii,
+                            np.array(counts, dtype=np.int64), _NO_2D, self.goal, self.radii,
                             self.active, self.keepout, self._lengths, self._controller_params(), self._t, self._w,
                             self.obs_low, self.obs_high, pos, joints, floats, ints, moved, bools,
                             pos, joints, floats, ints, points, lclr, moved, bools, obs)
@@ -371,7 +373,7 @@ class BatchedTask:
     def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
         """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
         old_pos, old_joints, old_floats, old_ints, _, _, old_moved, old_bools, _ = self._packs
-        action = np.ascontiguousarray(action, dtype=np.float64)
+        action = _f64(action)
         if action.shape != old_joints.shape[1:]:
             raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
         packs = self._empty_packs()

@@ -1,8 +1,9 @@
-"""Tests of ``redundant_avoid_env.controller``: the small pure kernels against independent formulas, and the
-null-space controller against the report's equations (4-8) and the properties its module doc promises.
+"""Tests of the controller: its compiled row functions (:mod:`redundant_avoid_env.kernels`: pseudo-inverse,
+priorities, end-effector step, joint-speed limit) against independent formulas, and the null-space controller
+against the report's equations (4-8) and the properties its module doc promises.
 
-Jacobians used as references come from the GTSAM model (:meth:`PlanarArm.point_jacobian`), not from the numpy
-kernels the controller uses.
+Jacobians used as references come from the GTSAM model (:meth:`PlanarArm.point_jacobian`), not from the kernels
+the controller uses.
 """
 
 from __future__ import annotations
@@ -14,17 +15,53 @@ from dataclasses import MISSING, fields
 import numpy as np
 import pytest
 
+from redundant_avoid_env import kernels
 from redundant_avoid_env.arm import PlanarArm
-from redundant_avoid_env.controller import (
-    ControllerConfig,
-    NullSpaceController,
-    critical_points,
-    damped_pseudo_inverse,
-    end_effector_step,
-    limit_joint_speed,
-    null_space_projector,
-    smooth_lambda,
-)
+from redundant_avoid_env.controller import ControllerConfig, NullSpaceController, critical_points
+
+
+# Batched front ends of the row functions under test (the package calls them row by row inside its kernels).
+def damped_pseudo_inverse(jacobian: np.ndarray, damping: float) -> np.ndarray:
+    jacobian = np.ascontiguousarray(jacobian, dtype=np.float64)
+    *batch, m, n = jacobian.shape
+    flat = jacobian.reshape(-1, m, n)
+    out = np.empty((flat.shape[0], n, m))
+    for i, jac in enumerate(flat):
+        kernels.damped_pseudo_inverse(jac, m, n, float(damping), out[i], np.empty((m, m)), np.empty((m, n)),
+                                      np.empty((m, n + 1)), np.empty((m, m)))
+    return out.reshape(*batch, n, m)
+
+
+def null_space_projector(jacobian: np.ndarray, jacobian_pinv: np.ndarray, lam: np.ndarray | float = 1.0) -> np.ndarray:
+    """``I − λ J⁺ J`` (the kernels form it inside ``combine``)."""
+    lam_arr = np.asarray(lam, dtype=np.float64)
+    if lam_arr.ndim:
+        lam_arr = lam_arr[..., None, None]
+    return np.eye(jacobian.shape[-1]) - lam_arr * (jacobian_pinv @ jacobian)
+
+
+def smooth_lambda(clearance: np.ndarray, safety_distance: float, influence_distance: float) -> np.ndarray:
+    return np.vectorize(kernels.smooth_lambda, otypes=[float])(clearance, safety_distance, influence_distance)
+
+
+def end_effector_step(end_effector: np.ndarray, goal: np.ndarray, ee_speed: float) -> np.ndarray:
+    """The step of :func:`kernels.end_effector_motion` (any arm ending at ``end_effector``)."""
+    out = np.empty(np.shape(end_effector))
+    for i, (ee, g) in enumerate(zip(np.reshape(end_effector, (-1, 2)), np.reshape(goal, (-1, 2)), strict=True)):
+        pos = np.array([[0.0, 0.0], [1.0, 0.5], ee])
+        step = kernels.end_effector_motion(pos, g, float(ee_speed), 0.05, np.empty((2, 2)), np.empty((2, 2)),
+                                           np.empty(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 3)),
+                                           np.empty((2, 2)))
+        out.reshape(-1, 2)[i] = step
+    return out
+
+
+def limit_joint_speed(joint_velocity: np.ndarray, max_joint_speed: float) -> np.ndarray:
+    out = np.array(joint_velocity, dtype=np.float64)
+    for row in out.reshape(-1, out.shape[-1]):
+        kernels.limit_joint_speed(row, float(max_joint_speed))
+    return out
+
 
 ARM = PlanarArm()
 Q_REPORT = np.deg2rad([60.0, 0.0, 0.0, -30.0, 0.0, -30.0])

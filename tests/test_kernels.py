@@ -37,6 +37,7 @@ from redundant_avoid_env.task import BatchedTask, RewardWeights
 
 from oracle import controller as oracle_controller
 from oracle import task as oracle_task
+from oracle.envs import with_oracle_task
 
 ATOL = 1e-9
 ARM = PlanarArm()
@@ -378,18 +379,6 @@ def test_batched_task_returns_fresh_arrays() -> None:
 # ----------------------------------------------------------------------------------------------------------
 # Whole episodes through Gymnasium
 # ----------------------------------------------------------------------------------------------------------
-
-
-def with_oracle_task(env: gym.Env) -> gym.Env:
-    """``env`` stepping the oracle's numpy task instead of the kernels (built from the same settings)."""
-    base = env.unwrapped
-    task = base.task
-    base.task = oracle_task.BatchedTask(
-        task.arm, oracle_controller.NullSpaceController(task.arm, task.controller.config), task.n_envs,
-        task.n_obstacles, task.action_mode, task.max_joint_speed, task.residual_scale, task.goal_tolerance,
-        task.terminate_on_collision, task.weights, task.workspace_half_width, task.base_keepout, task.max_radius,
-        task.residual_gate, task.link_features)
-    return env
 
 
 def run_single_env(backend: str, steps: int, seed: int, **kwargs: object) -> list:

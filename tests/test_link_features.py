@@ -12,13 +12,11 @@ from gymnasium.utils.env_checker import check_env
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from agents.baseline import NullSpacePolicy
 from redundant_avoid_env.arm import clearances_batch, joint_positions_batch
-from redundant_avoid_env.task import (
-    CLEARANCE_CLIP,
-    PROXIMITY_MARGIN,
-    link_geometry_features,
-    observation_size,
-    proximity_cost,
-)
+from redundant_avoid_env.scenarios import Instance
+from redundant_avoid_env.task import CLEARANCE_CLIP, PROXIMITY_MARGIN, link_geometry_features, observation_size
+
+from oracle.task import link_geometry_features as oracle_link_geometry_features
+from oracle.task import proximity_cost
 
 N = 6
 LINKS = np.full(N, 2.0)
@@ -79,6 +77,15 @@ def test_look_ahead_and_obstacle_drift() -> None:
     np.testing.assert_allclose(features[..., N][near], ((drifted - base) / step)[near], atol=1e-4)
     # Far links carry no information: zeros and the clip value.
     assert np.all(features[~near][:, : N + 1] == 0.0) and np.all(features[~near][:, N + 1] == CLEARANCE_CLIP)
+
+
+def test_compiled_features_match_the_numpy_oracle() -> None:
+    for seed, k in ((4, 1), (5, 3)):
+        q, centers, velocities, radii, active, command = random_scene(np.random.default_rng(seed), 200, k)
+        positions = joint_positions_batch(q, LINKS)
+        args = (positions, centers, velocities, radii, active, LINKS, q, command, SPEED)
+        np.testing.assert_allclose(link_geometry_features(*args), oracle_link_geometry_features(*args), atol=1e-12,
+                                   rtol=0)
 
 
 def test_degenerate_scenes_give_finite_features() -> None:
@@ -189,10 +196,10 @@ def test_look_ahead_gate_is_closed_away_from_obstacles_and_open_near_them() -> N
             weight = task.residual_gate_weight()[0]
             look_ahead = task.look_ahead_clearance()[0]
             # Same state in both envs: pin the plain one's state to the gated one's and step both.
-            plain.unwrapped.task.q[:] = task.q
-            plain.unwrapped.task.centers[:] = task.centers
-            plain.unwrapped.task.velocities[:] = task.velocities
-            plain.unwrapped.task._refresh()
+            k = int(task.active[0].sum())
+            plain.unwrapped.task.load(slice(None), [Instance(task.q[0].copy(), task.goal[0].copy(),
+                                                             task.centers[0, :k].copy(), task.velocities[0, :k].copy(),
+                                                             task.radii[0, :k].copy())])
             _, _, term, trunc, info = gated.step(action)
             _, _, _, _, expected = plain.step(weight * action)
             np.testing.assert_allclose(gated.unwrapped.task.q, plain.unwrapped.task.q, atol=1e-12)
