@@ -14,6 +14,7 @@ the task's collision rule (``"report_points"`` / ``"segments"``) and in what is 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,9 +131,11 @@ def rollout_strict(
     frames: int = 200,
     tolerance: float = 0.1,
     base_keepout: FloatArray | float = 0.0,
+    on_frame: Callable[[BatchedTask], None] | None = None,
 ) -> EpisodeResults:
     """Run a batch of instances under the strict protocol: exact clearance, success on first arrival (after
-    which the episode's figures are frozen). ``base_keepout``: each obstacle's keep-out radius."""
+    which the episode's figures are frozen). ``base_keepout``: each obstacle's keep-out radius; ``on_frame``:
+    called with the task at every frame, before its update (e.g. to record the states)."""
     task = protocol_task(arm, controller, instances, tolerance, "segments", base_keepout)
     n_episodes, n = instances.q0.shape
     no_action = np.zeros((n_episodes, n))
@@ -148,6 +151,8 @@ def rollout_strict(
     n_changes = np.zeros(n_episodes)
     previous = np.zeros((n_episodes, n))
     for frame in range(1, frames + 1):
+        if on_frame is not None:
+            on_frame(task)
         qdot = np.where(done[:, None], 0.0, task.control.joint_velocity)
         if frame > 1:
             change_sq += np.where(done, 0.0, np.sum((qdot - previous) ** 2, axis=-1))

@@ -1,6 +1,6 @@
 """Steps per second of ``RedundantAvoid-v0`` against Gymnasium's ``Reacher-v5`` and ``CartPole-v1``, in one run.
 
-    python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--backend numba|numpy]
+    python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
 
 Everything is measured in this one process and, per repeat, interleaved (every case once, then every case again),
 so that load from other processes hits all cases alike: compare the *ratios* (against ``Reacher-v5``), which are
@@ -15,8 +15,10 @@ what the targets are stated in. Figures are medians over the repeats.
   ``sample_report_instances(np.random.default_rng(0), 5000)``) and the same with the default controller: seconds.
 
 Every case is run once before timing (numba's JIT compile or cache load, MuJoCo's model load).
-``--backend`` selects the hot path's backend (``REDUNDANT_AVOID_BACKEND``); ``--backend both`` runs the whole
-table for numpy and numba in the same run.
+
+``--cold-start``: also the seconds of the first ``gym.make`` + ``reset`` + ``step`` on a fresh install, i.e. with
+an empty numba cache (a fresh ``NUMBA_CACHE_DIR`` in a new process: every kernel the env uses compiled), for
+both action modes, and the same with the cache warm.
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -37,7 +41,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import redundant_avoid_env  # noqa: E402,F401  (registers RedundantAvoid-v0)
-from redundant_avoid_env import kernels  # noqa: E402
 from redundant_avoid_env.arm import PlanarArm  # noqa: E402
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController  # noqa: E402
 from redundant_avoid_env.evaluation import rollout_report  # noqa: E402
@@ -130,12 +133,32 @@ def measure(cases: dict[str, tuple[str, Callable[[], float]]], repeats: int) -> 
     return samples
 
 
-def table(cases: dict[str, tuple[str, Callable[[], float]]], samples: dict[str, list[float]], backend: str
+FIRST_STEP = """
+import time
+start = time.perf_counter()
+import gymnasium as gym
+import redundant_avoid_env
+env = gym.make("RedundantAvoid-v0", action_mode={mode!r})
+env.reset(seed=0)
+env.step(env.action_space.sample())
+print(time.perf_counter() - start)
+"""
+
+
+def cold_start(mode: str, cache_dir: str) -> float:
+    """Seconds of the first make + reset + step in a new process whose numba cache is ``cache_dir``."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    out = subprocess.run([sys.executable, "-c", FIRST_STEP.format(mode=mode)], env=env, capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def table(cases: dict[str, tuple[str, Callable[[], float]]], samples: dict[str, list[float]]
           ) -> tuple[str, list[dict[str, object]]]:
     ref_samples = samples[REFERENCE]
     ref = statistics.median(ref_samples)
     rows: list[dict[str, object]] = []
-    lines = [f"backend: {backend}", f"{'case':<44} {'median':>14} {'unit':<12} {'min..max':>25} {'vs Reacher':>10}"]
+    lines = [f"{'case':<44} {'median':>14} {'unit':<12} {'min..max':>25} {'vs Reacher':>10}"]
     for name, (unit, _) in cases.items():
         values = samples[name]
         median = statistics.median(values)
@@ -158,12 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vector-steps", type=int, default=200,
                         help="batched steps per repeat of the vector env (default 200: one episode length)")
     parser.add_argument("--no-eval", action="store_true", help="skip the Table-1 evaluation timings")
-    parser.add_argument("--backend", choices=("numba", "numpy", "both"), default=kernels.get_backend())
-    parser.add_argument("--parallel-threshold", type=int, default=None,
-                        help="batch size from which the kernels use numba's thread pool (default: off)")
+    parser.add_argument("--cold-start", action="store_true",
+                        help="also time the first gym.make + reset + step with an empty numba cache")
     args = parser.parse_args(argv)
-    if args.parallel_threshold is not None:
-        kernels.PARALLEL_THRESHOLD = args.parallel_threshold
 
     results: dict[str, object] = {
         "python": sys.version.split()[0],
@@ -176,19 +196,24 @@ def main(argv: list[str] | None = None) -> int:
         "repeats": args.repeats,
         "steps": args.steps,
         "vector_steps": args.vector_steps,
-        "parallel_threshold": kernels.PARALLEL_THRESHOLD if kernels.PARALLEL_THRESHOLD < 1 << 40 else None,
-        "backends": {},
     }
-    backends = ["numpy", "numba"] if args.backend == "both" else [args.backend]
-    for backend in backends:
-        with kernels.use_backend(backend):
-            start = time.perf_counter()
-            cases = build_cases(args.steps, args.vector_sizes, args.vector_steps, not args.no_eval)
-            samples = measure(cases, args.repeats)
-            text, rows = table(cases, samples, backend)
-            print(text)
-            print(f"({time.perf_counter() - start:.0f} s)\n", flush=True)
-            results["backends"][backend] = rows  # type: ignore[index]
+    if args.cold_start:
+        cold: dict[str, float] = {}
+        for mode in ("joint_velocity", "residual"):
+            with tempfile.TemporaryDirectory() as cache:
+                cold[f"fresh install, {mode}"] = cold_start(mode, cache)
+                if mode == "residual":
+                    cold["cache warm, residual"] = cold_start(mode, cache)
+        for name, seconds in cold.items():
+            print(f"first gym.make + reset + step ({name}): {seconds:.1f} s")
+        results["first_step_seconds"] = cold
+    start = time.perf_counter()
+    cases = build_cases(args.steps, args.vector_sizes, args.vector_steps, not args.no_eval)
+    samples = measure(cases, args.repeats)
+    text, rows = table(cases, samples)
+    print(text)
+    print(f"({time.perf_counter() - start:.0f} s)\n", flush=True)
+    results["cases"] = rows
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
         print(f"wrote {args.json}")

@@ -9,9 +9,10 @@ the centre) for the report's alpha values; dashed black curve: this project's de
 ``ControllerConfig()`` (smooth ``λ``). A red ``x`` marks every frame at which the arm is in collision (exact
 segment clearance < 0); the dotted line is the goal tolerance 0.1.
 
-The trace is stepped here exactly as :func:`redundant_avoid_env.evaluation.rollout_strict` steps an episode
-(command from the present joint positions, ``q += q̇``, then the obstacles move, bouncing like in the env), but it
-never stops at the goal: the report's animations ran all 100 frames.
+The trace is a run of the task core that :func:`redundant_avoid_env.evaluation.rollout_strict` runs
+(:func:`~redundant_avoid_env.evaluation.protocol_task`: command from the present joint positions, ``q += q̇``, then
+the obstacles move, bouncing like in the env), but it never stops at the goal: the report's animations ran all 100
+frames.
 """
 
 from __future__ import annotations
@@ -27,10 +28,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from redundant_avoid_env.arm import PlanarArm, clearances_batch, joint_positions_batch  # noqa: E402
+from redundant_avoid_env.arm import PlanarArm  # noqa: E402
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController  # noqa: E402
-from redundant_avoid_env.evaluation import WORKSPACE_HALF_WIDTH  # noqa: E402
-from redundant_avoid_env.obstacles import advance_obstacles  # noqa: E402
+from redundant_avoid_env.evaluation import protocol_task  # noqa: E402
+from redundant_avoid_env.obstacles import keepout_radii  # noqa: E402
 from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES, Instance  # noqa: E402
 
 BASE_KEEPOUT = 1.0  # the env's rule: keep-out radius min(radius + 1.0, start distance), moving obstacles only
@@ -69,29 +70,17 @@ class Trace:
 
 def trace(arm: PlanarArm, config: ControllerConfig, instance: Instance, frames: int = REPORT_FRAMES) -> Trace:
     """Step one (unbatched) instance for ``frames`` frames and record the trace, frame 0 included."""
-    controller = NullSpaceController(arm, config)
-    q = instance.q0[None].copy()
-    goal = instance.goal[None]
-    centers = instance.centers[None].copy()
-    velocities = instance.velocities[None].copy()
-    radii = instance.radii[None]
-    active = np.ones(radii.shape, dtype=bool)
-    keepout = np.minimum(radii + BASE_KEEPOUT, np.linalg.norm(centers, axis=-1))
-    positions = joint_positions_batch(q, arm.link_lengths)
+    batch = Instance(instance.q0[None], instance.goal[None], instance.centers[None], instance.velocities[None],
+                     instance.radii[None])
+    keepout = keepout_radii(batch.centers, batch.radii, BASE_KEEPOUT)
+    task = protocol_task(arm, NullSpaceController(arm, config), batch, GOAL_TOLERANCE, "segments", keepout)
     distance = np.empty(frames + 1)
     clearance = np.empty(frames + 1)
-
-    def record(frame: int) -> None:
-        distance[frame] = np.linalg.norm(positions[0, -1] - goal[0])
-        clearance[frame] = np.min(clearances_batch(positions, centers, radii)) if radii.shape[1] else np.inf
-
-    record(0)
+    distance[0], clearance[0] = task.goal_distance[0], task.min_clearance[0]
+    no_action = np.zeros((1, arm.n_joints))
     for frame in range(1, frames + 1):
-        qdot = controller.from_positions(positions, goal, centers, radii, velocities, active).joint_velocity
-        q = q + qdot
-        centers, velocities = advance_obstacles(centers, velocities, radii, WORKSPACE_HALF_WIDTH, keepout)
-        positions = joint_positions_batch(q, arm.link_lengths)
-        record(frame)
+        task.step(no_action)
+        distance[frame], clearance[frame] = task.goal_distance[0], task.min_clearance[0]
     return Trace(distance, clearance)
 
 

@@ -241,18 +241,6 @@ def test_named_scenario_start_does_not_depend_on_seed() -> None:
 # ----------------------------------------------------------------------------------------------------------
 
 
-class RecordingController:
-    """Delegates to a controller and records the joint positions each command was computed for."""
-
-    def __init__(self, inner: NullSpaceController) -> None:
-        self.inner = inner
-        self.positions: list[np.ndarray] = []
-
-    def from_positions(self, positions: np.ndarray, *args: Any) -> Any:
-        self.positions.append(positions[0].copy())
-        return self.inner.from_positions(positions, *args)
-
-
 def q_from_positions(positions: np.ndarray) -> np.ndarray:
     links = np.diff(positions, axis=0)
     absolute = np.arctan2(-links[:, 0], links[:, 1])
@@ -309,11 +297,12 @@ def test_zero_residual_reproduces_rollout_strict(kwargs: dict, seed: int, option
         infos.append(info)
     steps = len(infos)
 
-    recorder = RecordingController(NullSpaceController(settings.arm, settings.controller_config))
-    result = rollout_strict(settings.arm, recorder, instance, frames=MAX_STEPS, tolerance=settings.goal_tolerance,
-                            base_keepout=keepout)
-    # The controller is called once per frame, before each update: frame t sees the state after t steps.
-    reference_positions = np.array(recorder.positions)
+    recorded: list[np.ndarray] = []
+    result = rollout_strict(settings.arm, NullSpaceController(settings.arm, settings.controller_config), instance,
+                            frames=MAX_STEPS, tolerance=settings.goal_tolerance, base_keepout=keepout,
+                            on_frame=lambda t: recorded.append(t.positions[0].copy()))
+    # Recorded once per frame, before each update: frame t sees the state after t steps.
+    reference_positions = np.array(recorded)
     if terminated:
         assert result.steps_to_goal[0] == steps
         # after arrival rollout_strict freezes the arm; the frame after it holds the final state
