@@ -40,6 +40,9 @@ import numpy as np
 from numba import njit
 
 _jit = njit(cache=True, error_model="numpy")
+# Row functions are inlined into the batch loops that call them (numba IR inlining): a call with array
+# arguments costs reference counting and array structs per row, more than most rows' work.
+_row = njit(cache=True, error_model="numpy", inline="always")
 _EPS = 2.220446049250313e-16
 
 # ----------------------------------------------------------------------------------------------------------
@@ -108,13 +111,13 @@ J_Q, J_JOINT_VELOCITY, J_COMMAND, J_CONTROLLER_ACTION = range(4)
 # ----------------------------------------------------------------------------------------------------------
 
 
-@_jit
+@_row
 def wrap_angle(x):  # pragma: no cover - compiled
     """``np.mod(x + π, 2π) - π``: numba's float ``%`` is Python's floor modulo, as numpy's."""
     return (x + np.pi) % (2 * np.pi) - np.pi
 
 
-@_jit
+@_row
 def smooth_lambda(clearance, safety_distance, influence_distance):  # pragma: no cover - compiled
     """1 below ``d_m``, 0 beyond ``d_i``, a half cosine between: continuous with continuous slope."""
     x = (clearance - safety_distance) / (influence_distance - safety_distance)
@@ -125,7 +128,7 @@ def smooth_lambda(clearance, safety_distance, influence_distance):  # pragma: no
     return 0.5 * (1.0 + math.cos(np.pi * x))
 
 
-@_jit
+@_row
 def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
     """Base, joints and end-effector of one row ``q (n,)`` into ``pos (n + 1, 2)``: angles ``π/2 + cumsum(q)``."""
     n = q.shape[0]
@@ -149,7 +152,7 @@ def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
         pos[j + 1, 1] = y
 
 
-@_jit
+@_row
 def _pinv_svd(jac, m, n, out, w, qm):  # pragma: no cover - compiled
     """Moore–Penrose inverse of ``jac[:m, :n]`` into ``out[:n, :m]`` with numpy's cutoff ``1e-15 s_max``.
 
@@ -308,7 +311,7 @@ def damped_pseudo_inverse(jac, m, n, damping, out, lu, rhs, w, qm):  # pragma: n
 # ----------------------------------------------------------------------------------------------------------
 
 
-@_jit
+@_row
 def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
     """The work buffers of :func:`controller_row`, allocated once per batch call."""
     n_tasks = n * k_obs if every_link else k_obs
@@ -330,7 +333,7 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
     return ints, tasks, points, point_jac, rows, vectors, joint, ee, pinvs, square, lu, svd_w, svd_q, s_all
 
 
-@_jit
+@_row
 def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd_w, svd_q):  # pragma: no cover
     """The report's re-planned straight line: the step toward ``goal`` (at most ``ee_speed``), returned, and its
     least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the end-effector Jacobian, ``jep`` its pseudo-inverse)."""
@@ -352,7 +355,7 @@ def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd
     return step0, step1
 
 
-@_jit
+@_row
 def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
     """Exact clearance ``lclr (n, K)`` of every link segment to every circle (``+inf`` for inactive ones) and the
     fraction ``s_all (n, K)`` along the link of its closest point."""
@@ -378,7 +381,7 @@ def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no 
             lclr[link, k] = math.sqrt(gx * gx + gy * gy) - radii[k] if active[k] else np.inf
 
 
-@_jit
+@_row
 def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, cs, cclr, cpt, cnorm):  # pragma: no cover
     """The critical points ("tasks") of one row; returns their number.
 
@@ -463,7 +466,7 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
     return n_tasks
 
 
-@_jit
+@_row
 def priorities(cclr, n_tasks, p, wts, prio):  # pragma: no cover - compiled
     """Row weights ``wts`` (fading in [0, 1]) and priorities ``λ_k`` (``prio``) of eq. 8: the smooth cosine in
     clearance, or the report's constant ``α`` inside the influence distance. Returns ``(any_near, most_critical,
@@ -492,7 +495,7 @@ def priorities(cclr, n_tasks, p, wts, prio):  # pragma: no cover - compiled
     return any_near, most_critical, lam
 
 
-@_jit
+@_row
 def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pragma: no cover - compiled
     """Speed ``v`` the critical points must move away at: the report's constant step, or the velocity damper
     ``min(k (d_m − d), v_max)``; plus a moving obstacle's approach speed along the normal (it must be out-run)."""
@@ -508,7 +511,7 @@ def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pr
         speed[k] = v if math.isfinite(cclr[k]) else 0.0
 
 
-@_jit
+@_row
 def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
     """Position Jacobian ``pj (tasks, 2, n)`` of each critical point: joint ``j <= link`` moves it at
     ``perp(p − p_j)``."""
@@ -528,7 +531,7 @@ def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
                 pj[k, 1, j] = 0.0
 
 
-@_jit
+@_row
 def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, ws, out):  # pragma: no cover
     """The joint velocity ``out (n,)`` of the two prioritized tasks.
 
@@ -645,7 +648,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
         out[j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
 
 
-@_jit
+@_row
 def limit_joint_speed(jv, max_joint_speed):  # pragma: no cover - compiled
     """Scale ``jv (n,)`` so that ``max |q̇_i| <= max_joint_speed``, keeping its direction (``inf``: no limit)."""
     if not math.isfinite(max_joint_speed):
@@ -661,7 +664,7 @@ def limit_joint_speed(jv, max_joint_speed):  # pragma: no cover - compiled
         jv[j] = jv[j] * factor
 
 
-@_jit
+@_row
 def controller_row(pos, goal, centers, radii, vel, has_vel, active, p, ws, jv, crit_pt, crit_dir, lclr):  # pragma: no cover
     """``NullSpaceController`` for one row: joint velocity ``jv (n,)`` (after the joint-speed limit), the most
     critical point ``crit_pt`` and its avoiding direction ``crit_dir``, link clearances ``lclr (n, K)``.
@@ -737,7 +740,7 @@ def critical_points_batch(pos, centers, radii, active, mode, link, s, point, cle
 # ----------------------------------------------------------------------------------------------------------
 
 
-@_jit
+@_row
 def advance_obstacle(cx, cy, vx, vy, radius, half_width, keepout):  # pragma: no cover - compiled
     """One step of an obstacle at constant velocity: mirror bounce off the walls of ``[-w, w]²`` (its disc stays
     inside), then off the base keep-out disc of radius ``keepout`` (0: none). Static obstacles never move.
@@ -793,7 +796,7 @@ def advance_obstacles_batch(centers, velocities, radii, half_width, keepout, new
             new_velocities[i, k, 1] = vy
 
 
-@_jit
+@_row
 def report_points_clearance(pos, centers, radii, active, collision_distance):  # pragma: no cover - compiled
     """The report's collision rule for one row: returns ``(collision, clearance)``; a collision is any joint (base
     included) or link midpoint ``(p_i + p_{i+1}) / 2`` within ``collision_distance`` of an active centre; the
@@ -832,7 +835,7 @@ def report_points_clearance(pos, centers, radii, active, collision_distance):  #
     return hit, low
 
 
-@_jit
+@_row
 def look_ahead_clearance(q, jv, centers, velocities, radii, active, lengths, max_joint_speed, pos):  # pragma: no cover
     """Smallest link clearance of one row after one step of the controller's own (normalized, clipped) command
     ``jv``, every obstacle moved on by its velocity (bounces ignored); ``+inf`` without active obstacles."""
@@ -850,7 +853,7 @@ def look_ahead_clearance(q, jv, centers, velocities, radii, active, lengths, max
     return low
 
 
-@_jit
+@_row
 def _segment_gap(pos, link, cx, cy):  # pragma: no cover - compiled
     sx = pos[link, 0]
     sy = pos[link, 1]
@@ -864,7 +867,7 @@ def _segment_gap(pos, link, cx, cy):  # pragma: no cover - compiled
     return math.sqrt(gx * gx + gy * gy)
 
 
-@_jit
+@_row
 def reward_terms(w, d_prev, distance, reached, hit, action_sq_mean, elapsed, change_sq_mean, link_low,
                  proximity_margin, out):  # pragma: no cover - compiled
     """The reward terms of one step into ``out`` (ordered as :data:`REWARD_TERMS`); returns their sum.
@@ -896,7 +899,7 @@ def reward_terms(w, d_prev, distance, reached, hit, action_sq_mean, elapsed, cha
     return total
 
 
-@_jit
+@_row
 def link_features_row(q, pos, centers, velocities, radii, active, lengths, command, max_joint_speed, clip_value,
                       s_all, lclr, next_pos, out):  # pragma: no cover - compiled
     """For each link ``i`` and its nearest active obstacle, ``out (n, n + 2)``: ``∂d_i/∂c_j`` (``max_joint_speed ·
@@ -948,7 +951,7 @@ def link_features_row(q, pos, centers, velocities, radii, active, lengths, comma
         out[link, n + 1] = min(ahead - radii[k] if active[k] else np.inf, clip_value)
 
 
-@_jit
+@_row
 def observe_row(q, pos, goal, centers, velocities, radii, active, lclr, jv, t, lengths, features, s_all, lclr2,
                 next_pos, low, high, row, out):  # pragma: no cover - compiled
     """The observation of one row into ``out (D,)`` float32, clipped into ``[low, high]`` in float64 (layout: the
