@@ -330,7 +330,10 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
     svd_w = np.empty((m, n + 1))
     svd_q = np.empty((m, m))
     s_all = np.empty((n, k_obs))
-    return ints, tasks, points, point_jac, rows, vectors, joint, ee, pinvs, square, lu, svd_w, svd_q, s_all
+    # Split once per batch call, not per row: every view taken costs reference counting.
+    return (ints[0], ints[1], tasks[0], tasks[1], tasks[2], tasks[3], tasks[4], points[0], points[1], points[2],
+            point_jac, rows[0], rows[1], rows[2], vectors[0], vectors[1], joint[0], joint[1], ee[0], ee[1], ee[2],
+            pinvs[0], pinvs[1], pinvs[2], square, lu, svd_w, svd_q, s_all)
 
 
 @_row
@@ -349,7 +352,28 @@ def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd
     scale = min(1.0, ee_speed / max(distance, 1e-12))
     step0 = ox * scale
     step1 = oy * scale
-    damped_pseudo_inverse(je, 2, n, damping, jep, lu, rhs, svd_w, svd_q)
+    if damping != 0.0:
+        # damped_pseudo_inverse's two-row closed form, written out: this runs for every row, and a call with
+        # array arguments costs more than the formula.
+        mu2 = damping * damping
+        g00 = 0.0
+        g01 = 0.0
+        g11 = 0.0
+        for j in range(n):
+            g00 += je[0, j] * je[0, j]
+            g01 += je[0, j] * je[1, j]
+            g11 += je[1, j] * je[1, j]
+        ga = g00 + mu2
+        gd = g11 + mu2
+        det = ga * gd - g01 * g01
+        i00 = gd / det
+        i01 = -g01 / det
+        i11 = ga / det
+        for j in range(n):
+            jep[j, 0] = je[0, j] * i00 + je[1, j] * i01
+            jep[j, 1] = je[0, j] * i01 + je[1, j] * i11
+    else:
+        damped_pseudo_inverse(je, 2, n, damping, jep, lu, rhs, svd_w, svd_q)
     for j in range(n):
         eev[j] = jep[j, 0] * step0 + jep[j, 1] * step1
     return step0, step1
@@ -541,17 +565,8 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
     (``full``), each weighted by its ``wts`` so that far obstacles fade out. Unilateral targets close ``λ`` of the
     shortfall of the end-effector motion alone, ``t = u + λ (v − u)₊``: continuous at the zone edge."""
     n = je.shape[1]
-    _, _, points, _, rows, vectors, joint, ee, pinvs, proj, lu, svd_w, svd_q, _ = ws
-    pv = points[2]
-    tj = rows[0]
-    wj = rows[1]
-    rhs = rows[2]
-    target = vectors[0]
-    rw = vectors[1]
-    av = joint[0]
-    rmat = ee[1]
-    wp = pinvs[1]
-    rp = pinvs[2]
+    (_, _, _, _, _, _, _, _, _, pv, _, tj, wj, rhs, target, rw, av, _, _, rmat, _, _, wp, rp, proj, lu, svd_w, svd_q,
+     _) = ws
     damping = p[C_DAMPING]
     full = p[C_AVOID_TASK] != 0.0
     m = 2 * n_tasks if full else n_tasks
@@ -671,21 +686,11 @@ def controller_row(pos, goal, centers, radii, vel, has_vel, active, p, ws, jv, c
 
     Returns ``(λ, critical obstacle, critical link)`` (0, -1, -1 and the end-effector when nothing is near)."""
     n = pos.shape[0] - 1
-    ints, tasks, points, pj, _, _, joint, ee, pinvs, _, lu, svd_w, svd_q, s_all = ws
-    clink = ints[0]
-    tk = ints[1]
-    cs = tasks[0]
-    cclr = tasks[1]
-    wts = tasks[2]
-    prio = tasks[3]
-    speed = tasks[4]
-    cpt = points[0]
-    cnorm = points[1]
-    eev = joint[1]
-    je = ee[0]
-    jep = pinvs[0]
+    (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, _, pj, _, _, _, _, _, _, eev, je, _, ee_scratch, jep, _, _, _,
+     lu, svd_w, svd_q, s_all) = ws
     damping = p[C_DAMPING]
-    step0, step1 = end_effector_motion(pos, goal, p[C_EE_SPEED], damping, je, jep, eev, lu, ee[2], svd_w, svd_q)
+    step0, step1 = end_effector_motion(pos, goal, p[C_EE_SPEED], damping, je, jep, eev, lu, ee_scratch, svd_w,
+                                       svd_q)
     segment_clearances(pos, centers, radii, active, s_all, lclr)
     n_tasks = critical_points(pos, centers, radii, active, p[C_CHECKED], s_all, lclr, clink, tk, cs, cclr, cpt, cnorm)
     any_near, most_critical, lam = priorities(cclr, n_tasks, p, wts, prio)
