@@ -32,4 +32,8 @@ if "RedundantAvoid-v0" not in registry:
         entry_point="redundant_avoid_env.env:RedundantAvoidEnv",
         vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        # Gymnasium's PassiveEnvChecker marks its first reset as checked before calling it: if that reset is
+        # rejected (a ValueError), every later step raises a TypeError inside the checker. The tests run the full
+        # gymnasium.utils.env_checker.check_env instead.
+        disable_env_checker=True,
     )

@@ -41,7 +41,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import kernels
+from . import kernels, validation
 from .arm import (
     FloatArray,
     PlanarArm,
@@ -110,6 +110,10 @@ class ControllerConfig:
     ee_in_null_space: Literal["optimal", "projected"] = "projected"
 
     def __post_init__(self) -> None:
+        # Real numbers and bools only ("0.5", True, 1j refused), and damping 0 or in [1e-3, 1e3] (no NaN solve).
+        validation.check_controller_numbers(
+            self, ("alpha", "avoid_speed", "avoid_gain", "max_avoid_speed", "safety_distance", "influence_distance",
+                   "ee_speed", "damping", "max_joint_speed"), ("obstacle_feedforward", "unilateral"))
         choices = {
             "priority": _PRIORITIES,
             "avoid_task": _AVOID_TASKS,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
@@ -10,6 +11,7 @@ import numpy as np
 from gymnasium import spaces, utils
 from numpy.typing import NDArray
 
+from . import validation
 from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .scenarios import (
@@ -21,6 +23,7 @@ from .scenarios import (
     sample_report_instance,
     sample_strict_instance,
 )
+from .rendering import TRAIL_POINTS
 from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight, observation_size
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
@@ -28,15 +31,7 @@ RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
 
 
 def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    above = number >= low if low_inclusive else number > low
-    if not (np.isfinite(number) and above and number <= high):
-        bracket = "[" if low_inclusive else "("
-        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
-    return number
+    return validation.number_in_range(name, value, low, high, low_inclusive)  # strings, bools, complex refused
 
 
 def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
@@ -91,7 +86,7 @@ class EnvSettings:
         if scenario != "random" and n_obstacles < 1:
             raise ValueError(f"n_obstacles must be >= 1 for the named scenario {scenario!r}, got {n_obstacles}")
         try:
-            speed_lo, speed_hi = (float(v) for v in obstacle_speed_range)
+            speed_lo, speed_hi = (validation.real_number("obstacle_speed_range", v) for v in obstacle_speed_range)
         except (TypeError, ValueError):
             raise ValueError(
                 f"obstacle_speed_range must be two numbers (lo, hi), got {obstacle_speed_range!r}"
@@ -112,6 +107,9 @@ class EnvSettings:
         self.base_keepout = _float_arg("base_keepout", base_keepout, 0.0, 10.0, low_inclusive=True)
         self.workspace_half_width = _float_arg("workspace_half_width", workspace_half_width, 1.0, 1000.0)
         self.arm = PlanarArm(link_lengths)
+        validation.check_env_geometry(self.arm.link_lengths, self.arm.n_joints, self.arm.reach, self.arm.inner_reach,
+                                      scenario, NAMED_SCENARIOS, self.obstacle_radius, speed_hi,
+                                      self.workspace_half_width)
         self.controller_config = make_controller_config(controller, self.max_joint_speed)
         self.reward_weights = reward_weights
         self.sampling = StrictSampling(
@@ -147,18 +145,10 @@ class EnvSettings:
 
         Options are checked in full before ``rng`` is touched, so a rejected reset leaves the episode stream as
         if it had not been called."""
-        options = dict(options or {})
-        unknown = set(options) - set(RESET_OPTION_KEYS)
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
-        scenario = options.get("scenario", self.scenario)
-        if scenario not in ENV_SCENARIO_NAMES:
-            raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
-        if scenario != "random" and self.n_obstacles < 1:
-            raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-        sampled_obstacles = self.n_obstacles if scenario == "random" else 1
-        pins = self._parse_pins(options, sampled_obstacles)
-        if scenario == "random":
+        scenario, pins = self.check_options(options)
+        if scenario == "random" and {"q0", "goal", "centers"} <= set(pins):
+            instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
+        elif scenario == "random":
             instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
         elif scenario == "random_report":
             instance, rejected = sample_report_instance(rng, self.arm.n_joints), 0
@@ -170,15 +160,36 @@ class EnvSettings:
         }
         return Instance(**fields, name=str(scenario)), rejected
 
+    def check_options(self, options: dict[str, Any] | None) -> tuple[str, dict[str, np.ndarray]]:
+        """The episode's scenario and pinned values of ``reset`` ``options``, or a ``ValueError`` (no side effect)."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {options!r}")
+        options = dict(options or {})
+        unknown = set(options) - set(RESET_OPTION_KEYS)
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
+        scenario = options.get("scenario", self.scenario)
+        if scenario not in ENV_SCENARIO_NAMES:
+            raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
+        if scenario != "random" and self.n_obstacles < 1:
+            raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+        problem = validation.scenario_problem(scenario, self.arm.n_joints, self.arm.reach, self.arm.inner_reach,
+                                              tuple(NAMED_SCENARIOS))
+        if problem is not None:
+            raise ValueError(f"options['scenario']={scenario!r}: {problem}")
+        sampled_obstacles = self.n_obstacles if scenario == "random" else 1
+        pins = self._parse_pins(options, sampled_obstacles)
+        # A moving obstacle outside its bounce box would jump at its first reflection.
+        validation.check_reset_motion(str(scenario), pins, NAMED_SCENARIOS, self.workspace_half_width,
+                                      self.obstacle_radius)
+        return str(scenario), pins
+
     def _parse_pins(self, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
         """The pinned parts of an instance, validated; obstacles not pinned keep ``sampled_obstacles``."""
         pins: dict[str, np.ndarray] = {}
         for key in ("q0", "goal", "centers", "velocities", "radii"):
             if key in options:
-                try:
-                    pins[key] = np.array(options[key], dtype=np.float64)
-                except (TypeError, ValueError):
-                    raise ValueError(f"options[{key!r}] must be an array of numbers, got {options[key]!r}") from None
+                pins[key] = validation.real_array(f"options[{key!r}]", options[key])  # no strings, bools, complex
         if "q0" in pins:
             pins["q0"] = self.arm.validate_q(pins["q0"], "options['q0']")
         if "goal" in pins:
@@ -382,18 +393,26 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         assert low.shape == (observation_size(n, self.settings.n_obstacles, action_mode, self.settings.link_features),)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: Any = None
-        self._trail: list[NDArray[np.float64]] = []
+        self._trail: deque[NDArray[np.float64]] = deque(maxlen=TRAIL_POINTS)  # bounded: render time stays flat
         self._has_reset = False
 
     # ------------------------------------------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        try:  # everything checked before anything changes (seed, RNG, episode)
+            validation.check_seed(seed)
+            self.settings.check_options(options)
+        except ValueError:
+            # Rejected: RNG and episode are as they were, but the wrappers gym.make adds have already acted on this
+            # call (TimeLimit restarted its count): stepping on would break the time limit, so a reset is needed.
+            self._has_reset = False
+            raise
         super().reset(seed=seed)
         instance, rejected = self.settings.draw_instance(self.np_random, options)
         self.task.load(slice(None), [instance])
         self._has_reset = True
-        self._trail = [self.task.positions[0, -1].copy()]
+        self._trail = deque([self.task.positions[0, -1].copy()], maxlen=TRAIL_POINTS)
         if self.render_mode == "human":
             self.render()
         info = {
@@ -406,7 +425,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._has_reset:
-            raise gym.error.ResetNeeded("Call reset() before step().")
+            raise gym.error.ResetNeeded("Call reset() before step() (also needed after a rejected reset).")
         action_array = validate_action(action, self.action_space.shape)
         reward, terminated, step_info = self.task.step(action_array[None])
         if self.render_mode is not None:
@@ -439,6 +458,14 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             self._renderer.close()
             self._renderer = None
 
+    # Copies (deepcopy, pickle) continue the episode: the whole state travels, RNG included, not just the
+    # constructor arguments EzPickle would keep; a window or renderer does not (a copy opens its own).
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_renderer": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
 
 def reward_weights(progress_weight: float, success_reward: float, collision_penalty: float, action_penalty: float,
                    smoothness_penalty: float, proximity_penalty: float) -> RewardWeights:
@@ -455,15 +482,7 @@ def reward_weights(progress_weight: float, success_reward: float, collision_pena
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
     """The action as float64 of ``shape``, or a ``ValueError`` (nothing in the episode has changed yet)."""
-    try:
-        array = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be an array of shape {shape} of numbers, got {action!r}") from None
-    if array.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"action must be finite (no NaN or inf), got {array.tolist()}")
-    return array
+    return validation.check_action(action, shape)  # real numbers only; names the bad rows of a batch
 
 
 def scene_frame(task: BatchedTask, row: int, trail: NDArray[np.float64]) -> Any:

@@ -64,6 +64,9 @@ _GOAL = (214, 39, 40)
 _GOAL_ZONE_FILL = (214, 39, 40, 40)
 _TRAIL = (120, 60, 190)
 _TRAIL_CHUNKS = 8
+#: The envs keep (and the renderer draws) at most this many recent end-effector positions: one episode's worth,
+#: so the cost of a frame stays flat however long an env runs without a reset.
+TRAIL_POINTS = 200
 _BASE = (60, 64, 72)
 _JOINT_FILL = (250, 250, 250)
 _JOINT_EDGE = (40, 44, 52)
@@ -525,7 +528,7 @@ class ArmRenderer:
         self._disc(surf, c, max(3.0, min(6.0, 0.12 * self._scale)), _GOAL)
 
     def _draw_trail(self, surf: pygame.Surface, frame: SceneFrame) -> None:
-        trail = np.asarray(frame.trail, dtype=float).reshape(-1, 2)
+        trail = np.asarray(frame.trail, dtype=float).reshape(-1, 2)[-TRAIL_POINTS:]
         trail = trail[np.all(np.isfinite(trail), axis=1)]
         if trail.shape[0] < 2:
             return

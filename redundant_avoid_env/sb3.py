@@ -22,6 +22,7 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
         "redundant_avoid_env.sb3 needs stable-baselines3: pip install 'redundant-avoid[train]'"
     ) from error
 
+from . import validation
 from .vector_env import RedundantAvoidVectorEnv
 
 #: Per-step info keys copied into SB3's per-env info dicts by default (episode-level ones are cumulative).
@@ -90,10 +91,12 @@ class RedundantAvoidSB3VecEnv(VecEnv):
             self._options = dict(options)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
+        # Checked here, so that a bad action (None too) is a ValueError and no action is left pending.
+        self._actions = validation.check_action(actions, self.venv.action_space.shape, "actions")
 
     def step_wait(self) -> VecEnvStepReturn:
-        assert self._actions is not None, "step_async must be called before step_wait"
+        if self._actions is None:
+            raise ValueError("step_async(actions) must be called before step_wait()")
         observation, reward, terminated, truncated, infos = self.venv.step(self._actions)
         self._actions = None
         done = terminated | truncated

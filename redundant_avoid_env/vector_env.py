@@ -13,6 +13,7 @@ every sub-env (also the finished ones), plus ``infeasible_draws`` of the episode
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
@@ -23,8 +24,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
+from . import validation
 from .controller import ControllerConfig
 from .env import DEFAULT_SPEED_RANGE, EnvSettings, reward_weights, scene_frame, validate_action
+from .rendering import TRAIL_POINTS
 
 #: Same as the registration's ``max_episode_steps``.
 MAX_EPISODE_STEPS = 200
@@ -106,7 +109,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self._generators: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._has_reset = False
-        self._trails: dict[int, list[NDArray[np.float64]]] = {i: [] for i in indices}
+        self._trails: dict[int, deque[NDArray[np.float64]]] = {i: deque(maxlen=TRAIL_POINTS) for i in indices}
         self._renderers: dict[int, Any] = {}
         self.closed = False
 
@@ -123,25 +126,18 @@ class RedundantAvoidVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
-            for i, s in enumerate(seeds):
-                if s is not None:
-                    self._generators[i] = seeding.np_random(int(s))[0]
-        options = dict(options or {})
-        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)), dtype=bool)
-        if mask.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
-        if not self._has_reset and not np.all(mask):
-            raise ValueError("the first reset must reset every sub-env: drop options['reset_mask']")
-        per_env = options.pop("env_options", None)
-        if per_env is not None:
-            if options:
-                raise ValueError("give either options['env_options'] (one dict per sub-env) or shared options")
-            if len(per_env) != self.num_envs:
-                raise ValueError(f"options['env_options'] must have {self.num_envs} entries, got {len(per_env)}")
+        # Every row's seed and options are checked before any generator is replaced or drawn from, whatever the
+        # reset_mask: a rejected reset leaves every sub-env (RNG and episode) as it was.
+        seeds = validation.check_seeds(seed, self.num_envs)
+        mask, per_env, options = validation.check_vector_options(options, self.num_envs, self._has_reset)
+        for i in range(self.num_envs):
+            label = f"options['env_options'][{i}]" if per_env is not None else "options"
+            validation.labelled(label, self.settings.check_options, per_env[i] if per_env is not None else options)
+            if per_env is None:
+                break  # shared options: one check holds for every row
+        for i, s in enumerate(seeds or ()):
+            if s is not None:
+                self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
         draws = [
             self.settings.draw_instance(self._generators[i], per_env[i] if per_env is not None else options)
@@ -151,7 +147,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self._has_reset = True
         for i in self._trails:
             if mask[i]:
-                self._trails[i] = [self.task.positions[i, -1].copy()]
+                self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
         rejected = np.zeros(self.num_envs, dtype=np.int64)
         rejected[rows] = [r for _, r in draws]
         info = {"infeasible_draws": rejected, "_infeasible_draws": mask.copy()}
@@ -189,7 +185,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
             infos["_infeasible_draws"] = done.copy()
             for i in self._trails:
                 if done[i]:
-                    self._trails[i] = [self.task.positions[i, -1].copy()]
+                    self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
         return observation, reward, terminated, truncated, infos
 
     # ------------------------------------------------------------------------------------------------------
