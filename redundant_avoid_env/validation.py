@@ -77,6 +77,8 @@ def real_array(name: str, value: Any) -> NDArray[np.float64]:
     """``value`` as a float64 array if all its entries are real numbers, else a ``ValueError`` naming ``name``.
 
     ``np.asarray(value, dtype=float)`` would accept ``"0.5"``, ``True`` and (with a warning) ``1+2j``."""
+    if isinstance(value, (list, tuple)) and not _all_real_leaves(value):  # numpy would turn [True, 0.0] into floats
+        raise ValueError(f"{name} must be an array of real numbers, got {_short(value)}")
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
@@ -90,6 +92,14 @@ def real_array(name: str, value: Any) -> NDArray[np.float64]:
         raise ValueError(f"{name} must be an array of real numbers (not {raw.dtype.kind!r}-kind "
                          f"{raw.dtype}), got {_short(value)}")
     return raw.astype(np.float64, copy=True)
+
+
+def _all_real_leaves(value: Any) -> bool:
+    if isinstance(value, (list, tuple)):
+        return all(_all_real_leaves(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "iufO"  # object arrays are checked element-wise afterwards
+    return _is_real_scalar(value)
 
 
 def _short(value: Any, limit: int = 120) -> str:

@@ -204,6 +204,13 @@ class RedundantAvoidVectorEnv(VectorEnv):
             frames.append(self._renderers[i].render(scene_frame(self.task, i, np.array(self._trails[i]))))
         return tuple(frames)
 
+    # Copies (deepcopy, pickle) continue every episode; renderers (pygame surfaces) are not copied, a copy makes its own.
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_renderers": {}}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
     def close_extras(self, **kwargs: Any) -> None:
         for renderer in self._renderers.values():
             renderer.close()

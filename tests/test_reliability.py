@@ -211,7 +211,8 @@ def test_d8_accepted_moving_obstacles_move_continuously() -> None:
 
 
 # -- D10: non-real-number inputs -----------------------------------------------------------------------------
-@pytest.mark.parametrize("q0", [["0"] * 6, [True] * 6, [1j] * 6, [None] * 6])
+@pytest.mark.parametrize("q0", [["0"] * 6, [True] * 6, [1j] * 6, [None] * 6, [True] + [0.0] * 5,
+                                [np.float64(0.0)] * 5 + [np.bool_(False)]])
 def test_d10_non_real_q0_is_refused(q0: list[Any]) -> None:
     env = gym.make(ENV_ID)
     with pytest.raises(ValueError, match=re.escape("options['q0']")):
@@ -302,3 +303,19 @@ def test_min_clearance_is_inf_without_obstacles_and_json_safe_writes_strict_json
     assert json.loads(text, parse_constant=refuse) == {"min_clearance": None, "nan": None, "array": [1.0, None],
                                                        "tuple": [3, True], "7": "key"}
     assert json_safe([np.float64(2.5)]) == [2.5] and type(json_safe(np.float32(1.5))) is float
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_d4_copies_after_rendering_continue_too(how: str) -> None:
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    venv = RedundantAvoidVectorEnv(num_envs=2, render_mode="rgb_array")
+    env.reset(seed=0)
+    venv.reset(seed=0)
+    env.render()
+    venv.render()
+    for original in (env, venv):
+        clone = copy.deepcopy(original) if how == "deepcopy" else pickle.loads(pickle.dumps(original))
+        action = np.zeros(original.action_space.shape, np.float32)
+        np.testing.assert_array_equal(original.step(action)[0], clone.step(action)[0])
+        np.testing.assert_array_equal(original.render(), clone.render())
+        clone.close()
