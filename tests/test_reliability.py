@@ -319,3 +319,19 @@ def test_d4_copies_after_rendering_continue_too(how: str) -> None:
         np.testing.assert_array_equal(original.step(action)[0], clone.step(action)[0])
         np.testing.assert_array_equal(original.render(), clone.render())
         clone.close()
+
+
+def test_fuzz_script_runs_its_checks_and_prints_counts(capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "fuzz.py"
+    spec = importlib.util.spec_from_file_location("fuzz_script", path)
+    assert spec is not None and spec.loader is not None
+    fuzz = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fuzz)
+    assert fuzz.main(["--steps", "3000", "--seed", "3", "--num-envs", "4", "--steps-per-config", "800"]) == 0
+    out = capsys.readouterr().out
+    counts = {line.split()[0]: int(line.split()[1]) for line in out.splitlines()[1:] if len(line.split()) == 2}
+    assert counts["failures"] == 0 and counts["vector_steps"] + counts["single_steps"] >= 3000
+    assert counts["resets_rejected"] > 0 and counts["invalid_actions_rejected"] > 0

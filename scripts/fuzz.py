@@ -1,0 +1,265 @@
+"""Long fuzzing runs of the env (the suite's hypothesis state machines run a few hundred short examples).
+
+Cycles over every constructor option that changes the code path (scenario, action mode, obstacle count, residual
+gate, link features, termination, controller variants incl. the ends of the damping range) and, for each, drives a
+vector env and a ``gym.make`` single env with random actions (in range, at the bounds, far outside, zero), resets
+with random valid and invalid options, invalid actions, invalid seeds, copies and pickles. Checks: observations
+finite and inside the observation space, rewards and infos finite (``min_clearance`` may be ``+inf`` with no
+obstacle), obstacles moving continuously, truncation exactly at 200, every invalid call a ``ValueError`` that
+changes nothing, copies continuing identically. Prints its counts; exits 1 on any failed check.
+
+    python scripts/fuzz.py --steps 1000000 --seed 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import itertools
+import pickle
+import sys
+import time
+import traceback
+import warnings
+from collections import Counter
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
+from redundant_avoid_env import RedundantAvoidVectorEnv
+from redundant_avoid_env.scenarios import ENV_SCENARIO_NAMES
+
+MAX_STEPS = 200
+CONTROLLERS = (None, {"checked_points": "every_link"}, {"avoid_task": "full"}, {"damping": 0.0},
+               {"damping": 1e-3}, {"damping": 1e3}, {"priority": "ee_first"}, {"ee_in_null_space": "optimal"},
+               {"lambda_mode": "constant", "avoid_speed_mode": "constant", "unilateral": False})
+
+
+def configurations() -> list[dict[str, Any]]:
+    out = []
+    for scenario, mode, k, gate, features, terminate in itertools.product(
+        ENV_SCENARIO_NAMES, ("joint_velocity", "residual"), (0, 1, 3, 8), ("none", "lambda", "look_ahead"),
+        (False, True), (False, True),
+    ):
+        if k == 0 and scenario != "random":
+            continue
+        out.append({"scenario": scenario, "action_mode": mode, "n_obstacles": k, "residual_gate": gate,
+                    "link_features": features, "terminate_on_collision": terminate})
+    return out
+
+
+def random_actions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    kind = rng.choice(4, p=[0.6, 0.15, 0.15, 0.1])
+    if kind == 0:
+        return rng.uniform(-1, 1, shape).astype(np.float32)
+    if kind == 1:
+        return rng.choice([-1.0, 1.0], size=shape)
+    if kind == 2:
+        return np.zeros(shape, np.float32)
+    return rng.uniform(-1e6, 1e6, shape)
+
+
+def invalid_action(rng: np.random.Generator, shape: tuple[int, ...]) -> Any:
+    bad = np.zeros(shape)
+    choice = rng.integers(7)
+    if choice == 0:
+        bad.flat[rng.integers(bad.size)] = np.nan
+    elif choice == 1:
+        bad.flat[rng.integers(bad.size)] = -np.inf
+    elif choice == 2:
+        return np.zeros(shape[:-1] + (shape[-1] - 1,))
+    elif choice == 3:
+        return None
+    elif choice == 4:
+        return np.full(shape, "0.1")
+    elif choice == 5:
+        return np.ones(shape, bool)
+    else:
+        return bad + 1j
+    return bad
+
+
+def valid_options(rng: np.random.Generator, k: int) -> dict[str, Any]:
+    options: dict[str, Any] = {}
+    if rng.random() < 0.3:
+        options["scenario"] = str(rng.choice(ENV_SCENARIO_NAMES if k else ("random",)))
+    if rng.random() < 0.3:
+        options["q0"] = rng.uniform(-10, 10, 6)
+    if rng.random() < 0.3:
+        options["goal"] = rng.uniform(-12, 12, 2)
+    if rng.random() < 0.3:
+        m = int(rng.integers(0, k + 1))
+        options["centers"] = rng.uniform(-10, 10, (m, 2))
+        if rng.random() < 0.5:
+            options["velocities"] = rng.uniform(-1, 1, (m, 2))
+        if rng.random() < 0.5:
+            options["radii"] = rng.uniform(0.05, 1.0, m)
+    return options
+
+
+def invalid_options(rng: np.random.Generator, k: int) -> Any:
+    return [
+        {"bogus": 1}, {"scenario": "nowhere"}, {"q0": [np.nan] * 6}, {"q0": [True] + [0.0] * 5}, {"q0": ["0"] * 6},
+        {"q0": [0.0] * 5}, {"goal": [100.0, 0.0]}, {"goal": [1j, 0]}, {"centers": [[0.0, 5.0]] * (k + 1)},
+        {"centers": [[100.0, 0.0]], "velocities": [[0.5, 0.0]]} if k else {"radii": [1.0]},
+        {"centers": [[0.0, 5.0]], "radii": [50.0]} if k else {"velocities": [[0.1, 0.0]]}, ["q0"],
+    ][int(rng.integers(12))]
+
+
+def state(task: Any) -> list[np.ndarray]:
+    return [np.copy(getattr(task, n)) for n in ("q", "centers", "velocities", "radii", "elapsed", "path_length")]
+
+
+def same(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def check_step(space: gym.Space, obs: np.ndarray, reward: Any, info: dict[str, Any], counts: Counter) -> None:
+    assert np.all(np.isfinite(obs)), "non-finite observation"
+    assert obs in space, "observation outside the observation space"
+    assert np.all(np.isfinite(reward)), "non-finite reward"
+    for key, value in info.items():
+        if key.startswith("_") or key in ("final_info", "final_obs"):
+            continue
+        array = np.asarray(value, dtype=np.float64)
+        if "min_clearance" in key:
+            assert not np.any(np.isnan(array)), key
+            counts["inf_min_clearance"] += int(np.sum(np.isinf(array)))
+        else:
+            assert np.all(np.isfinite(array)), f"non-finite info[{key!r}]"
+
+
+def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, budget: int, counts: Counter) -> None:
+    venv = RedundantAvoidVectorEnv(num_envs=n_envs, **kwargs)
+    venv.reset(seed=int(rng.integers(2**31)))
+    counts["resets_accepted"] += 1
+    k, shape = kwargs["n_obstacles"], (n_envs, 6)
+    steps = 0
+    while steps < budget:
+        event = rng.random()
+        if event < 0.02:
+            before, gens = state(venv.task), [str(g.bit_generator.state) for g in venv.sub_env_generators]
+            rows = [None] * n_envs
+            rows[int(rng.integers(n_envs))] = invalid_options(rng, k)
+            options = {"env_options": rows}
+            if rng.random() < 0.5:
+                options["reset_mask"] = np.zeros(n_envs, bool)
+            try:
+                venv.reset(options=options)
+                raise AssertionError(f"invalid reset options accepted: {options}")
+            except ValueError:
+                counts["resets_rejected"] += 1
+            assert same(before, state(venv.task)), "a rejected reset changed an episode"
+            assert gens == [str(g.bit_generator.state) for g in venv.sub_env_generators], "rejected reset drew"
+        elif event < 0.04:
+            mask = rng.random(n_envs) < 0.5
+            obs, _ = venv.reset(options={"env_options": [valid_options(rng, k) for _ in range(n_envs)],
+                                         "reset_mask": mask})
+            check_step(venv.observation_space, obs, 0.0, {}, counts)
+            counts["resets_accepted"] += 1
+        elif event < 0.06:
+            before = state(venv.task)
+            try:
+                venv.step(invalid_action(rng, shape))
+                raise AssertionError("invalid action accepted")
+            except ValueError:
+                counts["invalid_actions_rejected"] += 1
+            assert same(before, state(venv.task)), "a rejected step changed an episode"
+        elif event < 0.065:
+            clone = copy.deepcopy(venv) if rng.random() < 0.5 else pickle.loads(pickle.dumps(venv))
+            for _ in range(5):
+                action = random_actions(rng, shape)
+                a, b = venv.step(action), clone.step(action)
+                assert all(np.array_equal(x, y) for x, y in zip(a[:4], b[:4], strict=True)), "copy diverged"
+                steps += n_envs
+            counts["copies_checked"] += 1
+        else:
+            centers = venv.task.centers.copy()
+            obs, reward, terminated, truncated, info = venv.step(random_actions(rng, shape))
+            steps += n_envs
+            check_step(venv.observation_space, obs, reward, info, counts)
+            done = terminated | truncated
+            jump = np.abs(venv.task.centers - centers).max(axis=(1, 2)) if k else np.zeros(n_envs)
+            assert np.all(jump[~done] <= 1.0 + 1e-9), f"obstacle jumped by {jump.max()}"
+            assert np.all(venv.task.elapsed < MAX_STEPS), "episode longer than the time limit"
+            counts["episodes_ended"] += int(done.sum())
+            counts["truncations"] += int(truncated.sum())
+    counts["vector_steps"] += steps
+    venv.close()
+
+
+def fuzz_single(kwargs: dict[str, Any], rng: np.random.Generator, counts: Counter) -> None:
+    env = gym.make("RedundantAvoid-v0", **kwargs)
+    k = kwargs["n_obstacles"]
+    try:
+        env.reset(options=invalid_options(rng, k))
+        raise AssertionError("invalid first reset accepted")
+    except ValueError:
+        counts["resets_rejected"] += 1
+    env.reset(seed=int(rng.integers(2**31)), options=valid_options(rng, k))
+    counts["resets_accepted"] += 1
+    for step in range(1, MAX_STEPS + 1):
+        obs, reward, terminated, truncated, info = env.step(random_actions(rng, (6,)))
+        counts["single_steps"] += 1
+        check_step(env.observation_space, obs, reward, info, counts)
+        assert truncated == (step == MAX_STEPS and not terminated), f"truncated={truncated} at step {step}"
+        if step == 50:
+            clone = pickle.loads(pickle.dumps(env)) if rng.random() < 0.5 else copy.deepcopy(env)
+            action = random_actions(rng, (6,))
+            assert np.array_equal(env.step(action)[0], clone.step(action)[0]), "single-env copy diverged"
+            counts["copies_checked"] += 1
+            counts["single_steps"] += 1
+            break
+    bad_seed = [-1, "0", 1.5, True][int(rng.integers(4))]
+    try:
+        env.reset(seed=bad_seed)
+        raise AssertionError(f"seed {bad_seed!r} accepted")
+    except ValueError:
+        counts["resets_rejected"] += 1
+    try:
+        env.step(np.zeros(6, np.float32))
+        raise AssertionError("step after a rejected reset accepted")
+    except gym.error.ResetNeeded:
+        counts["reset_needed_raised"] += 1
+    env.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=1_000_000, help="env steps in all (vector rows + single)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--num-envs", type=int, default=16)
+    parser.add_argument("--steps-per-config", type=int, default=3200, help="vector-env steps per configuration")
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    rng = np.random.default_rng(args.seed)
+    configs = configurations()
+    counts: Counter = Counter()
+    failures: list[str] = []
+    start = time.perf_counter()
+    for index in itertools.count():
+        if counts["vector_steps"] + counts["single_steps"] >= args.steps:
+            break
+        kwargs = dict(configs[int(rng.integers(len(configs)))])
+        kwargs["controller"] = CONTROLLERS[index % len(CONTROLLERS)]
+        try:
+            fuzz_vector(kwargs, rng, args.num_envs, args.steps_per_config, counts)
+            fuzz_single(kwargs, rng, counts)
+        except Exception:  # every failed check is recorded with its configuration; the run goes on
+            failures.append(f"{kwargs}: {traceback.format_exc(limit=3)}")
+        counts["configurations"] += 1
+    elapsed = time.perf_counter() - start
+    print(f"fuzz: seed {args.seed}, {counts['configurations']} configurations (of {len(configs)} x "
+          f"{len(CONTROLLERS)} controllers) in {elapsed:.0f} s")
+    for key in sorted(counts):
+        print(f"  {key:26s} {counts[key]:>10d}")
+    print(f"  {'failures':26s} {len(failures):>10d}")
+    for failure in failures[:10]:
+        print(failure)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
