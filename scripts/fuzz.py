@@ -176,13 +176,15 @@ def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, b
                 steps += n_envs
             counts["copies_checked"] += 1
         else:
-            centers = venv.task.centers.copy()
+            centers, speed = venv.task.centers.copy(), np.linalg.norm(venv.task.velocities, axis=-1)
             obs, reward, terminated, truncated, info = venv.step(random_actions(rng, shape))
             steps += n_envs
             check_step(venv.observation_space, obs, reward, info, counts)
             done = terminated | truncated
-            jump = np.abs(venv.task.centers - centers).max(axis=(1, 2)) if k else np.zeros(n_envs)
-            assert np.all(jump[~done] <= 1.0 + 1e-9), f"obstacle jumped by {jump.max()}"
+            # Continuous motion: a wall reflection moves an obstacle by at most its speed, the base keep-out
+            # projection by at most its speed plus the keep-out radius; a jump across the box is a bug (D8).
+            jump = np.linalg.norm(venv.task.centers - centers, axis=-1) - speed - venv.task.keepout
+            assert np.all(jump[~done] <= 1e-9), f"obstacle jumped {jump[~done].max():.3g} beyond its step"
             assert np.all(venv.task.elapsed < MAX_STEPS), "episode longer than the time limit"
             counts["episodes_ended"] += int(done.sum())
             counts["truncations"] += int(truncated.sum())
