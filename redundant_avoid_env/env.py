@@ -173,8 +173,8 @@ class EnvSettings:
             raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if scenario != "random" and self.n_obstacles < 1:
             raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-        problem = validation.scenario_problem(scenario, self.arm.n_joints, self.arm.reach, self.arm.inner_reach,
-                                              tuple(NAMED_SCENARIOS))
+        problem = None if "scenario" not in options else validation.scenario_problem(  # else checked at construction
+            scenario, self.arm.n_joints, self.arm.reach, self.arm.inner_reach, tuple(NAMED_SCENARIOS))
         if problem is not None:
             raise ValueError(f"options['scenario']={scenario!r}: {problem}")
         sampled_obstacles = self.n_obstacles if scenario == "random" else 1
@@ -402,7 +402,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         try:  # everything checked before anything changes (seed, RNG, episode)
             validation.check_seed(seed)
-            self.settings.check_options(options)
+            if options is not None:
+                self.settings.check_options(options)
         except ValueError:
             # Rejected: RNG and episode are as they were, but the wrappers gym.make adds have already acted on this
             # call (TimeLimit restarted its count): stepping on would break the time limit, so a reset is needed.
