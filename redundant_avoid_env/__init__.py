@@ -42,6 +42,10 @@ if "RedundantAvoid-v0" not in registry:
         vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
         reward_threshold=REWARD_THRESHOLD,
+        # Gymnasium's PassiveEnvChecker marks its first reset as checked before calling it: if that reset is
+        # rejected (a ValueError), every later step raises a TypeError inside the checker. The tests run the full
+        # gymnasium.utils.env_checker.check_env instead.
+        disable_env_checker=True,
     )
     # pprint_registry() heads a spec's group with its namespace, else with a guess from the entry point ("env" here).
     # A namespaced id ("redundant_avoid_env/RedundantAvoid-v0") would rename the id every user and model config

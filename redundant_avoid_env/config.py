@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import validation
 from .arm import PlanarArm
 from .controller import ControllerConfig
 from .scenarios import ENV_SCENARIO_NAMES, NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, StrictSampling
@@ -41,10 +42,7 @@ REWARD_ARGUMENTS = {"progress_weight": "progress", "success_reward": "success", 
 
 
 def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    number = validation.real_number(name, value)  # strings ("0.5"), bools, complex and None refused
     above = number >= low if low_inclusive else number > low
     if not (np.isfinite(number) and above and number <= high):
         bracket = "[" if low_inclusive else "("
@@ -53,9 +51,7 @@ def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_incl
 
 
 def _bool_arg(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a bool, got {value!r}")
-    return bool(value)
+    return validation.check_bool(name, value)
 
 
 def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
@@ -134,7 +130,8 @@ class EnvConfig:
             raise ValueError(f"n_obstacles must be >= 1 for the named scenario {self.scenario!r}, got {n_obstacles}")
         put("n_obstacles", int(n_obstacles))
         try:
-            speed_lo, speed_hi = (float(v) for v in self.obstacle_speed_range)  # type: ignore[union-attr]
+            speed_lo, speed_hi = (validation.real_number("obstacle_speed_range", v)  # no strings or bools
+                                  for v in self.obstacle_speed_range)  # type: ignore[union-attr]
         except (TypeError, ValueError):
             raise ValueError(
                 f"obstacle_speed_range must be two numbers (lo, hi), got {self.obstacle_speed_range!r}"
@@ -154,6 +151,10 @@ class EnvConfig:
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
         if self.scenario in NAMED_SCENARIOS and NAMED_SCENARIOS[self.scenario].q0.size != arm.n_joints:
             raise ValueError(named_scenario_arm_message(self.scenario, arm.n_joints))
+        # Link lengths in range (D13), the scenario defined for this arm (named: its reach; random: enough
+        # reachable goals, D7), moving obstacles starting inside the box they bounce in (D8).
+        validation.check_env_geometry(arm.link_lengths, arm.n_joints, arm.reach, arm.inner_reach, self.scenario,
+                                      NAMED_SCENARIOS, self.obstacle_radius, speed_hi, self.workspace_half_width)
         put("link_lengths", tuple(float(v) for v in arm.link_lengths))
         put("arm", arm)
         put("controller", make_controller_config(self.controller, self.max_joint_speed))
@@ -232,6 +233,12 @@ class EnvConfig:
         from .env import draw_instance
 
         return draw_instance(self, rng, options)
+
+    def check_options(self, options: dict[str, Any] | None) -> tuple[str, dict[str, np.ndarray]]:
+        """:func:`redundant_avoid_env.env.check_options` under these settings (no draw, no side effect)."""
+        from .env import check_options
+
+        return check_options(self, options)
 
     def __reduce__(self) -> tuple[Any, ...]:
         # The fields only: the derived arm (GTSAM objects) and sampling are rebuilt on unpickling.

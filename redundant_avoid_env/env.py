@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -9,6 +10,7 @@ import numpy as np
 from gymnasium import spaces, utils
 from numpy.typing import NDArray
 
+from . import validation
 from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config, named_scenario_arm_message
 from .scenarios import (
     ENV_SCENARIO_NAMES,
@@ -17,9 +19,10 @@ from .scenarios import (
     sample_report_instance,
     sample_strict_instance,
 )
+from .rendering import TRAIL_POINTS
 from .task import BatchedTask
 
-__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "draw_instance",
+__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "check_options", "draw_instance",
            "make_controller_config", "validate_action"]
 
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
@@ -32,8 +35,29 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
     """The next episode's instance under ``config`` from ``rng``, as modified by ``reset`` ``options``; and the
     number of infeasible draws rejected (0 for named scenarios).
 
-    Options are checked in full before ``rng`` is touched, so a rejected reset leaves the episode stream as
-    if it had not been called."""
+    Options are checked in full (:func:`check_options`) before ``rng`` is touched, so a rejected reset leaves the
+    episode stream as if it had not been called."""
+    scenario, pins = check_options(config, options)
+    if scenario == "random" and {"q0", "goal", "centers"} <= set(pins):
+        instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
+    elif scenario == "random":
+        instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
+    elif scenario == "random_report":
+        instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
+    else:
+        instance, rejected = NAMED_SCENARIOS[scenario], 0
+    fields = {
+        "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
+        "velocities": instance.velocities, "radii": instance.radii, **pins,
+    }
+    return Instance(**fields, name=str(scenario)), rejected
+
+
+def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[str, dict[str, np.ndarray]]:
+    """The episode's scenario and the pinned values of ``reset`` ``options`` under ``config``, or a
+    ``ValueError`` naming the option (no side effect: nothing is drawn)."""
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"options must be a dict or None, got {options!r}")
     options = dict(options or {})
     unknown = set(options) - set(RESET_OPTION_KEYS)
     if unknown:
@@ -43,21 +67,24 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
         raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
     if scenario != "random" and config.n_obstacles < 1:
         raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+    if "scenario" in options:  # (the constructed scenario was checked at construction)
+        if (scenario in NAMED_SCENARIOS and "q0" not in options
+                and NAMED_SCENARIOS[scenario].q0.shape != (config.arm.n_joints,)):
+            raise ValueError(f"options['scenario']={scenario!r}: "
+                             f"{named_scenario_arm_message(scenario, config.arm.n_joints)}")
+        # A pinned start may put a named scenario on another arm; its goal must still be within reach.
+        problem = validation.scenario_problem(scenario, config.arm.n_joints, config.arm.reach,
+                                              config.arm.inner_reach, tuple(NAMED_SCENARIOS),
+                                              start_pinned="q0" in options)
+        if problem is not None:
+            raise ValueError(f"options['scenario']={scenario!r}: {problem}")
     sampled_obstacles = config.n_obstacles if scenario == "random" else 1
     pins = _parse_pins(config, options, sampled_obstacles)
-    if scenario == "random":
-        instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
-    elif scenario == "random_report":
-        instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
-    else:
-        instance, rejected = NAMED_SCENARIOS[scenario], 0
-        if "q0" not in pins and instance.q0.shape != (config.arm.n_joints,):
-            raise ValueError(named_scenario_arm_message(scenario, config.arm.n_joints))
-    fields = {
-        "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
-        "velocities": instance.velocities, "radii": instance.radii, **pins,
-    }
-    return Instance(**fields, name=str(scenario)), rejected
+    if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
+        # A moving obstacle outside its bounce box would jump at its first reflection.
+        validation.check_reset_motion(str(scenario), pins, NAMED_SCENARIOS, config.workspace_half_width,
+                                      config.obstacle_radius)
+    return str(scenario), pins
 
 
 def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
@@ -65,10 +92,7 @@ def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: i
     pins: dict[str, np.ndarray] = {}
     for key in ("q0", "goal", "centers", "velocities", "radii"):
         if key in options:
-            try:
-                pins[key] = np.array(options[key], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"options[{key!r}] must be an array of numbers, got {options[key]!r}") from None
+            pins[key] = validation.real_array(f"options[{key!r}]", options[key])  # no strings, bools, complex
     if "q0" in pins:
         pins["q0"] = config.arm.validate_q(pins["q0"], "options['q0']")
     if "goal" in pins:
@@ -233,7 +257,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         """``settings``: the arguments above (the fields of :class:`~redundant_avoid_env.config.EnvConfig`), or
         ``config``: an ``EnvConfig`` made beforehand."""
         self.config = build_config(config, settings)
-        # Pickled as its fields, so that a pickle is the constructor's keyword arguments.
+        # EzPickle keeps the constructor's keyword arguments (the config's fields); pickle and deepcopy carry the
+        # whole state on top (__getstate__ below), so that a copy continues the episode.
         utils.EzPickle.__init__(self, render_mode=render_mode, **self.config.to_kwargs())
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -245,7 +270,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         assert low.shape == (self.observation_layout.size,)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: Any = None
-        self._trail: list[NDArray[np.float64]] = []
+        self._trail: deque[NDArray[np.float64]] = deque(maxlen=TRAIL_POINTS)  # bounded: render time stays flat
         self._has_reset = False
 
     @property
@@ -257,11 +282,20 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        try:  # everything checked before anything changes (seed, RNG, episode)
+            validation.check_seed(seed)
+            if options is not None:
+                check_options(self.config, options)
+        except ValueError:
+            # Rejected: RNG and episode are as they were, but the wrappers gym.make adds have already acted on this
+            # call (TimeLimit restarted its count): stepping on would break the time limit, so a reset is needed.
+            self._has_reset = False
+            raise
         super().reset(seed=seed)
         instance, rejected = draw_instance(self.config, self.np_random, options)
         self.task.load(slice(None), [instance])
         self._has_reset = True
-        self._trail = [self.task.positions[0, -1].copy()]
+        self._trail = deque([self.task.positions[0, -1].copy()], maxlen=TRAIL_POINTS)
         if self.render_mode == "human":
             self.render()
         info = {
@@ -274,7 +308,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._has_reset:
-            raise gym.error.ResetNeeded("Call reset() before step().")
+            raise gym.error.ResetNeeded("Call reset() before step() (also needed after a rejected reset).")
         action_array = validate_action(action, self.action_space.shape)
         reward, terminated, step_info = self.task.step(action_array[None])
         if self.render_mode is not None:
@@ -307,18 +341,19 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             self._renderer.close()
             self._renderer = None
 
+    # Copies (deepcopy, pickle) continue the episode: the whole state travels, RNG included, not just the
+    # constructor arguments EzPickle keeps (config.to_kwargs(), still in _ezpickle_kwargs); a window or renderer
+    # does not (a copy opens its own).
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_renderer": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
     """The action as float64 of ``shape``, or a ``ValueError`` (nothing in the episode has changed yet)."""
-    try:
-        array = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be an array of shape {shape} of numbers, got {action!r}") from None
-    if array.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"action must be finite (no NaN or inf), got {array.tolist()}")
-    return array
+    return validation.check_action(action, shape)  # real numbers only; names the bad rows of a batch
 
 
 def scene_frame(task: BatchedTask, row: int, trail: NDArray[np.float64]) -> Any:

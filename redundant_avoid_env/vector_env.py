@@ -26,6 +26,7 @@ there), or ``RedundantAvoidVectorEnv(num_envs, autoreset_mode=...)``; its value 
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
@@ -36,8 +37,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
+from . import validation
 from .config import EnvConfig, build_config
-from .env import draw_instance, scene_frame, validate_action
+from .env import check_options, draw_instance, scene_frame, validate_action
+from .rendering import TRAIL_POINTS
 
 #: Same as the registration's ``max_episode_steps``.
 MAX_EPISODE_STEPS = 200
@@ -114,7 +117,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         #: Sub-envs whose episode ended in the last step (NEXT_STEP: restarted by the next step; DISABLED: must
         #: be reset before they are stepped again).
         self._ended = np.zeros(self.num_envs, dtype=bool)
-        self._trails: dict[int, list[NDArray[np.float64]]] = {i: [] for i in indices}
+        self._trails: dict[int, deque[NDArray[np.float64]]] = {i: deque(maxlen=TRAIL_POINTS) for i in indices}
         self._renderers: dict[int, Any] = {}
         self.closed = False
 
@@ -136,25 +139,18 @@ class RedundantAvoidVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
-            for i, s in enumerate(seeds):
-                if s is not None:
-                    self._generators[i] = seeding.np_random(int(s))[0]
-        options = dict(options or {})
-        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)), dtype=bool)
-        if mask.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
-        if not self._has_reset and not np.all(mask):
-            raise ValueError("the first reset must reset every sub-env: drop options['reset_mask']")
-        per_env = options.pop("env_options", None)
-        if per_env is not None:
-            if options:
-                raise ValueError("give either options['env_options'] (one dict per sub-env) or shared options")
-            if len(per_env) != self.num_envs:
-                raise ValueError(f"options['env_options'] must have {self.num_envs} entries, got {len(per_env)}")
+        # Every row's seed and options are checked before any generator is replaced or drawn from, whatever the
+        # reset_mask: a rejected reset leaves every sub-env (RNG and episode) as it was.
+        seeds = validation.check_seeds(seed, self.num_envs)
+        mask, per_env, options = validation.check_vector_options(options, self.num_envs, self._has_reset)
+        if per_env is None:
+            check_options(self.config, options)  # shared options: one check holds for every row
+        else:
+            for i, row_options in enumerate(per_env):
+                validation.labelled(f"options['env_options'][{i}]", check_options, self.config, row_options)
+        for i, s in enumerate(seeds or ()):
+            if s is not None:
+                self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
         draws = [
             draw_instance(self.config, self._generators[i], per_env[i] if per_env is not None else options)
@@ -165,7 +161,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self._ended[rows] = False
         for i in self._trails:
             if mask[i]:
-                self._trails[i] = [self.task.positions[i, -1].copy()]
+                self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
         rejected = np.zeros(self.num_envs, dtype=np.int64)
         rejected[rows] = [r for _, r in draws]
         info = {"infeasible_draws": rejected, "_infeasible_draws": mask.copy()}
@@ -236,7 +232,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         infos["_infeasible_draws"] = started
         for i in self._trails:
             if started[i]:
-                self._trails[i] = [self.task.positions[i, -1].copy()]
+                self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
 
     # ------------------------------------------------------------------------------------------------------
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
@@ -253,6 +249,13 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 self._renderers[i] = ArmRenderer(self.render_mode, render_fps=self.metadata["render_fps"])
             frames.append(self._renderers[i].render(scene_frame(self.task, i, np.array(self._trails[i]))))
         return tuple(frames)
+
+    # Copies (deepcopy, pickle) continue every episode; renderers (pygame surfaces) are not copied, a copy makes its own.
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_renderers": {}}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
     def close_extras(self, **kwargs: Any) -> None:
         # (getattr: Gymnasium 1.2's __del__ closes even an env whose constructor raised)

@@ -28,6 +28,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from redundant_avoid_env import NAMED_SCENARIOS, EnvConfig, RedundantAvoidEnv
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
+from oracle.task import task_link_features
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.scenarios import Instance
 
@@ -940,7 +941,7 @@ def test_observation_layout_builds_the_env_observation(make_env: Any, kwargs: di
         if layout.residual:
             blocks["controller_command"] = task.controller_command()
         if layout.link_features:
-            blocks["link_features"] = task._link_features()
+            blocks["link_features"] = task_link_features(task)
         np.testing.assert_array_equal(layout.build(**blocks)[0], obs)
         # The readers give back the state, to float32 rounding.
         np.testing.assert_allclose(layout.joint_angles(obs), wrap(task.q[0]), atol=1e-5)

@@ -5,6 +5,7 @@ The numpy implementation the package had before the compiled kernels became its 
 
 from __future__ import annotations
 
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -374,3 +375,12 @@ class BatchedTask:
             self.positions, self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.active,
             self.arm.link_lengths, self.q, self.controller_command(), float(self.max_joint_speed),
         )
+
+
+def task_link_features(task: Any) -> FloatArray:
+    """``(N, n, n + 2)`` link features of the present state of a package ``BatchedTask`` (its observation block),
+    computed here in numpy from the task's state and the controller's normalized command."""
+    return link_geometry_features(
+        task.positions, task.centers, task.velocities, np.where(task.active, task.radii, 0.0), task.active,
+        task.arm.link_lengths, task.q, task.controller_command(), float(task.max_joint_speed),
+    )
