@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from . import validation
 from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config, named_scenario_arm_message
+from .rendering import TRAIL_POINTS
 from .scenarios import (
     ENV_SCENARIO_NAMES,
     NAMED_SCENARIOS,
@@ -19,11 +20,10 @@ from .scenarios import (
     sample_report_instance,
     sample_strict_instance,
 )
-from .rendering import TRAIL_POINTS
 from .task import BatchedTask
 
-__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "check_options", "draw_instance",
-           "make_controller_config", "validate_action"]
+__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "check_options", "draw_checked",
+           "draw_instance", "make_controller_config", "validate_action"]
 
 RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
 #: The former name of :class:`~redundant_avoid_env.config.EnvConfig`.
@@ -37,7 +37,13 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
 
     Options are checked in full (:func:`check_options`) before ``rng`` is touched, so a rejected reset leaves the
     episode stream as if it had not been called."""
-    scenario, pins = check_options(config, options)
+    return draw_checked(config, rng, *check_options(config, options))
+
+
+def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pins: dict[str, np.ndarray]
+                 ) -> tuple[Instance, int]:
+    """:func:`draw_instance` for options already checked: ``(scenario, pins)`` from :func:`check_options` (the
+    envs check every row's options first, then draw, so each reset checks them once)."""
     if scenario == "random" and {"q0", "goal", "centers"} <= set(pins):
         instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
     elif scenario == "random":
@@ -284,15 +290,14 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         try:  # everything checked before anything changes (seed, RNG, episode)
             validation.check_seed(seed)
-            if options is not None:
-                check_options(self.config, options)
+            scenario, pins = check_options(self.config, options)
         except ValueError:
             # Rejected: RNG and episode are as they were, but the wrappers gym.make adds have already acted on this
             # call (TimeLimit restarted its count): stepping on would break the time limit, so a reset is needed.
             self._has_reset = False
             raise
         super().reset(seed=seed)
-        instance, rejected = draw_instance(self.config, self.np_random, options)
+        instance, rejected = draw_checked(self.config, self.np_random, scenario, pins)
         self.task.load(slice(None), [instance])
         self._has_reset = True
         self._trail = deque([self.task.positions[0, -1].copy()], maxlen=TRAIL_POINTS)

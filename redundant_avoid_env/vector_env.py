@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from . import validation
 from .config import EnvConfig, build_config
-from .env import check_options, draw_instance, scene_frame, validate_action
+from .env import check_options, draw_checked, draw_instance, scene_frame, validate_action
 from .rendering import TRAIL_POINTS
 
 #: Same as the registration's ``max_episode_steps``.
@@ -144,18 +144,15 @@ class RedundantAvoidVectorEnv(VectorEnv):
         seeds = validation.check_seeds(seed, self.num_envs)
         mask, per_env, options = validation.check_vector_options(options, self.num_envs, self._has_reset)
         if per_env is None:
-            check_options(self.config, options)  # shared options: one check holds for every row
+            checked = [check_options(self.config, options)] * self.num_envs  # shared: one check for every row
         else:
-            for i, row_options in enumerate(per_env):
-                validation.labelled(f"options['env_options'][{i}]", check_options, self.config, row_options)
+            checked = [validation.labelled(f"options['env_options'][{i}]", check_options, self.config, row_options)
+                       for i, row_options in enumerate(per_env)]
         for i, s in enumerate(seeds or ()):
             if s is not None:
                 self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
-        draws = [
-            draw_instance(self.config, self._generators[i], per_env[i] if per_env is not None else options)
-            for i in rows
-        ]
+        draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
         self.task.load(rows, [instance for instance, _ in draws])
         self._has_reset = True
         self._ended[rows] = False
@@ -250,7 +247,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
             frames.append(self._renderers[i].render(scene_frame(self.task, i, np.array(self._trails[i]))))
         return tuple(frames)
 
-    # Copies (deepcopy, pickle) continue every episode; renderers (pygame surfaces) are not copied, a copy makes its own.
+    # Copies (deepcopy, pickle) continue every episode; renderers (pygame surfaces) are not copied: a copy makes its
+    # own.
     def __getstate__(self) -> dict[str, Any]:
         return {**self.__dict__, "_renderers": {}}
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from oracle import controller as oracle_controller
 from oracle.envs import with_oracle_task
+
 from redundant_avoid_env import ControllerConfig, NullSpaceController, PlanarArm, RedundantAvoidEnv
 from redundant_avoid_env.arm import joint_positions_batch
 from redundant_avoid_env.task import wrap_angle

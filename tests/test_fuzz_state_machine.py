@@ -16,9 +16,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from gymnasium.vector import AutoresetMode
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)

@@ -32,6 +32,7 @@ from redundant_avoid_env.task import (  # noqa: F401  (the layout and settings a
 from .controller import ControllerOutput, NullSpaceController, critical_points_every_link, smooth_lambda
 from .obstacles import advance_obstacles, keepout_radii
 
+
 def next_step_clearances(
     q: FloatArray,
     command: FloatArray,
