@@ -307,6 +307,14 @@ class BatchedTask:
         """The controller's command for the present state, normalized to ``[-1, 1]``."""
         return np.clip(self._joints[kernels.J_JOINT_VELOCITY] / self.max_joint_speed, -1.0, 1.0)
 
+    def link_feature_values(self) -> FloatArray:
+        """``(N, n, n + 2)``: :func:`link_geometry_features` of the present state under the controller's command (what
+        the observation's ``link_features`` block holds, before clipping to float32)."""
+        return link_geometry_features(
+            self.positions, self.centers, self.velocities, np.where(self.active, self.radii, 0.0), self.active,
+            self.arm.link_lengths, self.q, self.controller_command(), float(self.max_joint_speed),
+        )
+
     def _controller_params(self) -> FloatArray:
         config = self.controller.config
         if config is not self._config:

@@ -30,7 +30,6 @@ from redundant_avoid_env import NAMED_SCENARIOS, EnvConfig, RedundantAvoidEnv
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.scenarios import Instance
-from redundant_avoid_env.task import link_geometry_features
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "RedundantAvoid-v0"
@@ -941,9 +940,7 @@ def test_observation_layout_builds_the_env_observation(make_env: Any, kwargs: di
         if layout.residual:
             blocks["controller_command"] = task.controller_command()
         if layout.link_features:
-            blocks["link_features"] = link_geometry_features(
-                task.positions, task.centers, task.velocities, np.where(task.active, task.radii, 0.0), task.active,
-                task.arm.link_lengths, task.q, task.controller_command(), float(task.max_joint_speed))
+            blocks["link_features"] = task.link_feature_values()
         np.testing.assert_array_equal(layout.build(**blocks)[0], obs)
         # The readers give back the state, to float32 rounding.
         np.testing.assert_allclose(layout.joint_angles(obs), wrap(task.q[0]), atol=1e-5)

@@ -81,7 +81,7 @@ def test_filter_reads_the_layout_of_other_arms(make_env: Any, link_lengths: tupl
     for _ in range(1000):
         action = policy(obs[None])[0]
         assert action.shape == (n,)
-        expected = look_ahead_correction(env.unwrapped.task._link_features()) / 0.4
+        expected = look_ahead_correction(env.unwrapped.task.link_feature_values()) / 0.4
         np.testing.assert_allclose(action, np.clip(expected[0], -1, 1), atol=1e-5)
         corrected += bool(np.any(action != 0))
         obs, _, terminated, truncated, _ = env.step(action)

@@ -28,7 +28,7 @@ with warnings.catch_warnings(record=True) as caught:
     import numpy as np
     import redundant_avoid_env
     from redundant_avoid_env import kernels
-    wrapped = float(kernels._wrap(4.0))  # compiles (and caches, where it can) a small kernel
+    wrapped = float(kernels.wrap_angle(4.0))  # compiles (and caches, where it can) a small kernel
 print(json.dumps({
     "file": kernels.__file__,
     "wrapped": wrapped,
@@ -94,7 +94,7 @@ def test_import_on_readonly_package_and_home_caches_in_private_temp_dir(tmp_path
     assert len(result["cache_warnings"]) == 1, result["cache_warnings"]
     cache_dir = result["tmpdir"] / f"redundant_avoid_numba-{os.getuid()}"
     assert str(cache_dir) in result["cache_warnings"][0]
-    assert list(cache_dir.rglob("kernels._wrap-*.nbi")), "the kernel was not cached in the fallback directory"
+    assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the kernel was not cached in the fallback directory"
     assert stat.S_IMODE(cache_dir.stat().st_mode) == 0o700
 
 
