@@ -18,8 +18,10 @@ from .scenarios import (
     REPORT_COLLISION_DISTANCE,
     Instance,
     StrictSampling,
+    TrapSampling,
     sample_report_instance,
     sample_strict_instance,
+    sample_trap_instance,
 )
 from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight, observation_size
 
@@ -156,10 +158,14 @@ class EnvSettings:
             raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
         if scenario != "random" and self.n_obstacles < 1:
             raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-        sampled_obstacles = self.n_obstacles if scenario == "random" else 1
+        sampled_obstacles = self.n_obstacles if scenario in ("random", "trap", "trap_moving") else 1
         pins = self._parse_pins(options, sampled_obstacles)
         if scenario == "random":
             instance, rejected = sample_strict_instance(rng, self.arm, self.sampling)
+        elif scenario in ("trap", "trap_moving"):
+            instance, rejected = sample_trap_instance(rng, self.arm, TrapSampling(
+                n_obstacles=self.n_obstacles, other_radius=self.obstacle_radius,
+                speed_range=self.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
         elif scenario == "random_report":
             instance, rejected = sample_report_instance(rng, self.arm.n_joints), 0
         else:

@@ -22,6 +22,20 @@ Random protocols:
   centre each ``randint(−100, 100)/10`` per coordinate, a static obstacle; instances are kept whatever they are.
 * ``strict`` — the same distributions (continuous), but only feasible instances are kept (see
   :func:`is_feasible`); optionally moving obstacles with a random velocity. The rejected share is counted.
+* ``trap`` — obstacles *in the way*, where local control stalls or collides (:func:`sample_trap_instance`):
+  joints uniform in [−π, π), the goal in a random direction at 4–10.5 from the base, and the first obstacle
+  (radius 0.5–1.0) placed by one of three rules, chosen uniformly:
+
+  | placement | centre |
+  |---|---|
+  | ``base_goal`` | at 35–75 % of the way from the base to the goal, ±0.5 off that line |
+  | ``ee_path`` | at 30–70 % of the end-effector's straight path to the goal, ±0.5 off it |
+  | ``bend`` | across the arm's current bend: 30–70 % of the way from the middle joint to its foot on the base–goal line, ±0.5 |
+
+  Further obstacles (``n_obstacles > 1``) are placed uniformly as in ``strict``. Instances are filtered like
+  ``strict`` (start clear by 0.3, goal and base clear by 0.5; the rejected share is counted). Obstacles are
+  static (env scenario ``trap``) or move in a random direction at a speed from the env's
+  ``obstacle_speed_range`` (env scenario ``trap_moving``). This is difficulty level 1.
 """
 
 from __future__ import annotations
@@ -121,7 +135,7 @@ NAMED_SCENARIOS: dict[str, Instance] = {
 }
 SCENARIO_NAMES = (*NAMED_SCENARIOS, "random")
 #: What the env accepts: also ``random_report``, the Table-1 distribution without the feasibility filter.
-ENV_SCENARIO_NAMES = (*SCENARIO_NAMES, "random_report")
+ENV_SCENARIO_NAMES = (*SCENARIO_NAMES, "random_report", "trap", "trap_moving")
 
 
 def named_scenario(name: str) -> Instance:
@@ -234,3 +248,109 @@ def sample_strict_instance(
         f"no feasible instance in {sampling.max_attempts} draws: loosen the StrictSampling margins or reduce "
         f"n_obstacles/radius ({sampling!r})"
     )
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Trap protocol: obstacles in the way
+# ----------------------------------------------------------------------------------------------------------
+
+#: How the ``trap`` protocol places its first obstacle (see the module docstring).
+TRAP_PLACEMENTS = ("base_goal", "ee_path", "bend")
+
+
+@dataclass(frozen=True)
+class TrapSampling:
+    """Settings of the ``trap`` protocol (lengths in world units, speeds per step).
+
+    | field | meaning | default |
+    |---|---|---|
+    | ``n_obstacles`` | obstacles per episode; the first is in the way, the others uniform as in ``strict`` | 1 |
+    | ``radius_range`` | radius of the obstacle in the way, uniform | (0.5, 1.0) |
+    | ``other_radius`` | radius of the further obstacles | 0.5 |
+    | ``goal_distance_range`` | goal distance from the base, uniform | (4.0, 10.5) |
+    | ``lateral_offset`` | the obstacle centre is up to this far off its line | 0.5 |
+    | ``speed_range`` | obstacle speed ``[lo, hi]`` per step; ``(0, 0)``: static | (0.0, 0.0) |
+    | ``placements`` | rules to choose from, a subset of :data:`TRAP_PLACEMENTS` | all |
+    | ``filter`` | the ``strict`` margins the instance must meet (:class:`StrictSampling`) | defaults |
+    """
+
+    n_obstacles: int = 1
+    radius_range: tuple[float, float] = (0.5, 1.0)
+    other_radius: float = 0.5
+    goal_distance_range: tuple[float, float] = (4.0, 10.5)
+    lateral_offset: float = 0.5
+    speed_range: tuple[float, float] = (0.0, 0.0)
+    placements: tuple[str, ...] = TRAP_PLACEMENTS
+    filter: StrictSampling = field(default_factory=StrictSampling)
+    max_attempts: int = field(default=10_000, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_obstacles, (int, np.integer)) and 1 <= self.n_obstacles <= 16):
+            raise ValueError(f"n_obstacles must be an integer in [1, 16], got {self.n_obstacles!r}")
+        lo, hi = self.radius_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+            raise ValueError(f"radius_range must satisfy 0 < lo <= hi, got {self.radius_range!r}")
+        lo, hi = self.goal_distance_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
+            raise ValueError(f"goal_distance_range must satisfy 0 <= lo <= hi, got {self.goal_distance_range!r}")
+        lo, hi = self.speed_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi <= 1.0):
+            raise ValueError(f"speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.speed_range!r}")
+        if not (np.isfinite(self.lateral_offset) and self.lateral_offset >= 0):
+            raise ValueError(f"lateral_offset must be finite and >= 0, got {self.lateral_offset!r}")
+        if not (np.isfinite(self.other_radius) and self.other_radius > 0):
+            raise ValueError(f"other_radius must be finite and > 0, got {self.other_radius!r}")
+        bad = [p for p in self.placements if p not in TRAP_PLACEMENTS]
+        if bad or not self.placements:
+            raise ValueError(f"placements must be a non-empty subset of {TRAP_PLACEMENTS}, got {self.placements!r}")
+
+
+def _trap_candidate(rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling) -> tuple[Instance, str]:
+    """One unfiltered trap candidate (batch of one, as :func:`_is_feasible_one` takes it) and its placement."""
+    n = arm.n_joints
+    q0 = rng.uniform(-np.pi, np.pi, size=n)
+    goal_angle = rng.uniform(-np.pi, np.pi)
+    goal_distance = rng.uniform(*sampling.goal_distance_range)
+    goal = goal_distance * np.array([np.cos(goal_angle), np.sin(goal_angle)])
+    placement = sampling.placements[int(rng.integers(len(sampling.placements)))]
+    fraction = rng.uniform(0.35, 0.75) if placement == "base_goal" else rng.uniform(0.3, 0.7)
+    offset = rng.uniform(-sampling.lateral_offset, sampling.lateral_offset)
+    positions = joint_positions_batch(q0[None], arm.link_lengths)[0]
+    if placement == "base_goal":
+        start, end = np.zeros(2), goal
+    elif placement == "ee_path":
+        start, end = positions[-1], goal
+    else:  # bend: from the middle joint towards its foot on the base-goal line
+        start = positions[n // 2]
+        axis = goal / goal_distance
+        end = axis * float(np.dot(start, axis))
+    line = end - start
+    length = float(np.hypot(*line))
+    normal = np.array([-line[1], line[0]]) / length if length > 1e-9 else np.array([0.0, 0.0])
+    center = start + fraction * line + offset * normal
+    k = sampling.n_obstacles
+    c = sampling.filter.coordinate_range
+    centers = np.vstack((center[None], rng.uniform(-c, c, size=(k - 1, 2))))
+    radii = np.concatenate(([rng.uniform(*sampling.radius_range)], np.full(k - 1, sampling.other_radius)))
+    speed = rng.uniform(*sampling.speed_range, size=k)
+    heading = rng.uniform(-np.pi, np.pi, size=k)
+    velocities = np.stack((np.cos(heading), np.sin(heading)), axis=-1) * speed[:, None]
+    candidate = Instance(q0[None], goal[None], centers[None], velocities[None], radii[None], name="trap")
+    return candidate, placement
+
+
+def sample_trap_instance(
+    rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling | None = None
+) -> tuple[Instance, int]:
+    """One feasible ``trap`` instance (unbatched) and how many infeasible draws were rejected before it.
+
+    Draws one candidate at a time from ``rng`` (the instance sequence depends only on the seed) and keeps it if it
+    passes the ``strict`` filter of ``sampling.filter`` (:func:`is_feasible`).
+    """
+    sampling = sampling or TrapSampling()
+    for rejected in range(sampling.max_attempts):
+        candidate, _ = _trap_candidate(rng, arm, sampling)
+        if _is_feasible_one(arm, candidate, sampling.filter):
+            return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
+                            candidate.radii[0], name="trap"), rejected
+    raise RuntimeError(f"no feasible trap instance in {sampling.max_attempts} draws ({sampling!r})")

@@ -1,0 +1,243 @@
+"""The factor-graph planner (:mod:`redundant_avoid_env.planning`) as a batched policy.
+
+Every sub-env row keeps its own plan. The policy reads everything from the observation (joint angles from
+``atan2(sin, cos)``, goal and obstacles from their reach-scaled positions, the controller's command from the last
+``n`` entries) and
+
+* **plans** at the start of each episode (detected as a jump of the joints or the goal away from what the last
+  action must have produced) from the observed start, goal and obstacles;
+* **tracks** the plan: the command is the joint-space step to the plan's next env-step state, divided by
+  ``max_joint_speed`` and clipped to ``[-1, 1]`` (so the env's joint-speed limit always holds). It runs in
+  ``residual`` mode with ``residual_scale = 2``, where the action ``(d − c) / 2`` turns the controller's command
+  ``c`` into exactly ``d``;
+* keeps the **null-space controller as the local safety layer**: when the plan is not collision-free, has run out
+  short of the goal, or its next state would come within ``safety_clearance`` of an obstacle predicted one step
+  ahead, the action is zero (the controller's own command) and a replan follows;
+* **replans** when an obstacle deviates from its prediction by more than ``deviation_tolerance`` (a bounce the
+  prediction missed, an obstacle appearing), every ``replan_every`` steps if set, and when the plan runs out;
+  warm-started from the previous plan shifted to the current step.
+
+``make_planner_policy(seed=0, **options) -> (predict, env_kwargs)`` builds it for the evaluation harness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redundant_avoid_env.obstacles import advance_obstacles, keepout_radii
+from redundant_avoid_env.planning import Plan, PlannerConfig, plan_trajectory, predict_centers, trajectory_clearance
+
+__all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy"]
+
+#: The env arguments the policy acts under: the residual's full authority over the controller.
+ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
+
+
+def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
+
+
+@dataclass
+class _Row:
+    """What the policy remembers of one sub-env's episode."""
+
+    goal: NDArray[np.float64]
+    keepout: NDArray[np.float64]
+    active: NDArray[np.bool_]
+    plan: Plan | None = None
+    track: NDArray[np.float64] | None = None  # predicted centres over the plan, (steps + 1, K, 2)
+    step: int = 0  # env steps since the plan started
+    expected_q: NDArray[np.float64] | None = None
+    steps_since_plan: int = 0
+    force_replan: bool = False
+
+
+class PlannerPolicy:
+    """The planner as ``predict(observations (N, obs_dim)) -> actions (N, n)`` on an env made with
+    :data:`ENV_KWARGS` (any ``n_obstacles``; the slots are read from the observation's size).
+
+    Args:
+        config: planner settings; its ``max_joint_speed``, ``workspace_half_width`` and ``base_keepout`` must be
+            the env's (defaults match the env's defaults).
+        link_lengths: the arm's links.
+        replan_every: replan after this many steps of one plan (0: only on deviations and when the plan ends).
+        deviation_tolerance: replan when an obstacle is this far from its predicted position.
+        safety_clearance: hand over to the controller for a step when the plan's next state would come this close.
+        residual_scale: the env's ``residual_scale`` (2.0 gives the plan full authority).
+    """
+
+    def __init__(self, config: PlannerConfig | None = None, link_lengths: tuple[float, ...] = (2.0,) * 6,
+                 replan_every: int = 0, deviation_tolerance: float = 0.05, safety_clearance: float = 0.05,
+                 residual_scale: float = 2.0) -> None:
+        if isinstance(replan_every, bool) or not isinstance(replan_every, (int, np.integer)) or replan_every < 0:
+            raise ValueError(f"replan_every must be an integer >= 0, got {replan_every!r}")
+        for name, value in (("deviation_tolerance", deviation_tolerance), ("safety_clearance", safety_clearance),
+                            ("residual_scale", residual_scale)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        self.config = config or PlannerConfig()
+        self.link_lengths = np.asarray(link_lengths, dtype=np.float64)
+        self.n_joints = int(self.link_lengths.size)
+        self.reach = float(self.link_lengths.sum())
+        self.replan_every = int(replan_every)
+        self.deviation_tolerance = float(deviation_tolerance)
+        self.safety_clearance = float(safety_clearance)
+        self.residual_scale = float(residual_scale)
+        self.rows: list[_Row | None] = []
+        self.plans_made = 0
+        self.planning_seconds = 0.0
+        self.history: list[list[Plan]] = []  # plans of each row's current episode (for figures)
+
+    # ------------------------------------------------------------------------------------------------------
+    def decode(self, obs: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Joint angles, goal, obstacles and controller command of a batch of residual-mode observations."""
+        n = self.n_joints
+        extra = obs.shape[1] - (4 * n + 6)
+        if obs.ndim != 2 or extra < 0 or extra % 6:
+            raise ValueError(f"observations must have shape (N, {4 * n + 6} + 6 K) (residual mode, no link "
+                             f"features: an env made with {ENV_KWARGS}), got {obs.shape}")
+        k = extra // 6
+        q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
+        ee = obs[:, 2 * n:2 * n + 2] * self.reach
+        goal = obs[:, 2 * n + 2:2 * n + 4] * self.reach
+        slots = obs[:, 2 * n + 6:2 * n + 6 + 6 * k].reshape(obs.shape[0], k, 6)
+        active = slots[..., 5] > 0.5
+        centers = slots[..., 0:2] * self.reach + ee[:, None, :]
+        return {"q": q, "goal": goal, "centers": centers, "velocities": slots[..., 2:4], "radii": slots[..., 4],
+                "active": active, "command": obs[:, -n:]}
+
+    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim != 2 or not np.all(np.isfinite(obs)):
+            raise ValueError(f"observations must be a finite (N, obs_dim) array, got shape {obs.shape}")
+        data = self.decode(obs)
+        n_rows = obs.shape[0]
+        if len(self.rows) != n_rows:
+            self.rows = [None] * n_rows
+            self.history = [[] for _ in range(n_rows)]
+        actions = np.zeros((n_rows, self.n_joints), dtype=np.float32)
+        for i in range(n_rows):
+            actions[i] = self._act(i, {key: value[i] for key, value in data.items()})
+        return actions
+
+    def reset(self) -> None:
+        """Forget every row's plan (the next call plans afresh)."""
+        self.rows = []
+        self.history = []
+
+    # ------------------------------------------------------------------------------------------------------
+    def _act(self, i: int, d: dict[str, NDArray[np.float64]]) -> NDArray[np.float32]:
+        q, goal, active = d["q"], d["goal"], d["active"]
+        row = self.rows[i]
+        new_episode = (row is None or np.max(np.abs(goal - row.goal)) > 1e-4 or row.expected_q is None
+                       or np.max(np.abs(_wrap(q - row.expected_q))) > 1e-3 or np.any(active != row.active))
+        if new_episode:
+            centers, radii = d["centers"][active], d["radii"][active]
+            row = _Row(goal=goal.copy(), keepout=keepout_radii(centers, radii, self.config.base_keepout),
+                       active=active.copy())
+            self.rows[i] = row
+            self.history[i] = []
+            self._plan(i, row, d, warm=False)
+        else:
+            row.step += 1
+            row.steps_since_plan += 1
+            if self._needs_replan(row, d):
+                self._plan(i, row, d, warm=True)
+        command = self._track(row, d)
+        if command is None:  # the safety layer: the controller's own command this step
+            action = np.zeros(self.n_joints)
+        else:
+            action = np.clip((command - d["command"]) / self.residual_scale, -1.0, 1.0)
+        action32 = action.astype(np.float32)
+        applied = np.clip(d["command"] + self.residual_scale * action32.astype(np.float64), -1.0, 1.0)
+        row.expected_q = _wrap(q + self.config.max_joint_speed * applied)
+        return action32
+
+    def _needs_replan(self, row: _Row, d: dict[str, NDArray[np.float64]]) -> bool:
+        if row.force_replan or row.plan is None:
+            return True
+        if self.replan_every and row.steps_since_plan >= self.replan_every:
+            return True
+        if row.track is not None and row.track.shape[1]:
+            predicted = row.track[min(row.step, row.track.shape[0] - 1)]
+            if np.max(np.abs(predicted - d["centers"][row.active])) > self.deviation_tolerance:
+                return True
+        return row.step >= row.plan.steps.shape[0] - 1 and not row.plan.goal_reached
+
+    def _plan(self, i: int, row: _Row, d: dict[str, NDArray[np.float64]], warm: bool) -> None:
+        active = row.active
+        centers, velocities, radii = d["centers"][active], d["velocities"][active], d["radii"][active]
+        warm_start = None
+        if warm and row.plan is not None:
+            # The previous plan from the current step on, resampled at the new supports (held at its end).
+            config = self.config
+            index = np.minimum(row.step + np.arange(config.n_intervals + 1) * config.steps_per_state,
+                               row.plan.steps.shape[0] - 1)
+            warm_start = row.plan.steps[index]
+            warm_start = warm_start - (warm_start[0] - d["q"])  # re-anchored at the observed joints
+        plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=self.config,
+                               link_lengths=self.link_lengths, keepout=row.keepout, warm_start=warm_start)
+        self.plans_made += 1
+        self.planning_seconds += plan.solve_time
+        self.history[i].append(plan)
+        if row.plan is None or plan.collision_free or not row.plan.collision_free:
+            row.plan = plan
+        row.track = predict_centers(centers, velocities, radii, plan.steps.shape[0] - 1,
+                                    self.config.workspace_half_width, row.keepout)
+        row.step = 0
+        row.steps_since_plan = 0
+        row.force_replan = False
+
+    def _track(self, row: _Row, d: dict[str, NDArray[np.float64]]) -> NDArray[np.float64] | None:
+        """The normalized command towards the plan's next state, or ``None`` to hand over to the controller."""
+        plan = row.plan
+        if plan is None or not plan.collision_free:
+            row.force_replan = True
+            return None
+        last = plan.steps.shape[0] - 1
+        if row.step >= last and not plan.goal_reached:
+            row.force_replan = True
+            return None
+        target = plan.steps[min(row.step + 1, last)]
+        command = np.clip(_wrap(target - d["q"]) / self.config.max_joint_speed, -1.0, 1.0)
+        active = row.active
+        if np.any(active):
+            centers, velocities, radii = d["centers"][active], d["velocities"][active], d["radii"][active]
+            ahead, _ = advance_obstacles(centers[None], velocities[None], radii[None],
+                                         self.config.workspace_half_width, row.keepout[None])
+            q_next = d["q"] + self.config.max_joint_speed * command
+            clearance = trajectory_clearance(q_next[None], self.link_lengths, ahead, radii)[0]
+            if clearance < self.safety_clearance:
+                row.force_replan = True
+                return None
+        return command
+
+
+_POLICY_OPTIONS = ("replan_every", "deviation_tolerance", "safety_clearance", "link_lengths")
+
+
+def make_planner_policy(seed: int = 0, **options: Any) -> tuple[PlannerPolicy, dict[str, Any]]:
+    """The ``planner`` policy and the env keyword arguments it needs (:data:`ENV_KWARGS`).
+
+    ``options``: any :class:`~redundant_avoid_env.planning.PlannerConfig` field (e.g. ``n_intervals``,
+    ``n_initialisations``, ``max_joint_speed``) and the :class:`PlannerPolicy` arguments ``replan_every``,
+    ``deviation_tolerance``, ``safety_clearance``, ``link_lengths``. ``seed`` seeds the planner's random
+    initialisations (the same seed gives the same plans).
+    """
+    config_names = {f.name for f in fields(PlannerConfig)}
+    unknown = set(options) - config_names - set(_POLICY_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown planner options {sorted(unknown)}; allowed: PlannerConfig fields "
+                         f"{sorted(config_names)} and {_POLICY_OPTIONS}")
+    config = PlannerConfig(seed=int(seed), **{k: v for k, v in options.items() if k in config_names})
+    policy_kwargs = {k: v for k, v in options.items() if k in _POLICY_OPTIONS}
+    env_kwargs = dict(ENV_KWARGS)
+    if config.max_joint_speed != PlannerConfig().max_joint_speed:
+        env_kwargs["max_joint_speed"] = config.max_joint_speed
+    if "link_lengths" in policy_kwargs:
+        env_kwargs["link_lengths"] = tuple(policy_kwargs["link_lengths"])
+    return PlannerPolicy(config, **policy_kwargs), env_kwargs
