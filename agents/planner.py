@@ -171,16 +171,25 @@ class PlannerPolicy:
     def _plan(self, i: int, row: _Row, d: dict[str, NDArray[np.float64]], warm: bool) -> None:
         active = row.active
         centers, velocities, radii = d["centers"][active], d["velocities"][active], d["radii"][active]
+        config = self.config
         warm_start = None
         if warm and row.plan is not None:
-            # The previous plan from the current step on, resampled at the new supports (held at its end).
-            config = self.config
-            index = np.minimum(row.step + np.arange(config.n_intervals + 1) * config.steps_per_state,
+            # Keep the previous arrival time (a replan every k steps must not push the goal back each time),
+            # warm-started from the previous plan resampled at the new supports and re-anchored at the joints.
+            remaining = row.plan.steps.shape[0] - 1 - row.step
+            n_intervals = int(np.clip(np.ceil(remaining / config.steps_per_state), MIN_REPLAN_INTERVALS,
+                                      config.n_intervals))
+            config = config.with_(n_intervals=n_intervals)
+            index = np.minimum(row.step + np.arange(n_intervals + 1) * config.steps_per_state,
                                row.plan.steps.shape[0] - 1)
             warm_start = row.plan.steps[index]
-            warm_start = warm_start - (warm_start[0] - d["q"])  # re-anchored at the observed joints
-        plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=self.config,
+            warm_start = warm_start - (warm_start[0] - d["q"])
+        plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=config,
                                link_lengths=self.link_lengths, keepout=row.keepout, warm_start=warm_start)
+        if not plan.feasible and config.n_intervals < self.config.n_intervals:  # more time may be needed
+            self.planning_seconds += plan.solve_time
+            plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=self.config,
+                                   link_lengths=self.link_lengths, keepout=row.keepout)
         self.plans_made += 1
         self.planning_seconds += plan.solve_time
         self.history[i].append(plan)
@@ -216,6 +225,9 @@ class PlannerPolicy:
                 return None
         return command
 
+
+#: A replan keeps the previous arrival time but spans at least this many intervals.
+MIN_REPLAN_INTERVALS = 5
 
 _POLICY_OPTIONS = ("replan_every", "deviation_tolerance", "safety_clearance", "link_lengths")
 

@@ -1,0 +1,93 @@
+"""Tests of the ``planner`` policy (``agents.planner``) in the env and the evaluation harness."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import redundant_avoid_env  # noqa: F401  (registers the env)
+from agents.evaluation import run_episodes
+from agents.planner import ENV_KWARGS, PlannerPolicy, make_planner_policy
+from agents.policies import resolve_policy
+from redundant_avoid_env.scenarios import REPORT_FRAMES
+
+
+def _run_named(name: str, policy: PlannerPolicy, kwargs: dict, frames: int = REPORT_FRAMES):
+    env = gym.make("RedundantAvoid-v0", scenario=name, **kwargs)
+    obs, _ = env.reset(seed=0)
+    min_clearance, steps = np.inf, None
+    for t in range(1, frames + 1):
+        action = policy(obs[None])[0]
+        assert np.all(np.abs(action) <= 1.0)
+        obs, _, terminated, _, info = env.step(action)
+        min_clearance = min(min_clearance, info["min_clearance"])
+        if terminated:
+            steps = t
+            break
+    env.close()
+    return info, min_clearance, steps
+
+
+@pytest.mark.parametrize("name", ["failure", "on_path"])
+def test_planner_reaches_the_report_scenarios_without_collision_within_100_frames(name):
+    policy, kwargs = make_planner_policy(seed=0)
+    info, min_clearance, steps = _run_named(name, policy, kwargs)
+    assert steps is not None and steps <= REPORT_FRAMES
+    assert info["is_success"] and not info["collided"] and min_clearance > 0
+
+
+def test_the_controller_alone_stalls_on_failure():
+    # The reason the planner exists: the same episode under the zero residual (the controller) does not arrive.
+    env = gym.make("RedundantAvoid-v0", scenario="failure", **ENV_KWARGS)
+    env.reset(seed=0)
+    for _ in range(REPORT_FRAMES):
+        _, _, terminated, _, info = env.step(np.zeros(6, dtype=np.float32))
+        assert not terminated
+    env.close()
+
+
+def test_planner_beats_the_baseline_on_seeded_trap_episodes():
+    policy, kwargs = make_planner_policy(seed=0)
+    planner = run_episodes(policy, 12, seed=77, env_kwargs={**kwargs, "scenario": "trap"}, n_envs=6).results
+    baseline = resolve_policy("baseline")
+    base = run_episodes(baseline.predict, 12, seed=77, env_kwargs={**baseline.env_kwargs, "scenario": "trap"},
+                        n_envs=6).results
+    assert planner.success.sum() >= 11 and not planner.collided.any()
+    assert planner.success.sum() > base.success.sum()
+    assert policy.plans_made >= 12  # one plan per episode at least: episode starts are detected
+
+
+def test_planner_on_moving_trap_with_periodic_replanning():
+    policy, kwargs = make_planner_policy(seed=0, replan_every=10)
+    run = run_episodes(policy, 4, seed=5, env_kwargs={**kwargs, "scenario": "trap_moving"}, n_envs=2)
+    assert run.results.success.sum() >= 3 and not run.results.collided.any()
+    assert policy.plans_made > 4
+
+
+def test_same_seed_same_actions():
+    actions = []
+    for _ in range(2):
+        policy, kwargs = make_planner_policy(seed=3)
+        env = gym.make("RedundantAvoid-v0", scenario="trap", **kwargs)
+        obs, _ = env.reset(seed=21)
+        run = []
+        for _ in range(20):
+            action = policy(obs[None])[0]
+            run.append(action)
+            obs, *_ = env.step(action)
+        env.close()
+        actions.append(np.array(run))
+    np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_bad_options_and_observations_raise_value_error():
+    with pytest.raises(ValueError, match="unknown planner options"):
+        make_planner_policy(horizon=3)
+    with pytest.raises(ValueError, match="replan_every"):
+        make_planner_policy(replan_every=-1)
+    policy, _ = make_planner_policy()
+    with pytest.raises(ValueError, match="observations"):
+        policy(np.zeros((1, 7), dtype=np.float32))
+    with pytest.raises(ValueError, match="finite"):
+        policy(np.full((1, 36), np.nan, dtype=np.float32))
