@@ -28,10 +28,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.evaluation import episode_quota
 from redundant_avoid_env.obstacles import advance_obstacles, keepout_radii
-from redundant_avoid_env.planning import Plan, PlannerConfig, plan_trajectory, predict_centers, trajectory_clearance
+from redundant_avoid_env.planning import (
+    CERTIFY_CONFIG,
+    Plan,
+    PlannerConfig,
+    certify,
+    plan_trajectory,
+    predict_centers,
+    trajectory_clearance,
+)
+from redundant_avoid_env.scenarios import Instance
 
-__all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy"]
+__all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy", "episode_instances", "certify_episodes",
+           "success_over_certified"]
 
 #: The env arguments the policy acts under: the residual's full authority over the controller.
 ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
@@ -253,3 +264,81 @@ def make_planner_policy(seed: int = 0, **options: Any) -> tuple[PlannerPolicy, d
     if "link_lengths" in policy_kwargs:
         env_kwargs["link_lengths"] = tuple(policy_kwargs["link_lengths"])
     return PlannerPolicy(config, **policy_kwargs), env_kwargs
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The feasibility oracle on the evaluation harness's episodes
+# ----------------------------------------------------------------------------------------------------------
+
+
+def episode_instances(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None, n_envs: int = 64
+                      ) -> list[Instance]:
+    """The instances :func:`agents.evaluation.run_episodes` runs for the same arguments, in its result order
+    (sub-env ``i`` seeded ``seed + i``, its episodes drawn in turn from its own generator)."""
+    from gymnasium.utils import seeding
+
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    n_envs = int(min(n_envs, n_episodes))
+    venv = RedundantAvoidVectorEnv(num_envs=1, **(env_kwargs or {}))
+    settings = venv.settings
+    venv.close()
+    instances = []
+    for i, quota in enumerate(episode_quota(n_episodes, n_envs)):
+        generator = seeding.np_random(int(seed + i))[0]
+        instances.extend(settings.draw_instance(generator, None)[0] for _ in range(int(quota)))
+    return instances
+
+
+def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...]]) -> list[Plan]:
+    instances, config, lengths = job
+    return certify(instances, config, lengths)
+
+
+def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None, n_envs: int = 64,
+                     config: PlannerConfig | None = None, workers: int = 1) -> list[Plan]:
+    """The feasibility oracle (:func:`redundant_avoid_env.planning.certify`, generous budget) on exactly the
+    episodes of ``run_episodes(predict, n_episodes, seed, env_kwargs, n_envs)``, in its result order; over
+    ``workers`` processes. ``plan.feasible`` certifies an episode solvable."""
+    kwargs = dict(env_kwargs or {})
+    instances = episode_instances(n_episodes, seed, kwargs, n_envs)
+    config = config or CERTIFY_CONFIG
+    speed = kwargs.get("max_joint_speed")
+    if speed is not None:
+        config = config.with_(max_joint_speed=float(speed))
+    for key in ("workspace_half_width", "base_keepout"):
+        if key in kwargs:
+            config = config.with_(**{key: float(kwargs[key])})
+    lengths = tuple(kwargs.get("link_lengths", (2.0,) * 6))
+    if workers <= 1:
+        return certify(instances, config, lengths)
+    from concurrent.futures import ProcessPoolExecutor
+
+    chunks = [instances[i::workers] for i in range(workers)]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths) for chunk in chunks]))
+    plans: list[Plan] = [None] * len(instances)  # type: ignore[list-item]
+    for i, part in enumerate(parts):
+        plans[i::workers] = part
+    return plans
+
+
+def success_over_certified(success: NDArray[np.bool_], plans: list[Plan]) -> dict[str, float | int]:
+    """Raw success beside success over the certified-solvable episodes (``success`` in the same order)."""
+    success = np.asarray(success, dtype=bool)
+    certified = np.array([plan.feasible for plan in plans], dtype=bool)
+    if success.shape != certified.shape:
+        raise ValueError(f"success has {success.shape[0]} episodes but plans {certified.shape[0]}")
+    n_certified = int(certified.sum())
+    return {
+        "episodes": int(success.size),
+        "certified": n_certified,
+        "certified_rate": float(certified.mean()) if success.size else 0.0,
+        "success": int(success.sum()),
+        "success_rate": float(success.mean()) if success.size else 0.0,
+        "success_on_certified": int((success & certified).sum()),
+        "success_over_certified": float((success & certified).sum() / n_certified) if n_certified else 0.0,
+        "success_on_uncertified": int((success & ~certified).sum()),
+    }

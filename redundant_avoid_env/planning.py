@@ -7,15 +7,17 @@ The unknowns are the support states ``q_0 … q_T`` (joint vectors, ``gtsam`` ``
 |---|---|---|
 | ``PriorFactorVector`` | ``q_0`` | ``q_0 − q_start`` (tight: the start is given) |
 | ``BetweenFactorVector`` | ``q_t, q_t+1`` | ``q_t+1 − q_t`` (smoothness: shortest, evenly paced motion) |
-| interval ``CustomFactor`` | ``q_t, q_t+1`` | joint-speed hinge ``(|Δq_j| − v)₊`` and, at every env step (and halfway between) of the interval, the obstacle hinge ``(ε − d_ik)₊`` of every link ``i`` to every obstacle ``k`` at its position predicted for that time |
+| interval ``CustomFactor`` | ``q_t, q_t+1`` | speed hinge ``(|Δq_j| − v)₊``; obstacle hinges ``(ε − d_ik)₊`` |
 | goal ``CustomFactor`` | ``q_T`` | ``fk(q_T) − goal`` with the analytic end-effector Jacobian |
 
-``d_ik`` is the exact clearance of link segment ``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the
-closest point ``p`` (``n`` the unit normal from ``p`` to the centre: the closest point moves along the segment but
-does not change the distance to first order). Like GPMP2's interpolated obstacle factors, the states between
-supports are checked (here: linear interpolation in joint space, which is what the tracker executes), so a link
-cannot tunnel through an obstacle between two supports. All links and sub-steps of one interval sit in one
-vector-valued factor (one Python callback per interval and linearisation); error and Jacobians are numba-compiled.
+The interval factor's obstacle hinges cover every env step of the interval and halfway between, every link ``i``
+and every obstacle ``k`` at its position predicted for that time. ``d_ik`` is the exact clearance of link segment
+``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the closest point ``p`` (``n`` the unit normal from ``p``
+to the centre: the closest point moves along the segment but does not change the distance to first order).
+Like GPMP2's interpolated obstacle factors, the states between supports are checked (here: linear interpolation
+in joint space, which is what the tracker executes), so a link cannot tunnel through an obstacle between two
+supports. All links and sub-steps of one interval sit in one vector-valued factor (one Python callback per
+interval and linearisation); error and Jacobians are numba-compiled.
 
 Obstacles are predicted at constant velocity with the env's wall and base keep-out bounces
 (:func:`predict_centers`, the env's own :func:`~redundant_avoid_env.obstacles.advance_obstacles`).

@@ -30,7 +30,7 @@ Random protocols:
   |---|---|
   | ``base_goal`` | at 35–75 % of the way from the base to the goal, ±0.5 off that line |
   | ``ee_path`` | at 30–70 % of the end-effector's straight path to the goal, ±0.5 off it |
-  | ``bend`` | across the arm's current bend: 30–70 % of the way from the middle joint to its foot on the base–goal line, ±0.5 |
+  | ``bend`` | across the arm's bend: 30–70 % from the middle joint to its foot on the base–goal line, ±0.5 |
 
   Further obstacles (``n_obstacles > 1``) are placed uniformly as in ``strict``. Instances are filtered like
   ``strict`` (start clear by 0.3, goal and base clear by 0.5; the rejected share is counted). Obstacles are

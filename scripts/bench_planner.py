@@ -2,7 +2,7 @@
 
     python scripts/bench_planner.py timing --instances 200            # planning time per plan (median, p95)
     python scripts/bench_planner.py table --episodes 300 --workers 2  # baseline / look_ahead_filter / planner
-    python scripts/bench_planner.py certify --instances 300           # the feasibility oracle on trap instances
+    python scripts/bench_planner.py certify --episodes 300 --workers 2  # the feasibility oracle, same episodes
 
 ``timing`` plans seeded ``trap`` instances (static and moving) from scratch, as the policy does at each reset, and
 prints the median and 95th percentile of the wall time per plan for each horizon, with the same planner run on
@@ -142,15 +142,27 @@ def table(args: argparse.Namespace) -> None:
 
 
 def certify_cmd(args: argparse.Namespace) -> None:
-    for moving in (False, True):
-        instances = trap_instances(args.instances, args.seed, moving)
+    """The oracle on the table's episodes: certified share, and the baseline's success raw and over certified."""
+    from agents.evaluation import run_episodes
+    from agents.planner import certify_episodes, success_over_certified
+    from agents.policies import resolve_policy
+
+    baseline = resolve_policy("baseline")
+    print(f"feasibility oracle (CERTIFY_CONFIG) on {args.episodes} episodes per protocol, run_episodes seed "
+          f"{args.seed}, n_envs 32")
+    print("| protocol | certified solvable | 95 % CI | baseline success | baseline over certified | oracle s |")
+    print("|---|---|---|---|---|---|")
+    for protocol in args.protocols:
+        kwargs = {"scenario": protocol}
         start = time.perf_counter()
-        plans = planning.certify(instances)
-        certified = sum(p.feasible for p in plans)
-        lo, hi = wilson(certified, len(plans))
-        print(f"{'trap_moving' if moving else 'trap'}: certified solvable {certified}/{len(plans)} "
-              f"({100 * certified / len(plans):.1f} %, 95 % CI [{100 * lo:.1f}, {100 * hi:.1f}]) in "
-              f"{time.perf_counter() - start:.0f} s", flush=True)
+        plans = certify_episodes(args.episodes, args.seed, kwargs, n_envs=32, workers=args.workers)
+        wall = time.perf_counter() - start
+        run = run_episodes(baseline.predict, args.episodes, args.seed, {**baseline.env_kwargs, **kwargs}, n_envs=32)
+        summary = success_over_certified(run.results.success, plans)
+        lo, hi = wilson(summary["certified"], summary["episodes"])
+        print(f"| {protocol} | {summary['certified']}/{summary['episodes']} ({100 * summary['certified_rate']:.1f} %) "
+              f"| [{100 * lo:.1f}, {100 * hi:.1f}] | {100 * summary['success_rate']:.1f} % | "
+              f"{100 * summary['success_over_certified']:.1f} % | {wall:.0f} |", flush=True)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -168,9 +180,12 @@ def main(argv: list[str] | None = None) -> None:
     r.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
     r.add_argument("--protocols", nargs="+", default=list(PROTOCOLS), choices=PROTOCOLS)
     r.add_argument("--json", type=Path, default=None)
-    c = sub.add_parser("certify", help="the feasibility oracle on seeded trap instances")
-    c.add_argument("--instances", type=int, default=300)
-    c.add_argument("--seed", type=int, default=777)
+    c = sub.add_parser("certify", help="the feasibility oracle on the table's episodes")
+    c.add_argument("--episodes", type=int, default=300)
+    c.add_argument("--seed", type=int, default=20_000, help="held-out seed of run_episodes (the table's)")
+    c.add_argument("--workers", type=int, default=2)
+    c.add_argument("--protocols", nargs="+", default=["trap", "trap_moving", "random", "random_report"],
+                   choices=[*PROTOCOLS, "random_report"])
     args = parser.parse_args(argv)
     {"timing": timing, "table": table, "certify": certify_cmd}[args.command](args)
 

@@ -91,3 +91,29 @@ def test_bad_options_and_observations_raise_value_error():
         policy(np.zeros((1, 7), dtype=np.float32))
     with pytest.raises(ValueError, match="finite"):
         policy(np.full((1, 36), np.nan, dtype=np.float32))
+
+
+def test_episode_instances_are_the_harness_episodes():
+    from agents.planner import episode_instances
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    instances = episode_instances(6, seed=40, env_kwargs={"scenario": "trap"}, n_envs=3)
+    venv = RedundantAvoidVectorEnv(num_envs=3, scenario="trap")
+    venv.reset(seed=40)
+    for i in range(3):  # sub-env i's first episode is result i * 2 (quota 2 each)
+        np.testing.assert_allclose(venv.task.centers[i][venv.task.active[i]], instances[2 * i].centers)
+        np.testing.assert_allclose(venv.task.goal[i], instances[2 * i].goal)
+    venv.close()
+
+
+def test_certify_episodes_and_success_over_certified():
+    from agents.planner import certify_episodes, success_over_certified
+    from redundant_avoid_env.planning import CERTIFY_CONFIG
+
+    plans = certify_episodes(4, seed=3, env_kwargs={"scenario": "trap"}, n_envs=2,
+                             config=CERTIFY_CONFIG.with_(n_initialisations=4))
+    assert len(plans) == 4 and all(p.feasible for p in plans)
+    summary = success_over_certified(np.array([True, False, True, True]), plans)
+    assert summary["certified"] == 4 and summary["success_over_certified"] == 0.75
+    with pytest.raises(ValueError, match="episodes"):
+        success_over_certified(np.array([True]), plans)

@@ -12,8 +12,8 @@ from redundant_avoid_env.arm import PlanarArm, clearances_batch, joint_positions
 from redundant_avoid_env.planning import (
     Plan,
     PlannerConfig,
-    _Problem,
     _centers_at,
+    _Problem,
     goal_error,
     interval_error,
     plan_instance,
@@ -112,7 +112,7 @@ def test_gtsam_custom_factors_linearize_to_the_numerical_jacobian():
         linear = factor.linearize(values)
         matrix, rhs = linear.jacobian()
         for position, key in enumerate(keys):
-            def whitened(x, key=key):
+            def whitened(x, key=key, factor=factor):
                 shifted = gtsam.Values(values)
                 shifted.update(key, x)
                 return factor.whitenedError(shifted)
