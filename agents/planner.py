@@ -190,7 +190,7 @@ class PlannerPolicy:
             remaining = row.plan.steps.shape[0] - 1 - row.step
             n_intervals = int(np.clip(np.ceil(remaining / config.steps_per_state), MIN_REPLAN_INTERVALS,
                                       config.n_intervals))
-            config = config.with_(n_intervals=n_intervals)
+            config = config.with_(n_intervals=n_intervals, min_intervals=min(n_intervals, config.min_intervals))
             index = np.minimum(row.step + np.arange(n_intervals + 1) * config.steps_per_state,
                                row.plan.steps.shape[0] - 1)
             warm_start = row.plan.steps[index]

@@ -61,7 +61,7 @@ class PlannerConfig:
 
     | field | meaning | default |
     |---|---|---|
-    | ``n_intervals`` | ``T``: support states ``q_0 … q_T`` | 30 |
+    | ``n_intervals`` | ``T``: support states ``q_0 … q_T`` (the longest horizon) | 30 |
     | ``steps_per_state`` | env steps between two supports | 2 |
     | ``max_joint_speed`` | the env's limit, rad per step | 0.2 |
     | ``speed_fraction`` | the plan's hinge at this fraction of the limit (tracking headroom) | 0.9 |
@@ -72,6 +72,12 @@ class PlannerConfig:
     | ``stop_at_first_feasible`` | early stopping: return the first feasible plan | ``True`` |
     | ``check_resolution`` | points per env step of the exact collision check | 4 |
     | ``seed`` | seed of the random IK initialisations | 0 |
+    | ``adaptive_horizon`` | each initialisation over the intervals it needs (see below) | ``True`` |
+    | ``min_intervals``, ``horizon_slack`` | the shortest adaptive horizon; its slack over the speed limit | 6, 3.0 |
+
+    With ``adaptive_horizon`` an initialisation spans ``horizon_slack`` times the intervals its largest joint
+    motion needs at the speed limit (between ``min_intervals`` and ``n_intervals``); a plan that fails only by
+    being too fast is re-optimised over the full ``n_intervals``.
     | ``workspace_half_width``, ``base_keepout`` | the env's bounce rules for moving obstacles | 15.0, 1.0 |
     """
 
@@ -88,6 +94,9 @@ class PlannerConfig:
     seed: int = 0
     workspace_half_width: float = 15.0
     base_keepout: float = 1.0
+    adaptive_horizon: bool = True
+    min_intervals: int = 6
+    horizon_slack: float = 3.0
     prior_sigma: float = 1e-4
     smooth_sigma: float = 1.0
     goal_sigma: float = 0.005
@@ -95,11 +104,14 @@ class PlannerConfig:
 
     def __post_init__(self) -> None:
         for name, low in (("n_intervals", 1), ("steps_per_state", 1), ("n_initialisations", 1),
-                          ("max_iterations", 1), ("check_resolution", 1)):
+                          ("max_iterations", 1), ("check_resolution", 1), ("min_intervals", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        if self.min_intervals > self.n_intervals:
+            raise ValueError(f"min_intervals must be <= n_intervals ({self.n_intervals}), got {self.min_intervals}")
         for name in ("max_joint_speed", "safety_margin", "goal_tolerance", "workspace_half_width", "prior_sigma",
+                     "horizon_slack",
                      "smooth_sigma", "goal_sigma", "hinge_sigma"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
@@ -533,30 +545,51 @@ def plan_trajectory(
     track = predict_centers(centers, velocities, radii, config.n_steps, config.workspace_half_width,
                             np.asarray(keepout, np.float64)) if moving else np.repeat(centers[None],
                                                                                       config.n_steps + 1, axis=0)
-    problem = _Problem(q0, goal, track, radii, lengths, config)
+    problems: dict[int, _Problem] = {}
 
-    # Initialisations: straight lines in joint space to IK solutions (the shortest way round each joint).
+    def problem_for(n_intervals: int) -> _Problem:
+        if n_intervals not in problems:
+            problems[n_intervals] = _Problem(q0, goal, track[: n_intervals * config.steps_per_state + 1], radii,
+                                             lengths, config.with_(n_intervals=n_intervals))
+        return problems[n_intervals]
+
+    full = config.n_intervals
+    problem = problem_for(full)
+
+    # Initialisations: straight lines in joint space to IK solutions (the shortest way round each joint), each
+    # over the horizon it needs (``horizon_slack`` times the time at the speed limit), or the full one.
     rng = np.random.default_rng(config.seed)
     goal_centers = np.ascontiguousarray(track[-1])
-    candidates: list[tuple[str, FloatArray]] = []
+    vmax_interval = config.speed_fraction * config.max_joint_speed * config.steps_per_state
+    candidates: list[tuple[str, FloatArray, int]] = []  # (name, end configuration or states, horizon)
     if warm_start is not None:
         warm = np.asarray(warm_start, dtype=np.float64)
-        if warm.shape == (config.n_intervals + 1, lengths.shape[0]) and np.all(np.isfinite(warm)):
+        if warm.shape == (full + 1, lengths.shape[0]) and np.all(np.isfinite(warm)):
             warm = warm.copy()
             warm[0] = q0
-            candidates.append(("warm_start", warm))
+            candidates.append(("warm_start", warm, full))
     for name, seed in _ik_seeds(q0, goal, rng, config.n_initialisations):
         q_goal = _ik(seed, goal, lengths, goal_centers, radii, config.safety_margin, 200, 0.05)
         q_goal = q0 + _wrap(q_goal - q0)
-        w = np.linspace(0.0, 1.0, config.n_intervals + 1)[:, None]
-        candidates.append((name, q0 + w * (q_goal - q0)))
-    candidates.append(("hold", np.repeat(q0[None], config.n_intervals + 1, axis=0)))
-    # Most promising first: the graph's error at each initialisation.
-    initial = [(problem.graph.error(problem.values(states)), i) for i, (_, states) in enumerate(candidates)]
+        needed = math.ceil(config.horizon_slack * float(np.max(np.abs(q_goal - q0))) / vmax_interval)
+        horizon = int(np.clip(needed, config.min_intervals, full)) if config.adaptive_horizon else full
+        candidates.append((name, q_goal, horizon))
+    candidates.append(("hold", q0.copy(), full))
+
+    def initial_states(index: int, horizon: int) -> FloatArray:
+        name, value, _ = candidates[index]
+        if name == "warm_start":
+            return value
+        w = np.linspace(0.0, 1.0, horizon + 1)[:, None]
+        return q0 + w * (value - q0)
+
+    # Most promising first: the full-horizon graph's error at each initialisation.
+    initial = [(problem.graph.error(problem.values(initial_states(i, full))), i) for i in range(len(candidates))]
     order = [i for _, i in sorted(initial)]
-    if warm_start is not None and candidates[0][0] == "warm_start":
+    warm_first = bool(candidates) and candidates[0][0] == "warm_start"
+    if warm_first:
         order = [0] + [i for i in order if i != 0]
-    order = order[: config.n_initialisations + (1 if candidates[0][0] == "warm_start" else 0)]
+    order = order[: config.n_initialisations + (1 if warm_first else 0)]
 
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(config.max_iterations)
@@ -566,26 +599,32 @@ def plan_trajectory(
     iterations = 0
     tried = 0
     for index in order:
-        name, states = candidates[index]
+        name = candidates[index][0]
         tried += 1
-        optimizer = gtsam.LevenbergMarquardtOptimizer(problem.graph, problem.values(states), params)
-        solution, used = _optimize(optimizer, problem, config)
-        iterations += used
-        if solution is None:
-            continue
-        cert = problem.certificate(solution)
-        cost = float(problem.graph.error(problem.values(solution)))
-        feasible = cert[0] and cert[1] and cert[2]
-        # Rank: feasible first, then collision-free, then by cost.
-        rank = (0 if feasible else (1 if cert[0] else 2), cost)
-        if best is None or rank < best[0]:
-            best = (rank, solution, cert, cost, name)
+        horizons = [candidates[index][2]] + ([full] if candidates[index][2] < full else [])
+        feasible = False
+        for horizon in horizons:  # the short horizon first; the full one if it fails collision-free
+            sub = problem_for(horizon)
+            optimizer = gtsam.LevenbergMarquardtOptimizer(sub.graph, sub.values(initial_states(index, horizon)),
+                                                          params)
+            solution, used = _optimize(optimizer, sub, sub.config)
+            iterations += used
+            if solution is None:
+                continue
+            cert = sub.certificate(solution)
+            cost = float(sub.graph.error(sub.values(solution)))
+            feasible = cert[0] and cert[1] and cert[2]
+            # Rank: feasible first, then collision-free, then by cost.
+            rank = (0 if feasible else (1 if cert[0] else 2), cost)
+            if best is None or rank < best[0]:
+                best = (rank, solution, cert, cost, name)
+            if feasible or not cert[0]:  # more time helps a plan that is too fast, rarely one that collides
+                break
         if feasible and config.stop_at_first_feasible:
             break
     if best is None:  # every start failed numerically: report the straight line, certified
-        name, solution = candidates[order[0]]
-        cert = problem.certificate(solution)
-        best = ((3, math.inf), solution, cert, math.inf, name)
+        solution = initial_states(order[0], full)
+        best = ((3, math.inf), solution, problem.certificate(solution), math.inf, candidates[order[0]][0])
     _, solution, (collision_free, reached, speed_ok, error, clearance), cost, name = best
     return Plan(
         states=solution,

@@ -97,7 +97,7 @@ def test_gtsam_custom_factors_linearize_to_the_numerical_jacobian():
     """The callbacks as GTSAM sees them: each factor's whitened linearisation against finite differences of its
     whitened error."""
     inst = NAMED_SCENARIOS["failure"]
-    config = PlannerConfig(n_intervals=3, safety_margin=3.0)
+    config = PlannerConfig(n_intervals=3, min_intervals=3, safety_margin=3.0)
     track = np.repeat(inst.centers[None], config.n_steps + 1, axis=0)
     problem = _Problem(inst.q0, inst.goal, track, inst.radii, LENGTHS, config)
     rng = np.random.default_rng(0)
