@@ -197,12 +197,17 @@ class PlannerPolicy:
             warm_start = warm_start - (warm_start[0] - d["q"])
         plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=config,
                                link_lengths=self.link_lengths, keepout=row.keepout, warm_start=warm_start)
-        if not plan.feasible and config.n_intervals < self.config.n_intervals:  # more time may be needed
-            self.planning_seconds += plan.solve_time
-            plan = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=self.config,
-                                   link_lengths=self.link_lengths, keepout=row.keepout)
-        self.plans_made += 1
         self.planning_seconds += plan.solve_time
+        if not plan.feasible:  # a larger budget: the full (or a longer) horizon, more initialisations
+            fallback = self.config.with_(n_intervals=max(self.config.n_intervals, FALLBACK_INTERVALS),
+                                         n_initialisations=max(self.config.n_initialisations, 16),
+                                         max_total_iterations=max(self.config.max_total_iterations, 800))
+            retry = plan_trajectory(d["q"], d["goal"], centers, radii, velocities, config=fallback,
+                                    link_lengths=self.link_lengths, keepout=row.keepout)
+            self.planning_seconds += retry.solve_time
+            if retry.feasible or (retry.collision_free and not plan.collision_free):
+                plan = retry
+        self.plans_made += 1
         self.history[i].append(plan)
         if row.plan is None or plan.collision_free or not row.plan.collision_free:
             row.plan = plan
@@ -236,6 +241,9 @@ class PlannerPolicy:
                 return None
         return command
 
+
+#: Horizon (intervals) of the second attempt when a plan fails.
+FALLBACK_INTERVALS = 40
 
 #: A replan keeps the previous arrival time but spans at least this many intervals.
 MIN_REPLAN_INTERVALS = 5

@@ -10,10 +10,11 @@ The unknowns are the support states ``q_0 … q_T`` (joint vectors, ``gtsam`` ``
 | interval ``CustomFactor`` | ``q_t, q_t+1`` | speed hinge ``(|Δq_j| − v)₊``; obstacle hinges ``(ε − d_ik)₊`` |
 | goal ``CustomFactor`` | ``q_T`` | ``fk(q_T) − goal`` with the analytic end-effector Jacobian |
 
-The interval factor's obstacle hinges cover every env step of the interval and halfway between, every link ``i``
-and every obstacle ``k`` at its position predicted for that time. ``d_ik`` is the exact clearance of link segment
-``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the closest point ``p`` (``n`` the unit normal from ``p``
-to the centre: the closest point moves along the segment but does not change the distance to first order).
+The interval factor's obstacle hinges cover ``check_resolution`` points per env step of the interval (the points
+the certificate checks), every link ``i`` and every obstacle ``k`` at its position predicted for that time.
+``d_ik`` is the exact clearance of link segment ``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the
+closest point ``p`` (``n`` the unit normal from ``p`` to the centre: the closest point moves along the segment
+but does not change the distance to first order).
 Like GPMP2's interpolated obstacle factors, the states between supports are checked (here: linear interpolation
 in joint space, which is what the tracker executes), so a link cannot tunnel through an obstacle between two
 supports. All links and sub-steps of one interval sit in one vector-valued factor (one Python callback per
@@ -70,6 +71,7 @@ class PlannerConfig:
     | ``n_initialisations`` | initialisations tried at most | 8 |
     | ``max_iterations`` | Levenberg–Marquardt iterations per initialisation | 60 |
     | ``stop_at_first_feasible`` | early stopping: return the first feasible plan | ``True`` |
+    | ``max_total_iterations`` | no new initialisation after this many iterations (deterministic budget) | 240 |
     | ``check_resolution`` | points per env step of the exact collision check | 4 |
     | ``seed`` | seed of the random IK initialisations | 0 |
     | ``adaptive_horizon`` | each initialisation over the intervals it needs (see below) | ``True`` |
@@ -94,6 +96,7 @@ class PlannerConfig:
     seed: int = 0
     workspace_half_width: float = 15.0
     base_keepout: float = 1.0
+    max_total_iterations: int = 240
     adaptive_horizon: bool = True
     min_intervals: int = 6
     horizon_slack: float = 3.0
@@ -104,7 +107,8 @@ class PlannerConfig:
 
     def __post_init__(self) -> None:
         for name, low in (("n_intervals", 1), ("steps_per_state", 1), ("n_initialisations", 1),
-                          ("max_iterations", 1), ("check_resolution", 1), ("min_intervals", 1)):
+                          ("max_iterations", 1), ("check_resolution", 1), ("min_intervals", 1),
+                          ("max_total_iterations", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -130,12 +134,15 @@ class PlannerConfig:
         return self.n_intervals * self.steps_per_state
 
 
+#: The IK keeps the goal configuration clear of a moving obstacle's positions at every this many env steps.
+IK_TRACK_STRIDE = 5
+
 #: Early stopping: certify the iterate every this many Levenberg–Marquardt iterations.
 EARLY_STOP_EVERY = 3
 
 #: The feasibility oracle's generous budget: more initialisations and iterations, all of them tried.
 CERTIFY_CONFIG = PlannerConfig(n_initialisations=24, max_iterations=150, stop_at_first_feasible=True,
-                               n_intervals=40)
+                               n_intervals=40, max_total_iterations=1_000_000)
 
 
 @dataclass(frozen=True)
@@ -400,7 +407,7 @@ class _Problem:
         self.q0, self.goal, self.track, self.radii, self.lengths, self.config = q0, goal, track, radii, lengths, config
         n, k = q0.shape[0], radii.shape[0]
         sps = config.steps_per_state
-        self.n_sub = 2 * sps  # every env step of the interval and halfway between
+        self.n_sub = config.check_resolution * sps  # the certificate's points: what is checked is optimised
         vmax = config.speed_fraction * config.max_joint_speed * sps
         eps = config.safety_margin
         graph = gtsam.NonlinearFactorGraph()
@@ -559,7 +566,11 @@ def plan_trajectory(
     # Initialisations: straight lines in joint space to IK solutions (the shortest way round each joint), each
     # over the horizon it needs (``horizon_slack`` times the time at the speed limit), or the full one.
     rng = np.random.default_rng(config.seed)
-    goal_centers = np.ascontiguousarray(track[-1])
+    # The goal configuration is pushed clear of every obstacle position over the horizon (the arrival time is
+    # not known yet; a moving obstacle must not sweep the arm at the goal).
+    goal_centers = np.ascontiguousarray(track[::IK_TRACK_STRIDE].reshape(-1, 2)) if moving else np.ascontiguousarray(
+        track[-1])
+    goal_radii = np.tile(radii, track[::IK_TRACK_STRIDE].shape[0]) if moving else radii
     vmax_interval = config.speed_fraction * config.max_joint_speed * config.steps_per_state
     candidates: list[tuple[str, FloatArray, int]] = []  # (name, end configuration or states, horizon)
     if warm_start is not None:
@@ -569,7 +580,7 @@ def plan_trajectory(
             warm[0] = q0
             candidates.append(("warm_start", warm, full))
     for name, seed in _ik_seeds(q0, goal, rng, config.n_initialisations):
-        q_goal = _ik(seed, goal, lengths, goal_centers, radii, config.safety_margin, 200, 0.05)
+        q_goal = _ik(seed, goal, lengths, goal_centers, goal_radii, config.safety_margin, 200, 0.05)
         q_goal = q0 + _wrap(q_goal - q0)
         needed = math.ceil(config.horizon_slack * float(np.max(np.abs(q_goal - q0))) / vmax_interval)
         horizon = int(np.clip(needed, config.min_intervals, full)) if config.adaptive_horizon else full
@@ -599,6 +610,8 @@ def plan_trajectory(
     iterations = 0
     tried = 0
     for index in order:
+        if iterations >= config.max_total_iterations:
+            break
         name = candidates[index][0]
         tried += 1
         horizons = [candidates[index][2]] + ([full] if candidates[index][2] < full else [])
