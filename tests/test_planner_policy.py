@@ -117,3 +117,22 @@ def test_certify_episodes_and_success_over_certified():
     assert summary["certified"] == 4 and summary["success_over_certified"] == 0.75
     with pytest.raises(ValueError, match="episodes"):
         success_over_certified(np.array([True]), plans)
+
+
+@pytest.mark.parametrize("episode", [69, 169])
+def test_moving_trap_episodes_that_once_collided(episode):
+    # Episodes of run_episodes(300, seed=20000, trap_moving, n_envs=32) where an earlier planner fell back to the
+    # controller and collided: a fast sweep between checked points, and a goal configuration in the obstacle's path.
+    from agents.planner import episode_instances
+
+    inst = episode_instances(300, 20000, {"scenario": "trap_moving"}, n_envs=32)[episode]
+    policy, kwargs = make_planner_policy(seed=0)
+    env = gym.make("RedundantAvoid-v0", **kwargs)
+    obs, _ = env.reset(seed=0, options={"scenario": "trap_moving", "q0": inst.q0, "goal": inst.goal,
+                                        "centers": inst.centers, "velocities": inst.velocities, "radii": inst.radii})
+    for _ in range(200):
+        obs, _, terminated, _, info = env.step(policy(obs[None])[0])
+        if terminated:
+            break
+    env.close()
+    assert info["is_success"] and not info["collided"]
