@@ -15,7 +15,8 @@ Every sub-env row keeps its own plan. The policy reads everything from the obser
   ahead, the action is zero (the controller's own command) and a replan follows;
 * **replans** when an obstacle deviates from its prediction by more than ``deviation_tolerance`` (a bounce the
   prediction missed, an obstacle appearing), every ``replan_every`` steps if set, and when the plan runs out;
-  warm-started from the previous plan shifted to the current step.
+  warm-started from the previous plan shifted to the current step (a replan keeps the previous arrival time);
+  a plan that is not feasible is retried at once with a larger budget (T = 40, 16 initialisations).
 
 ``make_planner_policy(seed=0, **options) -> (predict, env_kwargs)`` builds it for the evaluation harness.
 """
