@@ -84,7 +84,8 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
                                  "and the report controller, env otherwise")
     parser.add_argument("--n-envs", type=_positive_int, default=64, help="sub-envs of the vector env (engine env)")
     parser.add_argument("--scenario", default="random", choices=SCENARIO_CHOICES,
-                        help="'random' (a protocol's random instances), a named scenario, or 'all' named ones")
+                        help="'random' (a protocol's random instances), 'trap' (obstacles in the way: level 1, strict "
+                             "metric), a named scenario, or 'all' named ones")
     parser.add_argument("--protocol", default="report", choices=PROTOCOLS,
                         help="random instances: the report's Table-1 protocol or our strict one")
     parser.add_argument("--episodes", type=_positive_int, default=5000, help="random episodes")
@@ -99,7 +100,10 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
                         help="change a ControllerConfig field of the default controller, e.g. "
                              "priority=ee_first or checked_points=every_link (repeatable)")
     parser.add_argument("--moving", action="store_true",
-                        help="strict protocol: moving obstacles (speed 0.05-0.2 per step, base keep-out)")
+                        help="strict protocol or trap: moving obstacles (speed 0.05-0.2 per step, base keep-out)")
+    parser.add_argument("--certify", action="store_true",
+                        help="also run the planner's feasibility oracle on every random/trap episode and report "
+                             "success over the certified-solvable ones (slow: ~0.1-1 s per episode)")
     parser.add_argument("--frames", type=_positive_int, default=None,
                         help="frames per episode (default 200 random, 100 named as the report)")
     parser.add_argument("--workers", type=_positive_int, default=None,
@@ -125,7 +129,7 @@ def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace)
     kwargs = dict(episodes=args.episodes, seed=args.seed, scenario=args.scenario, protocol=args.protocol,
                   controller=args.controller, alpha=args.alpha, constant_lambda=args.constant_lambda,
                   controller_options=options, moving=args.moving, frames=args.frames, workers=args.workers,
-                  n_envs=args.n_envs, trust_pickle=args.trust_pickle)
+                  n_envs=args.n_envs, trust_pickle=args.trust_pickle, certify=args.certify)
     if hasattr(args, "engine"):
         kwargs["engine"] = args.engine
     policy = getattr(args, "policy", "baseline")

@@ -102,7 +102,10 @@ PredictFn = Callable[[NDArray[np.float32]], NDArray[np.float32]]
 
 PROTOCOLS = ("report", "strict")
 CONTROLLERS = ("default", "report")
-SCENARIO_CHOICES = ("random", "all", *NAMED_SCENARIOS)
+#: ``random``: a protocol's random instances; ``trap``: obstacles in the way (level 1, strict metric).
+SCENARIO_CHOICES = ("random", "trap", "all", *NAMED_SCENARIOS)
+#: The scenarios of seeded random episodes (the others are the named ones).
+RANDOM_SCENARIOS = ("random", "trap")
 MOVING_SPEED_RANGE = DEFAULT_SPEED_RANGE  # the env's default (the report's moving obstacles: 0.134, 0.17)
 ENGINES = ("auto", "rollout", "env")
 BASE_KEEPOUT = 1.0  # as the env's default: keep-out radius = min(radius + 1.0, start distance)
@@ -348,6 +351,7 @@ class EvaluationSettings:
     n_envs: int = 64
     trust_pickle: bool = False
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    certify: bool = False  # also run the planner's feasibility oracle on every episode
 
     def __post_init__(self) -> None:
         for name, choices in (("scenario", SCENARIO_CHOICES), ("protocol", PROTOCOLS), ("controller", CONTROLLERS),
@@ -368,6 +372,9 @@ class EvaluationSettings:
         if not self.is_baseline and (self.controller != "default" or self.constant_lambda):
             raise ValueError("controller/constant_lambda (--controller/--constant-lambda) configure the baseline only "
                              "(its analytic controller)")
+        if self.engine == "rollout" and (self.scenario == "trap" or self.certify):
+            raise ValueError("engine rollout runs the random and named scenarios; scenario trap and certify need the "
+                             "env engine")
         if self.engine == "rollout" and not self.is_baseline:
             raise ValueError("engine rollout (--engine rollout) runs the baseline only; other policies need the env "
                              "engine")
@@ -383,13 +390,26 @@ class EvaluationSettings:
         if self.constant_lambda and self.controller != "default":
             raise ValueError("constant_lambda (--constant-lambda) only applies to controller default (the report "
                              "controller's lambda is always the constant alpha)")
-        if self.moving and not (self.scenario == "random" and self.protocol == "strict"):
-            raise ValueError("moving (--moving) only applies to scenario random with protocol strict (the report "
-                             "protocol's obstacles are static; named scenarios fix their own motion)")
+        if self.moving and not (self.scenario == "trap" or (self.scenario == "random" and self.protocol == "strict")):
+            raise ValueError("moving (--moving) only applies to scenario trap, or random with protocol strict (the "
+                             "report protocol's obstacles are static; named scenarios fix their own motion)")
+        if self.certify and self.scenario not in RANDOM_SCENARIOS:
+            raise ValueError("certify (--certify) applies to the random episodes of scenario random or trap")
         for key in ("scenario", "max_episode_steps", "obstacle_speed_range"):
             if key in self.env_kwargs:
                 raise ValueError(f"env argument {key!r} is the evaluation's (scenario / frames / moving), not an "
                                  "env keyword of evaluate()")
+
+    @property
+    def is_random(self) -> bool:
+        """Seeded random episodes (``random`` or ``trap``), not the named scenarios."""
+        return self.scenario in RANDOM_SCENARIOS
+
+    @property
+    def protocol_label(self) -> str:
+        if self.scenario == "trap":
+            return "trap (strict metric)"
+        return self.protocol if self.scenario == "random" else "strict (named scenario)"
 
     @property
     def is_baseline(self) -> bool:
@@ -404,6 +424,8 @@ class EvaluationSettings:
         controller, whose unlimited joint speed the env would cap); ``env``: any policy on the vector env."""
         if self.engine != "auto":
             return self.engine
+        if self.scenario == "trap" or self.certify:
+            return "env"
         table1 = self.scenario == "random" and self.protocol == "report"
         rollout_ok = not set(self.env_kwargs) - set(ROLLOUT_ENV_KEYS)
         return "rollout" if self.is_baseline and rollout_ok and (table1 or self.controller == "report") else "env"
@@ -499,6 +521,10 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
             speed = MOVING_SPEED_RANGE if s.moving else (0.0, 0.0)
             episode_kwargs = {"scenario": "random", "obstacle_speed_range": speed}
         blocks = {"random": (episode_kwargs, s.episodes)}
+    elif s.scenario == "trap":
+        frames = s.frames if s.frames is not None else RANDOM_FRAMES
+        episode_kwargs = {"scenario": "trap_moving" if s.moving else "trap"}
+        blocks = {"trap": (episode_kwargs, s.episodes)}
     else:
         frames = s.frames if s.frames is not None else REPORT_FRAMES
         names = list(NAMED_SCENARIOS) if s.scenario == "all" else [s.scenario]
@@ -512,13 +538,25 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
         out[name] = run.results
         wall += run.wall_seconds
         infeasible += run.infeasible_draws
-    if s.scenario == "random" and s.protocol == "strict":
+        if s.certify:
+            from agents.planner import certify_episodes, success_over_certified
+
+            t0 = time.perf_counter()
+            # Planning costs ~0.1-1 s an episode, so the oracle goes parallel from a few episodes on.
+            workers = s.workers if s.workers is not None else default_workers(PARALLEL_MIN_EPISODES)
+            plans = certify_episodes(n_episodes, s.seed, env_kwargs, n_envs=s.n_envs, workers=workers)
+            extra["certified"] = success_over_certified(run.results.success, plans)
+            extra["certified"]["oracle_seconds"] = time.perf_counter() - t0
+    if s.scenario == "trap" or (s.scenario == "random" and s.protocol == "strict"):
         extra["rejected_draws"] = infeasible
         extra["infeasible_share"] = infeasible / (infeasible + s.episodes)
     settings = RedundantAvoidVectorEnv(num_envs=1, **policy_env_kwargs, **dict(s.env_kwargs),
                                        **episode_kwargs).settings
     if s.scenario == "random" and s.protocol == "strict":
         extra["sampling"] = asdict(settings.sampling)
+    elif s.scenario == "trap":
+        extra["sampling"] = {"scenario": episode_kwargs["scenario"], "n_obstacles": settings.n_obstacles,
+                             "obstacle_speed_range": list(settings.obstacle_speed_range) if s.moving else [0.0, 0.0]}
     if s.env_kwargs:
         extra["env_kwargs"] = dict(s.env_kwargs)
     extra.update(frames=frames, workers=1, n_envs=min(s.n_envs, s.episodes), engine="env",
@@ -576,8 +614,8 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
     config = {
         "policy": s.policy_label,
         "scenario": s.scenario,
-        "protocol": s.protocol if s.scenario == "random" else "strict (named scenario)",
-        "episodes_requested": s.episodes if s.scenario == "random" else None,
+        "protocol": s.protocol_label,
+        "episodes_requested": s.episodes if s.is_random else None,
         "seed": s.seed,
         "controller": s.controller,
         "alpha": evaluation.extra["controller_config"]["alpha"],
@@ -605,7 +643,9 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
     with_report = s.scenario == "random" and s.protocol == "report"
     if with_report:
         record["report_table1"] = {key: {"count": c, "percent": p} for key, (c, p) in REPORT_TABLE1.items()}
-    if s.scenario != "random":
+    if "certified" in evaluation.extra:
+        record["certified"] = evaluation.extra["certified"]
+    if not s.is_random:
         record["scenarios"] = {name: r.summary() | {"final_distance": float(r.final_distance[0]),
                                                     "steps_to_goal": int(r.steps_to_goal[0])}
                                for name, r in evaluation.results.items()}
@@ -615,15 +655,15 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
 
     alpha_note = f", alpha {config['alpha']}" if s.controller == "report" or s.constant_lambda else ""
     label = s.policy_label
-    if s.scenario == "random":
+    if s.is_random:
         moving = ", moving obstacles" if s.moving else ""
-        title = (f"## {label} ({s.controller} controller{alpha_note}) — random, {s.protocol} protocol"
+        title = (f"## {label} ({s.controller} controller{alpha_note}) — {s.scenario}, {s.protocol_label} protocol"
                  f"{moving}: {summary['episodes']} episodes x {config['frames']} frames, seed {s.seed}")
     else:
         title = (f"## {label} ({s.controller} controller{alpha_note}) — named scenario"
                  f"{'s' if s.scenario == 'all' else ''}, strict metrics, {config['frames']} frames")
     lines = [title, ""]
-    if s.scenario != "random":
+    if not s.is_random:
         lines += markdown_scenarios(evaluation.results) + [""]
     lines += markdown_table1(summary, with_report) + [""] + markdown_metrics(summary) + [""]
     if "infeasible_share" in record:
@@ -635,6 +675,12 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
         lines.append(f"Infeasible instances by the strict criteria (kept, as the report did): "
                      f"{record['infeasible_instances']} / {summary['episodes']} "
                      f"= {100 * record['infeasible_instance_share']:.2f} %")
+    if "certified" in record:
+        c = record["certified"]
+        lines.append(f"Feasibility oracle (planner, generous budget): {c['certified']} / {c['episodes']} episodes "
+                     f"certified solvable ({100 * c['certified_rate']:.2f} %); success over certified "
+                     f"{100 * c['success_over_certified']:.2f} % (raw {100 * c['success_rate']:.2f} %), "
+                     f"{c['oracle_seconds']:.0f} s")
     lines.append(f"Rollout wall time: {evaluation.wall_seconds:.2f} s ({config['workers']} worker"
                  f"{'s' if config['workers'] > 1 else ''})")
     return EvaluationReport(evaluation.results, record, "\n".join(lines))
@@ -657,6 +703,7 @@ def evaluate(
     engine: str = "auto",
     n_envs: int = 64,
     trust_pickle: bool = False,
+    certify: bool = False,
     **env_kwargs: Any,
 ) -> EvaluationReport:
     """Evaluate ``policy`` (a registered name, a policy path, or a :class:`~agents.policies.ResolvedPolicy`) on
@@ -665,7 +712,7 @@ def evaluate(
     started = time.perf_counter()
     settings = EvaluationSettings(policy, episodes, seed, scenario, protocol, controller, alpha, constant_lambda,
                                   dict(controller_options or {}), moving, frames, workers, engine, n_envs,
-                                  trust_pickle, dict(env_kwargs))
+                                  trust_pickle, dict(env_kwargs), certify)
     evaluation = (run_baseline if settings.engine_to_run() == "rollout" else run_policy)(settings)
     report = build_report(settings, evaluation)
     report.record["total_seconds"] = time.perf_counter() - started
