@@ -17,8 +17,10 @@ from .scenarios import (
     ENV_SCENARIO_NAMES,
     NAMED_SCENARIOS,
     Instance,
+    TrapSampling,
     sample_report_instance,
     sample_strict_instance,
+    sample_trap_instance,
 )
 from .task import BatchedTask
 
@@ -48,6 +50,10 @@ def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pin
         instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
     elif scenario == "random":
         instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
+    elif scenario in ("trap", "trap_moving"):
+        instance, rejected = sample_trap_instance(rng, config.arm, TrapSampling(
+            n_obstacles=config.n_obstacles, other_radius=config.obstacle_radius,
+            speed_range=config.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
     elif scenario == "random_report":
         instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:
@@ -84,7 +90,7 @@ def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[st
                                               start_pinned="q0" in options)
         if problem is not None:
             raise ValueError(f"options['scenario']={scenario!r}: {problem}")
-    sampled_obstacles = config.n_obstacles if scenario == "random" else 1
+    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving") else 1
     pins = _parse_pins(config, options, sampled_obstacles)
     if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
         # A moving obstacle outside its bounce box would jump at its first reflection.
