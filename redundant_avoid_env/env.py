@@ -209,6 +209,14 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     (``free``, ``arm_blocked``, ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's
     values.
 
+    ``scenario="trap"``: difficulty level 1, obstacles *in the way* (see
+    :func:`~redundant_avoid_env.scenarios.sample_trap_instance`): joints uniform in [-π, π), the goal in a random
+    direction 4–10.5 from the base, and an obstacle of radius 0.5–1.0 centred, by one of three rules chosen uniformly,
+    at 35–75 % of the way from the base to the goal, at 30–70 % of the end-effector's straight path to the goal, or
+    across the arm's current bend, each up to 0.5 off its line; further obstacles (``n_obstacles > 1``) uniform as in
+    ``strict``. Instances are filtered like ``strict`` (``infeasible_draws`` counts the rejected ones). Obstacles are
+    static; ``scenario="trap_moving"`` moves them in a random direction at a speed from ``obstacle_speed_range``.
+
     ## Episode end
 
     Terminated when the end-effector is within ``goal_tolerance`` of the goal, or on a collision if
@@ -232,7 +240,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     | argument | meaning | default |
     |---|---|---|
-    | ``scenario`` | ``"random"``, ``"random_report"`` or a named scenario | ``"random"`` |
+    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
@@ -261,6 +269,19 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     Rendering: ``rgb_array`` returns ``uint8 (600, 600, 3)`` and needs no display; ``human`` opens a pygame window
     and keeps ``render_fps``. ``close()`` may be called twice; rendering after ``close()`` reopens the renderer.
+
+    A rejected ``reset`` (bad seed or options) leaves the RNG and the episode as they were, but ``step`` then raises
+    ``gymnasium.error.ResetNeeded`` until a valid reset (the ``TimeLimit`` of ``gym.make`` has already restarted its
+    count). ``copy.deepcopy`` and ``pickle`` mid-episode carry the whole state, ``np_random`` included.
+    ``min_clearance`` values are ``+inf`` when no obstacle is active.
+
+    ## Version History
+
+    * v0 (unreleased changes keep the id): ``trap``/``trap_moving`` scenarios; ``EnvConfig`` and
+      ``ObservationLayout``; strict input checks (real numbers only, damping 0 or in [1e-3, 1e3], link lengths in
+      [1e-3, 1e3], moving obstacles inside their bounce box); ``ResetNeeded`` after a rejected reset; copies that
+      continue; bounded render trail; registered with ``disable_env_checker=True`` (see the README) and
+      ``reward_threshold=18.0``. The dynamics, rewards and observations are unchanged (bit-identical).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
