@@ -3,7 +3,6 @@ comparison of policies), strict JSON, and the Wilson 95 % interval every success
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -11,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from redundant_avoid_env.evaluation import EpisodeResults
+from redundant_avoid_env.validation import dumps_json, json_safe  # one strict-JSON rule for every writer
 
 __all__ = [
     "REPORT_TABLE1",
@@ -64,25 +64,9 @@ def rate_intervals(summary: dict[str, Any]) -> dict[str, list[float]]:
             "collision_rate_ci95": list(wilson_interval(collided, n))}
 
 
-def json_safe(value: Any) -> Any:
-    """Strict JSON: non-finite floats become ``None``; numpy scalars and tuples become plain values."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    return value
-
-
 def to_json(value: Any) -> str:
-    return json.dumps(json_safe(value), indent=2) + "\n"
+    """Strict JSON text (non-finite numbers as ``null``), indented."""
+    return dumps_json(value, indent=2) + "\n"
 
 
 def write_text(path: Path | None, text: str) -> None:
