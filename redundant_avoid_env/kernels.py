@@ -15,12 +15,12 @@ Every quantity is a small compiled *row function* named after the concept it com
 | critical-point Jacobians | :func:`point_jacobians` |
 | eq. 6 / eq. 8 combination, unilateral targets, optimal null-space tracking | :func:`combine` |
 | joint-speed limit | :func:`limit_joint_speed` |
-| the whole controller for one row | :func:`controller_row` |
+| the whole controller over batch rows | :func:`controller_rows` |
 | obstacle motion with wall and base keep-out bounces | :func:`advance_obstacle` |
 | collision rules (exact segment clearance / the report's joints and midpoints) | :func:`report_points_clearance` |
 | reward terms (:data:`REWARD_TERMS`, one formula each) | :func:`reward_terms` |
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
-| observation, link features | :func:`observe_row`, :func:`link_features_row` |
+| observation, link features | :func:`observe_rows`, :func:`link_features_row` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
@@ -165,66 +165,66 @@ def _pinv_svd(jac, m, n, out, w, qm):  # pragma: no cover - compiled
         s = math.sqrt(ss)
         for j in range(n):
             out[j, 0] = (jac[0, j] / s) * (1.0 / s) if s > 0.0 else 0.0
-        return
-    for r in range(m):
-        for j in range(n):
-            w[r, j] = jac[r, j]
-        for c in range(m):
-            qm[r, c] = 1.0 if r == c else 0.0
-    for _sweep in range(8 if m == 2 else 30):
-        rotated = False
-        for a_row in range(m - 1):
-            for b_row in range(a_row + 1, m):
-                alpha = 0.0
-                beta = 0.0
-                gamma = 0.0
-                for j in range(n):
-                    alpha += w[a_row, j] * w[a_row, j]
-                    beta += w[b_row, j] * w[b_row, j]
-                    gamma += w[a_row, j] * w[b_row, j]
-                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha) * math.sqrt(beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                    if zeta < 0.0:
-                        t = -t
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for j in range(n):
-                    a = w[a_row, j]
-                    b = w[b_row, j]
-                    w[a_row, j] = c * a - s * b
-                    w[b_row, j] = s * a + c * b
-                for r in range(m):
-                    a = qm[r, a_row]
-                    b = qm[r, b_row]
-                    qm[r, a_row] = c * a - s * b
-                    qm[r, b_row] = s * a + c * b
-        if not rotated:
-            break
-    s_max = 0.0
-    for r in range(m):
-        ss = 0.0
-        for j in range(n):
-            ss += w[r, j] * w[r, j]
-        w[r, n] = math.sqrt(ss)  # the singular values, in the spare column
-        s_max = max(s_max, w[r, n])
-    cutoff = 1e-15 * s_max
-    for j in range(n):
+    else:  # one exit, as in combine
         for r in range(m):
-            out[j, r] = 0.0
-    for i in range(m):
-        s = w[i, n]
-        if s > cutoff:
-            inv = 1.0 / s
             for j in range(n):
-                v = w[i, j] / s
-                for r in range(m):
-                    out[j, r] += v * (inv * qm[r, i])
+                w[r, j] = jac[r, j]
+            for c in range(m):
+                qm[r, c] = 1.0 if r == c else 0.0
+        for _sweep in range(8 if m == 2 else 30):
+            rotated = False
+            for a_row in range(m - 1):
+                for b_row in range(a_row + 1, m):
+                    alpha = 0.0
+                    beta = 0.0
+                    gamma = 0.0
+                    for j in range(n):
+                        alpha += w[a_row, j] * w[a_row, j]
+                        beta += w[b_row, j] * w[b_row, j]
+                        gamma += w[a_row, j] * w[b_row, j]
+                    if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha) * math.sqrt(beta):
+                        continue
+                    rotated = True
+                    zeta = (beta - alpha) / (2.0 * gamma)
+                    if abs(zeta) > 1e150:
+                        t = 0.5 / zeta
+                    else:
+                        t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                        if zeta < 0.0:
+                            t = -t
+                    c = 1.0 / math.sqrt(1.0 + t * t)
+                    s = c * t
+                    for j in range(n):
+                        a = w[a_row, j]
+                        b = w[b_row, j]
+                        w[a_row, j] = c * a - s * b
+                        w[b_row, j] = s * a + c * b
+                    for r in range(m):
+                        a = qm[r, a_row]
+                        b = qm[r, b_row]
+                        qm[r, a_row] = c * a - s * b
+                        qm[r, b_row] = s * a + c * b
+            if not rotated:
+                break
+        s_max = 0.0
+        for r in range(m):
+            ss = 0.0
+            for j in range(n):
+                ss += w[r, j] * w[r, j]
+            w[r, n] = math.sqrt(ss)  # the singular values, in the spare column
+            s_max = max(s_max, w[r, n])
+        cutoff = 1e-15 * s_max
+        for j in range(n):
+            for r in range(m):
+                out[j, r] = 0.0
+        for i in range(m):
+            s = w[i, n]
+            if s > cutoff:
+                inv = 1.0 / s
+                for j in range(n):
+                    v = w[i, j] / s
+                    for r in range(m):
+                        out[j, r] += v * (inv * qm[r, i])
 
 
 @_jit
@@ -313,7 +313,7 @@ def damped_pseudo_inverse(jac, m, n, damping, out, lu, rhs, w, qm):  # pragma: n
 
 @_row
 def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
-    """The work buffers of :func:`controller_row`, allocated once per batch call."""
+    """The work buffers of :func:`controller_rows`, allocated once per call."""
     n_tasks = n * k_obs if every_link else k_obs
     m = max(2 * n_tasks, 2)
     ints = np.empty((2, n_tasks), dtype=np.int64)  # per task: link, obstacle
@@ -323,17 +323,20 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
     rows = np.empty((3, m, n))  # task Jacobian, weighted task Jacobian, solver right-hand side
     vectors = np.empty((2, m))  # target, row weights
     joint = np.empty((4, n))  # avoiding velocity, end-effector velocity, scratch
-    ee = np.empty((3, 2, n))  # J_e, J_e N, scratch
+    ee = np.empty((2, 2, n))  # J_e, J_e N
     pinvs = np.empty((3, n, max(m, 2)))  # J_e⁺, weighted task pinv, (J_e N)⁺
     square = np.empty((n, n))  # projector
     lu = np.empty((m, m))
     svd_w = np.empty((m, n + 1))
     svd_q = np.empty((m, m))
     s_all = np.empty((n, k_obs))
-    # Split once per batch call, not per row: every view taken costs reference counting.
-    return (ints[0], ints[1], tasks[0], tasks[1], tasks[2], tasks[3], tasks[4], points[0], points[1], points[2],
-            point_jac, rows[0], rows[1], rows[2], vectors[0], vectors[1], joint[0], joint[1], ee[0], ee[1], ee[2],
-            pinvs[0], pinvs[1], pinvs[2], square, lu, svd_w, svd_q, s_all)
+    # Split once per batch call, not per row: every view taken costs reference counting. The caller unpacks
+    # the buffers into variables before its row loop and passes them by name; only :func:`combine`'s own
+    # buffers stay a tuple (``scratch``), unpacked where it runs (rows with an obstacle near).
+    scratch = (points[2], rows[0], rows[1], rows[2], vectors[0], vectors[1], joint[0], ee[1], pinvs[1], pinvs[2],
+               square)
+    return (ints[0], ints[1], tasks[0], tasks[1], tasks[2], tasks[3], tasks[4], points[0], points[1], point_jac,
+            joint[1], ee[0], pinvs[0], lu, svd_w, svd_q, s_all, scratch)
 
 
 @_row
@@ -556,7 +559,8 @@ def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
 
 
 @_row
-def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, ws, out):  # pragma: no cover
+def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out, scratch, lu, svd_w,
+            svd_q):  # pragma: no cover
     """The joint velocity ``out (n,)`` of the two prioritized tasks.
 
     Avoid first (eq. 8): ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e`` (``projected``) or the best end-effector
@@ -565,8 +569,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
     (``full``), each weighted by its ``wts`` so that far obstacles fade out. Unilateral targets close ``λ`` of the
     shortfall of the end-effector motion alone, ``t = u + λ (v − u)₊``: continuous at the zone edge."""
     n = je.shape[1]
-    (_, _, _, _, _, _, _, _, _, pv, _, tj, wj, rhs, target, rw, av, _, _, rmat, _, _, wp, rp, proj, lu, svd_w, svd_q,
-     _) = ws
+    pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj = scratch
     damping = p[C_DAMPING]
     full = p[C_AVOID_TASK] != 0.0
     m = 2 * n_tasks if full else n_tasks
@@ -622,6 +625,8 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
         for r in range(m):
             acc += wp[j, r] * (rw[r] * target[r])
         av[j] = acc
+    # One exit (no early return): an inlined function's extra exits keep numba from pruning the reference
+    # counts of its array arguments, tens of ns per row.
     if ee_first:
         for ra in range(n):
             acc = 0.0
@@ -630,101 +635,113 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 pab = (1.0 - x) if ra == cb else (0.0 - x)
                 acc += pab * av[cb]
             out[ra] = eev[ra] + acc
-        return
-    for ra in range(n):
-        for cb in range(n):
-            x = 0.0
-            for r in range(m):
-                x += wp[ra, r] * wj[r, cb]
-            x = projector_weight * x
-            proj[ra, cb] = (1.0 - x) if ra == cb else (0.0 - x)
-    if p[C_EE_NULL] == 0.0:
+    else:
         for ra in range(n):
-            acc = 0.0
             for cb in range(n):
-                acc += proj[ra, cb] * eev[cb]
-            out[ra] = av[ra] + acc
-        return
-    for r in range(2):
-        for cb in range(n):
-            acc = 0.0
+                x = 0.0
+                for r in range(m):
+                    x += wp[ra, r] * wj[r, cb]
+                x = projector_weight * x
+                proj[ra, cb] = (1.0 - x) if ra == cb else (0.0 - x)
+        if p[C_EE_NULL] == 0.0:
             for ra in range(n):
-                acc += je[r, ra] * proj[ra, cb]
-            rmat[r, cb] = acc
-    res0 = 0.0
-    res1 = 0.0
-    for j in range(n):
-        res0 += je[0, j] * av[j]
-        res1 += je[1, j] * av[j]
-    res0 = step0 - res0
-    res1 = step1 - res1
-    damped_pseudo_inverse(rmat, 2, n, damping, rp, lu, rhs, svd_w, svd_q)
-    for j in range(n):
-        out[j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
+                acc = 0.0
+                for cb in range(n):
+                    acc += proj[ra, cb] * eev[cb]
+                out[ra] = av[ra] + acc
+        else:
+            for r in range(2):
+                for cb in range(n):
+                    acc = 0.0
+                    for ra in range(n):
+                        acc += je[r, ra] * proj[ra, cb]
+                    rmat[r, cb] = acc
+            res0 = 0.0
+            res1 = 0.0
+            for j in range(n):
+                res0 += je[0, j] * av[j]
+                res1 += je[1, j] * av[j]
+            res0 = step0 - res0
+            res1 = step1 - res1
+            damped_pseudo_inverse(rmat, 2, n, damping, rp, lu, rhs, svd_w, svd_q)
+            for j in range(n):
+                out[j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
 
 
 @_row
 def limit_joint_speed(jv, max_joint_speed):  # pragma: no cover - compiled
     """Scale ``jv (n,)`` so that ``max |q̇_i| <= max_joint_speed``, keeping its direction (``inf``: no limit)."""
-    if not math.isfinite(max_joint_speed):
-        return
-    n = jv.shape[0]
-    peak = 0.0
-    for j in range(n):
-        mag = abs(jv[j])
-        if j == 0 or mag > peak:
-            peak = mag
-    factor = min(1.0, max_joint_speed / max(peak, 1e-300))
-    for j in range(n):
-        jv[j] = jv[j] * factor
+    if math.isfinite(max_joint_speed):
+        n = jv.shape[0]
+        peak = 0.0
+        for j in range(n):
+            mag = abs(jv[j])
+            if j == 0 or mag > peak:
+                peak = mag
+        factor = min(1.0, max_joint_speed / max(peak, 1e-300))
+        for j in range(n):
+            jv[j] = jv[j] * factor
 
 
 @_row
-def controller_row(pos, goal, centers, radii, vel, has_vel, active, p, ws, jv, crit_pt, crit_dir, lclr):  # pragma: no cover
-    """``NullSpaceController`` for one row: joint velocity ``jv (n,)`` (after the joint-speed limit), the most
-    critical point ``crit_pt`` and its avoiding direction ``crit_dir``, link clearances ``lclr (n, K)``.
+def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
+                    jv, lam, cobs, clink_out, crit_pt, crit_dir, lclr):  # pragma: no cover - compiled
+    """``NullSpaceController`` for the batch rows ``rows``: joint velocity ``jv (N, n)`` (after the joint-speed
+    limit), ``λ`` (``lam``), the critical obstacle ``cobs`` and link ``clink_out``, the most critical point
+    ``crit_pt (N, 2)`` and its avoiding direction ``crit_dir (N, 2)``, link clearances ``lclr (N, n, K)``
+    (λ = 0, -1, -1 and the end-effector when nothing is near).
 
-    Returns ``(λ, critical obstacle, critical link)`` (0, -1, -1 and the end-effector when nothing is near)."""
-    n = pos.shape[0] - 1
-    (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, _, pj, _, _, _, _, _, _, eev, je, _, ee_scratch, jep, _, _, _,
-     lu, svd_w, svd_q, s_all) = ws
+    The row loop lives here, the buffers bound once before it: every array a row function receives costs an
+    atomic reference-count increment and decrement per call, so per row only the row's own views are taken."""
+    n = pos.shape[1] - 1
+    (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all,
+     scratch) = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
     damping = p[C_DAMPING]
-    step0, step1 = end_effector_motion(pos, goal, p[C_EE_SPEED], damping, je, jep, eev, lu, ee_scratch, svd_w,
-                                       svd_q)
-    segment_clearances(pos, centers, radii, active, s_all, lclr)
-    n_tasks = critical_points(pos, centers, radii, active, p[C_CHECKED], s_all, lclr, clink, tk, cs, cclr, cpt, cnorm)
-    any_near, most_critical, lam = priorities(cclr, n_tasks, p, wts, prio)
-    if any_near:
-        avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed)
-        point_jacobians(pos, clink, cs, n_tasks, pj)
-        combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, ws, jv)
-    else:
-        for j in range(n):
-            jv[j] = eev[j]
-    limit_joint_speed(jv, p[C_MAX_JOINT_SPEED])
-    if any_near:
-        crit_pt[0] = cpt[most_critical, 0]
-        crit_pt[1] = cpt[most_critical, 1]
-        crit_dir[0] = cnorm[most_critical, 0]
-        crit_dir[1] = cnorm[most_critical, 1]
-        return lam, tk[most_critical], clink[most_critical]
-    crit_pt[0] = pos[n, 0]
-    crit_pt[1] = pos[n, 1]
-    crit_dir[0] = 0.0
-    crit_dir[1] = 0.0
-    return 0.0, -1, -1
+    for e in range(rows.shape[0]):
+        i = rows[e]
+        row_pos = pos[i]
+        row_jv = jv[i]
+        # (Two rows never take the LU path: its right-hand side buffer, here ``lu``, is not used.)
+        step0, step1 = end_effector_motion(row_pos, goal[i], p[C_EE_SPEED], damping, je, jep, eev, lu, lu, svd_w,
+                                           svd_q)
+        segment_clearances(row_pos, centers[i], radii[i], active[i], s_all, lclr[i])
+        n_tasks = critical_points(row_pos, centers[i], radii[i], active[i], p[C_CHECKED], s_all, lclr[i], clink, tk,
+                                  cs, cclr, cpt, cnorm)
+        any_near, most_critical, row_lam = priorities(cclr, n_tasks, p, wts, prio)
+        if any_near:
+            avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel[i], has_vel, p, speed)
+            point_jacobians(row_pos, clink, cs, n_tasks, pj)
+            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, row_jv, scratch,
+                    lu, svd_w, svd_q)
+        else:
+            for j in range(n):
+                row_jv[j] = eev[j]
+        limit_joint_speed(row_jv, p[C_MAX_JOINT_SPEED])
+        if any_near:
+            crit_pt[i, 0] = cpt[most_critical, 0]
+            crit_pt[i, 1] = cpt[most_critical, 1]
+            crit_dir[i, 0] = cnorm[most_critical, 0]
+            crit_dir[i, 1] = cnorm[most_critical, 1]
+            lam[i] = row_lam
+            cobs[i] = tk[most_critical]
+            clink_out[i] = clink[most_critical]
+        else:
+            crit_pt[i, 0] = pos[i, n, 0]
+            crit_pt[i, 1] = pos[i, n, 1]
+            crit_dir[i, 0] = 0.0
+            crit_dir[i, 1] = 0.0
+            lam[i] = 0.0
+            cobs[i] = -1
+            clink_out[i] = -1
 
 
 @_jit
 def controller_batch(pos, goal, centers, radii, vel, has_vel, active, p,
                      jv, lam, cobs, clink, cpt, adir, lclr):  # pragma: no cover - compiled
-    """:func:`controller_row` over a batch: ``pos (N, n + 1, 2)``, ``goal (N, 2)``, ``centers/vel (N, K, 2)``,
+    """:func:`controller_rows` over a batch: ``pos (N, n + 1, 2)``, ``goal (N, 2)``, ``centers/vel (N, K, 2)``,
     ``radii/active (N, K)`` into the ``ControllerOutput`` fields."""
-    n = pos.shape[1] - 1
-    ws = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
-    for i in range(pos.shape[0]):
-        lam[i], cobs[i], clink[i] = controller_row(pos[i], goal[i], centers[i], radii[i], vel[i], has_vel, active[i],
-                                                   p, ws, jv[i], cpt[i], adir[i], lclr[i])
+    controller_rows(np.arange(pos.shape[0]), pos, goal, centers, radii, vel, has_vel, active, p, jv, lam, cobs,
+                    clink, cpt, adir, lclr)
 
 
 @_jit
@@ -918,104 +935,111 @@ def link_features_row(q, pos, centers, velocities, radii, active, lengths, comma
             out[i, j] = 0.0
         out[i, n] = 0.0
         out[i, n + 1] = clip_value
-    if k_obs == 0:
-        return
-    segment_clearances(pos, centers, radii, active, s_all, lclr)
-    qn = np.empty(n)
-    for j in range(n):
-        qn[j] = q[j] + max_joint_speed * command[j]
-    joint_positions(qn, lengths, next_pos)
-    for link in range(n):
-        k = 0
-        for kk in range(1, k_obs):
-            if lclr[link, kk] < lclr[link, k]:
-                k = kk
-        clearance = lclr[link, k]
-        if not clearance < clip_value:
-            continue
-        sx = pos[link, 0]
-        sy = pos[link, 1]
-        dx = pos[link + 1, 0] - sx
-        dy = pos[link + 1, 1] - sy
-        px = sx + s_all[link, k] * dx
-        py = sy + s_all[link, k] * dy
-        awx = px - centers[k, 0]
-        awy = py - centers[k, 1]
-        gap = math.sqrt(awx * awx + awy * awy)
-        if gap > 1e-9:
-            nx = awx / max(gap, 1e-9)
-            ny = awy / max(gap, 1e-9)
-        else:
-            fnorm = math.sqrt(dy * dy + dx * dx)
-            nx = -dy / fnorm
-            ny = dx / fnorm
-        for j in range(link + 1):
-            out[link, j] = (nx * -(py - pos[j, 1]) + ny * (px - pos[j, 0])) * max_joint_speed
-        out[link, n] = -(nx * velocities[k, 0] + ny * velocities[k, 1])
-        ahead = _segment_gap(next_pos, link, centers[k, 0] + velocities[k, 0], centers[k, 1] + velocities[k, 1])
-        out[link, n + 1] = min(ahead - radii[k] if active[k] else np.inf, clip_value)
+    if k_obs > 0:  # one exit, as in combine
+        segment_clearances(pos, centers, radii, active, s_all, lclr)
+        qn = np.empty(n)
+        for j in range(n):
+            qn[j] = q[j] + max_joint_speed * command[j]
+        joint_positions(qn, lengths, next_pos)
+        for link in range(n):
+            k = 0
+            for kk in range(1, k_obs):
+                if lclr[link, kk] < lclr[link, k]:
+                    k = kk
+            clearance = lclr[link, k]
+            if not clearance < clip_value:
+                continue
+            sx = pos[link, 0]
+            sy = pos[link, 1]
+            dx = pos[link + 1, 0] - sx
+            dy = pos[link + 1, 1] - sy
+            px = sx + s_all[link, k] * dx
+            py = sy + s_all[link, k] * dy
+            awx = px - centers[k, 0]
+            awy = py - centers[k, 1]
+            gap = math.sqrt(awx * awx + awy * awy)
+            if gap > 1e-9:
+                nx = awx / max(gap, 1e-9)
+                ny = awy / max(gap, 1e-9)
+            else:
+                fnorm = math.sqrt(dy * dy + dx * dx)
+                nx = -dy / fnorm
+                ny = dx / fnorm
+            for j in range(link + 1):
+                out[link, j] = (nx * -(py - pos[j, 1]) + ny * (px - pos[j, 0])) * max_joint_speed
+            out[link, n] = -(nx * velocities[k, 0] + ny * velocities[k, 1])
+            ahead = _segment_gap(next_pos, link, centers[k, 0] + velocities[k, 0], centers[k, 1] + velocities[k, 1])
+            out[link, n + 1] = min(ahead - radii[k] if active[k] else np.inf, clip_value)
 
 
 @_row
-def observe_row(q, pos, goal, centers, velocities, radii, active, lclr, jv, t, lengths, features, s_all, lclr2,
-                next_pos, low, high, row, out):  # pragma: no cover - compiled
-    """The observation of one row into ``out (D,)`` float32, clipped into ``[low, high]`` in float64 (layout: the
-    env's docstring): joints' cos/sin, end-effector, goal and their offset over the reach; per obstacle slot its
-    offset, velocity, radius, activity; per link its clearance (clipped); residual mode: the controller's command;
-    with link features: :func:`link_features_row`."""
-    n = q.shape[0]
-    k_obs = centers.shape[0]
+def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, jv, t, lengths, low, high,
+                 out):  # pragma: no cover - compiled
+    """The observation of the batch rows ``rows`` into ``out (N, D)`` float32, clipped into ``[low, high]`` in
+    float64 (layout: the env's docstring): joints' cos/sin, end-effector, goal and their offset over the reach;
+    per obstacle slot its offset, velocity, radius, activity; per link its clearance (clipped); residual mode: the
+    controller's command; with link features: :func:`link_features_row`. (The row loop lives here, as in
+    :func:`controller_rows`.)"""
+    n = q.shape[1]
+    k_obs = centers.shape[1]
     reach = t[T_REACH]
     mjs = t[T_MAX_JOINT_SPEED]
     clip_value = t[T_CLEARANCE_CLIP]
-    ex = pos[n, 0]
-    ey = pos[n, 1]
-    for j in range(n):
-        row[j] = math.cos(q[j])
-        row[n + j] = math.sin(q[j])
-    o = 2 * n
-    row[o] = ex / reach
-    row[o + 1] = ey / reach
-    row[o + 2] = goal[0] / reach
-    row[o + 3] = goal[1] / reach
-    row[o + 4] = (goal[0] - ex) / reach
-    row[o + 5] = (goal[1] - ey) / reach
-    o += 6
-    for k in range(k_obs):
-        if active[k]:
-            row[o] = (centers[k, 0] - ex) / reach
-            row[o + 1] = (centers[k, 1] - ey) / reach
-            row[o + 2] = velocities[k, 0]
-            row[o + 3] = velocities[k, 1]
-            row[o + 4] = radii[k]
-            row[o + 5] = 1.0
-        else:
-            for e in range(6):
-                row[o + e] = 0.0
+    row = np.empty(low.shape[0])
+    features = np.empty((n, n + 2))
+    s_all = np.empty((n, k_obs))
+    lclr2 = np.empty((n, k_obs))
+    next_pos = np.empty((n + 1, 2))
+    command = np.empty(n)
+    for e in range(rows.shape[0]):
+        i = rows[e]
+        ex = pos[i, n, 0]
+        ey = pos[i, n, 1]
+        for j in range(n):
+            row[j] = math.cos(q[i, j])
+            row[n + j] = math.sin(q[i, j])
+        o = 2 * n
+        row[o] = ex / reach
+        row[o + 1] = ey / reach
+        row[o + 2] = goal[i, 0] / reach
+        row[o + 3] = goal[i, 1] / reach
+        row[o + 4] = (goal[i, 0] - ex) / reach
+        row[o + 5] = (goal[i, 1] - ey) / reach
         o += 6
-    for j in range(n):
-        low_j = np.inf
         for k in range(k_obs):
-            if lclr[j, k] < low_j:
-                low_j = lclr[j, k]
-        row[o + j] = min(low_j, clip_value)
-    o += n
-    if t[T_ACTION_MODE] == ACTION_RESIDUAL:
+            if active[i, k]:
+                row[o] = (centers[i, k, 0] - ex) / reach
+                row[o + 1] = (centers[i, k, 1] - ey) / reach
+                row[o + 2] = velocities[i, k, 0]
+                row[o + 3] = velocities[i, k, 1]
+                row[o + 4] = radii[i, k]
+                row[o + 5] = 1.0
+            else:
+                for f in range(6):
+                    row[o + f] = 0.0
+            o += 6
         for j in range(n):
-            row[o + j] = min(max(jv[j] / mjs, -1.0), 1.0)
+            low_j = np.inf
+            for k in range(k_obs):
+                if lclr[i, j, k] < low_j:
+                    low_j = lclr[i, j, k]
+            row[o + j] = min(low_j, clip_value)
         o += n
-    if t[T_LINK_FEATURES] != 0.0:
-        command = np.empty(n)
-        for j in range(n):
-            command[j] = min(max(jv[j] / mjs, -1.0), 1.0)
-        link_features_row(q, pos, centers, velocities, radii, active, lengths, command, mjs, clip_value, s_all,
-                          lclr2, next_pos, features)
-        for i in range(n):
-            for e in range(n + 2):
-                row[o] = features[i, e]
-                o += 1
-    for e in range(out.shape[0]):
-        out[e] = np.float32(min(max(row[e], low[e]), high[e]))
+        if t[T_ACTION_MODE] == ACTION_RESIDUAL:
+            for j in range(n):
+                row[o + j] = min(max(jv[i, j] / mjs, -1.0), 1.0)
+            o += n
+        if t[T_LINK_FEATURES] != 0.0:
+            for j in range(n):
+                command[j] = min(max(jv[i, j] / mjs, -1.0), 1.0)
+            link_features_row(q[i], pos[i], centers[i], velocities[i], radii[i], active[i], lengths, command, mjs,
+                              clip_value, s_all, lclr2, next_pos, features)
+            for a in range(n):
+                for f in range(n + 2):
+                    row[o] = features[a, f]
+                    o += 1
+        for f in range(out.shape[1]):
+            out[i, f] = np.float32(min(max(row[f], low[f]), high[f]))
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -1043,16 +1067,13 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     mjs = t[T_MAX_JOINT_SPEED]
     wrap = t[T_WRAP] != 0.0
     report_rule = t[T_COLLISION_RULE] != 0.0
-    ws = controller_workspace(n, k_obs, p[C_CHECKED] == 2.0)
-    row = np.empty(low.shape[0])
-    features = np.empty((n, n + 2))
-    s_all = np.empty((n, k_obs))
-    lclr2 = np.empty((n, k_obs))
     next_pos = np.empty((n + 1, 2))
     link_low = np.empty(n)
     terms = np.empty(len(REWARD_TERMS))
-    has_vel = k_obs >= 0  # a run-time True: one compiled specialization of controller_row for both callers
+    has_vel = k_obs >= 0  # a run-time True: one compiled specialization of controller_rows for both callers
     n_rows = rows.shape[0] if load else goal.shape[0]
+    index = rows if load else np.arange(n_rows)
+    action_sq = np.zeros(n_rows)
     q = old_joints[J_Q]
     prev_jv = old_joints[J_JOINT_VELOCITY]
     centers = old_moved[0]
@@ -1106,6 +1127,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
                 stepped = q[i, j] + (cmd if mode == ACTION_CONTROLLER else mjs * cmd)
                 new_q[i, j] = wrap_angle(stepped) if wrap else stepped
                 act_sq = a * a if j == 0 else act_sq + a * a
+            action_sq[e] = act_sq
             for k in range(k_obs):
                 mx, my, vx, vy = advance_obstacle(centers[i, k, 0], centers[i, k, 1], velocities[i, k, 0],
                                                   velocities[i, k, 1], radii[i, k] if active[i, k] else 0.0,
@@ -1114,17 +1136,17 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
                 new_c[i, k, 1] = my
                 new_v[i, k, 0] = vx
                 new_v[i, k, 1] = vy
-        # The new state's joint positions, goal distance, controller and clearances.
+        # The new state's joint positions and goal distance.
         joint_positions(new_q[i], lengths, pos[i])
         gx = pos[i, n, 0] - goal[i, 0]
         gy = pos[i, n, 1] - goal[i, 1]
-        distance = math.sqrt(gx * gx + gy * gy)
-        floats[F_GOAL_DISTANCE, i] = distance
-        lam, c_obs, c_link = controller_row(pos[i], goal[i], new_c[i], radii[i], new_v[i], has_vel, active[i], p, ws,
-                                            joints[J_JOINT_VELOCITY, i], points[0, i], points[1, i], lclr[i])
-        floats[F_LAMBDA, i] = lam
-        ints[I_CRITICAL_OBSTACLE, i] = c_obs
-        ints[I_CRITICAL_LINK, i] = c_link
+        floats[F_GOAL_DISTANCE, i] = math.sqrt(gx * gx + gy * gy)
+    # The controller and the clearances of the new state (one call: its buffers bound once, not per row).
+    controller_rows(index, pos, goal, new_c, radii, new_v, has_vel, active, p, joints[J_JOINT_VELOCITY],
+                    floats[F_LAMBDA], ints[I_CRITICAL_OBSTACLE], ints[I_CRITICAL_LINK], points[0], points[1], lclr)
+    for e in range(n_rows):
+        i = index[e]
+        distance = floats[F_GOAL_DISTANCE, i]
         low_all = np.inf
         for j in range(n):
             low_j = np.inf
@@ -1163,7 +1185,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             for j in range(n):
                 ch = joints[J_COMMAND, i, j] - old_joints[J_COMMAND, i, j]
                 ch_sq = ch * ch if j == 0 else ch_sq + ch * ch
-            reward = reward_terms(w, old_floats[F_GOAL_DISTANCE, i], distance, got, hit, act_sq / n, elapsed,
+            reward = reward_terms(w, old_floats[F_GOAL_DISTANCE, i], distance, got, hit, action_sq[e] / n, elapsed,
                                   ch_sq / n, link_low, t[T_PROXIMITY_MARGIN], terms)
             for term in range(terms.shape[0]):
                 floats[F_TERMS + term, i] = terms[term]
@@ -1173,8 +1195,8 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             bools[B_REACHED, i] = got
             bools[B_TERMINATED, i] = got or (t[T_TERMINATE] != 0.0 and hit)
             bools[B_SUCCESS, i] = got and not collided
-        observe_row(new_q[i], pos[i], goal[i], new_c[i], new_v[i], radii[i], active[i], lclr[i],
-                    joints[J_JOINT_VELOCITY, i], t, lengths, features, s_all, lclr2, next_pos, low, high, row, obs[i])
+    observe_rows(index, new_q, pos, goal, new_c, new_v, radii, active, lclr, joints[J_JOINT_VELOCITY], t, lengths,
+                 low, high, obs)
 
 
 @_jit
