@@ -330,13 +330,11 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
     svd_w = np.empty((m, n + 1))
     svd_q = np.empty((m, m))
     s_all = np.empty((n, k_obs))
-    # Split once per batch call, not per row: every view taken costs reference counting. The caller unpacks
-    # the buffers into variables before its row loop and passes them by name; only :func:`combine`'s own
-    # buffers stay a tuple (``scratch``), unpacked where it runs (rows with an obstacle near).
-    scratch = (points[2], rows[0], rows[1], rows[2], vectors[0], vectors[1], joint[0], ee[1], pinvs[1], pinvs[2],
-               square)
+    # Split once per call, not per row: every view taken costs reference counting. The caller unpacks the
+    # buffers into variables before its row loop and passes them by name (a tuple would be counted per row).
     return (ints[0], ints[1], tasks[0], tasks[1], tasks[2], tasks[3], tasks[4], points[0], points[1], point_jac,
-            joint[1], ee[0], pinvs[0], lu, svd_w, svd_q, s_all, scratch)
+            joint[1], ee[0], pinvs[0], lu, svd_w, svd_q, s_all, points[2], rows[0], rows[1], rows[2], vectors[0],
+            vectors[1], joint[0], ee[1], pinvs[1], pinvs[2], square)
 
 
 @_row
@@ -375,8 +373,8 @@ def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd
         for j in range(n):
             jep[j, 0] = je[0, j] * i00 + je[1, j] * i01
             jep[j, 1] = je[0, j] * i01 + je[1, j] * i11
-    else:
-        damped_pseudo_inverse(je, 2, n, damping, jep, lu, rhs, svd_w, svd_q)
+    else:  # damped_pseudo_inverse's μ = 0 path, inlined (a call keeps numba from pruning reference counts)
+        _pinv_svd(je, 2, n, jep, svd_w, svd_q)
     for j in range(n):
         eev[j] = jep[j, 0] * step0 + jep[j, 1] * step1
     return step0, step1
@@ -559,8 +557,8 @@ def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
 
 
 @_row
-def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out, scratch, lu, svd_w,
-            svd_q):  # pragma: no cover
+def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out,
+            pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q):  # pragma: no cover
     """The joint velocity ``out (n,)`` of the two prioritized tasks.
 
     Avoid first (eq. 8): ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e`` (``projected``) or the best end-effector
@@ -569,7 +567,6 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
     (``full``), each weighted by its ``wts`` so that far obstacles fade out. Unilateral targets close ``λ`` of the
     shortfall of the end-effector motion alone, ``t = u + λ (v − u)₊``: continuous at the zone edge."""
     n = je.shape[1]
-    pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj = scratch
     damping = p[C_DAMPING]
     full = p[C_AVOID_TASK] != 0.0
     m = 2 * n_tasks if full else n_tasks
@@ -694,8 +691,8 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
     The row loop lives here, the buffers bound once before it: every array a row function receives costs an
     atomic reference-count increment and decrement per call, so per row only the row's own views are taken."""
     n = pos.shape[1] - 1
-    (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all,
-     scratch) = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
+    (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all, pv, tj, wj, rhs,
+     target, rw, av, rmat, wp, rp, proj) = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
     damping = p[C_DAMPING]
     for e in range(rows.shape[0]):
         i = rows[e]
@@ -711,8 +708,8 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
         if any_near:
             avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel[i], has_vel, p, speed)
             point_jacobians(row_pos, clink, cs, n_tasks, pj)
-            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, row_jv, scratch,
-                    lu, svd_w, svd_q)
+            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, row_jv, pv, tj, wj,
+                    rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q)
         else:
             for j in range(n):
                 row_jv[j] = eev[j]

@@ -248,7 +248,7 @@ class NullSpaceController:
     ) -> ControllerOutput:
         """The command for precomputed joint positions ``(N, n + 1, 2)`` (the env computes them anyway).
 
-        The numpy reference of ``redundant_avoid_env.kernels.controller_row``."""
+        The numpy reference of ``redundant_avoid_env.kernels.controller_rows`` (one row of it)."""
         cfg = self.config
         n_batch, n_points, _ = positions.shape
         n_joints = n_points - 1
