@@ -40,8 +40,11 @@ import numpy as np
 from numba import njit
 
 _jit = njit(cache=True, error_model="numpy")
-# Row functions are inlined into the batch loops that call them (numba IR inlining): a call with array
-# arguments costs reference counting and array structs per row, more than most rows' work.
+# Row functions are inlined into the loops that call them (numba IR inlining). Every array a row function
+# receives, and every view taken per row, costs an atomic reference-count increment and decrement per call
+# unless numba prunes them, which it does for simple functions with one exit only (perf: ~80% of the step's
+# time went there). Hence the row loops live in controller_rows / observe_rows with their buffers bound once
+# per call, and no inlined row function returns early.
 _row = njit(cache=True, error_model="numpy", inline="always")
 _EPS = 2.220446049250313e-16
 
