@@ -82,7 +82,7 @@ def vector_env_case(num_envs: int, steps: int, action_mode: str = "joint_velocit
     def run() -> float:
         start = time.perf_counter()
         for action in actions:
-            env.step(action)  # SAME_STEP autoreset: finished sub-envs restart inside step
+            env.step(action)  # NEXT_STEP autoreset (the default): a finished sub-env restarts on its next step
         return num_envs * steps / (time.perf_counter() - start)
 
     return run
