@@ -72,6 +72,12 @@ def _policy_names() -> str:
 # ----------------------------------------------------------------------------------------------------------
 
 
+def _level_ids() -> tuple[str, ...]:
+    from redundant_avoid_env import LEVEL_IDS
+
+    return LEVEL_IDS
+
+
 def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool = True) -> None:
     """The options of :func:`agents.evaluation.evaluate` (shared by ``evaluate`` and ``compare``)."""
     from agents.evaluation import CONTROLLERS, ENGINES, PROTOCOLS, SCENARIO_CHOICES
@@ -86,6 +92,9 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
     parser.add_argument("--scenario", default="random", choices=SCENARIO_CHOICES,
                         help="'random' (a protocol's random instances), 'trap' (obstacles in the way: level 1, strict "
                              "metric), a named scenario, or 'all' named ones")
+    parser.add_argument("--env-id", default=None, choices=_level_ids(),
+                        help="a registered difficulty level: its env arguments and max_episode_steps fix the "
+                             "episodes (strict metric); not with --scenario/--protocol/--moving/--frames")
     parser.add_argument("--protocol", default="report", choices=PROTOCOLS,
                         help="random instances: the report's Table-1 protocol or our strict one")
     parser.add_argument("--episodes", type=_positive_int, default=5000, help="random episodes")
@@ -130,6 +139,8 @@ def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace)
                   controller=args.controller, alpha=args.alpha, constant_lambda=args.constant_lambda,
                   controller_options=options, moving=args.moving, frames=args.frames, workers=args.workers,
                   n_envs=args.n_envs, trust_pickle=args.trust_pickle, certify=args.certify)
+    if args.env_id is not None:
+        kwargs["env_id"] = args.env_id
     if hasattr(args, "engine"):
         kwargs["engine"] = args.engine
     policy = getattr(args, "policy", "baseline")
@@ -199,26 +210,39 @@ METRICS = (("success_rate", "success"), ("collision_rate", "collision"), ("not_r
 
 
 def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
+    """Success and collisions in two panels, one bar per policy with its Wilson 95 % interval as error bar, a
+    linear axis zoomed on the bars' range, every policy in the legend and its value printed beside its bar."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = list(rows)
-    x = np.arange(len(METRICS))
-    width = 0.8 / max(len(names), 1)
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for k, name in enumerate(names):
-        values = [100 * rows[name][key] for key, _ in METRICS]
-        bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, values, width, label=Path(name).name or name)
-        ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=1)
-    ax.set_xticks(x, [label for _, label in METRICS])
-    ax.set_ylabel("% of episodes")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=max(len(names), 1), frameon=False)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
+    labels = [Path(name).name or name for name in names]
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    panels = (("success_rate", "success_rate_ci95", "success"), ("collision_rate", "collision_rate_ci95", "collisions"))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 1.6 + 0.45 * len(names)))
+    y = np.arange(len(names))[::-1]
+    for ax, (key, ci_key, label) in zip(axes, panels, strict=True):
+        values = np.array([100 * rows[name][key] for name in names])
+        intervals = [rows[name].get(ci_key) for name in names]
+        lo = np.array([100 * c[0] if c else v for c, v in zip(intervals, values, strict=True)])
+        hi = np.array([100 * c[1] if c else v for c, v in zip(intervals, values, strict=True)])
+        ax.barh(y, values, color=colours, xerr=np.vstack((values - lo, hi - values)), capsize=3,
+                error_kw={"elinewidth": 1})
+        left = max(0.0, float(np.floor(lo.min() / 5) * 5) - 5) if key == "success_rate" else 0.0
+        right = min(100.0, float(hi.max()) + max(2.0, 0.25 * (hi.max() - left)))
+        ax.set_xlim(left, right)
+        for yi, v, h in zip(y, values, hi, strict=True):
+            ax.text(h + 0.01 * (right - left), yi, f"{v:.1f} %", va="center", fontsize=8)
+        ax.set_yticks(y, labels, fontsize=9)
+        ax.set_xlabel(f"{label}, % of episodes (bars: Wilson 95 % interval)")
+        ax.set_title(label, fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours]
+    fig.legend(handles, labels, loc="lower center", ncols=min(len(names), 6), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -247,7 +271,8 @@ def compare_main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     first = next(iter(rows.values()))["config"]
-    title = (f"{first['scenario']} / {first['protocol']}{' / moving' if first.get('moving') else ''}: "
+    where = first["protocol"] if first.get("env_id") else f"{first['scenario']} / {first['protocol']}"
+    title = (f"{where}{' / moving' if first.get('moving') else ''}: "
              f"{first.get('episodes_requested') or len(first)} episodes, seed {first['seed']}")
     text = f"## {title}\n\n{markdown_comparison(rows)}"
     print(text)

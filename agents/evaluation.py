@@ -113,6 +113,8 @@ RANDOM_ALPHA = 1.5  # Table 1
 NAMED_ALPHA = 1.0  # in every figure of the report
 PARALLEL_MIN_EPISODES = 1000
 MAX_WORKERS = 8
+#: The env arguments that define a level's episodes (a policy's own env arguments never change them).
+LEVEL_EPISODE_KEYS = ("scenario", "n_obstacles", "obstacle_speed_range", "obstacle_radius")
 #: Env arguments the rollout engine honours (it has no env: only the arm).
 ROLLOUT_ENV_KEYS = ("link_lengths",)
 
@@ -352,8 +354,22 @@ class EvaluationSettings:
     trust_pickle: bool = False
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     certify: bool = False  # also run the planner's feasibility oracle on every episode
+    env_id: str | None = None  # a registered level: its env arguments and episode length
 
     def __post_init__(self) -> None:
+        if self.env_id is not None:
+            level = level_of(self.env_id)
+            if (self.scenario, self.protocol, self.moving) != ("random", "report", False):
+                raise ValueError("env_id (--env-id) fixes the episodes (its registered arguments): give no scenario, "
+                                 "protocol or moving (--scenario/--protocol/--moving) with it")
+            if self.engine == "rollout":
+                raise ValueError("env_id (--env-id) runs on the env engine, not engine rollout")
+            if self.frames is not None and self.frames != level.max_episode_steps:
+                raise ValueError(f"frames (--frames) of {self.env_id} is its max_episode_steps "
+                                 f"{level.max_episode_steps}, got {self.frames}")
+            clash = sorted(set(self.env_kwargs) & set(level.kwargs))
+            if clash:
+                raise ValueError(f"env arguments {clash} are fixed by {self.env_id} ({level.kwargs})")
         for name, choices in (("scenario", SCENARIO_CHOICES), ("protocol", PROTOCOLS), ("controller", CONTROLLERS),
                               ("engine", ENGINES)):
             if getattr(self, name) not in choices:
@@ -402,11 +418,13 @@ class EvaluationSettings:
 
     @property
     def is_random(self) -> bool:
-        """Seeded random episodes (``random`` or ``trap``), not the named scenarios."""
-        return self.scenario in RANDOM_SCENARIOS
+        """Seeded random episodes (``random``, ``trap`` or a level), not the named scenarios."""
+        return self.scenario in RANDOM_SCENARIOS or self.env_id is not None
 
     @property
     def protocol_label(self) -> str:
+        if self.env_id is not None:
+            return f"level {level_of(self.env_id).level} ({self.env_id}, strict metric)"
         if self.scenario == "trap":
             return "trap (strict metric)"
         return self.protocol if self.scenario == "random" else "strict (named scenario)"
@@ -424,7 +442,7 @@ class EvaluationSettings:
         controller, whose unlimited joint speed the env would cap); ``env``: any policy on the vector env."""
         if self.engine != "auto":
             return self.engine
-        if self.scenario == "trap" or self.certify:
+        if self.scenario == "trap" or self.certify or self.env_id is not None:
             return "env"
         table1 = self.scenario == "random" and self.protocol == "report"
         rollout_ok = not set(self.env_kwargs) - set(ROLLOUT_ENV_KEYS)
@@ -450,6 +468,16 @@ class Evaluation:
     results: dict[str, EpisodeResults]  # "random" or one entry per named scenario
     wall_seconds: float
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+def level_of(env_id: str) -> Any:
+    """The registered level :class:`~redundant_avoid_env.Level` of ``env_id`` (``ValueError`` naming the
+    levels otherwise)."""
+    from redundant_avoid_env import LEVELS
+
+    if env_id not in LEVELS:
+        raise ValueError(f"env_id must be one of {tuple(LEVELS)}, got {env_id!r}")
+    return LEVELS[env_id]
 
 
 def run_baseline(s: EvaluationSettings) -> Evaluation:
@@ -513,7 +541,18 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
         policy_env_kwargs["controller"] = s.controller_config(scenario_is_random=s.scenario == "random")
     extra: dict[str, Any] = {"policy_name": policy.name,
                              "policy_env_kwargs": {k: v for k, v in policy_env_kwargs.items() if k != "controller"}}
-    if s.scenario == "random":
+    if s.env_id is not None:
+        level = level_of(s.env_id)
+        frames = level.max_episode_steps
+        # The level defines its episodes whatever the policy was trained on (a model's config may carry its
+        # training scenario or obstacle speeds): the env's defaults, the caller's env arguments, the level's.
+        from redundant_avoid_env.config import EnvConfig
+
+        defaults = {name: getattr(EnvConfig(), name) for name in LEVEL_EPISODE_KEYS}
+        episode_kwargs = {**defaults, **{k: v for k, v in s.env_kwargs.items() if k in LEVEL_EPISODE_KEYS},
+                          **level.kwargs}
+        blocks = {s.env_id: (episode_kwargs, s.episodes)}
+    elif s.scenario == "random":
         frames = s.frames if s.frames is not None else RANDOM_FRAMES
         if s.protocol == "report":
             episode_kwargs: dict[str, Any] = {"scenario": "random_report"}
@@ -547,12 +586,16 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
             plans = certify_episodes(n_episodes, s.seed, env_kwargs, n_envs=s.n_envs, workers=workers)
             extra["certified"] = success_over_certified(run.results.success, plans)
             extra["certified"]["oracle_seconds"] = time.perf_counter() - t0
-    if s.scenario == "trap" or (s.scenario == "random" and s.protocol == "strict"):
+    if s.env_id is not None or s.scenario == "trap" or (s.scenario == "random" and s.protocol == "strict"):
         extra["rejected_draws"] = infeasible
         extra["infeasible_share"] = infeasible / (infeasible + s.episodes)
     settings = RedundantAvoidVectorEnv(num_envs=1, **policy_env_kwargs, **dict(s.env_kwargs),
                                        **episode_kwargs).settings
-    if s.scenario == "random" and s.protocol == "strict":
+    if s.env_id is not None:
+        extra["sampling"] = {"env_id": s.env_id, "level": level_of(s.env_id).level,
+                             "scenario": settings.scenario, "n_obstacles": settings.n_obstacles,
+                             "obstacle_speed_range": list(settings.obstacle_speed_range)}
+    elif s.scenario == "random" and s.protocol == "strict":
         extra["sampling"] = asdict(settings.sampling)
     elif s.scenario == "trap":
         extra["sampling"] = {"scenario": episode_kwargs["scenario"], "n_obstacles": settings.n_obstacles,
@@ -613,7 +656,8 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
     summary = combined.summary()
     config = {
         "policy": s.policy_label,
-        "scenario": s.scenario,
+        "scenario": s.scenario if s.env_id is None else level_of(s.env_id).kwargs.get("scenario", "random"),
+        "env_id": s.env_id,
         "protocol": s.protocol_label,
         "episodes_requested": s.episodes if s.is_random else None,
         "seed": s.seed,
@@ -640,7 +684,7 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
     if "infeasible_instances" in evaluation.extra:
         record["infeasible_instances"] = evaluation.extra["infeasible_instances"]
         record["infeasible_instance_share"] = evaluation.extra["infeasible_instances"] / summary["episodes"]
-    with_report = s.scenario == "random" and s.protocol == "report"
+    with_report = s.scenario == "random" and s.protocol == "report" and s.env_id is None
     if with_report:
         record["report_table1"] = {key: {"count": c, "percent": p} for key, (c, p) in REPORT_TABLE1.items()}
     if "certified" in evaluation.extra:
@@ -657,7 +701,8 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
     label = s.policy_label
     if s.is_random:
         moving = ", moving obstacles" if s.moving else ""
-        title = (f"## {label} ({s.controller} controller{alpha_note}) — {s.scenario}, {s.protocol_label} protocol"
+        where = s.env_id if s.env_id is not None else s.scenario
+        title = (f"## {label} ({s.controller} controller{alpha_note}) — {where}, {s.protocol_label} protocol"
                  f"{moving}: {summary['episodes']} episodes x {config['frames']} frames, seed {s.seed}")
     else:
         title = (f"## {label} ({s.controller} controller{alpha_note}) — named scenario"
@@ -704,15 +749,18 @@ def evaluate(
     n_envs: int = 64,
     trust_pickle: bool = False,
     certify: bool = False,
+    env_id: str | None = None,
     **env_kwargs: Any,
 ) -> EvaluationReport:
     """Evaluate ``policy`` (a registered name, a policy path, or a :class:`~agents.policies.ResolvedPolicy`) on
     seeded episodes; see the module docstring for what runs. Extra keywords are env arguments (e.g.
-    ``link_lengths``, ``n_obstacles`` or a level's settings). ``trust_pickle`` allows loading an SB3 pickle."""
+    ``link_lengths``, ``n_obstacles`` or a level's settings). ``trust_pickle`` allows loading an SB3 pickle.
+    ``env_id``: a registered level (``RedundantAvoidLevel1-v0`` ...): its registered env arguments and
+    ``max_episode_steps`` fix the episodes (scenario, protocol, moving and frames are then not given)."""
     started = time.perf_counter()
     settings = EvaluationSettings(policy, episodes, seed, scenario, protocol, controller, alpha, constant_lambda,
                                   dict(controller_options or {}), moving, frames, workers, engine, n_envs,
-                                  trust_pickle, dict(env_kwargs), certify)
+                                  trust_pickle, dict(env_kwargs), certify, env_id)
     evaluation = (run_baseline if settings.engine_to_run() == "rollout" else run_policy)(settings)
     report = build_report(settings, evaluation)
     report.record["total_seconds"] = time.perf_counter() - started

@@ -1,8 +1,20 @@
 """redundant-avoid: obstacle avoidance for a kinematically redundant planar arm as a Gymnasium environment.
 
-``import redundant_avoid_env`` registers ``RedundantAvoid-v0``; ``gym.make("redundant_avoid_env:RedundantAvoid-v0")``
-works without the import.
+``import redundant_avoid_env`` registers the difficulty levels (``gym.make("redundant_avoid_env:RedundantAvoid-v0")``
+works without the import):
+
+| id | level | env arguments | ``max_episode_steps`` | ``reward_threshold`` |
+|---|---|---|---|---|
+| ``RedundantAvoid-v0`` | 0 | defaults: ``random`` (strict protocol), one obstacle at 0.05–0.2 per step | 200 | 18.0 |
+| ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"``: one static obstacle in the way | 200 | see :data:`LEVELS` |
+| ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=3``, ``obstacle_speed_range=(0.05, 0.3)``: every obstacle placed in the way, all moving and bouncing | 200 | see :data:`LEVELS` |
+
+A level's ``reward_threshold`` is the analytic controller's (the baseline's) mean return on it: a policy above it
+does better than the baseline.
 """
+
+from dataclasses import dataclass
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
@@ -17,6 +29,9 @@ from .vector_env import RedundantAvoidVectorEnv
 __all__ = [
     "ControllerConfig",
     "EnvConfig",
+    "LEVELS",
+    "LEVEL_IDS",
+    "Level",
     "Instance",
     "NAMED_SCENARIOS",
     "NullSpaceController",
@@ -32,18 +47,50 @@ MAX_EPISODE_STEPS = 200
 #: ``spec.reward_threshold``: the analytic controller's mean return on the default env (18.2 over 10 000 seeded
 #: episodes, seed 123; 18.1 over 5000, seed 0), so a policy above it does as well as the baseline.
 REWARD_THRESHOLD = 18.0
+#: Level 1's and level 2's thresholds (see :data:`LEVELS`).
+LEVEL1_REWARD_THRESHOLD = 13.0  # 13.07 (baseline success 63.7 %)
+LEVEL2_REWARD_THRESHOLD = 15.5  # 15.57 (baseline success 75.1 %)
 #: The heading ``gymnasium.pprint_registry()`` lists this package's envs under.
 REGISTRY_HEADING = "redundant_avoid_env"
 
-if "RedundantAvoid-v0" not in registry:
-    register(
-        id="RedundantAvoid-v0",
-        entry_point="redundant_avoid_env.env:RedundantAvoidEnv",
-        vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-        reward_threshold=REWARD_THRESHOLD,
+
+
+@dataclass(frozen=True)
+class Level:
+    """A registered difficulty level: its id, env arguments, episode length and reward threshold."""
+
+    env_id: str
+    level: int
+    kwargs: dict[str, Any]
+    max_episode_steps: int
+    reward_threshold: float
+
+
+#: The difficulty levels. Thresholds: the baseline's mean return over 1000 seeded episodes (seed 123, 50 sub-envs),
+#: rounded down.
+LEVELS: dict[str, Level] = {
+    level.env_id: level
+    for level in (
+        Level("RedundantAvoid-v0", 0, {}, MAX_EPISODE_STEPS, REWARD_THRESHOLD),
+        Level("RedundantAvoidLevel1-v0", 1, {"scenario": "trap"}, MAX_EPISODE_STEPS, LEVEL1_REWARD_THRESHOLD),
+        Level("RedundantAvoidLevel2-v0", 2, {"scenario": "crowded", "n_obstacles": 3,
+                                             "obstacle_speed_range": (0.05, 0.3)},
+              MAX_EPISODE_STEPS, LEVEL2_REWARD_THRESHOLD),
     )
-    # pprint_registry() heads a spec's group with its namespace, else with a guess from the entry point ("env" here).
-    # A namespaced id ("redundant_avoid_env/RedundantAvoid-v0") would rename the id every user and model config
-    # holds, so only the heading is set; lookups go by the id string and are unaffected.
-    registry["RedundantAvoid-v0"].namespace = REGISTRY_HEADING
+}
+LEVEL_IDS = tuple(LEVELS)
+
+for _level in LEVELS.values():
+    if _level.env_id not in registry:
+        register(
+            id=_level.env_id,
+            entry_point="redundant_avoid_env.env:RedundantAvoidEnv",
+            vector_entry_point="redundant_avoid_env.vector_env:RedundantAvoidVectorEnv",
+            max_episode_steps=_level.max_episode_steps,
+            reward_threshold=_level.reward_threshold,
+            kwargs=dict(_level.kwargs),
+        )
+        # pprint_registry() heads a spec's group with its namespace, else with a guess from the entry point ("env"
+        # here). A namespaced id ("redundant_avoid_env/RedundantAvoid-v0") would rename the id every user and model
+        # config holds, so only the heading is set; lookups go by the id string and are unaffected.
+        registry[_level.env_id].namespace = REGISTRY_HEADING

@@ -132,6 +132,8 @@ class EnvConfig:
             raise ValueError(f"n_obstacles must be an integer in [0, 8], got {n_obstacles!r}")
         if self.scenario != "random" and n_obstacles < 1:
             raise ValueError(f"n_obstacles must be >= 1 for the named scenario {self.scenario!r}, got {n_obstacles}")
+        if self.scenario == "crowded" and n_obstacles < 3:  # level 2: 3 or more obstacles, all in the way
+            raise ValueError(f"n_obstacles must be >= 3 for scenario 'crowded', got {n_obstacles}")
         put("n_obstacles", int(n_obstacles))
         try:
             speed_lo, speed_hi = (float(v) for v in self.obstacle_speed_range)  # type: ignore[union-attr]

@@ -15,6 +15,8 @@ from .scenarios import (
     NAMED_SCENARIOS,
     Instance,
     TrapSampling,
+    crowded_sampling,
+    sample_crowded_instance,
     sample_report_instance,
     sample_strict_instance,
     sample_trap_instance,
@@ -45,7 +47,7 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
         raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
     if scenario != "random" and config.n_obstacles < 1:
         raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving") else 1
+    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded") else 1
     pins = _parse_pins(config, options, sampled_obstacles)
     if scenario == "random":
         instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
@@ -53,6 +55,9 @@ def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str
         instance, rejected = sample_trap_instance(rng, config.arm, TrapSampling(
             n_obstacles=config.n_obstacles, other_radius=config.obstacle_radius,
             speed_range=config.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
+    elif scenario == "crowded":  # level 2: every obstacle in the way, all moving
+        instance, rejected = sample_crowded_instance(rng, config.arm, crowded_sampling(
+            config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
     elif scenario == "random_report":
         instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:

@@ -1,0 +1,163 @@
+"""The registered difficulty levels, the level-2 (``crowded``) sampler and ``evaluate(..., env_id=...)``."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import redundant_avoid_env
+from agents.cli import evaluate_main
+from agents.evaluation import evaluate
+from redundant_avoid_env import LEVEL_IDS, LEVELS, PlanarArm
+from redundant_avoid_env.arm import joint_positions_batch
+from redundant_avoid_env.config import EnvConfig
+from redundant_avoid_env.scenarios import (
+    CROWDED_SPEED_RANGE,
+    CROWDED_START_CLEARANCE,
+    TrapSampling,
+    crowded_sampling,
+    sample_crowded_instance,
+)
+
+
+def test_levels_registered_with_steps_thresholds_and_kwargs() -> None:
+    assert LEVEL_IDS == ("RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0")
+    assert [LEVELS[i].level for i in LEVEL_IDS] == [0, 1, 2]
+    for env_id, level in LEVELS.items():
+        spec = gym.spec(env_id)
+        assert spec.max_episode_steps == level.max_episode_steps == 200
+        assert spec.reward_threshold == level.reward_threshold
+        assert spec.kwargs == level.kwargs
+        assert spec.entry_point == "redundant_avoid_env.env:RedundantAvoidEnv"
+    assert gym.spec("RedundantAvoid-v0").kwargs == {}  # level 0 unchanged
+    assert gym.spec("RedundantAvoid-v0").reward_threshold == redundant_avoid_env.REWARD_THRESHOLD == 18.0
+    # Harder levels: the baseline's mean return (the threshold) is lower than on level 0.
+    assert LEVELS["RedundantAvoidLevel1-v0"].reward_threshold < 18.0
+    assert LEVELS["RedundantAvoidLevel2-v0"].reward_threshold < 18.0
+    assert LEVELS["RedundantAvoidLevel1-v0"].kwargs == {"scenario": "trap"}
+    level2 = LEVELS["RedundantAvoidLevel2-v0"].kwargs
+    assert level2["scenario"] == "crowded" and level2["n_obstacles"] >= 3
+    assert tuple(level2["obstacle_speed_range"]) == (0.05, 0.3)
+
+
+@pytest.mark.parametrize("env_id", LEVEL_IDS)
+def test_each_level_makes_resets_and_steps(env_id: str) -> None:
+    env = gym.make(env_id)
+    observation, _ = env.reset(seed=3)
+    assert env.observation_space.contains(observation)
+    _, _, _, truncated, _ = env.step(env.action_space.sample())
+    assert env.spec.max_episode_steps == 200 and not truncated
+    config = env.unwrapped.config
+    assert config.scenario == LEVELS[env_id].kwargs.get("scenario", "random")
+    env.close()
+
+
+def _distance_to_segment(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = np.clip(np.dot(point - a, d) / max(np.dot(d, d), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(point - a - t * d))
+
+
+def _in_the_way(center: np.ndarray, q0: np.ndarray, goal: np.ndarray, arm: PlanarArm, lateral: float) -> bool:
+    """Within ``lateral`` of one of the trap rules' lines at the start."""
+    positions = joint_positions_batch(q0[None], arm.link_lengths)[0]
+    axis = goal / np.linalg.norm(goal)
+    middle = positions[arm.n_joints // 2]
+    lines = [(np.zeros(2), goal), (positions[-1], goal), (middle, axis * float(np.dot(middle, axis)))]
+    return min(_distance_to_segment(center, a, b) for a, b in lines) <= lateral + 1e-9
+
+
+def test_crowded_sampler_properties() -> None:
+    arm = PlanarArm()
+    rng = np.random.default_rng(11)
+    sampling = crowded_sampling()
+    speeds = []
+    for _ in range(60):
+        instance, rejected = sample_crowded_instance(rng, arm, sampling)
+        assert rejected >= 0
+        assert instance.n_obstacles >= 3
+        speed = np.linalg.norm(instance.velocities, axis=-1)
+        assert np.all(speed >= CROWDED_SPEED_RANGE[0] - 1e-12) and np.all(speed <= CROWDED_SPEED_RANGE[1] + 1e-12)
+        speeds.extend(speed)
+        # Every obstacle is placed in the way (at least one is the level's definition).
+        for center in instance.centers:
+            assert _in_the_way(center, instance.q0, instance.goal, arm, sampling.lateral_offset)
+        # Filtered: goal reachable, the start clear by the crowded margin.
+        assert 4.0 - 1e-9 <= np.linalg.norm(instance.goal) <= 10.5 + 1e-9
+        positions = joint_positions_batch(instance.q0[None], arm.link_lengths)
+        from redundant_avoid_env.arm import clearances_batch
+
+        clear = clearances_batch(positions, instance.centers[None], instance.radii[None])
+        assert np.min(clear) >= CROWDED_START_CLEARANCE - 1e-9
+    assert max(speeds) > 0.25 and min(speeds) < 0.1  # the whole speed range is used
+
+
+def test_crowded_sampler_is_seeded_and_validates_before_drawing() -> None:
+    arm = PlanarArm()
+    a, _ = sample_crowded_instance(np.random.default_rng(5), arm)
+    b, _ = sample_crowded_instance(np.random.default_rng(5), arm)
+    np.testing.assert_array_equal(a.centers, b.centers)
+    np.testing.assert_array_equal(a.velocities, b.velocities)
+    rng = np.random.default_rng(5)
+    state = rng.bit_generator.state
+    with pytest.raises(ValueError, match="n_obstacles must be >= 3"):
+        sample_crowded_instance(rng, arm, TrapSampling(n_obstacles=2, speed_range=(0.05, 0.3)))
+    with pytest.raises(ValueError, match="speed_range"):
+        sample_crowded_instance(rng, arm, TrapSampling(n_obstacles=3))
+    assert rng.bit_generator.state == state
+    with pytest.raises(ValueError, match="n_obstacles must be >= 3 for scenario 'crowded'"):
+        EnvConfig(scenario="crowded", n_obstacles=2)
+    env = gym.make("RedundantAvoidLevel2-v0", n_obstacles=4)  # more obstacles: allowed
+    env.reset(seed=0)
+    assert env.unwrapped.config.n_obstacles == 4
+    env.close()
+
+
+def test_level2_env_obstacles_move_and_bounce_inside_the_workspace() -> None:
+    env = gym.make("RedundantAvoidLevel2-v0")
+    env.reset(seed=2)
+    task = env.unwrapped.task
+    start = task.centers.copy()
+    for _ in range(150):
+        env.step(np.zeros(6, dtype=np.float32))
+    assert np.all(np.linalg.norm(task.centers - start, axis=-1) > 0)
+    assert np.all(np.abs(task.centers) <= env.unwrapped.config.workspace_half_width + 1e-9)
+    env.close()
+
+
+def test_evaluate_env_id_runs_the_levels_episodes() -> None:
+    # Level 1 is the trap protocol; level 0 the default env (strict protocol, moving obstacles): the same episodes.
+    level1 = evaluate("baseline", 12, 7, env_id="RedundantAvoidLevel1-v0", n_envs=4)
+    trap = evaluate("baseline", 12, 7, scenario="trap", n_envs=4)
+    np.testing.assert_array_equal(level1.results["RedundantAvoidLevel1-v0"].min_clearance,
+                                  trap.results["trap"].min_clearance)
+    level0 = evaluate("baseline", 12, 7, env_id="RedundantAvoid-v0", n_envs=4)
+    strict = evaluate("baseline", 12, 7, protocol="strict", moving=True, engine="env", n_envs=4)
+    np.testing.assert_array_equal(level0.results["RedundantAvoid-v0"].min_clearance,
+                                  strict.results["random"].min_clearance)
+    level2 = evaluate("look_ahead_filter", 8, 7, env_id="RedundantAvoidLevel2-v0", n_envs=4)
+    assert level2.record["config"]["env_id"] == "RedundantAvoidLevel2-v0"
+    assert level2.record["config"]["sampling"]["n_obstacles"] == 3
+    assert "success_rate_ci95" in level2.record
+
+
+def test_evaluate_env_id_refusals() -> None:
+    with pytest.raises(ValueError, match="env_id must be one of"):
+        evaluate("baseline", 4, env_id="CartPole-v1")
+    with pytest.raises(ValueError, match="env_id"):
+        evaluate("baseline", 4, env_id="RedundantAvoidLevel1-v0", scenario="trap")
+    with pytest.raises(ValueError, match="fixed by"):
+        evaluate("baseline", 4, env_id="RedundantAvoidLevel2-v0", n_obstacles=1)
+
+
+def test_cli_env_id(tmp_path, capsys) -> None:
+    out = tmp_path / "r.json"
+    assert evaluate_main(["--env-id", "RedundantAvoidLevel2-v0", "--episodes", "4", "--n-envs", "2",
+                          "--json", str(out)]) == 0
+    assert "RedundantAvoidLevel2-v0" in capsys.readouterr().out
+    assert '"env_id": "RedundantAvoidLevel2-v0"' in out.read_text()
+    with pytest.raises(SystemExit):
+        evaluate_main(["--env-id", "RedundantAvoidLevel1-v0", "--scenario", "trap", "--episodes", "4"])
+    with pytest.raises(SystemExit):
+        evaluate_main(["--env-id", "NoSuchLevel-v0"])
