@@ -131,8 +131,11 @@ def load_hyperparams(
             raise ValueError(f"{path} has no entry {' or '.join(map(repr, candidates))}; entries: {sorted(document)}")
     elif key not in document:
         raise ValueError(f"{path} has no entry {key!r}; entries: {sorted(document)}")
-    if env_id_of_key(key) != ENV_ID:
-        raise ValueError(f"entry {key!r} is for env {env_id_of_key(key)!r}, this script trains {ENV_ID!r}")
+    from redundant_avoid_env import LEVEL_IDS
+
+    if env_id_of_key(key) not in LEVEL_IDS:
+        raise ValueError(f"entry {key!r} is for env {env_id_of_key(key)!r}, not one of this package's levels "
+                         f"{LEVEL_IDS}")
     entry = document[key]
     if not isinstance(entry, dict):
         raise ValueError(f"{path}: entry {key!r} must be a mapping, got {type(entry).__name__}")

@@ -1,11 +1,19 @@
-# PPO hyperparameters for RedundantAvoid-v0, in rl-baselines3-zoo format (read by scripts/train_ppo.py and
-# agents/training.py:load_hyperparams).
+# PPO hyperparameters for the RedundantAvoid levels, loadable by rl-baselines3-zoo as it is and read by this
+# project's agents/training.py:load_hyperparams (scripts/train_ppo.py).
 #
-# Keys: one entry per action mode, named "<env id>-<action_mode>" (RedundantAvoid-v0-residual,
-# RedundantAvoid-v0-joint_velocity). train_ppo.py picks "RedundantAvoid-v0-<--action-mode>" unless
-# --hyperparams-key names another entry; the env id is the key with the "-<action_mode>" suffix stripped
-# (a plain "RedundantAvoid-v0" key would also be accepted). The zoo itself keys by env id only; the suffix lets
-# both action modes live in one file.
+# Keys:
+#   RedundantAvoid-v0, RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0
+#       one zoo entry per registered env id, only the zoo's own key names: the zoo picks the entry of its --env.
+#       They hold the direct (joint_velocity, the registered env's action mode) settings, so the zoo trains each
+#       level exactly as registered:
+#         python -m rl_zoo3.train --algo ppo --env RedundantAvoidLevel1-v0 --gym-packages redundant_avoid_env \
+#             --conf-file agents/hyperparams/ppo.yml
+#       This project's load_hyperparams(action_mode="joint_velocity") falls back to "RedundantAvoid-v0".
+#   RedundantAvoid-v0-residual
+#       this project's residual entry (the zoo never reads it: it is not an env id): load_hyperparams picks
+#       "RedundantAvoid-v0-<action_mode>" first. Its env_kwargs key is this project's (the zoo takes env arguments
+#       from --env-kwargs on its command line instead). The zoo trains the residual policy with this entry's
+#       values given on the command line (see docs/notes/levels.md).
 #
 # Values follow the zoo's conventions:
 #   n_envs, n_timesteps, policy         - zoo keys (n_timesteps may be a float such as 1.0e6)
@@ -13,8 +21,6 @@
 #   normalize                           - false, true (VecNormalize defaults, i.e. also norm_reward, gamma from
 #                                         here, as in the zoo) or a string dict of VecNormalize kwargs
 #   policy_kwargs                       - a string evaluated with dict/nn/th in scope, as in the zoo
-#   env_kwargs                          - keyword arguments of RedundantAvoid-v0 (action_mode and scenario come
-#                                         from the command line)
 #   any other key                       - a PPO() keyword argument (gamma, gae_lambda, n_epochs, ...)
 # Override any of them with `--hp KEY=VALUE` (value parsed as YAML; `--hp env_kwargs.n_obstacles=3` for nested).
 #
@@ -24,6 +30,31 @@
 # 0.02 at most over 2000 random in-bounds observations).
 # log_std_init=-2 gives an exploration std of exp(-2)=0.135 on the action, i.e. 0.068 of the normalized
 # joint-speed command after residual_scale=0.5.
+
+RedundantAvoid-v0: &direct
+  n_envs: 16
+  n_timesteps: !!float 5e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 1024
+  gamma: 0.99
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  # From scratch the agent must learn the reaching itself: a wider net and a larger initial std (exp(-0.5)=0.61).
+  policy_kwargs: "dict(log_std_init=-0.5, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+
+# The levels: the same settings (a YAML anchor; the zoo's and this project's loaders both resolve it).
+RedundantAvoidLevel1-v0:
+  <<: *direct
+
+RedundantAvoidLevel2-v0:
+  <<: *direct
 
 RedundantAvoid-v0-residual:
   n_envs: 16
@@ -43,22 +74,3 @@ RedundantAvoid-v0-residual:
   policy_kwargs: "dict(log_std_init=-2, ortho_init=True, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
   env_kwargs:
     residual_scale: 0.5
-
-RedundantAvoid-v0-joint_velocity:
-  n_envs: 16
-  n_timesteps: !!float 5e6
-  policy: 'MlpPolicy'
-  n_steps: 256
-  batch_size: 1024
-  gamma: 0.99
-  gae_lambda: 0.95
-  n_epochs: 10
-  ent_coef: 0.0
-  learning_rate: lin_3e-4
-  clip_range: 0.2
-  max_grad_norm: 0.5
-  vf_coef: 0.5
-  normalize: "{'norm_obs': True, 'norm_reward': False}"
-  # From scratch the agent must learn the reaching itself: a wider net and a larger initial std (exp(-0.5)=0.61).
-  policy_kwargs: "dict(log_std_init=-0.5, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
-  env_kwargs: {}
