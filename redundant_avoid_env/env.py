@@ -182,7 +182,23 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     distribution (integer-degree joints, goal and centre ``randint(-100, 100)/10``, one static obstacle of radius
     1.0, the report's collision distance), unfiltered, so some episodes are infeasible. A named scenario
     (``free``, ``arm_blocked``, ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's
-    values.
+    values. ``scenario="trap"`` / ``"trap_moving"``: the first obstacle placed *in the way* (between base and goal,
+    on the end-effector's straight path, or across the arm's bend), static / moving
+    (:func:`~redundant_avoid_env.scenarios.sample_trap_instance`). ``scenario="crowded"`` (``n_obstacles >= 3``):
+    *every* obstacle placed by one of those rules, each moving in a random direction at a speed from
+    ``obstacle_speed_range`` and bouncing, the start clear by 1.0
+    (:func:`~redundant_avoid_env.scenarios.sample_crowded_instance`).
+
+    ## Difficulty levels
+
+    | id | level | registered arguments | ``max_episode_steps`` | ``reward_threshold`` |
+    |---|---|---|---|---|
+    | ``RedundantAvoid-v0`` | 0 | none (``random``: one obstacle at 0.05–0.2 per step) | 200 | 18.0 |
+    | ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"`` (one static obstacle in the way) | 200 | 13.0 |
+    | ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=4``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=3.0`` | 200 | 15.0 |
+
+    ``reward_threshold`` is the analytic controller's mean return on the level (1000 seeded episodes, rounded down).
+    Any argument may still be given to ``gym.make`` (e.g. ``action_mode="residual"``).
 
     ## Episode end
 
@@ -207,7 +223,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     | argument | meaning | default |
     |---|---|---|
-    | ``scenario`` | ``"random"``, ``"random_report"`` or a named scenario | ``"random"`` |
+    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |

@@ -108,21 +108,34 @@ def test_crowded_sampler_is_seeded_and_validates_before_drawing() -> None:
     assert rng.bit_generator.state == state
     with pytest.raises(ValueError, match="n_obstacles must be >= 3 for scenario 'crowded'"):
         EnvConfig(scenario="crowded", n_obstacles=2)
-    env = gym.make("RedundantAvoidLevel2-v0", n_obstacles=4)  # more obstacles: allowed
+    env = gym.make("RedundantAvoidLevel2-v0", n_obstacles=5)  # more obstacles: allowed
     env.reset(seed=0)
-    assert env.unwrapped.config.n_obstacles == 4
+    assert env.unwrapped.config.n_obstacles == 5
     env.close()
 
 
-def test_level2_env_obstacles_move_and_bounce_inside_the_workspace() -> None:
-    env = gym.make("RedundantAvoidLevel2-v0")
-    env.reset(seed=2)
-    task = env.unwrapped.task
+@pytest.mark.parametrize("seed", [2, 9])
+def test_level2_env_obstacles_move_and_bounce(seed: int) -> None:
+    env = gym.make("RedundantAvoidLevel2-v0", terminate_on_collision=False)
+    env.reset(seed=seed)
+    task, config = env.unwrapped.task, env.unwrapped.config
+    assert config.base_keepout == 3.0
     start = task.centers.copy()
-    for _ in range(150):
+    radii = task.radii.copy()
+    # The keep-out disc around the base: radius + base_keepout, or the start distance if the obstacle began closer.
+    keepout = np.minimum(radii + config.base_keepout, np.linalg.norm(start, axis=-1))
+    headings = []
+    for _ in range(200):
         env.step(np.zeros(6, dtype=np.float32))
+        centers = task.centers
+        assert np.all(np.abs(centers) <= config.workspace_half_width + 1e-9)
+        assert np.all(np.linalg.norm(centers, axis=-1) >= keepout - 1e-6)
+        headings.append(task.velocities.copy())
     assert np.all(np.linalg.norm(task.centers - start, axis=-1) > 0)
-    assert np.all(np.abs(task.centers) <= env.unwrapped.config.workspace_half_width + 1e-9)
+    speeds = np.linalg.norm(np.array(headings), axis=-1)
+    np.testing.assert_allclose(speeds, speeds[:1].repeat(len(speeds), 0))  # a bounce keeps the speed
+    turned = np.any(np.abs(np.diff(np.array(headings), axis=0)) > 1e-9)
+    assert turned  # at least one obstacle bounced (off a wall or the base's disc)
     env.close()
 
 
@@ -138,7 +151,7 @@ def test_evaluate_env_id_runs_the_levels_episodes() -> None:
                                   strict.results["random"].min_clearance)
     level2 = evaluate("look_ahead_filter", 8, 7, env_id="RedundantAvoidLevel2-v0", n_envs=4)
     assert level2.record["config"]["env_id"] == "RedundantAvoidLevel2-v0"
-    assert level2.record["config"]["sampling"]["n_obstacles"] == 3
+    assert level2.record["config"]["sampling"]["n_obstacles"] == LEVELS["RedundantAvoidLevel2-v0"].kwargs["n_obstacles"]
     assert "success_rate_ci95" in level2.record
 
 
