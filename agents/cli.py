@@ -210,33 +210,56 @@ METRICS = (("success_rate", "success"), ("collision_rate", "collision"), ("not_r
 
 
 def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
-    """Success and collisions in two panels, one bar per policy with its Wilson 95 % interval as error bar, a
-    linear axis zoomed on the bars' range, every policy in the legend and its value printed beside its bar."""
+    """Success and collisions in separate panels, one bar per policy (a colour each, all in the legend) with its
+    Wilson 95 % interval as error bar and its value printed beside it, on linear axes. Where the leading policies
+    are within a few points of each other while others are far below (the default env: 99.2 vs 99.7 %), a third
+    panel zooms on the leaders' success and collisions, so the differences that matter stay visible."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from agents.reports import rate_intervals
+
+    # Records written before the intervals were stored: computed from their counts.
+    rows = {name: ({**rate_intervals(r), **r} if "table" in r else r) for name, r in rows.items()}
     names = list(rows)
     labels = [Path(name).name or name for name in names]
     colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
-    panels = (("success_rate", "success_rate_ci95", "success"), ("collision_rate", "collision_rate_ci95", "collisions"))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 1.6 + 0.45 * len(names)))
-    y = np.arange(len(names))[::-1]
-    for ax, (key, ci_key, label) in zip(axes, panels, strict=True):
+
+    def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = np.array([100 * rows[name][key] for name in names])
-        intervals = [rows[name].get(ci_key) for name in names]
+        intervals = [rows[name].get(f"{key}_ci95") for name in names]
         lo = np.array([100 * c[0] if c else v for c, v in zip(intervals, values, strict=True)])
         hi = np.array([100 * c[1] if c else v for c, v in zip(intervals, values, strict=True)])
-        ax.barh(y, values, color=colours, xerr=np.vstack((values - lo, hi - values)), capsize=3,
+        return values, lo, hi
+
+    success = column("success_rate")
+    leaders = success[0] >= success[0].max() - 5
+    zoom = bool(leaders.sum() >= 2 and (~leaders).any() and success[0].max() - success[0].min() > 20)
+    panels = [("success_rate", "success", np.ones(len(names), bool), None),
+              ("collision_rate", "collisions", np.ones(len(names), bool), None)]
+    if zoom:
+        panels.append(("success_rate", "success, leaders zoomed", leaders, None))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 1.6 + 0.45 * len(names)))
+    y = np.arange(len(names))[::-1]
+    for ax, (key, label, shown, _) in zip(axes, panels, strict=True):
+        values, lo, hi = column(key)
+        v, lo_s, hi_s = values[shown], lo[shown], hi[shown]
+        ax.barh(y[shown], v, color=colours[shown], xerr=np.vstack((v - lo_s, hi_s - v)), capsize=3,
                 error_kw={"elinewidth": 1})
-        left = max(0.0, float(np.floor(lo.min() / 5) * 5) - 5) if key == "success_rate" else 0.0
-        right = min(100.0, float(hi.max()) + max(2.0, 0.25 * (hi.max() - left)))
+        if key == "success_rate":
+            left = max(0.0, float(np.floor(lo_s.min())) - 1.0) if label.endswith("zoomed") else 0.0
+            right = 100.0 + 0.12 * (100.0 - left)
+        else:
+            left, right = 0.0, float(hi_s.max()) * 1.25 + 0.5
         ax.set_xlim(left, right)
-        for yi, v, h in zip(y, values, hi, strict=True):
-            ax.text(h + 0.01 * (right - left), yi, f"{v:.1f} %", va="center", fontsize=8)
-        ax.set_yticks(y, labels, fontsize=9)
-        ax.set_xlabel(f"{label}, % of episodes (bars: Wilson 95 % interval)")
+        for yi, value, h in zip(y[shown], v, hi_s, strict=True):
+            ax.text(h + 0.01 * (right - left), yi, f"{value:.1f} %" if right - left > 5 else f"{value:.2f} %",
+                    va="center", fontsize=8)
+        ax.set_yticks(y[shown], [lab for lab, s in zip(labels, shown, strict=True) if s], fontsize=9)
+        ax.set_ylim(-0.6, len(names) - 0.4)
+        ax.set_xlabel(f"{label.split(',')[0]}, % of episodes (bars: Wilson 95 % interval)", fontsize=9)
         ax.set_title(label, fontsize=10)
         ax.grid(axis="x", alpha=0.3)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours]

@@ -174,3 +174,23 @@ def test_cli_env_id(tmp_path, capsys) -> None:
         evaluate_main(["--env-id", "RedundantAvoidLevel1-v0", "--scenario", "trap", "--episodes", "4"])
     with pytest.raises(SystemExit):
         evaluate_main(["--env-id", "NoSuchLevel-v0"])
+
+
+def test_comparison_figure_panels(tmp_path) -> None:
+    import matplotlib.image as mpimg
+
+    from agents.cli import bar_chart
+    from agents.reports import rate_intervals
+
+    def record(success: int, collided: int, n: int = 1000) -> dict:
+        table = {"success": success, "collision_and_not_reached": collided, "collision_and_reached": 0}
+        r = {"episodes": n, "table": table, "success_rate": success / n, "collision_rate": collided / n}
+        return {**r, **rate_intervals(r)}
+
+    close = {"a": record(992, 8), "b": record(997, 3), "c": record(13, 235)}
+    far = {"a": record(700, 300), "b": record(900, 100)}
+    bar_chart(close, tmp_path / "close.png", "close leaders")
+    bar_chart(far, tmp_path / "far.png", "far apart")
+    wide, narrow = mpimg.imread(tmp_path / "close.png"), mpimg.imread(tmp_path / "far.png")
+    # Close leaders far above another policy get a third, zoomed panel; otherwise two panels.
+    assert wide.shape[1] > 1.4 * narrow.shape[1]
