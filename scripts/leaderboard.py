@@ -7,7 +7,8 @@ its predict time divided by the sub-env steps it answered (the env's own step is
 ``--workers`` processes. Prints a Markdown table (success and collisions with Wilson 95 % intervals, mean steps to
 goal over the episodes that reached it) and writes JSON and the figure if asked.
 
-    python scripts/leaderboard.py --episodes 500 --seed 90000 --workers 2 --json lb.json --png docs/figures/leaderboard.png
+    python scripts/leaderboard.py --episodes 500 --seed 90000 --workers 2 \
+        --json docs/figures/leaderboard.json --png docs/figures/leaderboard.png
 """
 
 from __future__ import annotations
@@ -69,8 +70,8 @@ def table(cells: list[dict]) -> str:
         level = LEVELS[c["env_id"]].level
         name = Path(c["policy"]).name
         if "error" in c:
-            lines.append(f"| {level} | {name} | n/a | | n/a | | | (observation of another size: trained on level 0 with "
-                         f"one obstacle) |")
+            lines.append(f"| {level} | {name} | n/a | | n/a | | | (observation of another size: trained on "
+                         "level 0 with one obstacle) |")
             continue
         r = c["record"]
         s_lo, s_hi = r["success_rate_ci95"]
@@ -98,8 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     # The planner's cells are the slow ones: start them first so the pool stays busy.
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != "planner")
     started = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        done = dict(zip(order, pool.map(run_cell, [jobs[i] for i in order]), strict=True))
+    if args.workers <= 1:
+        done = {i: run_cell(jobs[i]) for i in order}
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            done = dict(zip(order, pool.map(run_cell, [jobs[i] for i in order]), strict=True))
     cells = [done[i] for i in range(len(jobs))]
     print(f"{args.episodes} episodes per cell, seed {args.seed}, {args.n_envs} sub-envs, {args.workers} workers, "
           f"{time.perf_counter() - started:.0f} s\n")

@@ -194,3 +194,26 @@ def test_comparison_figure_panels(tmp_path) -> None:
     wide, narrow = mpimg.imread(tmp_path / "close.png"), mpimg.imread(tmp_path / "far.png")
     # Close leaders far above another policy get a third, zoomed panel; otherwise two panels.
     assert wide.shape[1] > 1.4 * narrow.shape[1]
+
+
+def test_leaderboard_script_cells(tmp_path) -> None:
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "leaderboard.py"
+    spec = importlib.util.spec_from_file_location("leaderboard", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "lb.json"
+    assert module.main(["--episodes", "4", "--n-envs", "2", "--workers", "1", "--levels", "RedundantAvoidLevel1-v0",
+                        "RedundantAvoidLevel2-v0", "--policies", "baseline", "models/residual_ppo",
+                        "--json", str(out)]) == 0
+    cells = json.loads(out.read_text())
+    assert [(c["env_id"], c["policy"]) for c in cells] == [
+        ("RedundantAvoidLevel1-v0", "baseline"), ("RedundantAvoidLevel1-v0", "models/residual_ppo"),
+        ("RedundantAvoidLevel2-v0", "baseline"), ("RedundantAvoidLevel2-v0", "models/residual_ppo")]
+    assert cells[0]["record"]["episodes"] == 4 and cells[1]["policy_seconds_per_step"] > 0
+    assert "error" in cells[3]  # a level-0 model cannot read level 2's four obstacle slots
+    text = module.table(cells)
+    assert "| 1 | baseline |" in text and "n/a" in text
