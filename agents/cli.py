@@ -72,6 +72,12 @@ def _policy_names() -> str:
 # ----------------------------------------------------------------------------------------------------------
 
 
+def _level_ids() -> tuple[str, ...]:
+    from redundant_avoid_env import LEVEL_IDS
+
+    return LEVEL_IDS
+
+
 def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool = True) -> None:
     """The options of :func:`agents.evaluation.evaluate` (shared by ``evaluate`` and ``compare``)."""
     from agents.evaluation import CONTROLLERS, ENGINES, PROTOCOLS, SCENARIO_CHOICES
@@ -86,6 +92,9 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
     parser.add_argument("--scenario", default="random", choices=SCENARIO_CHOICES,
                         help="'random' (a protocol's random instances), 'trap' (obstacles in the way: level 1, strict "
                              "metric), a named scenario, or 'all' named ones")
+    parser.add_argument("--env-id", default=None, choices=_level_ids(),
+                        help="a registered difficulty level: its env arguments and max_episode_steps fix the "
+                             "episodes (strict metric); not with --scenario/--protocol/--moving/--frames")
     parser.add_argument("--protocol", default="report", choices=PROTOCOLS,
                         help="random instances: the report's Table-1 protocol or our strict one")
     parser.add_argument("--episodes", type=_positive_int, default=5000, help="random episodes")
@@ -130,6 +139,8 @@ def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace)
                   controller=args.controller, alpha=args.alpha, constant_lambda=args.constant_lambda,
                   controller_options=options, moving=args.moving, frames=args.frames, workers=args.workers,
                   n_envs=args.n_envs, trust_pickle=args.trust_pickle, certify=args.certify)
+    if args.env_id is not None:
+        kwargs["env_id"] = args.env_id
     if hasattr(args, "engine"):
         kwargs["engine"] = args.engine
     policy = getattr(args, "policy", "baseline")
@@ -199,26 +210,62 @@ METRICS = (("success_rate", "success"), ("collision_rate", "collision"), ("not_r
 
 
 def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
+    """Success and collisions in separate panels, one bar per policy (a colour each, all in the legend) with its
+    Wilson 95 % interval as error bar and its value printed beside it, on linear axes. Where the leading policies
+    are within a few points of each other while others are far below (the default env: 99.2 vs 99.7 %), a third
+    panel zooms on the leaders' success and collisions, so the differences that matter stay visible."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from agents.reports import rate_intervals
+
+    # Records written before the intervals were stored: computed from their counts.
+    rows = {name: ({**rate_intervals(r), **r} if "table" in r else r) for name, r in rows.items()}
     names = list(rows)
-    x = np.arange(len(METRICS))
-    width = 0.8 / max(len(names), 1)
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for k, name in enumerate(names):
-        values = [100 * rows[name][key] for key, _ in METRICS]
-        bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, values, width, label=Path(name).name or name)
-        ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=1)
-    ax.set_xticks(x, [label for _, label in METRICS])
-    ax.set_ylabel("% of episodes")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=max(len(names), 1), frameon=False)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
+    labels = [Path(name).name or name for name in names]
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+
+    def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        values = np.array([100 * rows[name][key] for name in names])
+        intervals = [rows[name].get(f"{key}_ci95") for name in names]
+        lo = np.array([100 * c[0] if c else v for c, v in zip(intervals, values, strict=True)])
+        hi = np.array([100 * c[1] if c else v for c, v in zip(intervals, values, strict=True)])
+        return values, lo, hi
+
+    success = column("success_rate")
+    leaders = success[0] >= success[0].max() - 5
+    zoom = bool(leaders.sum() >= 2 and (~leaders).any() and success[0].max() - success[0].min() > 20)
+    panels = [("success_rate", "success", np.ones(len(names), bool), None),
+              ("collision_rate", "collisions", np.ones(len(names), bool), None)]
+    if zoom:
+        panels.append(("success_rate", "success, leaders zoomed", leaders, None))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 1.6 + 0.45 * len(names)))
+    y = np.arange(len(names))[::-1]
+    for ax, (key, label, shown, _) in zip(axes, panels, strict=True):
+        values, lo, hi = column(key)
+        v, lo_s, hi_s = values[shown], lo[shown], hi[shown]
+        ax.barh(y[shown], v, color=colours[shown], xerr=np.vstack((v - lo_s, hi_s - v)), capsize=3,
+                error_kw={"elinewidth": 1})
+        if key == "success_rate":
+            left = max(0.0, float(np.floor(lo_s.min())) - 1.0) if label.endswith("zoomed") else 0.0
+            right = 100.0 + 0.12 * (100.0 - left)
+        else:
+            left, right = 0.0, float(hi_s.max()) * 1.25 + 0.5
+        ax.set_xlim(left, right)
+        for yi, value, h in zip(y[shown], v, hi_s, strict=True):
+            ax.text(h + 0.01 * (right - left), yi, f"{value:.1f} %" if right - left > 5 else f"{value:.2f} %",
+                    va="center", fontsize=8)
+        ax.set_yticks(y[shown], [lab for lab, s in zip(labels, shown, strict=True) if s], fontsize=9)
+        ax.set_ylim(-0.6, len(names) - 0.4)
+        ax.set_xlabel(f"{label.split(',')[0]}, % of episodes (bars: Wilson 95 % interval)", fontsize=9)
+        ax.set_title(label, fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours]
+    fig.legend(handles, labels, loc="lower center", ncols=min(len(names), 6), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -247,7 +294,8 @@ def compare_main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     first = next(iter(rows.values()))["config"]
-    title = (f"{first['scenario']} / {first['protocol']}{' / moving' if first.get('moving') else ''}: "
+    where = first["protocol"] if first.get("env_id") else f"{first['scenario']} / {first['protocol']}"
+    title = (f"{where}{' / moving' if first.get('moving') else ''}: "
              f"{first.get('episodes_requested') or len(first)} episodes, seed {first['seed']}")
     text = f"## {title}\n\n{markdown_comparison(rows)}"
     print(text)

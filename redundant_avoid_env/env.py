@@ -18,6 +18,8 @@ from .scenarios import (
     NAMED_SCENARIOS,
     Instance,
     TrapSampling,
+    crowded_sampling,
+    sample_crowded_instance,
     sample_report_instance,
     sample_strict_instance,
     sample_trap_instance,
@@ -54,6 +56,9 @@ def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pin
         instance, rejected = sample_trap_instance(rng, config.arm, TrapSampling(
             n_obstacles=config.n_obstacles, other_radius=config.obstacle_radius,
             speed_range=config.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
+    elif scenario == "crowded":  # level 2: every obstacle in the way, all moving
+        instance, rejected = sample_crowded_instance(rng, config.arm, crowded_sampling(
+            config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
     elif scenario == "random_report":
         instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:
@@ -90,7 +95,7 @@ def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[st
                                               start_pinned="q0" in options)
         if problem is not None:
             raise ValueError(f"options['scenario']={scenario!r}: {problem}")
-    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving") else 1
+    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded") else 1
     pins = _parse_pins(config, options, sampled_obstacles)
     if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
         # A moving obstacle outside its bounce box would jump at its first reflection.
@@ -217,6 +222,21 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ``strict``. Instances are filtered like ``strict`` (``infeasible_draws`` counts the rejected ones). Obstacles are
     static; ``scenario="trap_moving"`` moves them in a random direction at a speed from ``obstacle_speed_range``.
 
+    ``scenario="crowded"`` (``n_obstacles >= 3``, level 2): *every* obstacle placed by one of the trap rules, each moving in a random direction at a speed from
+    ``obstacle_speed_range`` and bouncing, the start clear by 1.0
+    (:func:`~redundant_avoid_env.scenarios.sample_crowded_instance`).
+
+    ## Difficulty levels
+
+    | id | level | registered arguments | ``max_episode_steps`` | ``reward_threshold`` |
+    |---|---|---|---|---|
+    | ``RedundantAvoid-v0`` | 0 | none (``random``: one obstacle at 0.05–0.2 per step) | 200 | 18.0 |
+    | ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"`` (one static obstacle in the way) | 200 | 13.0 |
+    | ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=4``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=3.0`` | 200 | 15.0 |
+
+    ``reward_threshold`` is the analytic controller's mean return on the level (1000 seeded episodes, rounded down).
+    Any argument may still be given to ``gym.make`` (e.g. ``action_mode="residual"``).
+
     ## Episode end
 
     Terminated when the end-effector is within ``goal_tolerance`` of the goal, or on a collision if
@@ -240,7 +260,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     | argument | meaning | default |
     |---|---|---|
-    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"`` or a named scenario | ``"random"`` |
+    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
