@@ -222,8 +222,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ``strict``. Instances are filtered like ``strict`` (``infeasible_draws`` counts the rejected ones). Obstacles are
     static; ``scenario="trap_moving"`` moves them in a random direction at a speed from ``obstacle_speed_range``.
 
-    ``scenario="crowded"`` (``n_obstacles >= 3``, level 2): *every* obstacle placed by one of the trap rules, each moving in a random direction at a speed from
-    ``obstacle_speed_range`` and bouncing, the start clear by 1.0
+    ``scenario="crowded"`` (``n_obstacles >= 3``, level 2): *every* obstacle placed by one of the trap rules, each
+    moving in a random direction at a speed from ``obstacle_speed_range`` and bouncing, the start clear by 1.0
     (:func:`~redundant_avoid_env.scenarios.sample_crowded_instance`).
 
     ## Difficulty levels
