@@ -14,6 +14,7 @@ from . import validation
 from .config import DEFAULT_SPEED_RANGE, EnvConfig, build_config, make_controller_config, named_scenario_arm_message
 from .rendering import TRAIL_POINTS
 from .scenarios import (
+    CROWDED_MIN_OBSTACLES,
     ENV_SCENARIO_NAMES,
     NAMED_SCENARIOS,
     Instance,
@@ -84,6 +85,9 @@ def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[st
         raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
     if scenario != "random" and config.n_obstacles < 1:
         raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+    if scenario == "crowded" and config.n_obstacles < CROWDED_MIN_OBSTACLES:
+        raise ValueError(f"options['scenario']='crowded' needs n_obstacles >= {CROWDED_MIN_OBSTACLES}, "
+                         f"got n_obstacles={config.n_obstacles}")
     if "scenario" in options:  # (the constructed scenario was checked at construction)
         if (scenario in NAMED_SCENARIOS and "q0" not in options
                 and NAMED_SCENARIOS[scenario].q0.shape != (config.arm.n_joints,)):

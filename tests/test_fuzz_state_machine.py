@@ -23,7 +23,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from redundant_avoid_env import RedundantAvoidVectorEnv
-from redundant_avoid_env.scenarios import ENV_SCENARIO_NAMES
+from redundant_avoid_env.scenarios import CROWDED_MIN_OBSTACLES, ENV_SCENARIO_NAMES
 
 ENV_ID = "RedundantAvoid-v0"
 MAX_STEPS = 200
@@ -38,7 +38,8 @@ bad_number = st.sampled_from([float("nan"), float("inf"), -float("inf"), "0.5", 
 @st.composite
 def env_kwargs(draw: Any) -> dict[str, Any]:
     n_obstacles = draw(st.integers(0, 3))
-    scenario = draw(st.sampled_from(ENV_SCENARIO_NAMES)) if n_obstacles else "random"
+    scenarios = [s for s in ENV_SCENARIO_NAMES if s != "crowded" or n_obstacles >= CROWDED_MIN_OBSTACLES]
+    scenario = draw(st.sampled_from(scenarios)) if n_obstacles else "random"
     return {
         "scenario": scenario,
         "n_obstacles": n_obstacles,
@@ -56,7 +57,8 @@ def valid_options(draw: Any, n_obstacles: int) -> dict[str, Any] | None:
     if draw(st.booleans()):
         return None
     options: dict[str, Any] = {}
-    scenarios = ENV_SCENARIO_NAMES if n_obstacles else ("random",)
+    scenarios = [s for s in ENV_SCENARIO_NAMES if s != "crowded" or n_obstacles >= CROWDED_MIN_OBSTACLES]
+    scenarios = scenarios if n_obstacles else ["random"]
     if draw(st.booleans()):
         options["scenario"] = draw(st.sampled_from(scenarios))
     if draw(st.booleans()):

@@ -217,3 +217,14 @@ def test_leaderboard_script_cells(tmp_path) -> None:
     assert "error" in cells[3]  # a level-0 model cannot read level 2's four obstacle slots
     text = module.table(cells)
     assert "| 1 | baseline |" in text and "n/a" in text
+
+
+def test_crowded_reset_option_on_too_few_obstacles_is_rejected_early() -> None:
+    """Found by the reliability state machine: a per-episode 'crowded' on a 1-obstacle env failed inside the
+    sampler; it is now an early ValueError naming the option, and the episode goes on after a valid reset."""
+    env = gym.make("RedundantAvoid-v0", n_obstacles=1)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"options\['scenario'\]='crowded' needs n_obstacles >= 3"):
+        env.reset(options={"scenario": "crowded"})
+    env.reset(seed=1)
+    env.step(np.zeros(6, np.float32))
