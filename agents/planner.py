@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.evaluation import episode_quota
+from redundant_avoid_env.observation import ObservationLayout
 from redundant_avoid_env.obstacles import advance_obstacles, keepout_radii
 from redundant_avoid_env.planning import (
     CERTIFY_CONFIG,
@@ -103,6 +104,7 @@ class PlannerPolicy:
         self.plans_made = 0
         self.planning_seconds = 0.0
         self.history: list[list[Plan]] = []  # plans of each row's current episode (for figures)
+        self._layouts: dict[int, ObservationLayout] = {}
 
     # ------------------------------------------------------------------------------------------------------
     def decode(self, obs: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
@@ -112,15 +114,19 @@ class PlannerPolicy:
         if obs.ndim != 2 or extra < 0 or extra % 6:
             raise ValueError(f"observations must have shape (N, {4 * n + 6} + 6 K) (residual mode, no link "
                              f"features: an env made with {ENV_KWARGS}), got {obs.shape}")
-        k = extra // 6
-        q = np.arctan2(obs[:, n:2 * n], obs[:, :n])
-        ee = obs[:, 2 * n:2 * n + 2] * self.reach
-        goal = obs[:, 2 * n + 2:2 * n + 4] * self.reach
-        slots = obs[:, 2 * n + 6:2 * n + 6 + 6 * k].reshape(obs.shape[0], k, 6)
-        active = slots[..., 5] > 0.5
-        centers = slots[..., 0:2] * self.reach + ee[:, None, :]
-        return {"q": q, "goal": goal, "centers": centers, "velocities": slots[..., 2:4], "radii": slots[..., 4],
-                "active": active, "command": obs[:, -n:]}
+        layout = self._layout(extra // 6)
+        obstacles = layout.obstacles(obs)
+        return {"q": layout.joint_angles(obs), "goal": layout.goal(obs), "centers": obstacles.centers,
+                "velocities": obstacles.velocities, "radii": obstacles.radii, "active": obstacles.active,
+                "command": layout.controller_command(obs)}
+
+    def _layout(self, n_obstacles: int) -> ObservationLayout:
+        """The env's observation layout for ``n_obstacles`` slots (residual mode, no link features)."""
+        layout = self._layouts.get(n_obstacles)
+        if layout is None:
+            layout = self._layouts[n_obstacles] = ObservationLayout(self.n_joints, n_obstacles, residual=True,
+                                                                    reach=self.reach)
+        return layout
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = np.asarray(observation, dtype=np.float64)
