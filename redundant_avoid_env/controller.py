@@ -52,6 +52,7 @@ _LAMBDA_MODES = ("smooth", "constant")
 _SPEED_MODES = ("proximity", "constant")
 _CHECKED_POINTS = ("segments", "every_link", "joints_and_midpoints")
 _EE_IN_NULL_SPACE = ("optimal", "projected")
+_EE_WAYPOINTS = ("exact", "intermediate", "intermediate_unrounded")
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,11 @@ class ControllerConfig:
     | ``max_joint_speed`` | limit of ``max_i |q̇_i|`` per step (direction kept); ``inf``: none | 0.2 |
     | ``checked_points`` | ``"segments"``, ``"every_link"`` or ``"joints_and_midpoints"`` (below) | ``"segments"`` |
     | ``ee_in_null_space`` | ``"projected"`` ``N J_e⁺ ẋ_e`` (eq. 8) or ``"optimal"`` ``(J_e N)⁺`` | ``"projected"`` |
+    | ``ee_waypoints`` | ``"exact"``, ``"intermediate"`` or ``"intermediate_unrounded"`` (below) | ``"exact"`` |
+
+    End-effector step (``ee_waypoints``; ``v = ee_speed``, ``d`` the distance to the goal): ``"exact"`` steps
+    ``min(v, d)``; the report's notebook, read as the first of ``N`` intermediate poses of the line, steps
+    ``d / (N + 1)`` with ``N = ⌊d / v⌋`` (``"intermediate"``) or ``N = d / v`` (``"intermediate_unrounded"``).
 
     Critical points (``checked_points``): ``"segments"`` takes the arm's single closest point per obstacle
     (exact point–segment distance); ``"every_link"`` gives each link its own critical point per obstacle
@@ -103,6 +109,7 @@ class ControllerConfig:
     max_joint_speed: float = 0.2
     checked_points: Literal["segments", "every_link", "joints_and_midpoints"] = "segments"
     ee_in_null_space: Literal["optimal", "projected"] = "projected"
+    ee_waypoints: Literal["exact", "intermediate", "intermediate_unrounded"] = "exact"
 
     def __post_init__(self) -> None:
         # Real numbers and bools only ("0.5", True, 1j refused), and damping 0 or in [1e-3, 1e3] (no NaN solve).
@@ -116,6 +123,7 @@ class ControllerConfig:
             "avoid_speed_mode": _SPEED_MODES,
             "checked_points": _CHECKED_POINTS,
             "ee_in_null_space": _EE_IN_NULL_SPACE,
+            "ee_waypoints": _EE_WAYPOINTS,
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

@@ -55,8 +55,8 @@ _EPS = 2.220446049250313e-16
 
 C_PRIORITY, C_AVOID_TASK, C_LAMBDA_MODE, C_ALPHA, C_SPEED_MODE, C_AVOID_SPEED, C_AVOID_GAIN = 0, 1, 2, 3, 4, 5, 6
 C_MAX_AVOID, C_FEEDFORWARD, C_UNILATERAL, C_SAFETY, C_INFLUENCE, C_EE_SPEED, C_DAMPING = 7, 8, 9, 10, 11, 12, 13
-C_MAX_JOINT_SPEED, C_CHECKED, C_EE_NULL = 14, 15, 16
-N_CONTROLLER_PARAMS = 17
+C_MAX_JOINT_SPEED, C_CHECKED, C_EE_NULL, C_EE_WAYPOINTS = 14, 15, 16, 17
+N_CONTROLLER_PARAMS = 18
 
 #: ``ControllerConfig`` option values as the codes the kernels branch on.
 CODES = {
@@ -66,6 +66,7 @@ CODES = {
     "avoid_speed_mode": {"proximity": 0.0, "constant": 1.0},
     "checked_points": {"segments": 0.0, "joints_and_midpoints": 1.0, "every_link": 2.0},
     "ee_in_null_space": {"projected": 0.0, "optimal": 1.0},
+    "ee_waypoints": {"exact": 0.0, "intermediate": 1.0, "intermediate_unrounded": 2.0},
 }
 _CONTROLLER_FIELDS = (
     (C_PRIORITY, "priority"), (C_AVOID_TASK, "avoid_task"), (C_LAMBDA_MODE, "lambda_mode"), (C_ALPHA, "alpha"),
@@ -73,7 +74,7 @@ _CONTROLLER_FIELDS = (
     (C_MAX_AVOID, "max_avoid_speed"), (C_FEEDFORWARD, "obstacle_feedforward"), (C_UNILATERAL, "unilateral"),
     (C_SAFETY, "safety_distance"), (C_INFLUENCE, "influence_distance"), (C_EE_SPEED, "ee_speed"),
     (C_DAMPING, "damping"), (C_MAX_JOINT_SPEED, "max_joint_speed"), (C_CHECKED, "checked_points"),
-    (C_EE_NULL, "ee_in_null_space"),
+    (C_EE_NULL, "ee_in_null_space"), (C_EE_WAYPOINTS, "ee_waypoints"),
 )
 
 
@@ -342,9 +343,14 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
 
 
 @_row
-def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd_w, svd_q):  # pragma: no cover
+def end_effector_motion(pos, goal, ee_speed, waypoints, damping, je, jep, eev, lu, rhs, svd_w,
+                        svd_q):  # pragma: no cover
     """The report's re-planned straight line: the step toward ``goal`` (at most ``ee_speed``), returned, and its
-    least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the end-effector Jacobian, ``jep`` its pseudo-inverse)."""
+    least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the end-effector Jacobian, ``jep`` its pseudo-inverse).
+
+    ``waypoints`` (``ControllerConfig.ee_waypoints``): 0 the exact step ``min(ee_speed, d)``; 1 / 2 the first of
+    ``N = ⌊d / ee_speed⌋`` / ``d / ee_speed`` intermediate poses of the line, ``d / (N + 1)`` (a reading of the
+    report's notebook, which re-plans ``N = distance / 0.5`` poses every frame)."""
     n = pos.shape[0] - 1
     ex = pos[n, 0]
     ey = pos[n, 1]
@@ -354,7 +360,13 @@ def end_effector_motion(pos, goal, ee_speed, damping, je, jep, eev, lu, rhs, svd
     ox = goal[0] - ex
     oy = goal[1] - ey
     distance = math.sqrt(ox * ox + oy * oy)
-    scale = min(1.0, ee_speed / max(distance, 1e-12))
+    if waypoints == 0.0:
+        scale = min(1.0, ee_speed / max(distance, 1e-12))
+    elif ee_speed > 0.0:
+        n_poses = math.floor(distance / ee_speed) if waypoints == 1.0 else distance / ee_speed
+        scale = 1.0 / (n_poses + 1.0)
+    else:
+        scale = 0.0
     step0 = ox * scale
     step1 = oy * scale
     if damping != 0.0:
@@ -703,8 +715,8 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
         row_pos = pos[i]
         row_jv = jv[i]
         # (Two rows never take the LU path: its right-hand side buffer, here ``lu``, is not used.)
-        step0, step1 = end_effector_motion(row_pos, goal[i], p[C_EE_SPEED], damping, je, jep, eev, lu, lu, svd_w,
-                                           svd_q)
+        step0, step1 = end_effector_motion(row_pos, goal[i], p[C_EE_SPEED], p[C_EE_WAYPOINTS], damping, je, jep, eev,
+                                           lu, lu, svd_w, svd_q)
         segment_clearances(row_pos, centers[i], radii[i], active[i], s_all, lclr[i])
         n_tasks = critical_points(row_pos, centers[i], radii[i], active[i], p[C_CHECKED], s_all, lclr[i], clink, tk,
                                   cs, cclr, cpt, cnorm)

@@ -157,15 +157,23 @@ REPORT_COLLISION_DISTANCE = 1.0
 REPORT_TRIGGER_DISTANCE = 1.2
 
 
-def sample_report_instances(rng: np.random.Generator, n_episodes: int, n_joints: int = 6) -> Instance:
+def sample_report_instances(rng: np.random.Generator, n_episodes: int, n_joints: int = 6, *,
+                            angle_entries: int | None = None, inclusive_randint: bool = False) -> Instance:
     """``n_episodes`` Table-1 instances, batched (``q0 (E, n)``, ``goal (E, 2)``, ``centers (E, 1, 2)`` …).
 
     The obstacle is given radius :data:`REPORT_COLLISION_DISTANCE`, so that a (segment) clearance below 0 is the
-    report's collision and its trigger is a clearance of ``1.2 - 1.0``.
+    report's collision and its trigger is a clearance of ``1.2 - 1.0``. Readings of the report's notebook (for
+    ``scripts/report_fidelity.py``): ``angle_entries`` angles drawn per instance, of which the first ``n_joints``
+    are used (the notebook's fictitious 7th entry); ``inclusive_randint``: coordinates ``randint(-100, 100)`` with
+    100 included (Python's ``random.randint``), instead of numpy's exclusive upper bound.
     """
-    q0 = np.deg2rad(rng.integers(-180, 180, size=(n_episodes, n_joints)).astype(np.float64))
-    goal = rng.integers(-100, 100, size=(n_episodes, 2)) / 10.0
-    centers = (rng.integers(-100, 100, size=(n_episodes, 1, 2)) / 10.0).astype(np.float64)
+    entries = n_joints if angle_entries is None else int(angle_entries)
+    if entries < n_joints:
+        raise ValueError(f"angle_entries must be >= n_joints ({n_joints}), got {angle_entries!r}")
+    high = 101 if inclusive_randint else 100
+    q0 = np.deg2rad(rng.integers(-180, 180, size=(n_episodes, entries)).astype(np.float64))[:, :n_joints].copy()
+    goal = rng.integers(-100, high, size=(n_episodes, 2)) / 10.0
+    centers = (rng.integers(-100, high, size=(n_episodes, 1, 2)) / 10.0).astype(np.float64)
     return Instance(q0, goal, centers, np.zeros_like(centers), np.full((n_episodes, 1), REPORT_COLLISION_DISTANCE),
                     name="random-report")
 

@@ -49,7 +49,7 @@ def end_effector_step(end_effector: np.ndarray, goal: np.ndarray, ee_speed: floa
     out = np.empty(np.shape(end_effector))
     for i, (ee, g) in enumerate(zip(np.reshape(end_effector, (-1, 2)), np.reshape(goal, (-1, 2)), strict=True)):
         pos = np.array([[0.0, 0.0], [1.0, 0.5], ee])
-        step = kernels.end_effector_motion(pos, g, float(ee_speed), 0.05, np.empty((2, 2)), np.empty((2, 2)),
+        step = kernels.end_effector_motion(pos, g, float(ee_speed), 0.0, 0.05, np.empty((2, 2)), np.empty((2, 2)),
                                            np.empty(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 3)),
                                            np.empty((2, 2)))
         out.reshape(-1, 2)[i] = step

@@ -84,11 +84,19 @@ def smooth_lambda(clearance: FloatArray, safety_distance: float, influence_dista
     return 0.5 * (1.0 + np.cos(np.pi * x))
 
 
-def end_effector_step(end_effector: FloatArray, goal: FloatArray, ee_speed: float) -> FloatArray:
-    """The report's re-planned straight line: the next waypoint, at most ``ee_speed`` away, minus the present."""
+def end_effector_step(end_effector: FloatArray, goal: FloatArray, ee_speed: float,
+                      waypoints: str = "exact") -> FloatArray:
+    """The report's re-planned straight line: the next waypoint, at most ``ee_speed`` away, minus the present
+    (``waypoints``: see ``ControllerConfig.ee_waypoints``)."""
     offset = goal - end_effector
     distance = np.sqrt(np.sum(offset * offset, axis=-1, keepdims=True))
-    scale = np.minimum(1.0, ee_speed / np.maximum(distance, 1e-12))
+    if waypoints == "exact":
+        scale = np.minimum(1.0, ee_speed / np.maximum(distance, 1e-12))
+    elif ee_speed > 0:
+        n_poses = np.floor(distance / ee_speed) if waypoints == "intermediate" else distance / ee_speed
+        scale = 1.0 / (n_poses + 1.0)
+    else:
+        scale = np.zeros_like(distance)
     return offset * scale
 
 
@@ -256,7 +264,7 @@ class NullSpaceController:
         rows = np.arange(n_batch)
 
         jacobian_ee = end_effector_jacobian_from_positions(positions)
-        ee_step = end_effector_step(positions[:, -1], goal, cfg.ee_speed)
+        ee_step = end_effector_step(positions[:, -1], goal, cfg.ee_speed, cfg.ee_waypoints)
         jacobian_ee_pinv = damped_pseudo_inverse(jacobian_ee, cfg.damping)
         ee_velocity = (jacobian_ee_pinv @ ee_step[..., None])[..., 0]  # (N, n)
 
