@@ -423,6 +423,22 @@ def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no 
 
 
 @_row
+def report_point(pt, n):  # pragma: no cover - compiled
+    """The report's checked point ``pt`` of an ``n``-link arm as ``(link, s)``, the point ``p_link + s (p_link+1 −
+    p_link)``: ``pt < n`` the base and joints, ``pt == n`` the end-effector, then the ``n`` link midpoints.
+    (Scalars only: an inlined call with array arguments would cost reference counting per point.)"""
+    link = pt - n - 1
+    s = 0.5
+    if pt < n:
+        link = pt
+        s = 0.0
+    elif pt == n:
+        link = n - 1
+        s = 1.0
+    return link, s
+
+
+@_row
 def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, cs, cclr, cpt, cnorm):  # pragma: no cover
     """The critical points ("tasks") of one row; returns their number.
 
@@ -458,15 +474,7 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             best_gap = np.inf
             first = True
             for pt in range(2 * n + 1):
-                if pt < n:
-                    link = pt
-                    s = 0.0
-                elif pt == n:
-                    link = n - 1
-                    s = 1.0
-                else:
-                    link = pt - n - 1
-                    s = 0.5
+                link, s = report_point(pt, n)
                 stx = pos[link, 0]
                 sty = pos[link, 1]
                 gx = stx + s * (pos[link + 1, 0] - stx) - centers[k, 0]
@@ -855,15 +863,7 @@ def report_points_clearance(pos, centers, radii, active, collision_distance):  #
             if math.sqrt(gx * gx + gy * gy) < collision_distance:
                 hit = True
         for pt in range(2 * n + 1):
-            if pt < n:
-                link = pt
-                s = 0.0
-            elif pt == n:
-                link = n - 1
-                s = 1.0
-            else:
-                link = pt - n - 1
-                s = 0.5
+            link, s = report_point(pt, n)
             gx = pos[link, 0] + s * (pos[link + 1, 0] - pos[link, 0]) - cx
             gy = pos[link, 1] + s * (pos[link + 1, 1] - pos[link, 1]) - cy
             low = min(low, math.sqrt(gx * gx + gy * gy) - radii[k])
