@@ -518,7 +518,7 @@ def train_main(argv: Sequence[str] | None = None) -> int:
 
 
 def convert_main(argv: Sequence[str] | None = None) -> int:
-    from agents.model_files import convert_sb3
+    from agents.training import convert_sb3
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid convert",

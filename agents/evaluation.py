@@ -67,7 +67,7 @@ from agents.reports import (
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
-from redundant_avoid_env.evaluation import EpisodeResults, rollout_report, rollout_strict
+from redundant_avoid_env.evaluation import EpisodeResults, episode_quota, rollout_report, rollout_strict
 from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import (
     NAMED_SCENARIOS,
@@ -130,13 +130,6 @@ class EvaluationRun:
     wall_seconds: float
     env_steps: int
     infeasible_draws: int  # rejected draws before the evaluated episodes (strict protocol's filter)
-
-
-def episode_quota(n_episodes: int, n_envs: int) -> NDArray[np.int64]:
-    """How many episodes each sub-env runs: as even as possible, the first ones taking the remainder."""
-    quota = np.full(n_envs, n_episodes // n_envs, dtype=np.int64)
-    quota[: n_episodes % n_envs] += 1
-    return quota
 
 
 def run_episodes(

@@ -13,7 +13,7 @@ the normaliser statistics are given (no clip when ``observation_clip`` is null):
 SB3 ``MlpPolicy`` under a frozen ``VecNormalize``. Loading reads JSON and safetensors only: nothing is unpickled.
 
 Stable-Baselines3's own files are pickles (``model.zip`` holds cloudpickled entries, ``vecnormalize.pkl`` is
-one): loading a crafted one runs its code. :func:`load_sb3` refuses unless ``trust_pickle=True``
+one): loading a crafted one runs its code. :func:`agents.training.load_sb3` refuses unless ``trust_pickle=True``
 (``--trust-pickle`` on the command line); :func:`sb3_to_mlp` converts a trusted one once, for good.
 """
 
@@ -37,10 +37,8 @@ __all__ = [
     "WEIGHTS_FILE",
     "MlpPolicy",
     "check_sb3_zip",
-    "convert_sb3",
     "is_mlp_folder",
     "load_mlp_policy",
-    "load_sb3",
     "save_mlp_policy",
     "sb3_to_mlp",
 ]
@@ -328,22 +326,6 @@ def check_sb3_zip(path: str | Path) -> Path:
     return path
 
 
-def load_sb3(path: str | Path, trust_pickle: bool = False, vecnormalize_path: str | Path | None = None,
-             device: str = "cpu") -> tuple[Any, Any, dict[str, Any]]:
-    """``(model, vecnormalize or None, run config)`` of an SB3 PPO ``.zip``: unpickles, so ``trust_pickle`` must be
-    ``True``. The archive is checked first (random bytes, a non-SB3 zip: ``ValueError``); a run trained with
-    ``VecNormalize`` whose statistics are missing is refused (its actions would be wrong)."""
-    from agents.runs import RunFolder
-
-    model_path = RunFolder.model_file(path)
-    check_sb3_zip(model_path)
-    if not trust_pickle:
-        raise ValueError(f"{model_path} {PICKLE_WARNING}")
-    from agents.training import load_policy
-
-    return load_policy(model_path, device=device, vecnormalize_path=vecnormalize_path, trust_pickle=True)
-
-
 def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
     """The deterministic actor of an SB3 ``PPO``/``A2C`` ``MlpPolicy`` (and its frozen ``VecNormalize``) as an
     :class:`MlpPolicy`: ``mlp_extractor.policy_net`` then ``action_net``. ``ValueError`` for other policies."""
@@ -381,27 +363,3 @@ def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
         mean, var = np.asarray(rms.mean, dtype=np.float64), np.asarray(rms.var, dtype=np.float64)
         clip, epsilon = float(normalizer.clip_obs), float(normalizer.epsilon)
     return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon)
-
-
-def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: bool = False) -> Path:
-    """Convert an SB3 model (a ``.zip`` or run folder, with its ``vecnormalize.pkl`` and ``config.json``) into an
-    ``mlp-v1`` folder ``out`` (default: the model's folder, next to the SB3 files). Unpickles the SB3 files once,
-    so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added."""
-    from agents.runs import RunFolder
-
-    model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
-    model_path = RunFolder.model_file(path)
-    policy = sb3_to_mlp(model, normalizer)
-    expected = int(np.prod(model.observation_space.shape))
-    if policy.observation_dim != expected:
-        raise ValueError(f"{model_path}: the converted policy takes {policy.observation_dim} inputs, the model's "
-                         f"observation space {expected}")
-    env_kwargs = dict(config.get("env_kwargs") or {})
-    if "action_mode" not in env_kwargs and "action_mode" in config:
-        env_kwargs["action_mode"] = config["action_mode"]
-    target = Path(out) if out is not None else model_path.parent
-    source = f"converted from the Stable-Baselines3 {type(model).__name__} {model_path.name}"
-    if normalizer is not None:
-        source += " and its VecNormalize statistics"
-    return save_mlp_policy(target, policy, env_kwargs, trained_by="sb3", source=source,
-                           env_id=str(config.get("env_id", "RedundantAvoid-v0")), extra_config=config)

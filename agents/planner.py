@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.evaluation import episode_quota
+from redundant_avoid_env.evaluation import episode_quota
 from redundant_avoid_env.observation import ObservationLayout
 from redundant_avoid_env.obstacles import advance_obstacles, keepout_radii
 from redundant_avoid_env.planning import (

@@ -207,7 +207,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         action_dim = mlp.action_dim
         source = str(folder)
     else:
-        from agents.model_files import load_sb3
+        from agents.training import load_sb3
 
         model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
         model_path = RunFolder.model_file(path)

@@ -36,6 +36,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
+from agents.model_files import PICKLE_WARNING, check_sb3_zip, save_mlp_policy, sb3_to_mlp
 from agents.runs import RunFolder
 from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
 from redundant_avoid_env.task import ACTION_MODES
@@ -47,11 +48,13 @@ __all__ = [
     "LEARNING_CURVE_COLUMNS",
     "MONITOR_INFO_KEYWORDS",
     "apply_overrides",
+    "convert_sb3",
     "find_config",
     "find_vecnormalize",
     "hyperparams_key",
     "load_hyperparams",
     "load_policy",
+    "load_sb3",
     "make_eval_env",
     "make_train_env",
     "make_vec_env",
@@ -381,8 +384,6 @@ def load_policy(
     ``model.predict``. ``config`` is the run's ``config.json`` (``{}`` if there is none); ``config["env_kwargs"]``
     (with ``action_mode``) rebuilds the env, e.g. with :func:`make_eval_env`.
     """
-    from agents.model_files import PICKLE_WARNING, check_sb3_zip
-
     model_path = check_sb3_zip(RunFolder.model_file(path))
     if not trust_pickle:
         raise ValueError(f"{model_path} {PICKLE_WARNING}")
@@ -400,6 +401,35 @@ def load_policy(
         normalizer.training = False
         normalizer.norm_reward = False
     return model, normalizer, config
+
+
+def load_sb3(path: str | Path, trust_pickle: bool = False, vecnormalize_path: str | Path | None = None,
+             device: str = "cpu") -> tuple[PPO, VecNormalize | None, dict[str, Any]]:
+    """``(model, vecnormalize or None, run config)`` of an SB3 PPO ``.zip``: :func:`load_policy` (which checks the
+    archive first and refuses unless ``trust_pickle=True``) with the argument order of :mod:`agents.model_files`."""
+    return load_policy(path, device=device, vecnormalize_path=vecnormalize_path, trust_pickle=trust_pickle)
+
+
+def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: bool = False) -> Path:
+    """Convert an SB3 model (a ``.zip`` or run folder, with its ``vecnormalize.pkl`` and ``config.json``) into an
+    ``mlp-v1`` folder ``out`` (default: the model's folder, next to the SB3 files). Unpickles the SB3 files once,
+    so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added."""
+    model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
+    model_path = RunFolder.model_file(path)
+    policy = sb3_to_mlp(model, normalizer)
+    expected = int(np.prod(model.observation_space.shape))
+    if policy.observation_dim != expected:
+        raise ValueError(f"{model_path}: the converted policy takes {policy.observation_dim} inputs, the model's "
+                         f"observation space {expected}")
+    env_kwargs = dict(config.get("env_kwargs") or {})
+    if "action_mode" not in env_kwargs and "action_mode" in config:
+        env_kwargs["action_mode"] = config["action_mode"]
+    target = Path(out) if out is not None else model_path.parent
+    source = f"converted from the Stable-Baselines3 {type(model).__name__} {model_path.name}"
+    if normalizer is not None:
+        source += " and its VecNormalize statistics"
+    return save_mlp_policy(target, policy, env_kwargs, trained_by="sb3", source=source,
+                           env_id=str(config.get("env_id", "RedundantAvoid-v0")), extra_config=config)
 
 
 # ----------------------------------------------------------------------------------------------------------

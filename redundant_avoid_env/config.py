@@ -17,22 +17,32 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from . import validation
 from .arm import PlanarArm
-from .controller import ControllerConfig
-from .scenarios import ENV_SCENARIO_NAMES, NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, StrictSampling
-from .task import ACTION_MODES, RESIDUAL_GATES, RewardWeights, check_weight
+from .controller import ControllerConfig, NullSpaceController
+from .observation import ObservationLayout
+from .scenarios import (
+    CROWDED_MIN_OBSTACLES,
+    ENV_SCENARIO_NAMES,
+    NAMED_SCENARIOS,
+    REPORT_COLLISION_DISTANCE,
+    Instance,
+    StrictSampling,
+    TrapSampling,
+    crowded_sampling,
+    sample_crowded_instance,
+    sample_report_instance,
+    sample_strict_instance,
+    sample_trap_instance,
+)
+from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
 
-if TYPE_CHECKING:  # imported lazily at run time: observation.py and task.py import this module's neighbours
-    from .observation import ObservationLayout
-    from .scenarios import Instance
-    from .task import BatchedTask
-
-__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "config_of", "make_controller_config"]
+__all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
+           "draw_instance", "make_controller_config"]
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 #: The reward arguments and the :class:`RewardWeights` field each sets.
@@ -188,8 +198,6 @@ class EnvConfig:
 
     @property
     def observation_layout(self) -> ObservationLayout:
-        from .observation import ObservationLayout
-
         return ObservationLayout.of(self)
 
     # -- building ------------------------------------------------------------------------------------------
@@ -209,9 +217,6 @@ class EnvConfig:
 
     def make_task(self, n_envs: int) -> BatchedTask:
         """The :class:`~.task.BatchedTask` of ``n_envs`` episodes under these settings."""
-        from .controller import NullSpaceController
-        from .task import BatchedTask
-
         return BatchedTask(
             arm=self.arm,
             controller=NullSpaceController(self.arm, self.controller_config),
@@ -231,15 +236,11 @@ class EnvConfig:
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
-        """:func:`redundant_avoid_env.env.draw_instance` under these settings."""
-        from .env import draw_instance
-
+        """:func:`draw_instance` under these settings."""
         return draw_instance(self, rng, options)
 
     def check_options(self, options: dict[str, Any] | None) -> tuple[str, dict[str, np.ndarray]]:
-        """:func:`redundant_avoid_env.env.check_options` under these settings (no draw, no side effect)."""
-        from .env import check_options
-
+        """:func:`check_options` under these settings (no draw, no side effect)."""
         return check_options(self, options)
 
     def __reduce__(self) -> tuple[Any, ...]:
@@ -303,3 +304,124 @@ def build_config(config: EnvConfig | None, settings: dict[str, Any]) -> EnvConfi
         raise TypeError(f"unexpected keyword argument(s) {unknown}; the env's arguments are {sorted(names)}")
     return EnvConfig(**settings)
 
+
+# -- reset options and the episode's instance ---------------------------------------------------------------
+RESET_OPTION_KEYS = ("scenario", "q0", "goal", "centers", "velocities", "radii")
+
+
+def draw_instance(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None
+                  ) -> tuple[Instance, int]:
+    """The next episode's instance under ``config`` from ``rng``, as modified by ``reset`` ``options``; and the
+    number of infeasible draws rejected (0 for named scenarios).
+
+    Options are checked in full (:func:`check_options`) before ``rng`` is touched, so a rejected reset leaves the
+    episode stream as if it had not been called."""
+    return draw_checked(config, rng, *check_options(config, options))
+
+
+def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pins: dict[str, np.ndarray]
+                 ) -> tuple[Instance, int]:
+    """:func:`draw_instance` for options already checked: ``(scenario, pins)`` from :func:`check_options` (the
+    envs check every row's options first, then draw, so each reset checks them once)."""
+    if scenario == "random" and {"q0", "goal", "centers"} <= set(pins):
+        instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
+    elif scenario == "random":
+        instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
+    elif scenario in ("trap", "trap_moving"):
+        instance, rejected = sample_trap_instance(rng, config.arm, TrapSampling(
+            n_obstacles=config.n_obstacles, other_radius=config.obstacle_radius,
+            speed_range=config.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
+    elif scenario == "crowded":  # level 2: every obstacle in the way, all moving
+        instance, rejected = sample_crowded_instance(rng, config.arm, crowded_sampling(
+            config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
+    elif scenario == "random_report":
+        instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
+    else:
+        instance, rejected = NAMED_SCENARIOS[scenario], 0
+    fields = {
+        "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
+        "velocities": instance.velocities, "radii": instance.radii, **pins,
+    }
+    return Instance(**fields, name=str(scenario)), rejected
+
+
+def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[str, dict[str, np.ndarray]]:
+    """The episode's scenario and the pinned values of ``reset`` ``options`` under ``config``, or a
+    ``ValueError`` naming the option (no side effect: nothing is drawn)."""
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"options must be a dict or None, got {options!r}")
+    options = dict(options or {})
+    unknown = set(options) - set(RESET_OPTION_KEYS)
+    if unknown:
+        raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
+    scenario = options.get("scenario", config.scenario)
+    if scenario not in ENV_SCENARIO_NAMES:
+        raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
+    if scenario != "random" and config.n_obstacles < 1:
+        raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
+    if scenario == "crowded" and config.n_obstacles < CROWDED_MIN_OBSTACLES:
+        raise ValueError(f"options['scenario']='crowded' needs n_obstacles >= {CROWDED_MIN_OBSTACLES}, "
+                         f"got n_obstacles={config.n_obstacles}")
+    if "scenario" in options:  # (the constructed scenario was checked at construction)
+        if (scenario in NAMED_SCENARIOS and "q0" not in options
+                and NAMED_SCENARIOS[scenario].q0.shape != (config.arm.n_joints,)):
+            raise ValueError(f"options['scenario']={scenario!r}: "
+                             f"{named_scenario_arm_message(scenario, config.arm.n_joints)}")
+        # A pinned start may put a named scenario on another arm; its goal must still be within reach.
+        problem = validation.scenario_problem(scenario, config.arm.n_joints, config.arm.reach,
+                                              config.arm.inner_reach, tuple(NAMED_SCENARIOS),
+                                              start_pinned="q0" in options)
+        if problem is not None:
+            raise ValueError(f"options['scenario']={scenario!r}: {problem}")
+    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded") else 1
+    pins = _parse_pins(config, options, sampled_obstacles)
+    if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
+        # A moving obstacle outside its bounce box would jump at its first reflection.
+        validation.check_reset_motion(str(scenario), pins, NAMED_SCENARIOS, config.workspace_half_width,
+                                      config.obstacle_radius)
+    return str(scenario), pins
+
+
+def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:
+    """The pinned parts of an instance, validated; obstacles not pinned keep ``sampled_obstacles``."""
+    pins: dict[str, np.ndarray] = {}
+    for key in ("q0", "goal", "centers", "velocities", "radii"):
+        if key in options:
+            pins[key] = validation.real_array(f"options[{key!r}]", options[key])  # no strings, bools, complex
+    if "q0" in pins:
+        pins["q0"] = config.arm.validate_q(pins["q0"], "options['q0']")
+    if "goal" in pins:
+        goal, reach = pins["goal"], config.arm.reach
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)) or np.any(np.abs(goal) > reach):
+            # Beyond the reach the observation's goal/R would be clipped and no longer tell the goal.
+            raise ValueError(
+                f"options['goal'] must be 2 finite numbers with |x|, |y| <= reach ({reach}), "
+                f"got {options['goal']!r}"
+            )
+    k = sampled_obstacles
+    if "centers" in pins:
+        centers = pins["centers"].reshape(0, 2) if pins["centers"].size == 0 else pins["centers"]
+        if centers.ndim != 2 or centers.shape[1] != 2 or not np.all(np.isfinite(centers)):
+            raise ValueError(f"options['centers'] must be finite with shape (K, 2), got shape {centers.shape}")
+        if centers.shape[0] > config.n_obstacles:
+            raise ValueError(f"options['centers'] has {centers.shape[0]} obstacles but n_obstacles="
+                             f"{config.n_obstacles}")
+        pins["centers"] = centers
+        k = centers.shape[0]
+        pins.setdefault("radii", np.full(k, config.obstacle_radius))
+        pins.setdefault("velocities", np.zeros((k, 2)))
+    if "velocities" in pins:
+        velocities = pins["velocities"].reshape(0, 2) if pins["velocities"].size == 0 else pins["velocities"]
+        if velocities.shape != (k, 2) or not np.all(np.isfinite(velocities)) or np.any(np.abs(velocities) > 1):
+            raise ValueError(f"options['velocities'] must have shape ({k}, 2) with |components| <= 1.0, "
+                             f"got shape {velocities.shape}")
+        pins["velocities"] = velocities
+    if "radii" in pins:
+        radii = pins["radii"]
+        if radii.shape != (k,) or not np.all(np.isfinite(radii)) or np.any(radii <= 0) or np.any(
+            radii > config.max_radius
+        ):
+            # The observation reports radii up to max_radius: a larger one would be clipped there.
+            raise ValueError(f"options['radii'] must have shape ({k},) with values in (0, {config.max_radius}], "
+                             f"got {options['radii']!r}")
+    return pins

@@ -9,7 +9,8 @@
 
 Both are runs of the env's task core (:class:`~redundant_avoid_env.task.BatchedTask` in ``"controller"`` action
 mode: the controller's raw command, angles not wrapped), every episode of the batch at once; they differ only in
-the task's collision rule (``"report_points"`` / ``"segments"``) and in what is scored when.
+the task's collision rule (``"report_points"`` / ``"segments"``) and in what is scored when. :func:`episode_quota` splits a number of episodes over sub-envs (the vector-env
+runs of :mod:`agents.evaluation` and :mod:`agents.planner`).
 """
 
 from __future__ import annotations
@@ -67,6 +68,13 @@ class EpisodeResults:
             "mean_path_length": float(np.mean(self.path_length)) if n else 0.0,
             "mean_smoothness": float(np.mean(self.smoothness)) if n else 0.0,
         }
+
+
+def episode_quota(n_episodes: int, n_envs: int) -> NDArray[np.int64]:
+    """How many episodes each sub-env runs: as even as possible, the first ones taking the remainder."""
+    quota = np.full(n_envs, n_episodes // n_envs, dtype=np.int64)
+    quota[: n_episodes % n_envs] += 1
+    return quota
 
 
 def protocol_task(arm: PlanarArm, controller: NullSpaceController, instances: Instance, tolerance: float,

@@ -33,8 +33,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .task import CLEARANCE_CLIP, RELATIVE_POSITION_BOUND, VELOCITY_BOUND
-
 if TYPE_CHECKING:
     from .config import EnvConfig
 
@@ -46,6 +44,12 @@ BLOCK_NAMES = ("cos_q", "sin_q", "end_effector", "goal", "goal_offset", "obstacl
 #: Fields of one obstacle slot, as offsets into the slot.
 OBSTACLE_FIELDS = {"offset": slice(0, 2), "velocity": slice(2, 4), "radius": 4, "present": 5}
 OBSTACLE_SLOT_SIZE = 6
+#: Clearances in the observation are clipped to this (world units): beyond it an obstacle is irrelevant.
+CLEARANCE_CLIP = 5.0
+#: Bound of obstacle positions relative to the end-effector, in units of the arm's reach.
+RELATIVE_POSITION_BOUND = 4.0
+#: Bound of obstacle velocity components (world units per step) in the observation.
+VELOCITY_BOUND = 1.0
 
 
 class ObstacleSlots(NamedTuple):

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from . import kernels
 from .arm import FloatArray, PlanarArm
 from .controller import ControllerOutput, NullSpaceController
+from .observation import CLEARANCE_CLIP  # the observation's clip, defined with its layout
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
@@ -31,12 +32,6 @@ COLLISION_RULES = ("segments", "report_points")
 RESIDUAL_GATES = ("none", "lambda", "look_ahead")
 #: Clearances (world units) of the ``look_ahead`` gate's half-cosine ramp: fully open at or below the first.
 LOOK_AHEAD_GATE = (0.2, 0.6)
-#: Clearances in the observation are clipped to this (world units): beyond it an obstacle is irrelevant.
-CLEARANCE_CLIP = 5.0
-#: Bound of obstacle positions relative to the end-effector, in units of the arm's reach.
-RELATIVE_POSITION_BOUND = 4.0
-#: Bound of obstacle velocity components (world units per step) in the observation.
-VELOCITY_BOUND = 1.0
 #: Clearance (world units) below which the ``proximity`` reward term starts to penalize a link: half the
 #: controller's default safety distance, i.e. closer than the controller itself lets a link come.
 PROXIMITY_MARGIN = 0.2

@@ -18,7 +18,6 @@ import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import redundant_avoid_env  # noqa: E402,F401
 from agents.planner import ENV_KWARGS, make_planner_policy  # noqa: E402

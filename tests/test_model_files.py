@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from agents.evaluation import evaluate, run_episodes
-from agents.model_files import FORMAT, MlpPolicy, load_mlp_policy, load_sb3, save_mlp_policy
+from agents.model_files import FORMAT, MlpPolicy, load_mlp_policy, save_mlp_policy
 from agents.policies import resolve_policy
+from agents.training import load_sb3
 from redundant_avoid_env.task import observation_size
 
 OBS_DIM = observation_size(6, 1, "joint_velocity")
@@ -191,7 +192,7 @@ def test_converted_sb3_model_gives_the_same_actions(tmp_path: Path) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import redundant_avoid_env  # noqa: F401
-    from agents.model_files import convert_sb3
+    from agents.training import convert_sb3
 
     run = tmp_path / "run"
     run.mkdir()
