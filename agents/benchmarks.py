@@ -18,6 +18,8 @@ they are measured.
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import platform
 import statistics
@@ -27,6 +29,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -43,7 +46,7 @@ from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_report
 from redundant_avoid_env.scenarios import Instance, TrapSampling, sample_report_instances, sample_trap_instance
 
-__all__ = ["PLANNER_POLICIES", "PLANNER_PROTOCOLS", "REFERENCE", "certify_lines", "cold_start", "cold_start_times",
+__all__ = ["PLANNER_POLICIES", "PLANNER_PROTOCOLS", "REFERENCE", "bench_env_main", "certify_lines", "cold_start", "cold_start_times",
            "env_cases", "env_table", "evaluation_case", "machine_info", "measure", "planner_table",
            "planner_timing_lines", "single_env_case", "trap_instances", "vector_env_case"]
 
@@ -205,6 +208,65 @@ def machine_info() -> dict[str, Any]:
         "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
     }
+
+
+BENCH_ENV_DESCRIPTION = """Steps per second of ``RedundantAvoid-v0`` against Gymnasium's ``Reacher-v5`` and ``CartPole-v1``, in one run.
+
+    python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
+
+Everything is measured in this one process and, per repeat, interleaved (every case once, then every case again),
+so that load from other processes hits all cases alike: compare the *ratios* (against ``Reacher-v5``), which are
+what the targets are stated in. Figures are medians over the repeats.
+
+* single envs: ``gym.make(id)`` with its default wrappers; actions sampled from the action space beforehand;
+  ``reset()`` when an episode ends, timed as part of stepping (as an RL loop would);
+* the vector env: ``gym.make_vec("RedundantAvoid-v0", num_envs=N, vectorization_mode="vector_entry_point")``,
+  env-steps/s (``N`` times steps per second), autoreset included;
+* the 5000-episode x 200-frame Table-1 evaluation (``evaluation.rollout_report`` with
+  ``ControllerConfig.report(1.5, trigger_distance=1.2, obstacle_radius=1.0)`` on
+  ``sample_report_instances(np.random.default_rng(0), 5000)``) and the same with the default controller: seconds.
+
+Every case is run once before timing (numba's JIT compile or cache load, MuJoCo's model load).
+
+``--cold-start``: also the seconds of the first ``gym.make`` + ``reset`` + ``step`` on a fresh install, i.e. with
+an empty numba cache (a fresh ``NUMBA_CACHE_DIR`` in a new process: every kernel the env uses compiled), for
+both action modes, and the same with the cache warm.
+"""
+
+
+def bench_env_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``scripts/bench_env.py`` / ``redundant-avoid bench``: the env benchmark's command line."""
+    parser = argparse.ArgumentParser(prog=prog, description=BENCH_ENV_DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    parser.add_argument("--repeats", type=int, default=5, help="timed repeats of every case (default 5)")
+    parser.add_argument("--steps", type=int, default=2000, help="steps per repeat of the single envs (default 2000)")
+    parser.add_argument("--vector-sizes", type=int, nargs="+", default=[64, 1024], help="vector env sizes")
+    parser.add_argument("--vector-steps", type=int, default=200,
+                        help="batched steps per repeat of the vector env (default 200: one episode length)")
+    parser.add_argument("--no-eval", action="store_true", help="skip the Table-1 evaluation timings")
+    parser.add_argument("--cold-start", action="store_true",
+                        help="also time the first gym.make + reset + step with an empty numba cache")
+    args = parser.parse_args(argv)
+
+    results: dict[str, object] = {**machine_info(), "repeats": args.repeats, "steps": args.steps,
+                                  "vector_steps": args.vector_steps}
+    if args.cold_start:
+        cold = cold_start_times()
+        for name, seconds in cold.items():
+            print(f"first gym.make + reset + step ({name}): {seconds:.1f} s")
+        results["first_step_seconds"] = cold
+    start = time.perf_counter()
+    cases = env_cases(args.steps, args.vector_sizes, args.vector_steps, not args.no_eval)
+    samples = measure(cases, args.repeats)
+    text, rows = env_table(cases, samples)
+    print(text)
+    print(f"({time.perf_counter() - start:.0f} s)\n", flush=True)
+    results["cases"] = rows
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+        print(f"wrote {args.json}")
+    return 0
 
 
 # ----------------------------------------------------------------------------------------------------------

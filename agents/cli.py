@@ -206,9 +206,6 @@ def compare_parser() -> argparse.ArgumentParser:
     return parser
 
 
-METRICS = (("success_rate", "success"), ("collision_rate", "collision"), ("not_reached_rate", "timeout"))
-
-
 def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     """Success and collisions in separate panels, one bar per policy (a colour each, all in the legend) with its
     Wilson 95 % interval as error bar and its value printed beside it, on linear axes. Where the leading policies
@@ -577,24 +574,9 @@ def plot_learning_curves_main(argv: Sequence[str] | None = None) -> int:
 
 
 def bench_main(argv: Sequence[str] | None = None) -> int:
-    """The env benchmark: ``redundant_avoid_env.bench.main(argv)`` if the package has it, else the checkout's
-    ``scripts/bench_env.py`` ``main(argv)`` (the benchmark is the env's, kept by its developers)."""
-    import importlib
-    import importlib.util
+    from agents.benchmarks import bench_env_main
 
-    try:
-        module = importlib.import_module("redundant_avoid_env.bench")
-    except ModuleNotFoundError:
-        script = Path(__file__).resolve().parents[1] / "scripts" / "bench_env.py"
-        if not script.is_file():
-            print("error: the benchmark is not installed with the package; run scripts/bench_env.py from a checkout",
-                  file=sys.stderr)
-            return 2
-        spec = importlib.util.spec_from_file_location("bench_env", script)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    return int(module.main(list(argv) if argv is not None else None) or 0)
+    return bench_env_main(argv, prog="redundant-avoid bench")
 
 
 COMMANDS: dict[str, tuple[Callable[[Sequence[str] | None], int], str]] = {

@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redundant_avoid_env.validation import json_safe
+
 __all__ = [
     "ACTIVATIONS",
     "CONFIG_FILE",
@@ -281,25 +283,13 @@ def save_mlp_policy(
         tensors[f"layers.{i}.weight"] = np.ascontiguousarray(w, dtype=np.float32)
         tensors[f"layers.{i}.bias"] = np.ascontiguousarray(b, dtype=np.float32)
     save_file(tensors, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT})
-    config = {**dict(extra_config or {}), "env_id": env_id, "env_kwargs": _jsonable(dict(env_kwargs)),
+    config = {**dict(extra_config or {}), "env_id": env_id, "env_kwargs": json_safe(dict(env_kwargs)),
               **policy.format_config(), "trained_by": trained_by, "source": source}
     tmp = folder / (CONFIG_FILE + ".tmp")
     tmp.write_text(json.dumps(config, indent=2, default=str) + "\n")
     tmp.replace(folder / CONFIG_FILE)
     policy.config = config
     return folder
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -26,7 +26,6 @@ Ray Tune over the project's SB3 training:
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -36,6 +35,10 @@ import numpy as np
 import ray  # noqa: F401 - fail early and clearly where the rllib extra is missing
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+from agents.model_files import FORMAT as MLP_V1_FORMAT
+from agents.model_files import MlpPolicy, save_mlp_policy
+from agents.reports import wilson_interval
 
 __all__ = [
     "EPISODE_METRICS",
@@ -54,7 +57,6 @@ __all__ = [
 
 #: The ``info`` entries of an episode's last step that :func:`log_episode_metrics` logs (mean over episodes).
 EPISODE_METRICS = ("is_success", "collided", "episode_min_clearance")
-MLP_V1_FORMAT = "redundant-avoid/mlp-v1"
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
 
 
@@ -251,71 +253,22 @@ def export_mlp_v1(
     ``weights.safetensors``; no pickle). Before writing, the numpy forward of the exported layers is checked against
     :func:`rllib_deterministic_actions` on ``check_observations`` (default: 256 samples of the observation space);
     a mismatch above 1e-5 raises ``RuntimeError``. Returns ``path``."""
-    from safetensors.numpy import save_file
-
     layers, activation = actor_layers(module)
     obs_dim = int(np.prod(module.observation_space.shape))
     if layers[0][0].shape[1] != obs_dim:
         raise ValueError(f"first layer takes {layers[0][0].shape[1]} inputs, observation has {obs_dim}")
+    policy = MlpPolicy([w for w, _ in layers], [b for _, b in layers], activation)
     if check_observations is None:
         space = module.observation_space
         rng = np.random.default_rng(0)
         low = np.maximum(space.low, -10.0)
         high = np.minimum(space.high, 10.0)
         check_observations = rng.uniform(low, high, (256, obs_dim)).astype(np.float32)
-    ours = mlp_forward(layers, activation, check_observations)
-    theirs = rllib_deterministic_actions(module, check_observations)
-    error = float(np.max(np.abs(ours - theirs)))
+    error = float(np.max(np.abs(policy(check_observations) - rllib_deterministic_actions(module, check_observations))))
     if not error <= 1e-5:
         raise RuntimeError(f"exported policy differs from RLlib's deterministic actions by {error:.3g}")
-    env_id = env_id.split(":", 1)[-1]
-    config = {
-        "format": MLP_V1_FORMAT,
-        "env_id": env_id,
-        "env_kwargs": dict(env_kwargs or {}),
-        "observation_dim": obs_dim,
-        "action_dim": int(layers[-1][0].shape[0]),
-        "hidden_sizes": [int(w.shape[0]) for w, _ in layers[:-1]],
-        "activation": activation,
-        "observation_mean": None,
-        "observation_var": None,
-        "observation_clip": None,
-        "epsilon": 1e-8,
-        "trained_by": "rllib",
-        "source": source,
-    }
-    out = Path(path)
-    out.mkdir(parents=True, exist_ok=True)
-    tensors = {}
-    for i, (weight, bias) in enumerate(layers):
-        tensors[f"layers.{i}.weight"] = np.ascontiguousarray(weight)
-        tensors[f"layers.{i}.bias"] = np.ascontiguousarray(bias)
-    save_file(tensors, str(out / "weights.safetensors"), metadata={"format": MLP_V1_FORMAT})
-    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-    return out
-
-
-def mlp_forward(layers: Sequence[tuple[np.ndarray, np.ndarray]], activation: str, observations: np.ndarray
-                ) -> np.ndarray:
-    """The mlp-v1 forward (no observation normalization): hidden layers with ``activation``, the last one linear, the
-    action clipped to [-1, 1]."""
-    x = np.asarray(observations, dtype=np.float64)
-    act = np.tanh if activation == "tanh" else (lambda v: np.maximum(v, 0.0))
-    for i, (weight, bias) in enumerate(layers):
-        x = x @ weight.T.astype(np.float64) + bias.astype(np.float64)
-        if i < len(layers) - 1:
-            x = act(x)
-    return np.clip(x, -1.0, 1.0).astype(np.float32)
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The Wilson score 95 % interval of a success rate ``successes / n``."""
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    return save_mlp_policy(path, policy, dict(env_kwargs or {}), trained_by="rllib", source=source,
+                           env_id=env_id.split(":", 1)[-1])
 
 
 def sb3_ppo_trial(config: Mapping[str, Any]) -> None:

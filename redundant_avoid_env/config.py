@@ -51,19 +51,6 @@ REWARD_ARGUMENTS = {"progress_weight": "progress", "success_reward": "success", 
                     "proximity_penalty": "proximity"}
 
 
-def _float_arg(name: str, value: Any, low: float, high: float = np.inf, low_inclusive: bool = False) -> float:
-    number = validation.real_number(name, value)  # strings ("0.5"), bools, complex and None refused
-    above = number >= low if low_inclusive else number > low
-    if not (np.isfinite(number) and above and number <= high):
-        bracket = "[" if low_inclusive else "("
-        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
-    return number
-
-
-def _bool_arg(name: str, value: Any) -> bool:
-    return validation.check_bool(name, value)
-
-
 def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
                            ) -> ControllerConfig:
     """The env's controller settings: the given ones, with the joint-speed limit tied to the action scale so
@@ -128,7 +115,7 @@ class EnvConfig:
         # The checks (and their messages) of the env's constructor arguments.
         if self.residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
-        put("link_features", _bool_arg("link_features", self.link_features))
+        put("link_features", validation.check_bool("link_features", self.link_features))
         if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
         if self.action_mode not in ACTION_MODES:
@@ -153,13 +140,13 @@ class EnvConfig:
                 f"obstacle_speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.obstacle_speed_range!r}"
             )
         put("obstacle_speed_range", (speed_lo, speed_hi))
-        put("terminate_on_collision", _bool_arg("terminate_on_collision", self.terminate_on_collision))
-        put("residual_scale", _float_arg("residual_scale", self.residual_scale, 0.0, 2.0))
-        put("obstacle_radius", _float_arg("obstacle_radius", self.obstacle_radius, 0.0, 3.0))
-        put("goal_tolerance", _float_arg("goal_tolerance", self.goal_tolerance, 0.0, 2.0))
-        put("max_joint_speed", _float_arg("max_joint_speed", self.max_joint_speed, 0.0, np.pi))
-        put("base_keepout", _float_arg("base_keepout", self.base_keepout, 0.0, 10.0, low_inclusive=True))
-        put("workspace_half_width", _float_arg("workspace_half_width", self.workspace_half_width, 1.0, 1000.0))
+        put("terminate_on_collision", validation.check_bool("terminate_on_collision", self.terminate_on_collision))
+        for name, low, high, low_inclusive in (
+            ("residual_scale", 0.0, 2.0, False), ("obstacle_radius", 0.0, 3.0, False),
+            ("goal_tolerance", 0.0, 2.0, False), ("max_joint_speed", 0.0, np.pi, False),
+            ("base_keepout", 0.0, 10.0, True), ("workspace_half_width", 1.0, 1000.0, False),
+        ):
+            put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
         if self.scenario in NAMED_SCENARIOS and NAMED_SCENARIOS[self.scenario].q0.size != arm.n_joints:
             raise ValueError(named_scenario_arm_message(self.scenario, arm.n_joints))

@@ -53,7 +53,7 @@ def caption(frame: np.ndarray, text: str) -> np.ndarray:
 
 
 def write_side_by_side(path: Path) -> None:
-    from record_video import write_gif
+    from agents.video import write_gif
 
     left, _, _, left_info = run("failure", planner=True)
     right, _, _, right_info = run("failure", planner=False)
