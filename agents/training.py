@@ -69,8 +69,8 @@ __all__ = [
 ENV_ID = "RedundantAvoid-v0"
 #: Shipped as package data (agents/hyperparams/, also reachable as the checkout's hyperparams/ link).
 DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
-CONFIG_FILE = "config.json"
-VECNORMALIZE_FILE = "vecnormalize.pkl"
+CONFIG_FILE = RunFolder.CONFIG
+VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
 #: Episode-level info entries VecMonitor copies into ``info["episode"]`` (and so into ``model.ep_info_buffer``).
 MONITOR_INFO_KEYWORDS = ("is_success", "collided", "n_collisions", "episode_min_clearance")
 #: Columns of ``learning_curve.csv``, one row per evaluation.

@@ -11,6 +11,10 @@ Every field is checked in ``__post_init__`` and normalized (numbers to ``float``
 ``controller`` to a :class:`ControllerConfig` whose joint-speed limit is tied to ``max_joint_speed``), so two
 configs that build the same env compare equal, hash alike and pickle as their fields. ``render_mode`` is not a
 setting of the task: each env takes it apart.
+
+The episodes under a config: :func:`check_options` checks ``reset`` options (no draw, no side effect) and
+:func:`draw_instance` / :func:`draw_checked` draw the next instance of the config's scenario (both envs use them;
+``redundant_avoid_env.env`` re-exports them).
 """
 
 from __future__ import annotations
