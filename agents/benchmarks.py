@@ -46,8 +46,8 @@ from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_report
 from redundant_avoid_env.scenarios import Instance, TrapSampling, sample_report_instances, sample_trap_instance
 
-__all__ = ["PLANNER_POLICIES", "PLANNER_PROTOCOLS", "REFERENCE", "bench_env_main", "certify_lines", "cold_start", "cold_start_times",
-           "env_cases", "env_table", "evaluation_case", "machine_info", "measure", "planner_table",
+__all__ = ["PLANNER_POLICIES", "PLANNER_PROTOCOLS", "REFERENCE", "bench_env_main", "certify_lines", "cold_start",
+           "cold_start_times", "env_cases", "env_table", "evaluation_case", "machine_info", "measure", "planner_table",
            "planner_timing_lines", "single_env_case", "trap_instances", "vector_env_case"]
 
 #: The env every ratio is taken against.
@@ -210,7 +210,8 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-BENCH_ENV_DESCRIPTION = """Steps per second of ``RedundantAvoid-v0`` against Gymnasium's ``Reacher-v5`` and ``CartPole-v1``, in one run.
+BENCH_ENV_DESCRIPTION = """\
+Steps per second of ``RedundantAvoid-v0`` against Gymnasium's ``Reacher-v5`` and ``CartPole-v1``, in one run.
 
     python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
 

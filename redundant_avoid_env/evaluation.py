@@ -9,8 +9,9 @@
 
 Both are runs of the env's task core (:class:`~redundant_avoid_env.task.BatchedTask` in ``"controller"`` action
 mode: the controller's raw command, angles not wrapped), every episode of the batch at once; they differ only in
-the task's collision rule (``"report_points"`` / ``"segments"``) and in what is scored when. :func:`episode_quota` splits a number of episodes over sub-envs (the vector-env
-runs of :mod:`agents.evaluation` and :mod:`agents.planner`).
+the task's collision rule (``"report_points"`` / ``"segments"``) and in what is scored when.
+:func:`episode_quota` splits a number of episodes over sub-envs (the vector-env runs of :mod:`agents.evaluation`
+and :mod:`agents.planner`).
 """
 
 from __future__ import annotations
