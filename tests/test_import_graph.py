@@ -124,6 +124,14 @@ def test_no_import_cycle_among_the_package_modules() -> None:
     assert not cycles, "import cycles (lazy imports count):\n" + "\n".join(described)
 
 
+def test_the_env_package_imports_nothing_of_agents() -> None:
+    """``redundant_avoid_env`` is the layer below ``agents``: an env user needs no policy, training or CLI code."""
+    graph = import_graph()
+    upward = {m: sorted(t for t in targets if t.split(".")[0] == "agents")
+              for m, targets in graph.items() if m.split(".")[0] == "redundant_avoid_env"}
+    assert not {m: t for m, t in upward.items() if t}
+
+
 def test_the_cycle_finder_sees_lazy_and_relative_imports(tmp_path: Path) -> None:
     """A cycle closed by a function-level relative import is found; one closed under TYPE_CHECKING is not."""
     package = tmp_path / "agents"
