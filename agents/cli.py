@@ -597,6 +597,13 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
     return int(module.main(list(argv) if argv is not None else None) or 0)
 
 
+def warm_cache_main(argv: Sequence[str] | None = None) -> int:
+    """Compile the numba kernels ahead of time into the package's cache (:func:`redundant_avoid_env.warm.main`)."""
+    from redundant_avoid_env.warm import main as warm_main
+
+    return warm_main(argv)
+
+
 COMMANDS: dict[str, tuple[Callable[[Sequence[str] | None], int], str]] = {
     "evaluate": (evaluate_main, "evaluate a policy (Table 1, strict protocol, named scenarios)"),
     "compare": (compare_main, "several policies side by side on the same seeded episodes"),
@@ -607,6 +614,7 @@ COMMANDS: dict[str, tuple[Callable[[Sequence[str] | None], int], str]] = {
     "convert": (convert_main, "convert an SB3 model into the pickle-free mlp-v1 format (--trust-pickle)"),
     "plot-learning-curves": (plot_learning_curves_main, "learning curves of several runs on one figure"),
     "bench": (bench_main, "steps per second against Reacher-v5 (the env's benchmark)"),
+    "warm-cache": (warm_cache_main, "compile the numba kernels into the package's cache (fast first make)"),
 }
 
 

@@ -1,26 +1,51 @@
-"""numba's on-disk cache for the package's kernels, made safe on read-only file systems.
+"""numba's on-disk cache for the package's kernels: portable, shippable, and safe on read-only file systems.
 
-``@njit(cache=True)`` asks numba for a cache directory when the function is *decorated*, i.e. at import. numba tries
-``NUMBA_CACHE_DIR`` (if set), the ``__pycache__`` next to the source, then a user-wide directory under ``HOME``
-(``~/.cache/numba``). In a read-only container (read-only site-packages *and* read-only ``HOME``) none is writable and
-the import itself fails with ``RuntimeError: cannot cache function '_pinv_svd': no locator available``.
+Without a cache the first ``gym.make`` + ``reset`` + ``step`` spends ~20 s (idle machine) compiling the task kernel.
+numba can cache compiled code on disk (``cache=True``), but its own cache is tied to the place it was made: in
+``NUMBA_CACHE_DIR`` or ``~/.cache/numba`` it is filed under a hash of the source folder's absolute path, and older
+numba releases stamp it with the source file's mtime and size, so a cache made once is not found after the package
+is installed or cloned elsewhere. This module gives every ``cache=True`` function defined in this package's files
+(``@njit`` below *and* a plain ``@numba.njit(cache=True)``; no list to maintain) a locator of its own,
+:class:`PackageCacheLocator`:
 
-:func:`njit` here is numba's ``njit`` with one more step when that happens, for the decorated function only:
+* the cache lives **inside the package**, in ``redundant_avoid_env/_numba_cache/``, so it moves with the package
+  (a wheel ships it as package data, see :mod:`redundant_avoid_env.warm`);
+* its source stamp is the **SHA-256 of the source file's contents**: valid wherever the file is copied, with any
+  mtime, and rejected as soon as the source changes;
+* numba itself keys each entry by Python and numba version, the function's bytecode and the CPU (name and
+  features): a cache made on another CPU is simply a miss, the function compiles and the new entry is added
+  (one :class:`RuntimeWarning` per process says so when the shipped cache was built for another CPU).
 
-1. cache in a private per-user directory under the temp dir (``<tmp>/redundant_avoid_numba-<uid>``, mode 0700,
-   used only if it is owned by this user and no one else can write to it: numba's cache index is a pickle, so a
-   directory another user could plant files in must never be read);
-2. else do not cache (every process compiles again: ~25 s for everything the envs use).
+Where the cache is written (the first that is writable):
 
-Either way one :class:`RuntimeWarning` per process says so, and nothing else changes: the same compiled code runs.
-numba's global settings (``numba.config.CACHE_DIR``) are touched only for the duration of one decoration, so other
-packages' numba caching is unaffected.
+1. ``NUMBA_CACHE_DIR``, if set (filed under the source folder's path as numba does);
+2. the package's ``_numba_cache/`` (a checkout, a user-owned venv);
+3. numba's user-wide directory (``~/.cache/numba``);
+4. a private per-user directory under the temp dir (``<tmp>/redundant_avoid_numba-<uid>``, mode 0700, used only if
+   it is owned by this user and no one else can write to it: numba's cache index is a pickle, so a directory
+   another user could plant files in must never be read);
+5. else no cache (every process compiles again).
+
+When the writable place is not the package's own folder (a read-only site-packages, ``NUMBA_CACHE_DIR`` set), the
+shipped entries are copied there first (index and data files, when the copy is missing or older), so a read-only
+install still starts fast. Cases 4 and 5 give one :class:`RuntimeWarning` per process; nothing else changes: the
+same compiled code runs. numba's global settings (``numba.config.CACHE_DIR``) are touched only for the duration of
+one decoration, so other packages' numba caching is unaffected; the locator answers only for this package's files.
+
+Cache files are never committed to git (``.gitignore``): numba's index is a pickle, and a pull request swapping a
+committed one would run code on the machines that load it. Each machine produces its own, by compiling
+(``redundant-avoid warm-cache``, run by ``scripts/setup.sh`` and before building the wheel).
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import json
 import os
+import shutil
 import stat
+import sys
 import tempfile
 import threading
 import warnings
@@ -29,16 +54,27 @@ from typing import Any
 
 import numba
 import numba.core.config
+from numba.core import caching
 
-__all__ = ["fallback_cache_dir", "njit"]
+__all__ = ["CACHE_DIR", "PACKAGE_DIR", "PackageCacheLocator", "cache_key", "fallback_cache_dir", "njit",
+           "read_manifest", "record_in_manifest"]
 
-_lock = threading.Lock()
+#: The package's own folder (every ``.py`` file under it is served by :class:`PackageCacheLocator`).
+PACKAGE_DIR = os.path.dirname(os.path.realpath(__file__))
+#: The cache inside the package: what a checkout writes and a wheel ships.
+CACHE_DIR = os.path.join(PACKAGE_DIR, "_numba_cache")
+#: Written next to the shipped cache by :func:`redundant_avoid_env.warm.warm_cache` (JSON, no pickle).
+MANIFEST_NAME = "manifest.json"
+
+_lock = threading.RLock()
 _warned = False
+_seeded: set[tuple[str, str]] = set()
+_checked_cpu = False
 
 
 def njit(*args: Any, **options: Any) -> Any:
     """``numba.njit``, used as ``@njit`` or ``@njit(cache=True, ...)``; with ``cache=True`` it falls back to a private
-    temp directory, then to no cache, instead of failing where numba finds no writable cache directory."""
+    temp directory, then to no cache, instead of failing where no cache directory is writable."""
     if len(args) == 1 and callable(args[0]) and not options:
         return _decorate(args[0], {})
     if args:
@@ -47,8 +83,8 @@ def njit(*args: Any, **options: Any) -> Any:
 
 
 def fallback_cache_dir() -> str | None:
-    """The private per-user cache directory used when numba finds none (created if missing), or ``None`` when it
-    cannot be created or is not safe (not a directory of ours, or writable by others)."""
+    """The private per-user cache directory used when nothing else is writable (created if missing), or ``None``
+    when it cannot be created or is not safe (not a directory of ours, or writable by others)."""
     uid = os.getuid() if hasattr(os, "getuid") else 0
     path = os.path.join(tempfile.gettempdir(), f"redundant_avoid_numba-{uid}")
     try:
@@ -59,6 +95,164 @@ def fallback_cache_dir() -> str | None:
     if not stat.S_ISDIR(st.st_mode) or (hasattr(os, "getuid") and st.st_uid != uid) or st.st_mode & 0o022:
         return None
     return path
+
+
+def cache_key() -> list[str]:
+    """What numba keys this machine's cache entries by: ``[numba version, Python version, target triple, CPU name,
+    CPU features]`` (entries made under another key are misses)."""
+    from numba.core.registry import cpu_target
+
+    python = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    return [numba.__version__, python, *(str(part) for part in cpu_target.target_context.codegen().magic_tuple())]
+
+
+def read_manifest(cache_dir: str) -> list[list[str]] | None:
+    """The :func:`cache_key` values a cache folder holds entries for (its ``manifest.json``); ``None`` if none."""
+    try:
+        with open(os.path.join(cache_dir, MANIFEST_NAME), encoding="utf-8") as f:
+            keys = json.load(f)["keys"]
+        return [[str(part) for part in key] for key in keys]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def record_in_manifest(cache_dir: str) -> None:
+    """Add this machine's :func:`cache_key` to ``cache_dir``'s manifest (JSON: never a pickle)."""
+    keys = read_manifest(cache_dir) or []
+    key = cache_key()
+    if key in keys:
+        return
+    os.makedirs(cache_dir, exist_ok=True)
+    path = os.path.join(cache_dir, MANIFEST_NAME)
+    tmp = f"{path}.tmp.{os.getpid()}.{threading.get_ident()}"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump({"keys": [*keys, key]}, f, indent=1)
+    os.replace(tmp, path)
+
+
+@functools.cache
+def _source_hash(path: str, mtime_ns: int, size: int) -> str:
+    # Memoised per (path, mtime, size): hashed once per process, again if the file changes while it runs.
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+class PackageCacheLocator(caching._CacheLocator):
+    """numba cache locator for this package's files: the cache moves with the package, its stamp is the source's
+    content hash (not its mtime and size); see the module docstring for where it is written."""
+
+    def __init__(self, py_func: Callable[..., Any], py_file: str, cache_path: str) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = cache_path
+
+    def get_cache_path(self) -> str:
+        return self._cache_path
+
+    def get_source_stamp(self) -> tuple[str, str]:
+        st = os.stat(self._py_file)
+        return ("sha256", _source_hash(self._py_file, st.st_mtime_ns, st.st_size))
+
+    def get_disambiguator(self) -> str:
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func: Callable[..., Any], py_file: str) -> PackageCacheLocator | None:
+        real = os.path.realpath(py_file)
+        if not os.path.isfile(real) or os.path.commonpath([real, PACKAGE_DIR]) != PACKAGE_DIR:
+            return None  # not ours: numba's own locators decide
+        relative = os.path.relpath(os.path.dirname(real), PACKAGE_DIR)
+        shipped = os.path.normpath(os.path.join(CACHE_DIR, relative))
+        candidates = []
+        if numba.core.config.CACHE_DIR:
+            candidates.append(os.path.join(numba.core.config.CACHE_DIR, cls.get_suitable_cache_subpath(real)))
+        candidates.append(shipped)
+        from numba.misc.appdirs import AppDirs
+
+        candidates.append(os.path.join(AppDirs(appname="numba", appauthor=False).user_cache_dir,
+                                       cls.get_suitable_cache_subpath(real)))
+        for path in candidates:
+            locator = cls(py_func, real, path)
+            try:
+                locator.ensure_cache_path()
+            except OSError:
+                continue
+            if path != shipped:
+                _seed(shipped, path)
+            _check_cpu_once(path)
+            return locator
+        return None
+
+
+def _register() -> None:
+    # First in numba's list, so it also serves functions decorated with plain numba.njit(cache=True) in this
+    # package; for every other file from_function returns None and numba's own locators run as before.
+    classes = list(caching.CacheImpl._locator_classes)
+    if PackageCacheLocator not in classes:
+        caching.CacheImpl._locator_classes = [PackageCacheLocator, *classes]
+
+
+_register()
+
+
+def _seed(shipped: str, target: str) -> None:
+    """Copy the shipped cache entries into the writable cache ``target`` where its copy is missing or older
+    (index last, each file replaced atomically, so a concurrent reader sees the old or the new entry)."""
+    key = (shipped, target)
+    with _lock:
+        if key in _seeded:
+            return
+        _seeded.add(key)
+    try:
+        names = os.listdir(shipped)
+    except OSError:
+        return
+    for index in (name for name in names if name.endswith(".nbi")):
+        source, dest = os.path.join(shipped, index), os.path.join(target, index)
+        try:
+            if os.path.exists(dest) and os.stat(dest).st_mtime >= os.stat(source).st_mtime:
+                continue
+            base = index[:-len(".nbi")]
+            for name in [n for n in names if n.startswith(base + ".") and n.endswith(".nbc")] + [index]:
+                _copy_atomic(os.path.join(shipped, name), os.path.join(target, name))
+        except OSError:
+            continue  # a miss then: the function compiles
+
+
+def _copy_atomic(source: str, dest: str) -> None:
+    tmp = f"{dest}.tmp.{os.getpid()}.{threading.get_ident()}"
+    try:
+        shutil.copy2(source, tmp)
+        os.replace(tmp, dest)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _check_cpu_once(cache_path: str) -> None:
+    """One warning per process when the shipped cache was made for another CPU or numba/Python version (its entries
+    will miss); the writable cache then records this machine, so the next process (which hits) does not warn."""
+    global _checked_cpu
+    with _lock:
+        if _checked_cpu:
+            return
+        _checked_cpu = True
+    shipped = read_manifest(CACHE_DIR)
+    if shipped is None:
+        return  # no shipped cache: nothing to explain
+    try:
+        key = cache_key()
+    except Exception:  # noqa: BLE001 - a diagnostic only; numba reports real problems when it compiles
+        return
+    if key in shipped or key in (read_manifest(cache_path) or []):
+        return
+    made = ", ".join(f"{k[3]!r} (numba {k[0]}, Python {k[1]})" for k in shipped)
+    _warn_once(f"the shipped numba cache was compiled for {made}; this machine is {key[3]!r} (numba {key[0]}, "
+               f"Python {key[1]}): the kernels compile once (~20 s) and are cached in {cache_path}")
+    try:
+        record_in_manifest(cache_path)
+    except OSError:
+        pass
 
 
 def _decorate(func: Callable[..., Any], options: dict[str, Any]) -> Any:
@@ -85,7 +279,7 @@ def _decorate(func: Callable[..., Any], options: dict[str, Any]) -> Any:
                        f"compiled kernels are cached in {cache_dir} instead")
             return dispatcher
     _warn_once("numba cannot write its cache next to the package, under HOME or in the temp dir (read-only file "
-               "system); compiled kernels are not cached, so each process compiles them again (~25 s)")
+               "system); compiled kernels are not cached, so each process compiles them again (~20 s)")
     return numba.njit(**{**options, "cache": False})(func)
 
 

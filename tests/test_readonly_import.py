@@ -3,7 +3,8 @@
 numba's ``cache=True`` used to fail at import there (``RuntimeError: cannot cache function '_pinv_svd': no locator
 available``). Each case runs a fresh interpreter on a copy of the package whose folder, HOME (and, in the last case,
 the temp dir) are really read-only: read-only bind mounts in a private mount namespace when we are root (root
-ignores permission bits), plain permission bits otherwise.
+ignores permission bits), plain permission bits otherwise. A copy that ships a numba cache (as a wheel does) loads
+from it even so: the entries are copied into the private temp cache first.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ with warnings.catch_warnings(record=True) as caught:
 print(json.dumps({
     "file": kernels.__file__,
     "wrapped": wrapped,
+    "hits": sum(kernels.wrap_angle.stats.cache_hits.values()),
+    "misses": sum(kernels.wrap_angle.stats.cache_misses.values()),
     "cache_warnings": [str(w.message) for w in caught if "cache" in str(w.message).lower()],
 }))
 """
@@ -49,9 +52,10 @@ def _can_unshare() -> bool:
     return probe.returncode == 0
 
 
-def _run_readonly(tmp_path: Path, readonly_tmpdir: bool) -> dict:
+def _run_readonly(tmp_path: Path, readonly_tmpdir: bool, shipped: bool = False) -> dict:
     root = tmp_path / "site"
-    shutil.copytree(PACKAGE, root / "redundant_avoid_env", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(PACKAGE, root / "redundant_avoid_env", ignore=shutil.ignore_patterns("__pycache__",
+                                                                                         "_numba_cache"))
     home = tmp_path / "home"
     home.mkdir()
     tmpdir = tmp_path / "tmp"
@@ -60,6 +64,11 @@ def _run_readonly(tmp_path: Path, readonly_tmpdir: bool) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "PYTHONPATH",
                                                             "REDUNDANT_AVOID_BACKEND")}
     env.update(HOME=str(home), TMPDIR=str(tmpdir), PYTHONPATH=str(root), PY=sys.executable, CHILD=CHILD)
+    if shipped:  # made while still writable, in the package's own _numba_cache (as a wheel ships it)
+        made = subprocess.run([sys.executable, "-c", CHILD], env=env, cwd=tmp_path, capture_output=True, text=True,
+                              timeout=300)
+        assert made.returncode == 0 and '"misses": 1' in made.stdout, made.stderr[-3000:]
+    shipped_files = sorted(root.rglob("*.nb[ic]"))
     if os.geteuid() == 0:
         if not _can_unshare():
             pytest.skip("running as root without mount namespaces: cannot make a folder read-only for root")
@@ -82,7 +91,7 @@ def _run_readonly(tmp_path: Path, readonly_tmpdir: bool) -> dict:
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     # The copy was imported, not the checkout, and it really was read-only: nothing was written into it.
     assert Path(result["file"]).resolve().parent == (root / "redundant_avoid_env").resolve()
-    assert not list((root / "redundant_avoid_env").rglob("*.nbi"))
+    assert sorted(root.rglob("*.nb[ic]")) == shipped_files
     assert not list(home.rglob("*"))
     assert result["wrapped"] == pytest.approx(4.0 - 2 * 3.141592653589793)
     result["tmpdir"] = tmpdir
@@ -96,6 +105,14 @@ def test_import_on_readonly_package_and_home_caches_in_private_temp_dir(tmp_path
     assert str(cache_dir) in result["cache_warnings"][0]
     assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the kernel was not cached in the fallback directory"
     assert stat.S_IMODE(cache_dir.stat().st_mode) == 0o700
+
+
+def test_readonly_install_loads_the_shipped_cache(tmp_path: Path) -> None:
+    result = _run_readonly(tmp_path, readonly_tmpdir=False, shipped=True)
+    assert (result["misses"], result["hits"]) == (0, 1), result
+    assert len(result["cache_warnings"]) == 1, result["cache_warnings"]
+    cache_dir = result["tmpdir"] / f"redundant_avoid_numba-{os.getuid()}"
+    assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the shipped entry was not copied to the temp cache"
 
 
 def test_import_with_nothing_writable_runs_uncached(tmp_path: Path) -> None:
