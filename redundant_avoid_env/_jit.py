@@ -16,21 +16,22 @@ is installed or cloned elsewhere. This module gives every ``cache=True`` functio
   features): a cache made on another CPU is simply a miss, the function compiles and the new entry is added
   (one :class:`RuntimeWarning` per process says so when the shipped cache was built for another CPU).
 
-Where the cache is written (the first that is writable):
+Where the cache is read and written (the first that is writable):
 
-1. ``NUMBA_CACHE_DIR``, if set (filed under the source folder's path as numba does);
-2. the package's ``_numba_cache/`` (a checkout, a user-owned venv);
-3. numba's user-wide directory (``~/.cache/numba``);
+1. ``NUMBA_CACHE_DIR``, if set, and only it, as numba means it (filed under the source folder's path as numba
+   does): a fresh one is "no cache at all", what ``scripts/bench_env.py --cold-start`` measures;
+2. the package's ``_numba_cache/`` (a checkout, a user-owned venv: the shipped cache itself);
+3. numba's user-wide directory (``~/.cache/numba``), e.g. for a site-packages this user cannot write;
 4. a private per-user directory under the temp dir (``<tmp>/redundant_avoid_numba-<uid>``, mode 0700, used only if
    it is owned by this user and no one else can write to it: numba's cache index is a pickle, so a directory
    another user could plant files in must never be read);
 5. else no cache (every process compiles again).
 
-When the writable place is not the package's own folder (a read-only site-packages, ``NUMBA_CACHE_DIR`` set), the
-shipped entries are copied there first (index and data files, when the copy is missing or older), so a read-only
-install still starts fast. Cases 4 and 5 give one :class:`RuntimeWarning` per process; nothing else changes: the
-same compiled code runs. numba's global settings (``numba.config.CACHE_DIR``) are touched only for the duration of
-one decoration, so other packages' numba caching is unaffected; the locator answers only for this package's files.
+In cases 3 and 4 the shipped entries are copied there first (index and data files, where the copy is missing or
+older), so a read-only install still starts fast. Cases 4 and 5 give one :class:`RuntimeWarning` per process;
+nothing else changes: the same compiled code runs. numba's global settings (``numba.config.CACHE_DIR``) are
+touched only for the duration of one decoration, so other packages' numba caching is unaffected; the locator
+answers only for this package's files.
 
 Cache files are never committed to git (``.gitignore``): numba's index is a pickle, and a pull request swapping a
 committed one would run code on the machines that load it. Each machine produces its own, by compiling
@@ -70,6 +71,7 @@ _lock = threading.RLock()
 _warned = False
 _seeded: set[tuple[str, str]] = set()
 _checked_cpu = False
+_fallback_in_use: str | None = None  # the private temp cache while _decorate decorates with it
 
 
 def njit(*args: Any, **options: Any) -> Any:
@@ -163,21 +165,24 @@ class PackageCacheLocator(caching._CacheLocator):
             return None  # not ours: numba's own locators decide
         relative = os.path.relpath(os.path.dirname(real), PACKAGE_DIR)
         shipped = os.path.normpath(os.path.join(CACHE_DIR, relative))
-        candidates = []
+        subpath = cls.get_suitable_cache_subpath(real)
+        candidates = []  # (folder, seed it from the shipped cache)
         if numba.core.config.CACHE_DIR:
-            candidates.append(os.path.join(numba.core.config.CACHE_DIR, cls.get_suitable_cache_subpath(real)))
-        candidates.append(shipped)
+            # NUMBA_CACHE_DIR as numba means it: that folder only (a fresh one is "no cache at all", which is what
+            # scripts/bench_env.py --cold-start measures); the private temp fallback of _decorate is seeded.
+            candidates.append((os.path.join(numba.core.config.CACHE_DIR, subpath),
+                               numba.core.config.CACHE_DIR == _fallback_in_use))
+        candidates.append((shipped, False))
         from numba.misc.appdirs import AppDirs
 
-        candidates.append(os.path.join(AppDirs(appname="numba", appauthor=False).user_cache_dir,
-                                       cls.get_suitable_cache_subpath(real)))
-        for path in candidates:
+        candidates.append((os.path.join(AppDirs(appname="numba", appauthor=False).user_cache_dir, subpath), True))
+        for path, seed in candidates:
             locator = cls(py_func, real, path)
             try:
                 locator.ensure_cache_path()
             except OSError:
                 continue
-            if path != shipped:
+            if seed:
                 _seed(shipped, path)
             _check_cpu_once(path)
             return locator
@@ -266,14 +271,16 @@ def _decorate(func: Callable[..., Any], options: dict[str, Any]) -> Any:
     cache_dir = fallback_cache_dir()
     if cache_dir is not None:
         with _lock:
+            global _fallback_in_use
             saved = numba.core.config.CACHE_DIR
-            numba.core.config.CACHE_DIR = cache_dir  # read once, when the locator is made for this function
+            numba.core.config.CACHE_DIR = _fallback_in_use = cache_dir  # read once, when the locator is made
             try:
                 dispatcher = numba.njit(**options)(func)
             except RuntimeError:
                 dispatcher = None
             finally:
                 numba.core.config.CACHE_DIR = saved
+                _fallback_in_use = None
         if dispatcher is not None:
             _warn_once(f"numba cannot write its cache next to the package or under HOME (read-only file system); "
                        f"compiled kernels are cached in {cache_dir} instead")

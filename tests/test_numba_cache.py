@@ -108,17 +108,19 @@ def test_cache_made_for_another_cpu_is_a_miss_with_one_warning(tmp_path: Path) -
     assert (here["misses"], here["hits"], here["warnings"]) == (0, 1, [])
 
 
-def test_numba_cache_dir_is_used_and_seeded_from_the_shipped_cache(tmp_path: Path) -> None:
+def test_numba_cache_dir_is_used_as_is(tmp_path: Path) -> None:
+    # NUMBA_CACHE_DIR: that folder only, as numba means it (a fresh one is the "no cache" of the cold-start bench);
+    # the seeding of the user-wide and temp caches is in test_readonly_import.py.
     home = tmp_path / "home"
     home.mkdir()
-    package = _copy_package(tmp_path / "a")
-    _run(tmp_path / "a", home)
+    _copy_package(tmp_path / "a")
+    _run(tmp_path / "a", home)  # the package's own cache holds the entry
     user_dir = tmp_path / "numba-cache"
-    seeded = _run(tmp_path / "a", home, NUMBA_CACHE_DIR=str(user_dir))
-    assert (seeded["misses"], seeded["hits"]) == (0, 1), seeded
-    assert Path(seeded["cache_path"]).resolve().is_relative_to(user_dir.resolve())
-    assert list(user_dir.rglob("kernels.wrap_angle-*.nbi"))
-    assert len(list((package / "_numba_cache").glob("*.nbi"))) == 1
+    fresh = _run(tmp_path / "a", home, NUMBA_CACHE_DIR=str(user_dir))
+    assert (fresh["misses"], fresh["hits"]) == (1, 0), fresh
+    assert Path(fresh["cache_path"]).resolve().is_relative_to(user_dir.resolve())
+    again = _run(tmp_path / "a", home, NUMBA_CACHE_DIR=str(user_dir))
+    assert (again["misses"], again["hits"]) == (0, 1), again
 
 
 def test_every_cached_function_of_the_package_gets_the_locator() -> None:

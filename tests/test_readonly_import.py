@@ -52,7 +52,7 @@ def _can_unshare() -> bool:
     return probe.returncode == 0
 
 
-def _run_readonly(tmp_path: Path, readonly_tmpdir: bool, shipped: bool = False) -> dict:
+def _run_readonly(tmp_path: Path, readonly_tmpdir: bool, shipped: bool = False, readonly_home: bool = True) -> dict:
     root = tmp_path / "site"
     shutil.copytree(PACKAGE, root / "redundant_avoid_env", ignore=shutil.ignore_patterns("__pycache__",
                                                                                          "_numba_cache"))
@@ -60,7 +60,7 @@ def _run_readonly(tmp_path: Path, readonly_tmpdir: bool, shipped: bool = False) 
     home.mkdir()
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
-    readonly = [root, home] + ([tmpdir] if readonly_tmpdir else [])
+    readonly = [root] + ([home] if readonly_home else []) + ([tmpdir] if readonly_tmpdir else [])
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "PYTHONPATH",
                                                             "REDUNDANT_AVOID_BACKEND")}
     env.update(HOME=str(home), TMPDIR=str(tmpdir), PYTHONPATH=str(root), PY=sys.executable, CHILD=CHILD)
@@ -92,7 +92,9 @@ def _run_readonly(tmp_path: Path, readonly_tmpdir: bool, shipped: bool = False) 
     # The copy was imported, not the checkout, and it really was read-only: nothing was written into it.
     assert Path(result["file"]).resolve().parent == (root / "redundant_avoid_env").resolve()
     assert sorted(root.rglob("*.nb[ic]")) == shipped_files
-    assert not list(home.rglob("*"))
+    result["home"] = home
+    if readonly_home:
+        assert not list(home.rglob("*"))
     assert result["wrapped"] == pytest.approx(4.0 - 2 * 3.141592653589793)
     result["tmpdir"] = tmpdir
     return result
@@ -113,6 +115,14 @@ def test_readonly_install_loads_the_shipped_cache(tmp_path: Path) -> None:
     assert len(result["cache_warnings"]) == 1, result["cache_warnings"]
     cache_dir = result["tmpdir"] / f"redundant_avoid_numba-{os.getuid()}"
     assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the shipped entry was not copied to the temp cache"
+
+
+def test_readonly_package_with_writable_home_loads_the_shipped_cache_from_home(tmp_path: Path) -> None:
+    # A site-packages this user cannot write: numba's user-wide cache under HOME, seeded from the shipped entries.
+    result = _run_readonly(tmp_path, readonly_tmpdir=False, shipped=True, readonly_home=False)
+    assert (result["misses"], result["hits"]) == (0, 1), result
+    assert result["cache_warnings"] == []
+    assert list((result["home"] / ".cache" / "numba").rglob("kernels.wrap_angle-*.nbi"))
 
 
 def test_import_with_nothing_writable_runs_uncached(tmp_path: Path) -> None:

@@ -1,15 +1,19 @@
 """A non-editable wheel works outside the checkout: built here, installed into a fresh venv (reusing this
 environment's installed dependencies, so nothing is downloaded), then an env step, ``load_hyperparams()``
 (package data), an evaluation of a shipped model and the ``redundant-avoid`` console script run there.
-~30-60 s (a fresh install compiles the numba kernels once)."""
+The wheel is built after ``python -m redundant_avoid_env.warm`` (as ``bash scripts/setup.sh wheel`` does), so it
+ships the numba cache: the first make + reset + step in the fresh venv (another folder, other mtimes) compiles
+nothing. ~30-60 s (~2 min more when the checkout's own cache is stale: the warm-up then compiles)."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import site
 import subprocess
 import sys
 import sysconfig
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -32,6 +36,10 @@ env = gym.make("RedundantAvoid-v0")
 obs, _ = env.reset(seed=0)
 obs, reward, *_ = env.step(env.action_space.sample())
 assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+from redundant_avoid_env import kernels
+stats = kernels.task_update.stats  # the shipped cache was used: loaded, not compiled
+assert sum(stats.cache_hits.values()) >= 1 and not sum(stats.cache_misses.values()), stats
+assert Path(stats.cache_path).resolve().is_relative_to(here / "venv"), stats.cache_path
 key, entry = load_hyperparams(action_mode="residual")
 report = evaluate(str(here / "residual_ppo"), episodes=4, seed=0, protocol="strict", n_envs=2)
 print(json.dumps({"key": key, "n_steps": entry["n_steps"], "episodes": report.record["episodes"],
@@ -46,13 +54,24 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, source / name)
     for package in ("agents", "redundant_avoid_env"):
-        shutil.copytree(ROOT / package, source / package, ignore=shutil.ignore_patterns("__pycache__", "*.nbi",
-                                                                                           "*.nbc"))
+        # The checkout's numba cache comes along (valid in another folder: its stamps are content hashes); the
+        # warm-up below loads what is fresh and compiles the rest into the copy.
+        shutil.copytree(ROOT / package, source / package, ignore=shutil.ignore_patterns("__pycache__"))
+    warm = subprocess.run([sys.executable, "-m", "redundant_avoid_env.warm", "--json"], cwd=source,
+                          capture_output=True, text=True, timeout=900)
+    assert warm.returncode == 0, warm.stderr[-3000:]
+    warmed = json.loads(warm.stdout)["functions"]
+    assert {Path(f["cache_path"]).resolve() for f in warmed if f["signatures"]} == {
+        (source / "redundant_avoid_env" / "_numba_cache").resolve()}
     wheels = tmp_path / "wheels"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(source)], check=True,
                    capture_output=True, timeout=300)
     (wheel,) = wheels.glob("redundant_avoid-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        shipped = archive.namelist()
+    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels.task_update-") for name in shipped)
+    assert "redundant_avoid_env/_numba_cache/manifest.json" in shipped
 
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
