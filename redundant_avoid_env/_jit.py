@@ -161,7 +161,11 @@ class PackageCacheLocator(caching._CacheLocator):
     @classmethod
     def from_function(cls, py_func: Callable[..., Any], py_file: str) -> PackageCacheLocator | None:
         real = os.path.realpath(py_file)
-        if not os.path.isfile(real) or os.path.commonpath([real, PACKAGE_DIR]) != PACKAGE_DIR:
+        try:
+            ours = os.path.isfile(real) and os.path.commonpath([real, PACKAGE_DIR]) == PACKAGE_DIR
+        except ValueError:  # another drive (Windows)
+            ours = False
+        if not ours:
             return None  # not ours: numba's own locators decide
         relative = os.path.relpath(os.path.dirname(real), PACKAGE_DIR)
         shipped = os.path.normpath(os.path.join(CACHE_DIR, relative))
