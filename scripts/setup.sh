@@ -27,7 +27,9 @@ fi
 "$VENV/bin/python" -m pip install --quiet -c constraints.txt -e "$SPEC"
 if [ -z "${REDUNDANT_AVOID_NO_WARM:-}" ]; then
     # A second run only loads the cache (a few seconds); after a source change it recompiles what changed.
-    "$VENV/bin/python" -m redundant_avoid_env.warm
+    # Not fatal: without the cache everything still works, the kernels compile on first use instead.
+    "$VENV/bin/python" -m redundant_avoid_env.warm \
+        || echo "setup.sh: warning: the numba warm-up failed; the kernels will compile on first use" >&2
 fi
 if [ "${1:-}" = wheel ]; then
     # Built in .venv without isolation: the cache just made (same numba, same sources) goes in as package data;
