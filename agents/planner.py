@@ -19,6 +19,14 @@ Every sub-env row keeps its own plan. The policy reads everything from the obser
   a plan that is not feasible is retried at once with a larger budget (T = 40, 16 initialisations).
 
 ``make_planner_policy(seed=0, **options) -> (predict, env_kwargs)`` builds it for the evaluation harness.
+
+The feasibility oracle (:func:`certify_episodes`) certifies an episode solvable by either of two certificates,
+each a trajectory verified by the same exact check (sound: a certified instance is solvable; not complete):
+
+* **offline**: a plan of :func:`redundant_avoid_env.planning.certify` (generous budget, no replanning) passes it;
+* **closed loop** (:func:`closed_loop_certificate`): the joint trajectory the env executed under this policy
+  (it replans) passes :func:`redundant_avoid_env.planning.check_trajectory` — 4 points per env step, obstacles
+  moved by the env's own rule, speed limit, and the end within the env's ``goal_tolerance`` of the goal.
 """
 
 from __future__ import annotations
@@ -36,7 +44,9 @@ from redundant_avoid_env.planning import (
     CERTIFY_CONFIG,
     Plan,
     PlannerConfig,
+    TrajectoryCheck,
     certify,
+    check_trajectory,
     plan_trajectory,
     predict_centers,
     trajectory_clearance,
@@ -44,7 +54,7 @@ from redundant_avoid_env.planning import (
 from redundant_avoid_env.scenarios import Instance
 
 __all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy", "episode_instances", "certify_episodes",
-           "success_over_certified"]
+           "success_over_certified", "Certification", "closed_loop_certificate", "run_planner_on_instance"]
 
 #: The env arguments the policy acts under: the residual's full authority over the controller.
 ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
@@ -307,16 +317,107 @@ def episode_instances(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | N
     return instances
 
 
-def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...]]) -> list[Plan]:
-    instances, config, lengths = job
-    return certify(instances, config, lengths)
+@dataclass(frozen=True)
+class Certification:
+    """The oracle's verdict on one episode: the offline plan and (optionally) the closed-loop check.
+
+    ``feasible`` (certified solvable) holds if either certificate holds; each is a trajectory that passed the
+    exact check, so the verdict is sound."""
+
+    plan: Plan
+    closed_loop: TrajectoryCheck | None = None
+
+    @property
+    def offline_feasible(self) -> bool:
+        return bool(self.plan.feasible)
+
+    @property
+    def closed_loop_feasible(self) -> bool:
+        return bool(self.closed_loop is not None and self.closed_loop.feasible)
+
+    @property
+    def feasible(self) -> bool:
+        return self.offline_feasible or self.closed_loop_feasible
+
+
+#: Env arguments that fix an episode's dynamics (passed on to the closed-loop env; policy arguments are the
+#: planner's own :data:`ENV_KWARGS`).
+_DYNAMICS_KEYS = ("scenario", "n_obstacles", "obstacle_speed_range", "base_keepout", "workspace_half_width",
+                  "max_joint_speed", "link_lengths", "goal_tolerance", "obstacle_radius")
+
+
+def run_planner_on_instance(instance: Instance, env_kwargs: dict[str, Any] | None = None, max_steps: int = 200,
+                            seed: int = 0, **options: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
+    """Run the planner policy on one instance in the env (``env_kwargs``' dynamics, the instance pinned by
+    reset options) and record what the env executed: joint angles ``(S + 1, n)`` at env steps, obstacle centres
+    ``(S + 1, K, 2)`` and the env's ``is_success``. Stops at termination or after ``max_steps``."""
+    import gymnasium as gym
+
+    import redundant_avoid_env  # noqa: F401  (registers the env)
+
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _DYNAMICS_KEYS}
+    policy, policy_kwargs = make_planner_policy(seed=seed, **options)
+    env = gym.make("RedundantAvoid-v0", max_episode_steps=max_steps, **{**kwargs, **policy_kwargs})
+    scenario = kwargs.get("scenario", "random")
+    obs, _ = env.reset(seed=0, options={"scenario": scenario, "q0": instance.q0, "goal": instance.goal,
+                                        "centers": instance.centers, "velocities": instance.velocities,
+                                        "radii": instance.radii})
+    task = env.unwrapped.task
+    k = instance.n_obstacles
+    joints, centers = [task.q[0].copy()], [task.centers[0, :k].copy()]
+    success = False
+    try:
+        for _ in range(max_steps):
+            obs, _, terminated, truncated, info = env.step(policy(obs[None])[0])
+            joints.append(task.q[0].copy())
+            centers.append(task.centers[0, :k].copy())
+            if terminated or truncated:
+                success = bool(info["is_success"])
+                break
+    finally:
+        env.close()
+    return np.array(joints), np.array(centers), success
+
+
+def closed_loop_certificate(instance: Instance, env_kwargs: dict[str, Any] | None = None, max_steps: int = 200,
+                            seed: int = 0, check_resolution: int = 4, **options: Any) -> TrajectoryCheck:
+    """The closed-loop certificate: the trajectory the env executed under the (replanning) planner policy,
+    checked exactly by :func:`redundant_avoid_env.planning.check_trajectory` against the instance (obstacles
+    moved by the env's rule, ``check_resolution`` points per env step, the env's speed limit and goal tolerance).
+    Its ``feasible`` proves the instance solvable: the check does not trust the env's or the policy's verdict."""
+    from redundant_avoid_env.config import EnvConfig
+
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _DYNAMICS_KEYS}
+    defaults = EnvConfig()
+    joints, _, _ = run_planner_on_instance(instance, kwargs, max_steps, seed, **options)
+    return check_trajectory(
+        joints, instance, link_lengths=kwargs.get("link_lengths", (2.0,) * 6),
+        max_joint_speed=float(kwargs.get("max_joint_speed", defaults.max_joint_speed)),
+        goal_tolerance=float(kwargs.get("goal_tolerance", defaults.goal_tolerance)),
+        check_resolution=check_resolution,
+        workspace_half_width=float(kwargs.get("workspace_half_width", defaults.workspace_half_width)),
+        base_keepout=float(kwargs.get("base_keepout", defaults.base_keepout)))
+
+
+def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], dict[str, Any] | None, int]
+                   ) -> list[Certification]:
+    instances, config, lengths, closed_loop_kwargs, max_steps = job
+    plans = certify(instances, config, lengths)
+    if closed_loop_kwargs is None:
+        return [Certification(plan) for plan in plans]
+    return [Certification(plan, closed_loop_certificate(instance, closed_loop_kwargs, max_steps,
+                                                        check_resolution=config.check_resolution))
+            for plan, instance in zip(plans, instances)]
 
 
 def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None, n_envs: int = 64,
-                     config: PlannerConfig | None = None, workers: int = 1) -> list[Plan]:
-    """The feasibility oracle (:func:`redundant_avoid_env.planning.certify`, generous budget) on exactly the
-    episodes of ``run_episodes(predict, n_episodes, seed, env_kwargs, n_envs)``, in its result order; over
-    ``workers`` processes. ``plan.feasible`` certifies an episode solvable."""
+                     config: PlannerConfig | None = None, workers: int = 1, closed_loop: bool = True,
+                     max_steps: int | None = None) -> list[Certification]:
+    """The feasibility oracle on exactly the episodes of ``run_episodes(predict, n_episodes, seed, env_kwargs,
+    n_envs)``, in its result order; over ``workers`` processes. Each episode gets the offline certificate
+    (:func:`redundant_avoid_env.planning.certify`, generous budget) and, with ``closed_loop``, the closed-loop
+    one (:func:`closed_loop_certificate`, at most ``max_steps`` env steps: ``env_kwargs["max_episode_steps"]``
+    or 200). ``certification.feasible`` certifies an episode solvable (either certificate)."""
     kwargs = dict(env_kwargs or {})
     instances = episode_instances(n_episodes, seed, kwargs, n_envs)
     config = config or CERTIFY_CONFIG
@@ -327,21 +428,26 @@ def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | No
         if key in kwargs:
             config = config.with_(**{key: float(kwargs[key])})
     lengths = tuple(kwargs.get("link_lengths", (2.0,) * 6))
+    steps = int(max_steps if max_steps is not None else kwargs.get("max_episode_steps", 200))
+    loop_kwargs = kwargs if closed_loop else None
     if workers <= 1:
-        return certify(instances, config, lengths)
+        return _certify_chunk((instances, config, lengths, loop_kwargs, steps))
     from concurrent.futures import ProcessPoolExecutor
 
     chunks = [instances[i::workers] for i in range(workers)]
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths) for chunk in chunks]))
-    plans: list[Plan] = [None] * len(instances)  # type: ignore[list-item]
+        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths, loop_kwargs, steps) for chunk in chunks]))
+    out: list[Certification] = [None] * len(instances)  # type: ignore[list-item]
     for i, part in enumerate(parts):
-        plans[i::workers] = part
-    return plans
+        out[i::workers] = part
+    return out
 
 
-def success_over_certified(success: NDArray[np.bool_], plans: list[Plan]) -> dict[str, float | int]:
-    """Raw success beside success over the certified-solvable episodes (``success`` in the same order)."""
+def success_over_certified(success: NDArray[np.bool_], plans: list[Certification] | list[Plan]
+                           ) -> dict[str, float | int]:
+    """Raw success beside success over the certified-solvable episodes (``success`` in the same order); with
+    :class:`Certification` entries also each certificate's own count (``certified_offline``,
+    ``certified_closed_loop``: episodes that certificate alone certifies)."""
     success = np.asarray(success, dtype=bool)
     certified = np.array([plan.feasible for plan in plans], dtype=bool)
     if success.shape != certified.shape:
@@ -356,4 +462,8 @@ def success_over_certified(success: NDArray[np.bool_], plans: list[Plan]) -> dic
         "success_on_certified": int((success & certified).sum()),
         "success_over_certified": float((success & certified).sum() / n_certified) if n_certified else 0.0,
         "success_on_uncertified": int((success & ~certified).sum()),
+        **({"certified_offline": sum(c.offline_feasible for c in plans),
+            "certified_closed_loop": sum(c.closed_loop_feasible for c in plans),
+            "closed_loop_checked": sum(c.closed_loop is not None for c in plans)}
+           if plans and all(isinstance(c, Certification) for c in plans) else {}),
     }

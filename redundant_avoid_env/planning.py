@@ -31,6 +31,8 @@ image across the base–goal line, uniform bends either way, seeded random confi
 limit holds at every env step and the end-effector ends within ``goal_tolerance`` of the goal.
 
 :func:`certify` is the offline feasibility oracle: the same planner with a generous budget on every instance.
+:func:`check_trajectory` is the same exact check for any joint trajectory at env steps (e.g. one an env executed
+under the replanning planner policy: the closed-loop certificate of :func:`agents.planner.certify_episodes`).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gtsam
@@ -51,7 +53,8 @@ from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 
 __all__ = ["PlannerConfig", "Plan", "plan_trajectory", "plan_instance", "certify", "predict_centers",
-           "interval_error", "goal_error", "trajectory_clearance", "CERTIFY_CONFIG"]
+           "interval_error", "goal_error", "trajectory_clearance", "CERTIFY_CONFIG", "TrajectoryCheck",
+           "check_trajectory"]
 
 FloatArray = NDArray[np.float64]
 
@@ -698,3 +701,92 @@ def certify(instances: Sequence[Instance], config: PlannerConfig | None = None,
     config = (config or CERTIFY_CONFIG).with_(**changes) if changes else (config or CERTIFY_CONFIG)
     return [plan_instance(instance, config, link_lengths) for instance in instances]
 
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The exact check of any trajectory (the closed-loop certificate's)
+# ----------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """The exact check of a joint trajectory given at env steps (:func:`check_trajectory`).
+
+    Attributes:
+        steps: the checked trajectory ``(S + 1, n)`` (joint angles at env steps ``0 … S``, unwrapped).
+        feasible: ``collision_free and goal_reached and speed_ok and starts_at_q0``.
+        collision_free: no link touches an obstacle at ``check_resolution`` points per env step (joints linear
+            between env steps, obstacles moved by the env's rule).
+        goal_reached: the last state's end-effector is within ``goal_tolerance`` of the goal.
+        speed_ok: no joint moves more than ``max_joint_speed`` in one env step.
+        starts_at_q0: the first state is the instance's start.
+        goal_error, min_clearance: end-effector distance to the goal at the end; smallest clearance checked.
+    """
+
+    steps: FloatArray = field(repr=False)
+    feasible: bool
+    collision_free: bool
+    goal_reached: bool
+    speed_ok: bool
+    starts_at_q0: bool
+    goal_error: float
+    min_clearance: float
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.steps.shape[0] - 1)
+
+
+def check_trajectory(
+    steps: ArrayLike,
+    instance: Instance,
+    link_lengths: Sequence[float] | ArrayLike = (2.0,) * 6,
+    max_joint_speed: float = 0.2,
+    goal_tolerance: float = 0.05,
+    check_resolution: int = 4,
+    workspace_half_width: float = 15.0,
+    base_keepout: float = 1.0,
+) -> TrajectoryCheck:
+    """Check a trajectory ``steps (S + 1, n)`` at env steps against an instance, with the planner's exact
+    certificate: ``check_resolution`` points per env step (linear in joint space between steps, as the env moves
+    the joints), every link against every obstacle moved by the env's own rule (:func:`predict_centers`: constant
+    velocity, wall and base keep-out bounces, keep-out radii from ``base_keepout``), the joint-speed limit at every
+    step, and the end within ``goal_tolerance`` of the goal. ``steps[0]`` must be ``instance.q0`` (mod 2π).
+
+    A trajectory that passes is a certificate: it proves the instance solvable (whatever produced it). Angles may
+    be wrapped: each step's change is taken mod 2π (``max_joint_speed < π``), so a wrapped trajectory is unwrapped
+    before the check."""
+    lengths = np.asarray(link_lengths, dtype=np.float64)
+    q = np.asarray(steps, dtype=np.float64)
+    n = lengths.shape[0]
+    if q.ndim != 2 or q.shape[1] != n or q.shape[0] < 1 or not np.all(np.isfinite(q)):
+        raise ValueError(f"steps must be a finite (S + 1, {n}) array, got shape {q.shape}")
+    for name, value in (("max_joint_speed", max_joint_speed), ("goal_tolerance", goal_tolerance),
+                        ("workspace_half_width", workspace_half_width)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    if max_joint_speed >= math.pi:
+        raise ValueError(f"max_joint_speed must be < pi (steps are unwrapped), got {max_joint_speed!r}")
+    if isinstance(check_resolution, bool) or not isinstance(check_resolution, (int, np.integer)) or check_resolution < 1:
+        raise ValueError(f"check_resolution must be an integer >= 1, got {check_resolution!r}")
+    q0, goal, centers, velocities, radii = _check_inputs(instance.q0, instance.goal, instance.centers,
+                                                         instance.velocities, instance.radii, n)
+    # Unwrap: the executed motion is the short way round (|Δq| <= max_joint_speed < π).
+    q = q[0] + np.concatenate((np.zeros((1, n)), np.cumsum(_wrap(np.diff(q, axis=0)), axis=0)))
+    starts = bool(np.max(np.abs(_wrap(q[0] - q0))) <= 1e-9)
+    speed_ok = bool(np.all(np.abs(np.diff(q, axis=0)) <= max_joint_speed + 1e-9))
+    res = int(check_resolution)
+    if radii.size:
+        keepout = keepout_radii(centers, radii, base_keepout)
+        track = predict_centers(centers, velocities, radii, q.shape[0] - 1, workspace_half_width, keepout)
+        fine = _interpolate(q, res)
+        times = np.arange(fine.shape[0]) / res
+        clearance = float(trajectory_clearance(fine, lengths, _centers_at(track, times), radii).min())
+    else:
+        clearance = math.inf
+    end = joint_positions_batch(q[-1:], lengths)[0, -1]
+    error = float(np.hypot(*(end - goal)))
+    collision_free, reached = clearance > 0.0, error <= goal_tolerance
+    return TrajectoryCheck(steps=q, feasible=bool(collision_free and reached and speed_ok and starts),
+                           collision_free=bool(collision_free), goal_reached=bool(reached), speed_ok=speed_ok,
+                           starts_at_q0=starts, goal_error=error, min_clearance=clearance)
