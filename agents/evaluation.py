@@ -722,8 +722,10 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
                      f"= {100 * record['infeasible_instance_share']:.2f} %")
     if "certified" in record:
         c = record["certified"]
+        each = (f" (offline plan {c['certified_offline']}, closed-loop planner trajectory "
+                f"{c['certified_closed_loop']})" if "certified_offline" in c else "")
         lines.append(f"Feasibility oracle (planner, generous budget): {c['certified']} / {c['episodes']} episodes "
-                     f"certified solvable ({100 * c['certified_rate']:.2f} %); success over certified "
+                     f"certified solvable ({100 * c['certified_rate']:.2f} %){each}; success over certified "
                      f"{100 * c['success_over_certified']:.2f} % (raw {100 * c['success_rate']:.2f} %), "
                      f"{c['oracle_seconds']:.0f} s")
     lines.append(f"Rollout wall time: {evaluation.wall_seconds:.2f} s ({config['workers']} worker"

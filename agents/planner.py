@@ -324,12 +324,12 @@ class Certification:
     ``feasible`` (certified solvable) holds if either certificate holds; each is a trajectory that passed the
     exact check, so the verdict is sound."""
 
-    plan: Plan
+    plan: Plan | None
     closed_loop: TrajectoryCheck | None = None
 
     @property
     def offline_feasible(self) -> bool:
-        return bool(self.plan.feasible)
+        return bool(self.plan is not None and self.plan.feasible)
 
     @property
     def closed_loop_feasible(self) -> bool:
@@ -355,9 +355,15 @@ def run_planner_on_instance(instance: Instance, env_kwargs: dict[str, Any] | Non
 
     import redundant_avoid_env  # noqa: F401  (registers the env)
 
+    from redundant_avoid_env.config import config_of
+
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _DYNAMICS_KEYS}
-    policy, policy_kwargs = make_planner_policy(seed=seed, **options)
-    env = gym.make("RedundantAvoid-v0", max_episode_steps=max_steps, **{**kwargs, **policy_kwargs})
+    env = gym.make("RedundantAvoid-v0", max_episode_steps=max_steps, **{**kwargs, **ENV_KWARGS})
+    config = config_of(env.unwrapped)
+    # The planner predicts the obstacles by the env's own rules (as the registered ``planner`` policy does).
+    env_options = {"link_lengths": tuple(config.link_lengths), "max_joint_speed": config.max_joint_speed,
+                   "workspace_half_width": config.workspace_half_width, "base_keepout": config.base_keepout}
+    policy, _ = make_planner_policy(seed=seed, **{**env_options, **options})
     scenario = kwargs.get("scenario", "random")
     obs, _ = env.reset(seed=0, options={"scenario": scenario, "q0": instance.q0, "goal": instance.goal,
                                         "centers": instance.centers, "velocities": instance.velocities,
@@ -399,10 +405,10 @@ def closed_loop_certificate(instance: Instance, env_kwargs: dict[str, Any] | Non
         base_keepout=float(kwargs.get("base_keepout", defaults.base_keepout)))
 
 
-def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], dict[str, Any] | None, int]
+def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], dict[str, Any] | None, int, bool]
                    ) -> list[Certification]:
-    instances, config, lengths, closed_loop_kwargs, max_steps = job
-    plans = certify(instances, config, lengths)
+    instances, config, lengths, closed_loop_kwargs, max_steps, offline = job
+    plans = certify(instances, config, lengths) if offline else [None] * len(instances)
     if closed_loop_kwargs is None:
         return [Certification(plan) for plan in plans]
     return [Certification(plan, closed_loop_certificate(instance, closed_loop_kwargs, max_steps,
@@ -412,10 +418,11 @@ def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], 
 
 def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None, n_envs: int = 64,
                      config: PlannerConfig | None = None, workers: int = 1, closed_loop: bool = True,
-                     max_steps: int | None = None) -> list[Certification]:
+                     max_steps: int | None = None, offline: bool = True) -> list[Certification]:
     """The feasibility oracle on exactly the episodes of ``run_episodes(predict, n_episodes, seed, env_kwargs,
     n_envs)``, in its result order; over ``workers`` processes. Each episode gets the offline certificate
-    (:func:`redundant_avoid_env.planning.certify`, generous budget) and, with ``closed_loop``, the closed-loop
+    (:func:`redundant_avoid_env.planning.certify`, generous budget; skipped with ``offline=False``, for a quick
+    look) and, with ``closed_loop``, the closed-loop
     one (:func:`closed_loop_certificate`, at most ``max_steps`` env steps: ``env_kwargs["max_episode_steps"]``
     or 200). ``certification.feasible`` certifies an episode solvable (either certificate)."""
     kwargs = dict(env_kwargs or {})
@@ -430,13 +437,15 @@ def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | No
     lengths = tuple(kwargs.get("link_lengths", (2.0,) * 6))
     steps = int(max_steps if max_steps is not None else kwargs.get("max_episode_steps", 200))
     loop_kwargs = kwargs if closed_loop else None
+    if not (offline or closed_loop):
+        raise ValueError("certify_episodes needs offline or closed_loop (or both)")
     if workers <= 1:
-        return _certify_chunk((instances, config, lengths, loop_kwargs, steps))
+        return _certify_chunk((instances, config, lengths, loop_kwargs, steps, offline))
     from concurrent.futures import ProcessPoolExecutor
 
     chunks = [instances[i::workers] for i in range(workers)]
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths, loop_kwargs, steps) for chunk in chunks]))
+        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths, loop_kwargs, steps, offline) for chunk in chunks]))
     out: list[Certification] = [None] * len(instances)  # type: ignore[list-item]
     for i, part in enumerate(parts):
         out[i::workers] = part

@@ -1,0 +1,48 @@
+"""Per-step cost of policies against the planner, measured in the same run (agents/policy_bench.py).
+
+    python scripts/bench_policies.py --policies baseline look_ahead_filter models/residual_ppo \
+        --env-id RedundantAvoidLevel2-v0 --n-envs 50 --batched-steps 100 --single-steps 200
+
+A model folder whose config.json names a level runs on that level (the planner is measured there too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.policy_bench import as_records, bench_policies, cost_table  # noqa: E402
+from redundant_avoid_env import LEVEL_IDS  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policies", nargs="+", default=["random", "baseline", "look_ahead_filter"],
+                        help="policy names or model folders (the planner is always measured, as the reference)")
+    parser.add_argument("--env-id", default="RedundantAvoidLevel2-v0", choices=LEVEL_IDS)
+    parser.add_argument("--n-envs", type=int, default=50, help="sub-envs of the batched measurement")
+    parser.add_argument("--batched-steps", type=int, default=100)
+    parser.add_argument("--single-steps", type=int, default=200)
+    parser.add_argument("--reference-steps", type=int, nargs=2, default=None, metavar=("BATCHED", "SINGLE"),
+                        help="env steps of the planner's measurement (default: the policies')")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args(argv)
+    costs, references = bench_policies(args.policies, args.env_id, args.n_envs, args.batched_steps,
+                                       args.single_steps, args.seed,
+                                       tuple(args.reference_steps) if args.reference_steps else None)
+    print(f"predict wall time per sub-env step (env step not counted); batched: {args.n_envs} sub-envs x "
+          f"{args.batched_steps} steps, single: 1 sub-env x {args.single_steps} steps, seed {args.seed}\n")
+    print(cost_table(costs, references))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(as_records(costs, references), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
