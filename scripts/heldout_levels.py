@@ -8,6 +8,9 @@ as one run, the policy's own seed kept at ``seed``. ``--oracle`` runs the feasib
 the ones the first quota of each sub-env of an ``N``-episode run holds (so a 2000-episode run is a subset of a
 10 000-episode one) and says which result indices they are.
 
+For a long run, ``--groups G --only g`` runs group ``g`` of ``G`` alone (its own process, its own JSON), and
+``--merge A.json B.json ...`` joins the groups' files in group order into the run's report.
+
     python scripts/heldout_levels.py --policy planner --env-id RedundantAvoidLevel2-v0 --episodes 2000 \
         --seed 31337 --n-envs 50 --workers 2 --same-as 10000 --json docs/figures/heldout_level2_planner.json
 """
@@ -60,6 +63,44 @@ def same_episodes(env_id: str, episodes: int, seed: int, n_envs: int, bigger: in
     return {"bigger_run_episodes": bigger, "same_episodes": bool(same), "indices_in_bigger_run": index.tolist()}
 
 
+def summarize(out: dict, success: np.ndarray, collided: np.ndarray, steps: np.ndarray) -> str:
+    from agents.reports import wilson_interval
+
+    n = success.size
+    s_lo, s_hi = wilson_interval(int(success.sum()), n)
+    c_lo, c_hi = wilson_interval(int(collided.sum()), n)
+    out.update(success={"count": int(success.sum()), "rate": float(success.mean()), "ci95": [s_lo, s_hi]},
+               collisions={"count": int(collided.sum()), "rate": float(collided.mean()), "ci95": [c_lo, c_hi]},
+               mean_steps_to_goal=float(steps[steps >= 0].mean()) if np.any(steps >= 0) else None,
+               per_episode={"success": "".join("1" if s else "0" for s in success),
+                            "collided": "".join("1" if c else "0" for c in collided),
+                            "steps_to_goal": steps.tolist()})
+    return (f"{out['policy']} on {out['env_id']}, {n} episodes seed {out['seed']}: success "
+            f"{100 * success.mean():.2f} % [{100 * s_lo:.2f}, {100 * s_hi:.2f}], collisions "
+            f"{100 * collided.mean():.2f} % [{100 * c_lo:.2f}, {100 * c_hi:.2f}]")
+
+
+def merge(paths: list[Path], json_path: Path | None, same_as: int | None) -> int:
+    parts = sorted((json.loads(p.read_text()) for p in paths), key=lambda d: d["group"])
+    first = parts[0]
+    if [d["group"] for d in parts] != list(range(first["groups"])):
+        raise ValueError(f"--merge needs groups 0 … {first['groups'] - 1}, got {[d['group'] for d in parts]}")
+    out = {k: first[k] for k in ("env_id", "level_kwargs", "seed", "n_envs", "policy")}
+    out.update(episodes=sum(len(d["per_episode"]["success"]) for d in parts), groups=first["groups"],
+               group_wall_seconds=[d["wall_seconds"] for d in parts])
+    success = np.array([c == "1" for d in parts for c in d["per_episode"]["success"]])
+    collided = np.array([c == "1" for d in parts for c in d["per_episode"]["collided"]])
+    steps = np.array([v for d in parts for v in d["per_episode"]["steps_to_goal"]])
+    line = summarize(out, success, collided, steps)
+    if same_as is not None:
+        out["same_as"] = same_episodes(out["env_id"], out["episodes"], out["seed"], out["n_envs"], same_as)
+        line += f"; episodes = the first quotas of a {same_as}-episode run: {out['same_as']['same_episodes']}"
+    print(line)
+    if json_path is not None:
+        json_path.write_text(json.dumps(out, indent=1))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from agents.reports import wilson_interval
 
@@ -72,8 +113,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--oracle", action="store_true", help="the feasibility oracle instead of a policy")
     parser.add_argument("--same-as", type=int, default=None, metavar="N")
+    parser.add_argument("--groups", type=int, default=None, help="split the sub-envs into this many groups")
+    parser.add_argument("--only", type=int, default=None, help="with --groups: run this group only")
+    parser.add_argument("--merge", type=Path, nargs="+", default=None, help="join group files (see above)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
+    if args.merge is not None:
+        return merge(args.merge, args.json, args.same_as)
     started = time.perf_counter()
     out: dict = {"env_id": args.env_id, "level_kwargs": {k: list(v) if isinstance(v, tuple) else v
                                                          for k, v in LEVELS[args.env_id].kwargs.items()},
@@ -97,28 +143,28 @@ def main(argv: list[str] | None = None) -> int:
         w = args.workers
         if args.n_envs % w or args.episodes % args.n_envs:
             raise ValueError("--n-envs must be a multiple of --workers and --episodes a multiple of --n-envs")
-        per = args.n_envs // w
-        jobs = [(args.policy, args.env_id, args.episodes // w, args.seed + g * per, per, args.seed) for g in range(w)]
+        groups = args.groups or w
+        if args.n_envs % groups or args.episodes % args.n_envs:
+            raise ValueError("--n-envs must be a multiple of --groups")
+        per = args.n_envs // groups
+        jobs = [(args.policy, args.env_id, args.episodes // groups, args.seed + g * per, per, args.seed)
+                for g in range(groups)]
+        if args.only is not None:
+            if not 0 <= args.only < groups:
+                raise ValueError(f"--only must be in [0, {groups}), got {args.only}")
+            jobs = [jobs[args.only]]
+            out.update(group=args.only, groups=groups)
+            w = 1
         if w == 1:
-            parts = [_group(jobs[0])]
+            parts = [_group(job) for job in jobs]
         else:
             with ProcessPoolExecutor(w) as pool:
                 parts = list(pool.map(_group, jobs))
         success = np.concatenate([p["success"] for p in parts]).astype(bool)
         collided = np.concatenate([p["collided"] for p in parts]).astype(bool)
-        steps = np.concatenate([p["steps_to_goal"] for p in parts])
-        n = success.size
-        s_lo, s_hi = wilson_interval(int(success.sum()), n)
-        c_lo, c_hi = wilson_interval(int(collided.sum()), n)
-        out.update(policy=args.policy, success={"count": int(success.sum()), "rate": float(success.mean()),
-                                                "ci95": [s_lo, s_hi]},
-                   collisions={"count": int(collided.sum()), "rate": float(collided.mean()), "ci95": [c_lo, c_hi]},
-                   mean_steps_to_goal=float(steps[steps >= 0].mean()) if np.any(steps >= 0) else None,
-                   per_episode={"success": "".join("1" if s else "0" for s in success),
-                                "collided": "".join("1" if c else "0" for c in collided)})
-        line = (f"{args.policy} on {args.env_id}, {n} episodes seed {args.seed}: success "
-                f"{100 * success.mean():.2f} % [{100 * s_lo:.2f}, {100 * s_hi:.2f}], collisions "
-                f"{100 * collided.mean():.2f} % [{100 * c_lo:.2f}, {100 * c_hi:.2f}]")
+        steps = np.concatenate([p["steps_to_goal"] for p in parts]).astype(np.int64)
+        out["policy"] = args.policy
+        line = summarize(out, success, collided, steps)
     if args.same_as is not None:
         out["same_as"] = same_episodes(args.env_id, args.episodes, args.seed, args.n_envs, args.same_as)
         line += f"; episodes = the first quotas of a {args.same_as}-episode run: {out['same_as']['same_episodes']}"
