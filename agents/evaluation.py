@@ -589,8 +589,9 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
     if s.env_id is not None or s.scenario == "trap" or (s.scenario == "random" and s.protocol == "strict"):
         extra["rejected_draws"] = infeasible
         extra["infeasible_share"] = infeasible / (infeasible + s.episodes)
-    settings = RedundantAvoidVectorEnv(num_envs=1, **policy_env_kwargs, **dict(s.env_kwargs),
-                                       **episode_kwargs).settings
+    # Merged as the episodes' env is (a level model's own n_obstacles is also the level's).
+    settings = RedundantAvoidVectorEnv(num_envs=1, **{**policy_env_kwargs, **dict(s.env_kwargs),
+                                                      **episode_kwargs}).settings
     if s.env_id is not None:
         extra["sampling"] = {"env_id": s.env_id, "level": level_of(s.env_id).level,
                              "scenario": settings.scenario, "n_obstacles": settings.n_obstacles,

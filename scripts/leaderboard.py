@@ -7,6 +7,10 @@ its predict time divided by the sub-env steps it answered (the env's own step is
 ``--workers`` processes. Prints a Markdown table (success and collisions with Wilson 95 % intervals, mean steps to
 goal over the episodes that reached it) and writes JSON and the figure if asked.
 
+A model folder whose ``config.json`` names a level other than level 0 (``"env_id": "RedundantAvoidLevel2-v0"``)
+was trained for that level: it runs there only, and its row on the other levels says so. The default policies
+are the named ones, the two level-0 models and every model folder under ``models/`` trained for another level.
+
     python scripts/leaderboard.py --episodes 500 --seed 90000 --workers 2 \
         --json docs/figures/leaderboard.json --png docs/figures/leaderboard.png
 """
@@ -27,7 +31,41 @@ import numpy as np  # noqa: E402
 
 from redundant_avoid_env import LEVEL_IDS, LEVELS  # noqa: E402
 
-POLICIES = ("random", "baseline", "look_ahead_filter", "planner", "models/residual_ppo", "models/direct_ppo")
+ROOT = Path(__file__).resolve().parents[1]
+BASE_POLICIES = ("random", "baseline", "look_ahead_filter", "planner", "models/residual_ppo", "models/direct_ppo")
+
+
+def model_level(spec: str) -> str | None:
+    """The level a model folder was trained for (its ``config.json`` ``env_id``), ``None`` for a named policy."""
+    config = Path(spec) / "config.json"
+    if not config.is_file():
+        config = ROOT / spec / "config.json"
+    if not config.is_file():
+        return None
+    return json.loads(config.read_text()).get("env_id", "RedundantAvoid-v0")
+
+
+def level_models() -> list[str]:
+    """Every model folder under ``models/`` trained for a level other than level 0."""
+    found = []
+    for config in sorted((ROOT / "models").glob("*/config.json")):
+        env_id = json.loads(config.read_text()).get("env_id")
+        if env_id in LEVELS and LEVELS[env_id].level > 0:
+            found.append(f"models/{config.parent.name}")
+    return found
+
+
+def default_policies() -> list[str]:
+    return [*BASE_POLICIES, *(m for m in level_models() if m not in BASE_POLICIES)]
+
+
+def skip_reason(env_id: str, spec: str) -> str | None:
+    """Why ``spec`` does not run on ``env_id``: a model trained for another level (level 0 models run everywhere
+    their observation fits)."""
+    trained_for = model_level(spec)
+    if trained_for in LEVELS and LEVELS[trained_for].level > 0 and trained_for != env_id:
+        return f"trained for level {LEVELS[trained_for].level} ({trained_for}): runs there only"
+    return None
 
 
 def run_cell(job: tuple[str, str, int, int, int]) -> dict:
@@ -36,6 +74,9 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
     from agents.policies import resolve_policy
 
     env_id, spec, episodes, seed, n_envs = job
+    reason = skip_reason(env_id, spec)
+    if reason is not None:
+        return {"env_id": env_id, "policy": spec, "error": reason}
     clock = {"seconds": 0.0, "rows": 0}
     resolved = resolve_policy(spec, seed)
 
@@ -58,7 +99,12 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
     try:
         record = evaluate(policy, episodes, seed, env_id=env_id, n_envs=n_envs).record
     except ValueError as error:  # e.g. a model trained for another observation size
-        return {"env_id": env_id, "policy": spec, "error": str(error)}
+        text = str(error)
+        if "observations of size" in text:
+            trained = model_level(spec) or "RedundantAvoid-v0"
+            text = (f"observation of another size: trained on level {LEVELS[trained].level} "
+                    f"with {resolved.env_kwargs.get('n_obstacles', 1)} obstacle slot(s)")
+        return {"env_id": env_id, "policy": spec, "error": text}
     return {"env_id": env_id, "policy": spec, "record": record,
             "policy_seconds_per_step": clock["seconds"] / max(clock["rows"], 1)}
 
@@ -70,8 +116,7 @@ def table(cells: list[dict]) -> str:
         level = LEVELS[c["env_id"]].level
         name = Path(c["policy"]).name
         if "error" in c:
-            lines.append(f"| {level} | {name} | n/a | | n/a | | | (observation of another size: trained on "
-                         "level 0 with one obstacle) |")
+            lines.append(f"| {level} | {name} | n/a | | n/a | | | ({c['error']}) |")
             continue
         r = c["record"]
         s_lo, s_hi = r["success_rate_ci95"]
@@ -91,10 +136,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-envs", type=int, default=50)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--levels", nargs="+", default=list(LEVEL_IDS), choices=LEVEL_IDS)
-    parser.add_argument("--policies", nargs="+", default=list(POLICIES))
+    parser.add_argument("--policies", nargs="+", default=None,
+                        help="policy names or model folders (default: the named policies, models/residual_ppo, "
+                             "models/direct_ppo and every models/* folder trained for level 1 or 2)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--png", type=Path, default=None, help="one comparison figure per level: <stem>_level<k>.png")
     args = parser.parse_args(argv)
+    if args.policies is None:
+        args.policies = default_policies()
     jobs = [(level, policy, args.episodes, args.seed, args.n_envs) for level in args.levels for policy in args.policies]
     # The planner's cells are the slow ones: start them first so the pool stays busy.
     order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != "planner")
