@@ -26,7 +26,8 @@ each a trajectory verified by the same exact check (sound: a certified instance 
 * **offline**: a plan of :func:`redundant_avoid_env.planning.certify` (generous budget, no replanning) passes it;
 * **closed loop** (:func:`closed_loop_certificate`): the joint trajectory the env executed under this policy
   (it replans) passes :func:`redundant_avoid_env.planning.check_trajectory` — 4 points per env step, obstacles
-  moved by the env's own rule, speed limit, and the end within the env's ``goal_tolerance`` of the goal.
+  moved by the env's own rule, speed limit, and the end within the env's ``goal_tolerance`` of the goal; tried
+  with the planner variants :data:`CLOSED_LOOP_VARIANTS` in turn until one passes.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ from redundant_avoid_env.planning import (
 from redundant_avoid_env.scenarios import Instance
 
 __all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy", "episode_instances", "certify_episodes",
-           "success_over_certified", "Certification", "closed_loop_certificate", "run_planner_on_instance"]
+           "success_over_certified", "Certification", "closed_loop_certificate", "run_planner_on_instance",
+           "CLOSED_LOOP_VARIANTS"]
 
 #: The env arguments the policy acts under: the residual's full authority over the controller.
 ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
@@ -385,12 +387,36 @@ def run_planner_on_instance(instance: Instance, env_kwargs: dict[str, Any] | Non
     return np.array(joints), np.array(centers), success
 
 
+#: Planner variants the closed-loop certificate tries in turn until one's executed trajectory passes the check
+#: (the env counts collisions at env steps only; the check's 4 points per step also catch a link sweeping through
+#: an obstacle between steps, which a wider clearance or another initialisation seed often avoids).
+CLOSED_LOOP_VARIANTS: tuple[dict[str, Any], ...] = ({}, {"safety_clearance": 0.15}, {"safety_margin": 0.4},
+                                                    {"seed": 1})
+
+
 def closed_loop_certificate(instance: Instance, env_kwargs: dict[str, Any] | None = None, max_steps: int = 200,
-                            seed: int = 0, check_resolution: int = 4, **options: Any) -> TrajectoryCheck:
+                            seed: int = 0, check_resolution: int = 4,
+                            variants: tuple[dict[str, Any], ...] | None = None, **options: Any) -> TrajectoryCheck:
     """The closed-loop certificate: the trajectory the env executed under the (replanning) planner policy,
     checked exactly by :func:`redundant_avoid_env.planning.check_trajectory` against the instance (obstacles
     moved by the env's rule, ``check_resolution`` points per env step, the env's speed limit and goal tolerance).
-    Its ``feasible`` proves the instance solvable: the check does not trust the env's or the policy's verdict."""
+    Its ``feasible`` proves the instance solvable: the check does not trust the env's or the policy's verdict.
+
+    ``variants`` (default: one run with ``options``): planner settings (``seed`` or any
+    :func:`make_planner_policy` option) tried in turn over ``options`` until a trajectory passes; the first that
+    passes is returned (each is a verified trajectory, so any one is a certificate), else the last check."""
+    check = None
+    for variant in variants or ({},):
+        merged = {"seed": seed, **options, **variant}
+        check = _closed_loop_once(instance, env_kwargs, max_steps, check_resolution, **merged)
+        if check.feasible:
+            break
+    assert check is not None
+    return check
+
+
+def _closed_loop_once(instance: Instance, env_kwargs: dict[str, Any] | None, max_steps: int, check_resolution: int,
+                      seed: int = 0, **options: Any) -> TrajectoryCheck:
     from redundant_avoid_env.config import EnvConfig
 
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _DYNAMICS_KEYS}
@@ -412,7 +438,8 @@ def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], 
     if closed_loop_kwargs is None:
         return [Certification(plan) for plan in plans]
     return [Certification(plan, closed_loop_certificate(instance, closed_loop_kwargs, max_steps,
-                                                        check_resolution=config.check_resolution))
+                                                        check_resolution=config.check_resolution,
+                                                        variants=CLOSED_LOOP_VARIANTS))
             for plan, instance in zip(plans, instances)]
 
 

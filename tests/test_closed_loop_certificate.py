@@ -115,3 +115,24 @@ def test_certify_episodes_counts_each_certificate():
     offline_only = certify_episodes(2, seed=5, env_kwargs=TRAP, n_envs=1, closed_loop=False,
                                     config=CERTIFY_CONFIG.with_(n_initialisations=4))
     assert all(c.closed_loop is None and c.feasible == c.plan.feasible for c in offline_only)
+
+
+def test_variants_are_tried_in_turn_until_one_passes(trap_case, monkeypatch: pytest.MonkeyPatch):
+    import agents.planner as planner
+
+    instance, cert = trap_case
+    calls = []
+    failed = dataclasses.replace(cert, feasible=False, collision_free=False)
+
+    def fake(instance, env_kwargs, max_steps, check_resolution, seed=0, **options):
+        calls.append({"seed": seed, **options})
+        return cert if options.get("safety_clearance") == 0.15 else failed
+
+    monkeypatch.setattr(planner, "_closed_loop_once", fake)
+    variants = ({}, {"safety_clearance": 0.15}, {"seed": 1})
+    assert closed_loop_certificate(instance, TRAP, variants=variants) is cert
+    assert calls == [{"seed": 0}, {"seed": 0, "safety_clearance": 0.15}]  # stops at the first that passes
+    calls.clear()
+    assert closed_loop_certificate(instance, TRAP, variants=({}, {"seed": 1})) is failed
+    assert calls == [{"seed": 0}, {"seed": 1}]
+    assert planner.CLOSED_LOOP_VARIANTS[0] == {}  # the plain planner first
