@@ -80,21 +80,48 @@ def summarize(out: dict, success: np.ndarray, collided: np.ndarray, steps: np.nd
             f"{100 * collided.mean():.2f} % [{100 * c_lo:.2f}, {100 * c_hi:.2f}]")
 
 
-def merge(paths: list[Path], json_path: Path | None, same_as: int | None) -> int:
+def merge(paths: list[Path], json_path: Path | None, same_as: int | None, partial: bool = False,
+          compare: list[Path] | None = None) -> int:
+    """Join group files; with ``partial`` the contiguous groups ``0 … k-1`` found (sub-envs ``0 … k·per - 1``);
+    ``compare``: full-run files of other policies on a bigger run, scored on the same episodes."""
     parts = sorted((json.loads(p.read_text()) for p in paths), key=lambda d: d["group"])
     first = parts[0]
-    if [d["group"] for d in parts] != list(range(first["groups"])):
-        raise ValueError(f"--merge needs groups 0 … {first['groups'] - 1}, got {[d['group'] for d in parts]}")
+    groups = [d["group"] for d in parts]
+    prefix = 0
+    while prefix < len(groups) and groups[prefix] == prefix:
+        prefix += 1
+    if groups != list(range(first["groups"])) and not (partial and prefix > 0):
+        raise ValueError(f"--merge needs groups 0 … {first['groups'] - 1}, got {groups} (--partial: a prefix)")
+    parts = parts[:prefix]
     out = {k: first[k] for k in ("env_id", "level_kwargs", "seed", "n_envs", "policy")}
+    per = first["n_envs"] // first["groups"]
     out.update(episodes=sum(len(d["per_episode"]["success"]) for d in parts), groups=first["groups"],
-               group_wall_seconds=[d["wall_seconds"] for d in parts])
+               groups_done=prefix, sub_envs=[0, prefix * per], group_wall_seconds=[d["wall_seconds"] for d in parts],
+               planned_episodes=first["episodes"])
     success = np.array([c == "1" for d in parts for c in d["per_episode"]["success"]])
     collided = np.array([c == "1" for d in parts for c in d["per_episode"]["collided"]])
     steps = np.array([v for d in parts for v in d["per_episode"]["steps_to_goal"]])
     line = summarize(out, success, collided, steps)
     if same_as is not None:
-        out["same_as"] = same_episodes(out["env_id"], out["episodes"], out["seed"], out["n_envs"], same_as)
-        line += f"; episodes = the first quotas of a {same_as}-episode run: {out['same_as']['same_episodes']}"
+        check = same_episodes(out["env_id"], first["episodes"], out["seed"], out["n_envs"], same_as)
+        quota = first["episodes"] // out["n_envs"]
+        check["indices_in_bigger_run"] = check["indices_in_bigger_run"][: prefix * per * quota]
+        out["same_as"] = check
+        line += f"; episodes = the first quotas of a {same_as}-episode run: {check['same_episodes']}"
+        for path in compare or []:
+            other = json.loads(path.read_text())
+            if other["episodes"] != same_as or other["seed"] != out["seed"] or other["env_id"] != out["env_id"]:
+                raise ValueError(f"{path}: not a {same_as}-episode run of {out['env_id']} with seed {out['seed']}")
+            index = check["indices_in_bigger_run"]
+            s_other = np.array([other["per_episode"]["success"][i] == "1" for i in index])
+            c_other = np.array([other["per_episode"]["collided"][i] == "1" for i in index])
+            rec: dict = {"policy": other["policy"], "env_id": out["env_id"], "seed": out["seed"]}
+            summarize(rec, s_other, c_other, np.full(s_other.size, -1))
+            out.setdefault("same_episodes_others", {})[other["policy"]] = {
+                k: rec[k] for k in ("success", "collisions")}
+            line += (f"\n  {other['policy']} on the same {s_other.size} episodes: success "
+                     f"{100 * rec['success']['rate']:.2f} % [{100 * rec['success']['ci95'][0]:.2f}, "
+                     f"{100 * rec['success']['ci95'][1]:.2f}], collisions {100 * rec['collisions']['rate']:.2f} %")
     print(line)
     if json_path is not None:
         json_path.write_text(json.dumps(out, indent=1))
@@ -116,10 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--groups", type=int, default=None, help="split the sub-envs into this many groups")
     parser.add_argument("--only", type=int, default=None, help="with --groups: run this group only")
     parser.add_argument("--merge", type=Path, nargs="+", default=None, help="join group files (see above)")
+    parser.add_argument("--partial", action="store_true", help="--merge the groups 0 … k-1 that are there")
+    parser.add_argument("--compare", type=Path, nargs="+", default=None,
+                        help="with --merge --same-as N: N-episode files of other policies, scored on these episodes")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     if args.merge is not None:
-        return merge(args.merge, args.json, args.same_as)
+        return merge(args.merge, args.json, args.same_as, args.partial, args.compare)
     started = time.perf_counter()
     out: dict = {"env_id": args.env_id, "level_kwargs": {k: list(v) if isinstance(v, tuple) else v
                                                          for k, v in LEVELS[args.env_id].kwargs.items()},
