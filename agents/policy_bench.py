@@ -7,7 +7,8 @@ registered arguments plus the policy's own env arguments, as :func:`agents.evalu
 * **batched**: ``n_envs`` sub-envs, one ``predict`` call per env step answering all of them;
 * **single**: one sub-env, one ``predict`` call per step (batch of one).
 
-Only the ``predict`` calls are timed (the env's step is not). The planner is measured in the same run, on the
+Only the ``predict`` calls are timed (the env's step is not), after a warm-up of a throw-away instance of
+the policy. The planner is measured in the same run, on the
 same level, and every policy's cost is given as a ratio to it (the target of issue 12: a learned policy at
 ≤ 1/50 of the planner's per-step cost).
 """
@@ -72,6 +73,12 @@ def _time_predict(spec: str, env_id: str, n_envs: int, steps: int, seed: int) ->
                                    max_episode_steps=level.max_episode_steps,
                                    **{**resolved.env_kwargs, **level.kwargs})
     try:
+        # Warm-up on a throw-away instance and one row (lazy imports, numba caches, first BLAS call), so that a
+        # one-time cost of seconds is not spread over the timed steps; the timed policy starts fresh.
+        observation, _ = venv.reset(seed=seed)
+        warm = resolved.build(venv)
+        for _ in range(3):
+            warm(observation[:1])
         predict = resolved.build(venv)
         episode_start = getattr(predict, "episode_start", None)
         observation, _ = venv.reset(seed=seed)
