@@ -40,13 +40,17 @@ Random protocols:
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .arm import BASE_ANGLE, FloatArray, PlanarArm, clearances_batch, joint_positions_batch
 
 REPORT_Q0_DEGREES = (60.0, 0.0, 0.0, -30.0, 0.0, -30.0)
@@ -229,16 +233,56 @@ def _is_feasible_one(arm: PlanarArm, candidate: Instance, sampling: StrictSampli
     return True
 
 
-def _draw_candidates(rng: np.random.Generator, n: int, n_joints: int, sampling: StrictSampling) -> Instance:
-    c = sampling.coordinate_range
-    k = sampling.n_obstacles
-    q0 = rng.uniform(-np.pi, np.pi, size=(n, n_joints))
-    goal = rng.uniform(-c, c, size=(n, 2))
-    centers = rng.uniform(-c, c, size=(n, k, 2))
-    speed = rng.uniform(*sampling.speed_range, size=(n, k))
-    heading = rng.uniform(-np.pi, np.pi, size=(n, k))
-    velocities = np.stack((np.cos(heading), np.sin(heading)), axis=-1) * speed[..., None]
-    return Instance(q0, goal, centers, velocities, np.full((n, k), sampling.radius), name="random-strict")
+def bit_generator_addresses(generators: Sequence[np.random.Generator]) -> NDArray[np.uint64]:
+    """``(R, 2)`` the ``next_double`` function and state addresses of each generator's bit generator (its
+    ``ctypes`` interface), for :func:`~.kernels.sample_strict_rows`. Valid while the generators live: keep them."""
+    out = np.empty((len(generators), 2), dtype=np.uint64)
+    for e, generator in enumerate(generators):
+        interface = generator.bit_generator.ctypes
+        out[e, 0] = ctypes.cast(interface.next_double, ctypes.c_void_p).value
+        out[e, 1] = interface.state_address
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _strict_params(reach: float, inner_reach: float, sampling: StrictSampling) -> FloatArray:
+    s = np.zeros(kernels.N_SAMPLING_PARAMS)
+    s[kernels.S_RADIUS] = sampling.radius
+    s[kernels.S_SPEED_LOW], s[kernels.S_SPEED_HIGH] = sampling.speed_range
+    s[kernels.S_GOAL_MARGIN] = sampling.goal_margin
+    s[kernels.S_START_CLEARANCE] = sampling.start_clearance
+    s[kernels.S_GOAL_CLEARANCE] = sampling.goal_clearance
+    s[kernels.S_BASE_CLEARANCE] = sampling.base_clearance
+    s[kernels.S_COORDINATE_RANGE] = sampling.coordinate_range
+    s[kernels.S_REACH] = reach
+    s[kernels.S_INNER_REACH] = inner_reach
+    s[kernels.S_MAX_ATTEMPTS] = sampling.max_attempts
+    s.setflags(write=False)
+    return s
+
+
+def strict_params(arm: PlanarArm, sampling: StrictSampling) -> FloatArray:
+    """The kernels' ``(N_SAMPLING_PARAMS,)`` read-only array of ``sampling`` on ``arm`` (cached)."""
+    return _strict_params(arm.reach, arm.inner_reach, sampling)
+
+
+def sample_strict_arrays(
+    bit_generators: NDArray[np.uint64], arm: PlanarArm, sampling: StrictSampling
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """One feasible ``strict`` instance per row of ``bit_generators`` (:func:`bit_generator_addresses`), each
+    drawn from its own generator as :func:`sample_strict_instance` draws it: ``q0 (R, n)``, ``goal (R, 2)``,
+    ``centers (R, K, 2)``, ``velocities (R, K, 2)``, ``radii (R, K)`` and the rejected draws ``(R,)``."""
+    r, n, k = bit_generators.shape[0], arm.n_joints, sampling.n_obstacles
+    q0, goal, centers, velocities = np.empty((r, n)), np.empty((r, 2)), np.empty((r, k, 2)), np.empty((r, k, 2))
+    radii, rejected = np.empty((r, k)), np.empty(r, dtype=np.int64)
+    failed = kernels.sample_strict_rows(bit_generators, np.ascontiguousarray(arm.link_lengths, dtype=np.float64),
+                                        strict_params(arm, sampling), q0, goal, centers, velocities, radii, rejected)
+    if failed >= 0:
+        raise RuntimeError(
+            f"no feasible instance in {sampling.max_attempts} draws: loosen the StrictSampling margins or reduce "
+            f"n_obstacles/radius ({sampling!r})"
+        )
+    return q0, goal, centers, velocities, radii, rejected
 
 
 def sample_strict_instance(
@@ -246,17 +290,14 @@ def sample_strict_instance(
 ) -> tuple[Instance, int]:
     """One feasible ``strict`` instance (unbatched) and how many infeasible draws were rejected before it.
 
-    Draws one candidate at a time from ``rng`` so that the sequence of instances depends only on the seed.
+    Draws one candidate at a time from ``rng`` so that the sequence of instances depends only on the seed: per
+    candidate ``rng.uniform(-π, π, n)`` joints, ``rng.uniform(-c, c, 2)`` goal, ``rng.uniform(-c, c, (K, 2))``
+    centres, ``rng.uniform(*speed_range, K)`` speeds, ``rng.uniform(-π, π, K)`` headings, kept if
+    :func:`is_feasible` (compiled: :func:`~.kernels.sample_strict_rows`, the same numbers).
     """
-    for rejected in range(sampling.max_attempts):
-        candidate = _draw_candidates(rng, 1, arm.n_joints, sampling)
-        if _is_feasible_one(arm, candidate, sampling):
-            return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
-                            candidate.radii[0], name="random"), rejected
-    raise RuntimeError(
-        f"no feasible instance in {sampling.max_attempts} draws: loosen the StrictSampling margins or reduce "
-        f"n_obstacles/radius ({sampling!r})"
-    )
+    q0, goal, centers, velocities, radii, rejected = sample_strict_arrays(bit_generator_addresses([rng]), arm,
+                                                                          sampling)
+    return Instance(q0[0], goal[0], centers[0], velocities[0], radii[0], name="random"), int(rejected[0])
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ from . import validation
 from .config import EnvConfig, build_config
 from .env import check_options, draw_checked, draw_instance, scene_frame, validate_action
 from .rendering import TRAIL_POINTS
+from .scenarios import bit_generator_addresses, sample_strict_arrays
 
 #: Same as the registration's ``max_episode_steps``.
 MAX_EPISODE_STEPS = 200
@@ -113,6 +114,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self._generators: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._forget_addresses()
         self._has_reset = False
         #: Sub-envs whose episode ended in the last step (NEXT_STEP: restarted by the next step; DISABLED: must
         #: be reset before they are stepped again).
@@ -152,15 +154,18 @@ class RedundantAvoidVectorEnv(VectorEnv):
             if s is not None:
                 self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
-        draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
-        self.task.load(rows, [instance for instance, _ in draws])
+        rejected = np.zeros(self.num_envs, dtype=np.int64)
+        if all(checked[i] == ("random", {}) for i in rows):  # (a list of one shared check when per_env is None)
+            rejected[rows] = self._load_strict(rows)
+        else:
+            draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
+            self.task.load(rows, [instance for instance, _ in draws])
+            rejected[rows] = [r for _, r in draws]
         self._has_reset = True
         self._ended[rows] = False
         for i in self._trails:
             if mask[i]:
                 self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
-        rejected = np.zeros(self.num_envs, dtype=np.int64)
-        rejected[rows] = [r for _, r in draws]
         info = {"infeasible_draws": rejected, "_infeasible_draws": mask.copy()}
         return self.task.observe(), info
 
@@ -219,10 +224,13 @@ class RedundantAvoidVectorEnv(VectorEnv):
 
     def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
         """New episodes in ``rows`` from their own generators; ``infeasible_draws`` of them into ``infos``."""
-        draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
-        self.task.load(rows, [instance for instance, _ in draws])
         rejected = np.zeros(self.num_envs, dtype=np.int64)
-        rejected[rows] = [r for _, r in draws]
+        if self.config.scenario == "random":
+            rejected[rows] = self._load_strict(rows)
+        else:
+            draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
+            self.task.load(rows, [instance for instance, _ in draws])
+            rejected[rows] = [r for _, r in draws]
         started = np.zeros(self.num_envs, dtype=bool)
         started[rows] = True
         infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
@@ -230,6 +238,28 @@ class RedundantAvoidVectorEnv(VectorEnv):
         for i in self._trails:
             if started[i]:
                 self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
+
+    def _load_strict(self, rows: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The default scenario's resets of ``rows``, compiled: each row's strict instance drawn from its own
+        generator (the same numbers as ``draw_instance``) and loaded; returns the rejected draws per row."""
+        generators = self._generators
+        owners = self._address_owners
+        stale = [i for i in rows.tolist() if owners[i] is not generators[i]]
+        if stale:  # a generator replaced (seeded, or set by the user): its addresses again
+            self._addresses[stale] = bit_generator_addresses([generators[i] for i in stale])
+            for i in stale:
+                owners[i] = generators[i]
+        q0, goal, centers, velocities, radii, rejected = sample_strict_arrays(self._addresses[rows], self.config.arm,
+                                                                              self.config.sampling)
+        counts = np.full(len(rows), self.config.sampling.n_obstacles, dtype=np.int64)
+        self.task.load_arrays(rows, q0, goal, centers, velocities, radii, counts)
+        return rejected
+
+    def _forget_addresses(self) -> None:
+        # The bit generators' C addresses (kernels.sample_strict_rows draws through them), with the generators they
+        # belong to: an address is used only while that very generator is the row's (and so alive).
+        self._addresses = np.zeros((self.num_envs, 2), dtype=np.uint64)
+        self._address_owners: list[np.random.Generator | None] = [None] * self.num_envs
 
     # ------------------------------------------------------------------------------------------------------
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
@@ -249,11 +279,15 @@ class RedundantAvoidVectorEnv(VectorEnv):
 
     # Copies (deepcopy, pickle) continue every episode; renderers (pygame surfaces) are not copied: a copy makes its
     # own.
+    # Nor are the generators' C addresses: a copy's generators are other objects.
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_renderers": {}}
+        state = {**self.__dict__, "_renderers": {}}
+        del state["_addresses"], state["_address_owners"]
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._forget_addresses()
 
     def close_extras(self, **kwargs: Any) -> None:
         # (getattr: Gymnasium 1.2's __del__ closes even an env whose constructor raised)

@@ -333,7 +333,8 @@ def test_base_keepout_head_on_reverses_velocity():
 
 
 def test_single_candidate_feasibility_matches_the_batched_check(arm):
-    from redundant_avoid_env.scenarios import _draw_candidates, _is_feasible_one
+    from oracle.scenarios import draw_candidates as _draw_candidates
+    from redundant_avoid_env.scenarios import _is_feasible_one
 
     rng = np.random.default_rng(5)
     for k in (1, 3):

@@ -222,6 +222,12 @@ class BatchedTask:
         self.collided[index] = clearance[index] < 0
         self.n_collisions[index] = self.collided[index]
 
+    def load_arrays(self, rows: NDArray[np.int64], q0: FloatArray, goal: FloatArray, centers: FloatArray,
+                    velocities: FloatArray, radii: FloatArray, counts: NDArray[np.int64]) -> None:
+        """:meth:`load` from batched arrays (the package task's interface)."""
+        self.load(np.asarray(rows), [Instance(q0[e], goal[e], centers[e, :c], velocities[e, :c], radii[e, :c])
+                                     for e, c in enumerate(np.asarray(counts).tolist())])
+
     def _refresh(self) -> None:
         """Recompute what depends on the state: joint positions, clearances, goal distance, controller."""
         self.positions = joint_positions_batch(self.q, self.arm.link_lengths)
