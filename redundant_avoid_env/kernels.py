@@ -41,6 +41,7 @@ import math
 import numba.core.config
 import numpy as np
 from llvmlite import ir
+from numba.core import cgutils
 from numba.core import types as nb_types
 from numba.core.extending import intrinsic
 
@@ -54,6 +55,50 @@ _jit = njit(cache=True, error_model="numpy")
 # per call, and no inlined row function returns early.
 _row = njit(cache=True, error_model="numpy", inline="always")
 _EPS = 2.220446049250313e-16
+
+
+# Reference counting, switched off where it is provably not needed. Every array an inlined row function receives
+# is bound to a new variable and counted (an atomic increment and decrement on its memory's counter); numba prunes
+# the pairs only in simple control flow, and with a row loop around calls with many buffer arguments ~20 % of the
+# step went to those atomics (perf: NRT_incref / NRT_decref). ``borrowed`` gives the loops views that carry no
+# counter (a null meminfo, which NRT_incref and NRT_decref skip and LLVM folds away); they are used only within
+# the call, while the owners are alive: the caller's arrays, and the work buffers held by ``keep_alive`` until
+# after the loop. (Never returned to Python: a borrowed view owns nothing.)
+if numba.core.config.DISABLE_JIT:
+    def borrowed(arrays):
+        return arrays
+
+    def keep_alive(arrays):
+        return None
+else:
+    def _without_counter(context, builder, array_type, value):
+        array = context.make_array(array_type)(context, builder, value=value)
+        array.meminfo = cgutils.get_null_value(array.meminfo.type)
+        array.parent = cgutils.get_null_value(array.parent.type)
+        return array._getvalue()
+
+    @intrinsic
+    def borrowed(typingctx, arrays):  # pragma: no cover - compiled
+        """An array, or a tuple of arrays, as views without a reference count (see above)."""
+        if isinstance(arrays, nb_types.Array):
+            def codegen(context, builder, signature, args):
+                return _without_counter(context, builder, signature.args[0], args[0])
+        elif isinstance(arrays, nb_types.BaseTuple) and all(isinstance(a, nb_types.Array) for a in arrays):
+            def codegen(context, builder, signature, args):
+                views = [_without_counter(context, builder, a, builder.extract_value(args[0], k))
+                         for k, a in enumerate(signature.args[0])]
+                return context.make_tuple(builder, signature.return_type, views)
+        else:
+            return None
+        return arrays(arrays), codegen
+
+    @intrinsic
+    def keep_alive(typingctx, arrays):  # pragma: no cover - compiled
+        """A use of ``arrays`` (no code): numba keeps a variable, and what it owns, until its last use."""
+        def codegen(context, builder, signature, args):
+            return context.get_dummy_value()
+
+        return nb_types.none(arrays), codegen
 
 # ----------------------------------------------------------------------------------------------------------
 # Settings as float arrays
@@ -140,16 +185,18 @@ def smooth_lambda(clearance, safety_distance, influence_distance):  # pragma: no
 
 
 @_row
-def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
-    """Base, joints and end-effector of one row ``q (n,)`` into ``pos (n + 1, 2)``: angles ``π/2 + cumsum(q)``."""
-    n = q.shape[0]
+def joint_positions_at(q, i, lengths, pos):  # pragma: no cover - compiled
+    """Base, joints and end-effector of row ``i`` of ``q (N, n)`` into ``pos[i] (n + 1, 2)``: angles
+    ``π/2 + cumsum(q)``. (Whole arrays and a row index, as every row function of the step: a view per row would
+    cost reference counting.)"""
+    n = q.shape[1]
     cum = 0.0
     x = 0.0
     y = 0.0
-    pos[0, 0] = 0.0
-    pos[0, 1] = 0.0
+    pos[i, 0, 0] = 0.0
+    pos[i, 0, 1] = 0.0
     for j in range(n):
-        cum = q[j] if j == 0 else cum + q[j]
+        cum = q[i, j] if j == 0 else cum + q[i, j]
         angle = np.pi / 2 + cum
         sx = math.cos(angle) * lengths[j]
         sy = math.sin(angle) * lengths[j]
@@ -159,8 +206,14 @@ def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
         else:
             x = x + sx
             y = y + sy
-        pos[j + 1, 0] = x
-        pos[j + 1, 1] = y
+        pos[i, j + 1, 0] = x
+        pos[i, j + 1, 1] = y
+
+
+@_row
+def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
+    """:func:`joint_positions_at` of one row ``q (n,)`` into ``pos (n + 1, 2)`` (contiguous arrays)."""
+    joint_positions_at(q.reshape((1, q.shape[0])), 0, lengths, pos.reshape((1, pos.shape[0], 2)))
 
 
 @_row
@@ -349,22 +402,23 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
 
 
 @_row
-def end_effector_motion(pos, goal, ee_speed, waypoints, damping, je, jep, eev, lu, rhs, svd_w,
+def end_effector_motion(pos, goal, i, ee_speed, waypoints, damping, je, jep, eev, lu, rhs, svd_w,
                         svd_q):  # pragma: no cover
-    """The report's re-planned straight line: the step toward ``goal`` (at most ``ee_speed``), returned, and its
-    least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the end-effector Jacobian, ``jep`` its pseudo-inverse).
+    """The report's re-planned straight line of row ``i`` (``pos (N, n + 1, 2)``, ``goal (N, 2)``): the step toward
+    the goal (at most ``ee_speed``), returned, and its least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the
+    end-effector Jacobian, ``jep`` its pseudo-inverse).
 
     ``waypoints`` (``ControllerConfig.ee_waypoints``): 0 the exact step ``min(ee_speed, d)``; 1 / 2 the first of
     ``N = ⌊d / ee_speed⌋`` / ``d / ee_speed`` intermediate poses of the line, ``d / (N + 1)`` (a reading of the
     report's notebook, which re-plans ``N = distance / 0.5`` poses every frame)."""
-    n = pos.shape[0] - 1
-    ex = pos[n, 0]
-    ey = pos[n, 1]
+    n = pos.shape[1] - 1
+    ex = pos[i, n, 0]
+    ey = pos[i, n, 1]
     for j in range(n):
-        je[0, j] = -(ey - pos[j, 1])
-        je[1, j] = ex - pos[j, 0]
-    ox = goal[0] - ex
-    oy = goal[1] - ey
+        je[0, j] = -(ey - pos[i, j, 1])
+        je[1, j] = ex - pos[i, j, 0]
+    ox = goal[i, 0] - ex
+    oy = goal[i, 1] - ey
     distance = math.sqrt(ox * ox + oy * oy)
     if waypoints == 0.0:
         scale = min(1.0, ee_speed / max(distance, 1e-12))
@@ -403,20 +457,21 @@ def end_effector_motion(pos, goal, ee_speed, waypoints, damping, je, jep, eev, l
 
 
 @_row
-def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
-    """Exact clearance ``lclr (n, K)`` of every link segment to every circle (``+inf`` for inactive ones) and the
-    fraction ``s_all (n, K)`` along the link of its closest point."""
-    n = pos.shape[0] - 1
-    k_obs = centers.shape[0]
+def segment_clearances_at(pos, centers, radii, active, i, s_all, lclr):  # pragma: no cover - compiled
+    """Exact clearance ``lclr[i] (n, K)`` of every link segment of row ``i`` to every circle (``+inf`` for inactive
+    ones) and the fraction ``s_all (n, K)`` along the link of its closest point (``pos (N, n + 1, 2)``, ``centers
+    (N, K, 2)``, ``radii/active (N, K)``, ``lclr (N, n, K)``)."""
+    n = pos.shape[1] - 1
+    k_obs = centers.shape[1]
     for link in range(n):
-        sx = pos[link, 0]
-        sy = pos[link, 1]
-        dx = pos[link + 1, 0] - sx
-        dy = pos[link + 1, 1] - sy
+        sx = pos[i, link, 0]
+        sy = pos[i, link, 1]
+        dx = pos[i, link + 1, 0] - sx
+        dy = pos[i, link + 1, 1] - sy
         length_sq = dx * dx + dy * dy
         for k in range(k_obs):
-            offx = centers[k, 0] - sx
-            offy = centers[k, 1] - sy
+            offx = centers[i, k, 0] - sx
+            offy = centers[i, k, 1] - sy
             s = (offx * dx + offy * dy) / length_sq
             if s < 0.0:
                 s = 0.0
@@ -425,7 +480,17 @@ def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no 
             gx = offx - s * dx
             gy = offy - s * dy
             s_all[link, k] = s
-            lclr[link, k] = math.sqrt(gx * gx + gy * gy) - radii[k] if active[k] else np.inf
+            lclr[i, link, k] = math.sqrt(gx * gx + gy * gy) - radii[i, k] if active[i, k] else np.inf
+
+
+@_row
+def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
+    """:func:`segment_clearances_at` of one row: ``pos (n + 1, 2)``, ``centers (K, 2)``, ``radii/active (K,)`` into
+    ``lclr (n, K)`` (contiguous arrays)."""
+    k_obs = centers.shape[0]
+    segment_clearances_at(pos.reshape((1, pos.shape[0], 2)), centers.reshape((1, k_obs, 2)),
+                          radii.reshape((1, k_obs)), active.reshape((1, k_obs)), 0, s_all,
+                          lclr.reshape((1, lclr.shape[0], k_obs)))
 
 
 @_row
@@ -445,16 +510,18 @@ def report_point(pt, n):  # pragma: no cover - compiled
 
 
 @_row
-def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, cs, cclr, cpt, cnorm):  # pragma: no cover
-    """The critical points ("tasks") of one row; returns their number.
+def critical_points(pos, centers, radii, active, i, mode, s_all, lclr, clink, tk, cs, cclr, cpt,
+                    cnorm):  # pragma: no cover
+    """The critical points ("tasks") of row ``i`` (batch arrays as in :func:`segment_clearances_at`); returns their
+    number.
 
     ``mode`` 0 (``segments``): per obstacle, the arm's closest point; 1 (``joints_and_midpoints``): per obstacle,
     the closest of the report's checked points (base and joints, end-effector, link midpoints); 2
     (``every_link``): per link and obstacle, task ``t = link * K + k``. Writes per task its link ``clink``,
     obstacle ``tk``, fraction ``cs``, clearance ``cclr`` (``+inf`` inactive), point ``cpt`` and unit normal
     ``cnorm`` from the obstacle to the point (the link's left normal where the point sits on the centre)."""
-    n = pos.shape[0] - 1
-    k_obs = centers.shape[0]
+    n = pos.shape[1] - 1
+    k_obs = centers.shape[1]
     every = mode == 2.0
     n_tasks = n * k_obs if every else k_obs
     for t in range(n_tasks):
@@ -466,10 +533,10 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
         elif mode == 0.0:
             k = t
             best = 0
-            best_value = lclr[0, k]
+            best_value = lclr[i, 0, k]
             for link in range(1, n):
-                if lclr[link, k] < best_value:
-                    best_value = lclr[link, k]
+                if lclr[i, link, k] < best_value:
+                    best_value = lclr[i, link, k]
                     best = link
             clink[t] = best
             cs[t] = s_all[best, k]
@@ -481,10 +548,10 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             first = True
             for pt in range(2 * n + 1):
                 link, s = report_point(pt, n)
-                stx = pos[link, 0]
-                sty = pos[link, 1]
-                gx = stx + s * (pos[link + 1, 0] - stx) - centers[k, 0]
-                gy = sty + s * (pos[link + 1, 1] - sty) - centers[k, 1]
+                stx = pos[i, link, 0]
+                sty = pos[i, link, 1]
+                gx = stx + s * (pos[i, link + 1, 0] - stx) - centers[i, k, 0]
+                gy = sty + s * (pos[i, link + 1, 1] - sty) - centers[i, k, 1]
                 gap = math.sqrt(gx * gx + gy * gy)
                 if first or gap < best_gap:
                     best_gap = gap
@@ -495,16 +562,16 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             cs[t] = best_s
         tk[t] = k
         link = clink[t]
-        stx = pos[link, 0]
-        sty = pos[link, 1]
-        dx = pos[link + 1, 0] - stx
-        dy = pos[link + 1, 1] - sty
+        stx = pos[i, link, 0]
+        sty = pos[i, link, 1]
+        dx = pos[i, link + 1, 0] - stx
+        dy = pos[i, link + 1, 1] - sty
         px = stx + cs[t] * dx
         py = sty + cs[t] * dy
         cpt[t, 0] = px
         cpt[t, 1] = py
-        awx = px - centers[k, 0]
-        awy = py - centers[k, 1]
+        awx = px - centers[i, k, 0]
+        awy = py - centers[i, k, 1]
         gap = math.sqrt(awx * awx + awy * awy)
         if gap > 1e-9:
             den = max(gap, 1e-9)
@@ -515,9 +582,9 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             cnorm[t, 0] = -dy / fnorm
             cnorm[t, 1] = dx / fnorm
         if every:
-            cclr[t] = lclr[link, k]
+            cclr[t] = lclr[i, link, k]
         else:
-            cclr[t] = gap - radii[k] if active[k] else np.inf
+            cclr[t] = gap - radii[i, k] if active[i, k] else np.inf
     return n_tasks
 
 
@@ -551,7 +618,7 @@ def priorities(cclr, n_tasks, p, wts, prio):  # pragma: no cover - compiled
 
 
 @_row
-def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pragma: no cover - compiled
+def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, i, has_vel, p, speed):  # pragma: no cover - compiled
     """Speed ``v`` the critical points must move away at: the report's constant step, or the velocity damper
     ``min(k (d_m − d), v_max)``; plus a moving obstacle's approach speed along the normal (it must be out-run)."""
     dm = p[C_SAFETY]
@@ -561,35 +628,35 @@ def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pr
         else:
             v = min(p[C_AVOID_GAIN] * (dm - cclr[k]), p[C_MAX_AVOID])  # NaN only where cclr = inf: zeroed below
         if p[C_FEEDFORWARD] != 0.0 and has_vel:
-            approach = vel[tk[k], 0] * cnorm[k, 0] + vel[tk[k], 1] * cnorm[k, 1]
+            approach = vel[i, tk[k], 0] * cnorm[k, 0] + vel[i, tk[k], 1] * cnorm[k, 1]
             v = v + wts[k] * max(approach, 0.0)
         speed[k] = v if math.isfinite(cclr[k]) else 0.0
 
 
 @_row
-def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
-    """Position Jacobian ``pj (tasks, 2, n)`` of each critical point: joint ``j <= link`` moves it at
+def point_jacobians(pos, i, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
+    """Position Jacobian ``pj (tasks, 2, n)`` of each critical point of row ``i``: joint ``j <= link`` moves it at
     ``perp(p − p_j)``."""
-    n = pos.shape[0] - 1
+    n = pos.shape[1] - 1
     for k in range(n_tasks):
         link = clink[k]
-        stx = pos[link, 0]
-        sty = pos[link, 1]
-        px = stx + cs[k] * (pos[link + 1, 0] - stx)
-        py = sty + cs[k] * (pos[link + 1, 1] - sty)
+        stx = pos[i, link, 0]
+        sty = pos[i, link, 1]
+        px = stx + cs[k] * (pos[i, link + 1, 0] - stx)
+        py = sty + cs[k] * (pos[i, link + 1, 1] - sty)
         for j in range(n):
             if j <= link:
-                pj[k, 0, j] = -(py - pos[j, 1])
-                pj[k, 1, j] = px - pos[j, 0]
+                pj[k, 0, j] = -(py - pos[i, j, 1])
+                pj[k, 1, j] = px - pos[i, j, 0]
             else:
                 pj[k, 0, j] = 0.0
                 pj[k, 1, j] = 0.0
 
 
 @_row
-def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out,
+def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out, i,
             pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q):  # pragma: no cover
-    """The joint velocity ``out (n,)`` of the two prioritized tasks.
+    """The joint velocity ``out[i] (n,)`` of the two prioritized tasks.
 
     Avoid first (eq. 8): ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e`` (``projected``) or the best end-effector
     tracking the avoiding task's null space leaves, ``(J_e N)⁺`` (``optimal``); end-effector first (eq. 6):
@@ -661,7 +728,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 x = jep[ra, 0] * je[0, cb] + jep[ra, 1] * je[1, cb]
                 pab = (1.0 - x) if ra == cb else (0.0 - x)
                 acc += pab * av[cb]
-            out[ra] = eev[ra] + acc
+            out[i, ra] = eev[ra] + acc
     else:
         for ra in range(n):
             for cb in range(n):
@@ -675,7 +742,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 acc = 0.0
                 for cb in range(n):
                     acc += proj[ra, cb] * eev[cb]
-                out[ra] = av[ra] + acc
+                out[i, ra] = av[ra] + acc
         else:
             for r in range(2):
                 for cb in range(n):
@@ -692,22 +759,23 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
             res1 = step1 - res1
             damped_pseudo_inverse(rmat, 2, n, damping, rp, lu, rhs, svd_w, svd_q)
             for j in range(n):
-                out[j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
+                out[i, j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
 
 
 @_row
-def limit_joint_speed(jv, max_joint_speed):  # pragma: no cover - compiled
-    """Scale ``jv (n,)`` so that ``max |q̇_i| <= max_joint_speed``, keeping its direction (``inf``: no limit)."""
+def limit_joint_speed(jv, i, max_joint_speed):  # pragma: no cover - compiled
+    """Scale row ``i`` of ``jv (N, n)`` so that ``max |q̇_j| <= max_joint_speed``, keeping its direction (``inf``:
+    no limit)."""
     if math.isfinite(max_joint_speed):
-        n = jv.shape[0]
+        n = jv.shape[1]
         peak = 0.0
         for j in range(n):
-            mag = abs(jv[j])
+            mag = abs(jv[i, j])
             if j == 0 or mag > peak:
                 peak = mag
         factor = min(1.0, max_joint_speed / max(peak, 1e-300))
         for j in range(n):
-            jv[j] = jv[j] * factor
+            jv[i, j] = jv[i, j] * factor
 
 
 @_row
@@ -721,29 +789,31 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
     The row loop lives here, the buffers bound once before it: every array a row function receives costs an
     atomic reference-count increment and decrement per call, so per row only the row's own views are taken."""
     n = pos.shape[1] - 1
+    work = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
     (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all, pv, tj, wj, rhs,
-     target, rw, av, rmat, wp, rp, proj) = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
+     target, rw, av, rmat, wp, rp, proj) = borrowed(work)
+    (rows, pos, goal, centers, radii, vel, active, p, jv, lam, cobs, clink_out, crit_pt, crit_dir,
+     lclr) = borrowed((rows, pos, goal, centers, radii, vel, active, p, jv, lam, cobs, clink_out, crit_pt, crit_dir,
+                       lclr))
     damping = p[C_DAMPING]
     for e in range(rows.shape[0]):
         i = rows[e]
-        row_pos = pos[i]
-        row_jv = jv[i]
         # (Two rows never take the LU path: its right-hand side buffer, here ``lu``, is not used.)
-        step0, step1 = end_effector_motion(row_pos, goal[i], p[C_EE_SPEED], p[C_EE_WAYPOINTS], damping, je, jep, eev,
+        step0, step1 = end_effector_motion(pos, goal, i, p[C_EE_SPEED], p[C_EE_WAYPOINTS], damping, je, jep, eev,
                                            lu, lu, svd_w, svd_q)
-        segment_clearances(row_pos, centers[i], radii[i], active[i], s_all, lclr[i])
-        n_tasks = critical_points(row_pos, centers[i], radii[i], active[i], p[C_CHECKED], s_all, lclr[i], clink, tk,
-                                  cs, cclr, cpt, cnorm)
+        segment_clearances_at(pos, centers, radii, active, i, s_all, lclr)
+        n_tasks = critical_points(pos, centers, radii, active, i, p[C_CHECKED], s_all, lclr, clink, tk, cs, cclr,
+                                  cpt, cnorm)
         any_near, most_critical, row_lam = priorities(cclr, n_tasks, p, wts, prio)
         if any_near:
-            avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel[i], has_vel, p, speed)
-            point_jacobians(row_pos, clink, cs, n_tasks, pj)
-            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, row_jv, pv, tj, wj,
+            avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, i, has_vel, p, speed)
+            point_jacobians(pos, i, clink, cs, n_tasks, pj)
+            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, jv, i, pv, tj, wj,
                     rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q)
         else:
             for j in range(n):
-                row_jv[j] = eev[j]
-        limit_joint_speed(row_jv, p[C_MAX_JOINT_SPEED])
+                jv[i, j] = eev[j]
+        limit_joint_speed(jv, i, p[C_MAX_JOINT_SPEED])
         if any_near:
             crit_pt[i, 0] = cpt[most_critical, 0]
             crit_pt[i, 1] = cpt[most_critical, 1]
@@ -760,6 +830,7 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
             lam[i] = 0.0
             cobs[i] = -1
             clink_out[i] = -1
+    keep_alive(work)  # the buffers' owners, until the borrowed views are done with
 
 
 @_jit
@@ -779,9 +850,9 @@ def critical_points_batch(pos, centers, radii, active, mode, link, s, point, cle
     s_all = np.empty((n, k_obs))
     obstacle = np.empty(link.shape[1], dtype=np.int64)
     for i in range(pos.shape[0]):
-        segment_clearances(pos[i], centers[i], radii[i], active[i], s_all, lclr[i])
-        critical_points(pos[i], centers[i], radii[i], active[i], mode, s_all, lclr[i], link[i], obstacle, s[i],
-                        clearance[i], point[i], normal[i])
+        segment_clearances_at(pos, centers, radii, active, i, s_all, lclr)
+        critical_points(pos, centers, radii, active, i, mode, s_all, lclr, link[i], obstacle, s[i], clearance[i],
+                        point[i], normal[i])
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -846,51 +917,52 @@ def advance_obstacles_batch(centers, velocities, radii, half_width, keepout, new
 
 
 @_row
-def report_points_clearance(pos, centers, radii, active, collision_distance):  # pragma: no cover - compiled
-    """The report's collision rule for one row: returns ``(collision, clearance)``; a collision is any joint (base
+def report_points_clearance(pos, centers, radii, active, i, collision_distance):  # pragma: no cover - compiled
+    """The report's collision rule for row ``i``: returns ``(collision, clearance)``; a collision is any joint (base
     included) or link midpoint ``(p_i + p_{i+1}) / 2`` within ``collision_distance`` of an active centre; the
     clearance is the least gap minus radius over the report's checked points (base, joints, end-effector,
     midpoints ``p_i + ½ (p_{i+1} − p_i)``)."""
-    n = pos.shape[0] - 1
+    n = pos.shape[1] - 1
     hit = False
     low = np.inf
-    for k in range(centers.shape[0]):
-        if not active[k]:
+    for k in range(centers.shape[1]):
+        if not active[i, k]:
             continue
-        cx = centers[k, 0]
-        cy = centers[k, 1]
+        cx = centers[i, k, 0]
+        cy = centers[i, k, 1]
         for pt in range(2 * n + 1):
             if pt <= n:
-                gx = pos[pt, 0] - cx
-                gy = pos[pt, 1] - cy
+                gx = pos[i, pt, 0] - cx
+                gy = pos[i, pt, 1] - cy
             else:
-                gx = 0.5 * (pos[pt - n, 0] + pos[pt - n - 1, 0]) - cx
-                gy = 0.5 * (pos[pt - n, 1] + pos[pt - n - 1, 1]) - cy
+                gx = 0.5 * (pos[i, pt - n, 0] + pos[i, pt - n - 1, 0]) - cx
+                gy = 0.5 * (pos[i, pt - n, 1] + pos[i, pt - n - 1, 1]) - cy
             if math.sqrt(gx * gx + gy * gy) < collision_distance:
                 hit = True
         for pt in range(2 * n + 1):
             link, s = report_point(pt, n)
-            gx = pos[link, 0] + s * (pos[link + 1, 0] - pos[link, 0]) - cx
-            gy = pos[link, 1] + s * (pos[link + 1, 1] - pos[link, 1]) - cy
-            low = min(low, math.sqrt(gx * gx + gy * gy) - radii[k])
+            gx = pos[i, link, 0] + s * (pos[i, link + 1, 0] - pos[i, link, 0]) - cx
+            gy = pos[i, link, 1] + s * (pos[i, link + 1, 1] - pos[i, link, 1]) - cy
+            low = min(low, math.sqrt(gx * gx + gy * gy) - radii[i, k])
     return hit, low
 
 
 @_row
-def look_ahead_clearance(q, jv, centers, velocities, radii, active, lengths, max_joint_speed, pos):  # pragma: no cover
-    """Smallest link clearance of one row after one step of the controller's own (normalized, clipped) command
-    ``jv``, every obstacle moved on by its velocity (bounces ignored); ``+inf`` without active obstacles."""
-    n = q.shape[0]
-    qn = np.empty(n)
+def look_ahead_clearance(q, jv, centers, velocities, radii, active, i, lengths, max_joint_speed, qn,
+                         pos):  # pragma: no cover
+    """Smallest link clearance of row ``i`` after one step of the controller's own (normalized, clipped) command
+    ``jv[i]``, every obstacle moved on by its velocity (bounces ignored); ``+inf`` without active obstacles.
+    ``qn (n,)`` and ``pos (n + 1, 2)`` are work buffers (the stepped joints and their positions)."""
+    n = q.shape[1]
     for j in range(n):
-        qn[j] = q[j] + max_joint_speed * min(max(jv[j] / max_joint_speed, -1.0), 1.0)
+        qn[j] = q[i, j] + max_joint_speed * min(max(jv[i, j] / max_joint_speed, -1.0), 1.0)
     joint_positions(qn, lengths, pos)
     low = np.inf
     for link in range(n):
-        for k in range(centers.shape[0]):
-            if active[k]:
-                low = min(low, _segment_gap(pos, link, centers[k, 0] + velocities[k, 0],
-                                            centers[k, 1] + velocities[k, 1]) - radii[k])
+        for k in range(centers.shape[1]):
+            if active[i, k]:
+                low = min(low, _segment_gap(pos, link, centers[i, k, 0] + velocities[i, k, 0],
+                                            centers[i, k, 1] + velocities[i, k, 1]) - radii[i, k])
     return low
 
 
@@ -1086,6 +1158,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     mjs = t[T_MAX_JOINT_SPEED]
     wrap = t[T_WRAP] != 0.0
     report_rule = t[T_COLLISION_RULE] != 0.0
+    next_q = np.empty(n)
     next_pos = np.empty((n + 1, 2))
     link_low = np.empty(n)
     terms = np.empty(len(REWARD_TERMS))
@@ -1126,8 +1199,8 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             if mode == ACTION_RESIDUAL and t[T_GATE] == 1.0:
                 gate = min(max(old_floats[F_LAMBDA, i], 0.0), 1.0)
             elif mode == ACTION_RESIDUAL and t[T_GATE] == 2.0:
-                ahead = look_ahead_clearance(q[i], prev_jv[i], centers[i], velocities[i], radii[i], active[i],
-                                             lengths, mjs, next_pos)
+                ahead = look_ahead_clearance(q, prev_jv, centers, velocities, radii, active, i, lengths, mjs,
+                                             next_q, next_pos)
                 gate = smooth_lambda(ahead, t[T_GATE_LOW], t[T_GATE_HIGH])
             act_sq = 0.0
             for j in range(n):
@@ -1156,7 +1229,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
                 new_v[i, k, 0] = vx
                 new_v[i, k, 1] = vy
         # The new state's joint positions and goal distance.
-        joint_positions(new_q[i], lengths, pos[i])
+        joint_positions_at(new_q, i, lengths, pos)
         gx = pos[i, n, 0] - goal[i, 0]
         gy = pos[i, n, 1] - goal[i, 1]
         floats[F_GOAL_DISTANCE, i] = math.sqrt(gx * gx + gy * gy)
@@ -1176,7 +1249,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             if low_j < low_all:
                 low_all = low_j
         if report_rule:
-            hit, low_all = report_points_clearance(pos[i], new_c[i], radii[i], active[i], t[T_REPORT_DISTANCE])
+            hit, low_all = report_points_clearance(pos, new_c, radii, active, i, t[T_REPORT_DISTANCE])
         else:
             hit = low_all < 0
         got = distance < t[T_TOLERANCE]
@@ -1221,10 +1294,10 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
 @_jit
 def look_ahead_batch(q, jv, centers, velocities, radii, active, lengths, max_joint_speed, out):  # pragma: no cover
     """:func:`look_ahead_clearance` over a batch into ``out (N,)``."""
+    qn = np.empty(q.shape[1])
     pos = np.empty((q.shape[1] + 1, 2))
     for i in range(q.shape[0]):
-        out[i] = look_ahead_clearance(q[i], jv[i], centers[i], velocities[i], radii[i], active[i], lengths,
-                                      max_joint_speed, pos)
+        out[i] = look_ahead_clearance(q, jv, centers, velocities, radii, active, i, lengths, max_joint_speed, qn, pos)
 
 
 @_jit

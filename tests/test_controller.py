@@ -48,18 +48,19 @@ def end_effector_step(end_effector: np.ndarray, goal: np.ndarray, ee_speed: floa
     """The step of :func:`kernels.end_effector_motion` (any arm ending at ``end_effector``)."""
     out = np.empty(np.shape(end_effector))
     for i, (ee, g) in enumerate(zip(np.reshape(end_effector, (-1, 2)), np.reshape(goal, (-1, 2)), strict=True)):
-        pos = np.array([[0.0, 0.0], [1.0, 0.5], ee])
-        step = kernels.end_effector_motion(pos, g, float(ee_speed), 0.0, 0.05, np.empty((2, 2)), np.empty((2, 2)),
-                                           np.empty(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 3)),
-                                           np.empty((2, 2)))
+        pos = np.array([[[0.0, 0.0], [1.0, 0.5], ee]])
+        step = kernels.end_effector_motion(pos, np.array([g]), 0, float(ee_speed), 0.0, 0.05, np.empty((2, 2)),
+                                           np.empty((2, 2)), np.empty(2), np.empty((2, 2)), np.empty((2, 2)),
+                                           np.empty((2, 3)), np.empty((2, 2)))
         out.reshape(-1, 2)[i] = step
     return out
 
 
 def limit_joint_speed(joint_velocity: np.ndarray, max_joint_speed: float) -> np.ndarray:
     out = np.array(joint_velocity, dtype=np.float64)
-    for row in out.reshape(-1, out.shape[-1]):
-        kernels.limit_joint_speed(row, float(max_joint_speed))
+    rows = out.reshape(-1, out.shape[-1])
+    for i in range(rows.shape[0]):
+        kernels.limit_joint_speed(rows, i, float(max_joint_speed))
     return out
 
 
