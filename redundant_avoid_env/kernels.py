@@ -169,19 +169,24 @@ J_Q, J_JOINT_VELOCITY, J_COMMAND, J_CONTROLLER_ACTION = range(4)
 
 @_row
 def wrap_angle(x):  # pragma: no cover - compiled
-    """``np.mod(x + π, 2π) - π``: numba's float ``%`` is Python's floor modulo, as numpy's."""
-    return (x + np.pi) % (2 * np.pi) - np.pi
+    """``np.mod(x + π, 2π) - π``: numba's float ``%`` is Python's floor modulo, as numpy's. Inside ``[0, 2π)`` the
+    modulo is the number itself (exactly), which spares the call for nearly every angle."""
+    shifted = x + np.pi
+    if not 0.0 <= shifted < 2 * np.pi:
+        shifted = shifted % (2 * np.pi)
+    return shifted - np.pi
 
 
 @_row
 def smooth_lambda(clearance, safety_distance, influence_distance):  # pragma: no cover - compiled
     """1 below ``d_m``, 0 beyond ``d_i``, a half cosine between: continuous with continuous slope."""
     x = (clearance - safety_distance) / (influence_distance - safety_distance)
-    if x < 0.0:
-        x = 0.0
-    elif x > 1.0:
-        x = 1.0
-    return 0.5 * (1.0 + math.cos(np.pi * x))
+    value = 0.0  # x >= 1: the formula's exact value there (cos(π) rounds to -1), without calling cos
+    if x <= 0.0:
+        value = 1.0
+    elif not x >= 1.0:  # (NaN too: it stays NaN)
+        value = 0.5 * (1.0 + math.cos(np.pi * x))
+    return value
 
 
 @_row
@@ -1148,7 +1153,9 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     ``load=True``: rows ``rows`` start the instances ``q0 (R, n)``, ``goal0 (R, 2)``, ``centers0/velocities0
     (R, K, 2)``, ``radii0 (R, K)`` with ``counts (R,)`` obstacles each, written in place (the ``old_*`` packs are
     the new ones; ``goal``, ``radii``, ``active``, ``keepout`` are written too). ``load=False``: every row steps
-    from the ``old_*`` packs into the new ones. Packs (rows named by the ``J_*``, ``F_*``, ``I_*``, ``B_*``
+    from the ``old_*`` packs into the new ones, except the rows ``rows``, which start their instances as a load
+    does (the vector env's autoreset in the same pass; their action is ignored, their reward terms, reward, cost and
+    step flags are 0). Packs (rows named by the ``J_*``, ``F_*``, ``I_*``, ``B_*``
     constants): ``pos (N, n + 1, 2)``, ``joints (4, N, n)``, ``floats (N_FLOAT_ROWS, N)``, ``ints (4, N)``,
     ``points = (critical_point, avoid_direction)``, ``lclr (N, n, K)``, ``moved = (centers, velocities)``,
     ``bools (5, N)``, ``obs (N, D)`` float32."""
@@ -1158,14 +1165,22 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     mjs = t[T_MAX_JOINT_SPEED]
     wrap = t[T_WRAP] != 0.0
     report_rule = t[T_COLLISION_RULE] != 0.0
-    next_q = np.empty(n)
-    next_pos = np.empty((n + 1, 2))
-    link_low = np.empty(n)
-    terms = np.empty(len(REWARD_TERMS))
     has_vel = k_obs >= 0  # a run-time True: one compiled specialization of controller_rows for both callers
     n_rows = rows.shape[0] if load else goal.shape[0]
-    index = rows if load else np.arange(n_rows)
-    action_sq = np.zeros(n_rows)
+    # Work buffers; then every array the row loops touch as borrowed views (see ``borrowed``).
+    work = (np.empty(n), np.empty((n + 1, 2)), np.empty(n), np.empty(len(REWARD_TERMS)), np.zeros(n_rows),
+            np.arange(n_rows), np.full(0 if load else n_rows, -1))
+    next_q, next_pos, link_low, terms, action_sq, steps, source = borrowed(work)
+    (rows, q0, goal0, centers0, velocities0, radii0, counts, action, goal, radii, active, keepout, lengths, t, w,
+     low, high, old_pos, old_joints, old_floats, old_ints, old_moved, old_bools, pos, joints, floats, ints, points,
+     lclr, moved, bools, obs) = borrowed((rows, q0, goal0, centers0, velocities0, radii0, counts, action, goal, radii,
+                                         active, keepout, lengths, t, w, low, high, old_pos, old_joints, old_floats,
+                                         old_ints, old_moved, old_bools, pos, joints, floats, ints, points, lclr,
+                                         moved, bools, obs))
+    index = rows if load else steps
+    if not load:
+        for e in range(rows.shape[0]):
+            source[rows[e]] = e  # the instance a row starts instead of stepping
     q = old_joints[J_Q]
     prev_jv = old_joints[J_JOINT_VELOCITY]
     centers = old_moved[0]
@@ -1175,18 +1190,19 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     new_v = moved[1]
     for e in range(n_rows):
         i = rows[e] if load else e
-        if load:
+        src = e if load else source[e]
+        if src >= 0:
             for j in range(n):
-                new_q[i, j] = wrap_angle(q0[e, j]) if wrap else q0[e, j]
-            goal[i, 0] = goal0[e, 0]
-            goal[i, 1] = goal0[e, 1]
+                new_q[i, j] = wrap_angle(q0[src, j]) if wrap else q0[src, j]
+            goal[i, 0] = goal0[src, 0]
+            goal[i, 1] = goal0[src, 1]
             for k in range(k_obs):
-                inside = k < counts[e]
-                new_c[i, k, 0] = centers0[e, k, 0] if inside else 0.0
-                new_c[i, k, 1] = centers0[e, k, 1] if inside else 0.0
-                new_v[i, k, 0] = velocities0[e, k, 0] if inside else 0.0
-                new_v[i, k, 1] = velocities0[e, k, 1] if inside else 0.0
-                radii[i, k] = radii0[e, k] if inside else 0.0
+                inside = k < counts[src]
+                new_c[i, k, 0] = centers0[src, k, 0] if inside else 0.0
+                new_c[i, k, 1] = centers0[src, k, 1] if inside else 0.0
+                new_v[i, k, 0] = velocities0[src, k, 0] if inside else 0.0
+                new_v[i, k, 1] = velocities0[src, k, 1] if inside else 0.0
+                radii[i, k] = radii0[src, k] if inside else 0.0
                 active[i, k] = inside
                 # Never larger than the start distance, so that no obstacle jumps at its first step.
                 cx = new_c[i, k, 0]
@@ -1254,7 +1270,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             hit = low_all < 0
         got = distance < t[T_TOLERANCE]
         floats[F_MIN_CLEARANCE, i] = low_all
-        if load:
+        if load or source[i] >= 0:
             # A start in collision counts: the strict protocol never samples one, a pinned instance may.
             ints[I_ELAPSED, i] = 0
             floats[F_PATH_LENGTH, i] = 0.0
@@ -1263,6 +1279,17 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             floats[F_EPISODE_MIN, i] = low_all
             bools[B_COLLIDED, i] = hit
             ints[I_N_COLLISIONS, i] = 1 if hit else 0
+            if not load:  # a start within a step: nothing of a step happened
+                for j in range(n):
+                    joints[J_CONTROLLER_ACTION, i, j] = 0.0
+                for term in range(terms.shape[0]):
+                    floats[F_TERMS + term, i] = 0.0
+                floats[F_REWARD, i] = 0.0
+                floats[F_COST, i] = 0.0
+                bools[B_COLLISION, i] = False
+                bools[B_REACHED, i] = False
+                bools[B_TERMINATED, i] = False
+                bools[B_SUCCESS, i] = False
         else:
             elapsed = old_ints[I_ELAPSED, i] + 1
             ints[I_ELAPSED, i] = elapsed
@@ -1289,6 +1316,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             bools[B_SUCCESS, i] = got and not collided
     observe_rows(index, new_q, pos, goal, new_c, new_v, radii, active, lclr, joints[J_JOINT_VELOCITY], t, lengths,
                  low, high, obs)
+    keep_alive(work)
 
 
 @_jit

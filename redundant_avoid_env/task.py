@@ -358,15 +358,29 @@ class BatchedTask:
         self._loaded = True
 
     # ------------------------------------------------------------------------------------------------------
-    def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
-        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
+    def step(self, action: FloatArray, reload: tuple[np.ndarray, ...] | None = None
+             ) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
+        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays.
+
+        ``reload``: ``(rows, q0, goal, centers, velocities, radii, counts)`` as :meth:`load_arrays` takes them; those
+        rows start their new episodes in this same pass instead of stepping (the vector env's ``NEXT_STEP``
+        autoreset): their action is ignored and their reward, reward terms, cost and step flags are 0."""
         old_pos, old_joints, old_floats, old_ints, _, _, old_moved, old_bools, _ = self._packs
         action = _f64(action)
         if action.shape != old_joints.shape[1:]:
             raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
+        if reload is None:
+            rows, q0, goal, centers, velocities, radii, counts = _NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D, _NO_ROWS
+        else:
+            rows, q0, goal, centers, velocities, radii, counts = reload
+            rows, counts = np.array(rows, dtype=np.int64), np.array(counts, dtype=np.int64)
+            q0, goal, centers, velocities, radii = _f64(q0), _f64(goal), _f64(centers), _f64(velocities), _f64(radii)
+            # Copies, written in place by the kernel: arrays handed out before stay as they were.
+            self.goal, self.radii, self.active, self.keepout = (self.goal.copy(), self.radii.copy(),
+                                                                self.active.copy(), self.keepout.copy())
         packs = self._empty_packs()
         pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
-        kernels.task_update(False, _NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D, _NO_ROWS, action, self.goal,
+        kernels.task_update(False, rows, q0, goal, centers, velocities, radii, counts, action, self.goal,
                             self.radii, self.active, self.keepout, self._lengths, self._controller_params(), self._t,
                             self._w, self.obs_low, self.obs_high, old_pos, old_joints, old_floats, old_ints,
                             old_moved, old_bools, pos, joints, floats, ints, points, lclr, moved, bools, obs)

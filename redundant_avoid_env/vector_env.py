@@ -156,7 +156,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         rows = np.flatnonzero(mask)
         rejected = np.zeros(self.num_envs, dtype=np.int64)
         if all(checked[i] == ("random", {}) for i in rows):  # (a list of one shared check when per_env is None)
-            rejected[rows] = self._load_strict(rows)
+            *arrays, rejected[rows] = self._draw_strict(rows)
+            self.task.load_arrays(*arrays)
         else:
             draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
             self.task.load(rows, [instance for instance, _ in draws])
@@ -184,7 +185,11 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # NEXT_STEP: the rows that ended last step are stepped with the rest (a wasted row, not a branch) and
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
-        reward, terminated, step_info = self.task.step(action_array)
+        reload, reload_rejected = None, None
+        if restart is not None and self.config.scenario == "random" and np.any(restart):
+            # The default scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
+            *reload, reload_rejected = self._draw_strict(np.flatnonzero(restart))
+        reward, terminated, step_info = self.task.step(action_array, reload)
         # As Gymnasium's TimeLimit (so as the single env): truncated at the limit even when also terminated.
         truncated = self.task.elapsed >= self.max_episode_steps
         done = terminated | truncated
@@ -217,20 +222,29 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 terminated[restart] = False
                 truncated[restart] = False
                 done[restart] = False
-                self._restart(np.flatnonzero(restart), infos)
+                if reload is None:
+                    self._restart(np.flatnonzero(restart), infos)
+                else:
+                    self._started(reload[0], reload_rejected, infos)
             observation = self.task.observe()
             self._ended = done
         return observation, reward, terminated, truncated, infos
 
     def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
         """New episodes in ``rows`` from their own generators; ``infeasible_draws`` of them into ``infos``."""
-        rejected = np.zeros(self.num_envs, dtype=np.int64)
         if self.config.scenario == "random":
-            rejected[rows] = self._load_strict(rows)
+            *arrays, rejected = self._draw_strict(rows)
+            self.task.load_arrays(*arrays)
         else:
             draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
             self.task.load(rows, [instance for instance, _ in draws])
-            rejected[rows] = [r for _, r in draws]
+            rejected = np.array([r for _, r in draws], dtype=np.int64)
+        self._started(rows, rejected, infos)
+
+    def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64], infos: dict[str, Any]) -> None:
+        """``infeasible_draws`` of the episodes just started in ``rows`` into ``infos``; their render trails."""
+        rejected = np.zeros(self.num_envs, dtype=np.int64)
+        rejected[rows] = rows_rejected
         started = np.zeros(self.num_envs, dtype=bool)
         started[rows] = True
         infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
@@ -239,9 +253,10 @@ class RedundantAvoidVectorEnv(VectorEnv):
             if started[i]:
                 self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
 
-    def _load_strict(self, rows: NDArray[np.int64]) -> NDArray[np.int64]:
-        """The default scenario's resets of ``rows``, compiled: each row's strict instance drawn from its own
-        generator (the same numbers as ``draw_instance``) and loaded; returns the rejected draws per row."""
+    def _draw_strict(self, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
+        """The default scenario's next instances of ``rows``, compiled: each row's strict instance drawn from its own
+        generator (the same numbers as ``draw_instance``), as ``(rows, q0, goal, centers, velocities, radii,
+        counts)`` for ``BatchedTask.load_arrays``, and the rejected draws per row."""
         generators = self._generators
         owners = self._address_owners
         stale = [i for i in rows.tolist() if owners[i] is not generators[i]]
@@ -252,8 +267,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         q0, goal, centers, velocities, radii, rejected = sample_strict_arrays(self._addresses[rows], self.config.arm,
                                                                               self.config.sampling)
         counts = np.full(len(rows), self.config.sampling.n_obstacles, dtype=np.int64)
-        self.task.load_arrays(rows, q0, goal, centers, velocities, radii, counts)
-        return rejected
+        return rows, q0, goal, centers, velocities, radii, counts, rejected
 
     def _forget_addresses(self) -> None:
         # The bit generators' C addresses (kernels.sample_strict_rows draws through them), with the generators they

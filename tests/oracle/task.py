@@ -255,8 +255,15 @@ class BatchedTask:
         return np.clip(self.control.joint_velocity / self.max_joint_speed, -1.0, 1.0)
 
     # ------------------------------------------------------------------------------------------------------
-    def step(self, action: FloatArray) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
-        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays."""
+    def step(self, action: FloatArray, reload: tuple | None = None
+             ) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
+        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays;
+        ``reload`` (the package task's interface): then start those rows' new episodes (their step's values are
+        the stepped ones here, which the vector env masks out)."""
+        if reload is not None:
+            out = self.step(action)
+            self.load_arrays(*reload)
+            return out
         assert self.control is not None
         if self.residual_gate != "none" and self.action_mode == "residual":
             # The residual acts only where the gate opens: exactly the controller elsewhere.
