@@ -217,8 +217,8 @@ def joint_positions_at(q, i, lengths, pos):  # pragma: no cover - compiled
 
 @_row
 def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
-    """:func:`joint_positions_at` of one row ``q (n,)`` into ``pos (n + 1, 2)`` (contiguous arrays)."""
-    joint_positions_at(q.reshape((1, q.shape[0])), 0, lengths, pos.reshape((1, pos.shape[0], 2)))
+    """:func:`joint_positions_at` of one row ``q (n,)`` into ``pos (n + 1, 2)``."""
+    joint_positions_at(q[np.newaxis], 0, lengths, pos[np.newaxis])
 
 
 @_row
@@ -491,11 +491,9 @@ def segment_clearances_at(pos, centers, radii, active, i, s_all, lclr):  # pragm
 @_row
 def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
     """:func:`segment_clearances_at` of one row: ``pos (n + 1, 2)``, ``centers (K, 2)``, ``radii/active (K,)`` into
-    ``lclr (n, K)`` (contiguous arrays)."""
-    k_obs = centers.shape[0]
-    segment_clearances_at(pos.reshape((1, pos.shape[0], 2)), centers.reshape((1, k_obs, 2)),
-                          radii.reshape((1, k_obs)), active.reshape((1, k_obs)), 0, s_all,
-                          lclr.reshape((1, lclr.shape[0], k_obs)))
+    ``lclr (n, K)``."""
+    segment_clearances_at(pos[np.newaxis], centers[np.newaxis], radii[np.newaxis], active[np.newaxis], 0, s_all,
+                          lclr[np.newaxis])
 
 
 @_row

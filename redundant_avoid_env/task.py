@@ -370,7 +370,8 @@ class BatchedTask:
         if action.shape != old_joints.shape[1:]:
             raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
         if reload is None:
-            rows, q0, goal, centers, velocities, radii, counts = _NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D, _NO_ROWS
+            rows, q0, goal, centers, velocities, radii, counts = (_NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D,
+                                                                  _NO_ROWS)
         else:
             rows, q0, goal, centers, velocities, radii, counts = reload
             rows, counts = np.array(rows, dtype=np.int64), np.array(counts, dtype=np.int64)

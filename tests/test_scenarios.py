@@ -334,6 +334,7 @@ def test_base_keepout_head_on_reverses_velocity():
 
 def test_single_candidate_feasibility_matches_the_batched_check(arm):
     from oracle.scenarios import draw_candidates as _draw_candidates
+
     from redundant_avoid_env.scenarios import _is_feasible_one
 
     rng = np.random.default_rng(5)
