@@ -21,6 +21,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | reward terms (:data:`REWARD_TERMS`, one formula each) | :func:`reward_terms` |
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
 | observation, link features | :func:`observe_rows`, :func:`link_features_row` |
+| the ``strict`` protocol's rejection sampler (draws and feasibility) | :func:`sample_strict_rows` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
@@ -34,9 +35,15 @@ controller and task under ``tests/oracle/`` that the tests compare against.
 
 from __future__ import annotations
 
+import ctypes
 import math
 
+import numba.core.config
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.core import types as nb_types
+from numba.core.extending import intrinsic
 
 from ._jit import njit  # numba's njit, with a cache that survives a read-only file system
 
@@ -48,6 +55,50 @@ _jit = njit(cache=True, error_model="numpy")
 # per call, and no inlined row function returns early.
 _row = njit(cache=True, error_model="numpy", inline="always")
 _EPS = 2.220446049250313e-16
+
+
+# Reference counting, switched off where it is provably not needed. Every array an inlined row function receives
+# is bound to a new variable and counted (an atomic increment and decrement on its memory's counter); numba prunes
+# the pairs only in simple control flow, and with a row loop around calls with many buffer arguments ~20 % of the
+# step went to those atomics (perf: NRT_incref / NRT_decref). ``borrowed`` gives the loops views that carry no
+# counter (a null meminfo, which NRT_incref and NRT_decref skip and LLVM folds away); they are used only within
+# the call, while the owners are alive: the caller's arrays, and the work buffers held by ``keep_alive`` until
+# after the loop. (Never returned to Python: a borrowed view owns nothing.)
+if numba.core.config.DISABLE_JIT:
+    def borrowed(arrays):
+        return arrays
+
+    def keep_alive(arrays):
+        return None
+else:
+    def _without_counter(context, builder, array_type, value):
+        array = context.make_array(array_type)(context, builder, value=value)
+        array.meminfo = cgutils.get_null_value(array.meminfo.type)
+        array.parent = cgutils.get_null_value(array.parent.type)
+        return array._getvalue()
+
+    @intrinsic
+    def borrowed(typingctx, arrays):  # pragma: no cover - compiled
+        """An array, or a tuple of arrays, as views without a reference count (see above)."""
+        if isinstance(arrays, nb_types.Array):
+            def codegen(context, builder, signature, args):
+                return _without_counter(context, builder, signature.args[0], args[0])
+        elif isinstance(arrays, nb_types.BaseTuple) and all(isinstance(a, nb_types.Array) for a in arrays):
+            def codegen(context, builder, signature, args):
+                views = [_without_counter(context, builder, a, builder.extract_value(args[0], k))
+                         for k, a in enumerate(signature.args[0])]
+                return context.make_tuple(builder, signature.return_type, views)
+        else:
+            return None
+        return arrays(arrays), codegen
+
+    @intrinsic
+    def keep_alive(typingctx, arrays):  # pragma: no cover - compiled
+        """A use of ``arrays`` (no code): numba keeps a variable, and what it owns, until its last use."""
+        def codegen(context, builder, signature, args):
+            return context.get_dummy_value()
+
+        return nb_types.none(arrays), codegen
 
 # ----------------------------------------------------------------------------------------------------------
 # Settings as float arrays
@@ -118,32 +169,39 @@ J_Q, J_JOINT_VELOCITY, J_COMMAND, J_CONTROLLER_ACTION = range(4)
 
 @_row
 def wrap_angle(x):  # pragma: no cover - compiled
-    """``np.mod(x + π, 2π) - π``: numba's float ``%`` is Python's floor modulo, as numpy's."""
-    return (x + np.pi) % (2 * np.pi) - np.pi
+    """``np.mod(x + π, 2π) - π``: numba's float ``%`` is Python's floor modulo, as numpy's. Inside ``[0, 2π)`` the
+    modulo is the number itself (exactly), which spares the call for nearly every angle."""
+    shifted = x + np.pi
+    if not 0.0 <= shifted < 2 * np.pi:
+        shifted = shifted % (2 * np.pi)
+    return shifted - np.pi
 
 
 @_row
 def smooth_lambda(clearance, safety_distance, influence_distance):  # pragma: no cover - compiled
     """1 below ``d_m``, 0 beyond ``d_i``, a half cosine between: continuous with continuous slope."""
     x = (clearance - safety_distance) / (influence_distance - safety_distance)
-    if x < 0.0:
-        x = 0.0
-    elif x > 1.0:
-        x = 1.0
-    return 0.5 * (1.0 + math.cos(np.pi * x))
+    value = 0.0  # x >= 1: the formula's exact value there (cos(π) rounds to -1), without calling cos
+    if x <= 0.0:
+        value = 1.0
+    elif not x >= 1.0:  # (NaN too: it stays NaN)
+        value = 0.5 * (1.0 + math.cos(np.pi * x))
+    return value
 
 
 @_row
-def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
-    """Base, joints and end-effector of one row ``q (n,)`` into ``pos (n + 1, 2)``: angles ``π/2 + cumsum(q)``."""
-    n = q.shape[0]
+def joint_positions_at(q, i, lengths, pos):  # pragma: no cover - compiled
+    """Base, joints and end-effector of row ``i`` of ``q (N, n)`` into ``pos[i] (n + 1, 2)``: angles
+    ``π/2 + cumsum(q)``. (Whole arrays and a row index, as every row function of the step: a view per row would
+    cost reference counting.)"""
+    n = q.shape[1]
     cum = 0.0
     x = 0.0
     y = 0.0
-    pos[0, 0] = 0.0
-    pos[0, 1] = 0.0
+    pos[i, 0, 0] = 0.0
+    pos[i, 0, 1] = 0.0
     for j in range(n):
-        cum = q[j] if j == 0 else cum + q[j]
+        cum = q[i, j] if j == 0 else cum + q[i, j]
         angle = np.pi / 2 + cum
         sx = math.cos(angle) * lengths[j]
         sy = math.sin(angle) * lengths[j]
@@ -153,8 +211,14 @@ def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
         else:
             x = x + sx
             y = y + sy
-        pos[j + 1, 0] = x
-        pos[j + 1, 1] = y
+        pos[i, j + 1, 0] = x
+        pos[i, j + 1, 1] = y
+
+
+@_row
+def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
+    """:func:`joint_positions_at` of one row ``q (n,)`` into ``pos (n + 1, 2)``."""
+    joint_positions_at(q[np.newaxis], 0, lengths, pos[np.newaxis])
 
 
 @_row
@@ -343,22 +407,23 @@ def controller_workspace(n, k_obs, every_link):  # pragma: no cover - compiled
 
 
 @_row
-def end_effector_motion(pos, goal, ee_speed, waypoints, damping, je, jep, eev, lu, rhs, svd_w,
+def end_effector_motion(pos, goal, i, ee_speed, waypoints, damping, je, jep, eev, lu, rhs, svd_w,
                         svd_q):  # pragma: no cover
-    """The report's re-planned straight line: the step toward ``goal`` (at most ``ee_speed``), returned, and its
-    least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the end-effector Jacobian, ``jep`` its pseudo-inverse).
+    """The report's re-planned straight line of row ``i`` (``pos (N, n + 1, 2)``, ``goal (N, 2)``): the step toward
+    the goal (at most ``ee_speed``), returned, and its least-squares joint velocity ``eev = J_e⁺ ẋ_e`` (``je`` the
+    end-effector Jacobian, ``jep`` its pseudo-inverse).
 
     ``waypoints`` (``ControllerConfig.ee_waypoints``): 0 the exact step ``min(ee_speed, d)``; 1 / 2 the first of
     ``N = ⌊d / ee_speed⌋`` / ``d / ee_speed`` intermediate poses of the line, ``d / (N + 1)`` (a reading of the
     report's notebook, which re-plans ``N = distance / 0.5`` poses every frame)."""
-    n = pos.shape[0] - 1
-    ex = pos[n, 0]
-    ey = pos[n, 1]
+    n = pos.shape[1] - 1
+    ex = pos[i, n, 0]
+    ey = pos[i, n, 1]
     for j in range(n):
-        je[0, j] = -(ey - pos[j, 1])
-        je[1, j] = ex - pos[j, 0]
-    ox = goal[0] - ex
-    oy = goal[1] - ey
+        je[0, j] = -(ey - pos[i, j, 1])
+        je[1, j] = ex - pos[i, j, 0]
+    ox = goal[i, 0] - ex
+    oy = goal[i, 1] - ey
     distance = math.sqrt(ox * ox + oy * oy)
     if waypoints == 0.0:
         scale = min(1.0, ee_speed / max(distance, 1e-12))
@@ -397,20 +462,21 @@ def end_effector_motion(pos, goal, ee_speed, waypoints, damping, je, jep, eev, l
 
 
 @_row
-def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
-    """Exact clearance ``lclr (n, K)`` of every link segment to every circle (``+inf`` for inactive ones) and the
-    fraction ``s_all (n, K)`` along the link of its closest point."""
-    n = pos.shape[0] - 1
-    k_obs = centers.shape[0]
+def segment_clearances_at(pos, centers, radii, active, i, s_all, lclr):  # pragma: no cover - compiled
+    """Exact clearance ``lclr[i] (n, K)`` of every link segment of row ``i`` to every circle (``+inf`` for inactive
+    ones) and the fraction ``s_all (n, K)`` along the link of its closest point (``pos (N, n + 1, 2)``, ``centers
+    (N, K, 2)``, ``radii/active (N, K)``, ``lclr (N, n, K)``)."""
+    n = pos.shape[1] - 1
+    k_obs = centers.shape[1]
     for link in range(n):
-        sx = pos[link, 0]
-        sy = pos[link, 1]
-        dx = pos[link + 1, 0] - sx
-        dy = pos[link + 1, 1] - sy
+        sx = pos[i, link, 0]
+        sy = pos[i, link, 1]
+        dx = pos[i, link + 1, 0] - sx
+        dy = pos[i, link + 1, 1] - sy
         length_sq = dx * dx + dy * dy
         for k in range(k_obs):
-            offx = centers[k, 0] - sx
-            offy = centers[k, 1] - sy
+            offx = centers[i, k, 0] - sx
+            offy = centers[i, k, 1] - sy
             s = (offx * dx + offy * dy) / length_sq
             if s < 0.0:
                 s = 0.0
@@ -419,7 +485,15 @@ def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no 
             gx = offx - s * dx
             gy = offy - s * dy
             s_all[link, k] = s
-            lclr[link, k] = math.sqrt(gx * gx + gy * gy) - radii[k] if active[k] else np.inf
+            lclr[i, link, k] = math.sqrt(gx * gx + gy * gy) - radii[i, k] if active[i, k] else np.inf
+
+
+@_row
+def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no cover - compiled
+    """:func:`segment_clearances_at` of one row: ``pos (n + 1, 2)``, ``centers (K, 2)``, ``radii/active (K,)`` into
+    ``lclr (n, K)``."""
+    segment_clearances_at(pos[np.newaxis], centers[np.newaxis], radii[np.newaxis], active[np.newaxis], 0, s_all,
+                          lclr[np.newaxis])
 
 
 @_row
@@ -439,16 +513,18 @@ def report_point(pt, n):  # pragma: no cover - compiled
 
 
 @_row
-def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, cs, cclr, cpt, cnorm):  # pragma: no cover
-    """The critical points ("tasks") of one row; returns their number.
+def critical_points(pos, centers, radii, active, i, mode, s_all, lclr, clink, tk, cs, cclr, cpt,
+                    cnorm):  # pragma: no cover
+    """The critical points ("tasks") of row ``i`` (batch arrays as in :func:`segment_clearances_at`); returns their
+    number.
 
     ``mode`` 0 (``segments``): per obstacle, the arm's closest point; 1 (``joints_and_midpoints``): per obstacle,
     the closest of the report's checked points (base and joints, end-effector, link midpoints); 2
     (``every_link``): per link and obstacle, task ``t = link * K + k``. Writes per task its link ``clink``,
     obstacle ``tk``, fraction ``cs``, clearance ``cclr`` (``+inf`` inactive), point ``cpt`` and unit normal
     ``cnorm`` from the obstacle to the point (the link's left normal where the point sits on the centre)."""
-    n = pos.shape[0] - 1
-    k_obs = centers.shape[0]
+    n = pos.shape[1] - 1
+    k_obs = centers.shape[1]
     every = mode == 2.0
     n_tasks = n * k_obs if every else k_obs
     for t in range(n_tasks):
@@ -460,10 +536,10 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
         elif mode == 0.0:
             k = t
             best = 0
-            best_value = lclr[0, k]
+            best_value = lclr[i, 0, k]
             for link in range(1, n):
-                if lclr[link, k] < best_value:
-                    best_value = lclr[link, k]
+                if lclr[i, link, k] < best_value:
+                    best_value = lclr[i, link, k]
                     best = link
             clink[t] = best
             cs[t] = s_all[best, k]
@@ -475,10 +551,10 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             first = True
             for pt in range(2 * n + 1):
                 link, s = report_point(pt, n)
-                stx = pos[link, 0]
-                sty = pos[link, 1]
-                gx = stx + s * (pos[link + 1, 0] - stx) - centers[k, 0]
-                gy = sty + s * (pos[link + 1, 1] - sty) - centers[k, 1]
+                stx = pos[i, link, 0]
+                sty = pos[i, link, 1]
+                gx = stx + s * (pos[i, link + 1, 0] - stx) - centers[i, k, 0]
+                gy = sty + s * (pos[i, link + 1, 1] - sty) - centers[i, k, 1]
                 gap = math.sqrt(gx * gx + gy * gy)
                 if first or gap < best_gap:
                     best_gap = gap
@@ -489,16 +565,16 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             cs[t] = best_s
         tk[t] = k
         link = clink[t]
-        stx = pos[link, 0]
-        sty = pos[link, 1]
-        dx = pos[link + 1, 0] - stx
-        dy = pos[link + 1, 1] - sty
+        stx = pos[i, link, 0]
+        sty = pos[i, link, 1]
+        dx = pos[i, link + 1, 0] - stx
+        dy = pos[i, link + 1, 1] - sty
         px = stx + cs[t] * dx
         py = sty + cs[t] * dy
         cpt[t, 0] = px
         cpt[t, 1] = py
-        awx = px - centers[k, 0]
-        awy = py - centers[k, 1]
+        awx = px - centers[i, k, 0]
+        awy = py - centers[i, k, 1]
         gap = math.sqrt(awx * awx + awy * awy)
         if gap > 1e-9:
             den = max(gap, 1e-9)
@@ -509,9 +585,9 @@ def critical_points(pos, centers, radii, active, mode, s_all, lclr, clink, tk, c
             cnorm[t, 0] = -dy / fnorm
             cnorm[t, 1] = dx / fnorm
         if every:
-            cclr[t] = lclr[link, k]
+            cclr[t] = lclr[i, link, k]
         else:
-            cclr[t] = gap - radii[k] if active[k] else np.inf
+            cclr[t] = gap - radii[i, k] if active[i, k] else np.inf
     return n_tasks
 
 
@@ -545,7 +621,7 @@ def priorities(cclr, n_tasks, p, wts, prio):  # pragma: no cover - compiled
 
 
 @_row
-def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pragma: no cover - compiled
+def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, i, has_vel, p, speed):  # pragma: no cover - compiled
     """Speed ``v`` the critical points must move away at: the report's constant step, or the velocity damper
     ``min(k (d_m − d), v_max)``; plus a moving obstacle's approach speed along the normal (it must be out-run)."""
     dm = p[C_SAFETY]
@@ -555,35 +631,35 @@ def avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, has_vel, p, speed):  # pr
         else:
             v = min(p[C_AVOID_GAIN] * (dm - cclr[k]), p[C_MAX_AVOID])  # NaN only where cclr = inf: zeroed below
         if p[C_FEEDFORWARD] != 0.0 and has_vel:
-            approach = vel[tk[k], 0] * cnorm[k, 0] + vel[tk[k], 1] * cnorm[k, 1]
+            approach = vel[i, tk[k], 0] * cnorm[k, 0] + vel[i, tk[k], 1] * cnorm[k, 1]
             v = v + wts[k] * max(approach, 0.0)
         speed[k] = v if math.isfinite(cclr[k]) else 0.0
 
 
 @_row
-def point_jacobians(pos, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
-    """Position Jacobian ``pj (tasks, 2, n)`` of each critical point: joint ``j <= link`` moves it at
+def point_jacobians(pos, i, clink, cs, n_tasks, pj):  # pragma: no cover - compiled
+    """Position Jacobian ``pj (tasks, 2, n)`` of each critical point of row ``i``: joint ``j <= link`` moves it at
     ``perp(p − p_j)``."""
-    n = pos.shape[0] - 1
+    n = pos.shape[1] - 1
     for k in range(n_tasks):
         link = clink[k]
-        stx = pos[link, 0]
-        sty = pos[link, 1]
-        px = stx + cs[k] * (pos[link + 1, 0] - stx)
-        py = sty + cs[k] * (pos[link + 1, 1] - sty)
+        stx = pos[i, link, 0]
+        sty = pos[i, link, 1]
+        px = stx + cs[k] * (pos[i, link + 1, 0] - stx)
+        py = sty + cs[k] * (pos[i, link + 1, 1] - sty)
         for j in range(n):
             if j <= link:
-                pj[k, 0, j] = -(py - pos[j, 1])
-                pj[k, 1, j] = px - pos[j, 0]
+                pj[k, 0, j] = -(py - pos[i, j, 1])
+                pj[k, 1, j] = px - pos[i, j, 0]
             else:
                 pj[k, 0, j] = 0.0
                 pj[k, 1, j] = 0.0
 
 
 @_row
-def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out,
+def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out, i,
             pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q):  # pragma: no cover
-    """The joint velocity ``out (n,)`` of the two prioritized tasks.
+    """The joint velocity ``out[i] (n,)`` of the two prioritized tasks.
 
     Avoid first (eq. 8): ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e`` (``projected``) or the best end-effector
     tracking the avoiding task's null space leaves, ``(J_e N)⁺`` (``optimal``); end-effector first (eq. 6):
@@ -655,7 +731,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 x = jep[ra, 0] * je[0, cb] + jep[ra, 1] * je[1, cb]
                 pab = (1.0 - x) if ra == cb else (0.0 - x)
                 acc += pab * av[cb]
-            out[ra] = eev[ra] + acc
+            out[i, ra] = eev[ra] + acc
     else:
         for ra in range(n):
             for cb in range(n):
@@ -669,7 +745,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 acc = 0.0
                 for cb in range(n):
                     acc += proj[ra, cb] * eev[cb]
-                out[ra] = av[ra] + acc
+                out[i, ra] = av[ra] + acc
         else:
             for r in range(2):
                 for cb in range(n):
@@ -686,22 +762,23 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
             res1 = step1 - res1
             damped_pseudo_inverse(rmat, 2, n, damping, rp, lu, rhs, svd_w, svd_q)
             for j in range(n):
-                out[j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
+                out[i, j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
 
 
 @_row
-def limit_joint_speed(jv, max_joint_speed):  # pragma: no cover - compiled
-    """Scale ``jv (n,)`` so that ``max |q̇_i| <= max_joint_speed``, keeping its direction (``inf``: no limit)."""
+def limit_joint_speed(jv, i, max_joint_speed):  # pragma: no cover - compiled
+    """Scale row ``i`` of ``jv (N, n)`` so that ``max |q̇_j| <= max_joint_speed``, keeping its direction (``inf``:
+    no limit)."""
     if math.isfinite(max_joint_speed):
-        n = jv.shape[0]
+        n = jv.shape[1]
         peak = 0.0
         for j in range(n):
-            mag = abs(jv[j])
+            mag = abs(jv[i, j])
             if j == 0 or mag > peak:
                 peak = mag
         factor = min(1.0, max_joint_speed / max(peak, 1e-300))
         for j in range(n):
-            jv[j] = jv[j] * factor
+            jv[i, j] = jv[i, j] * factor
 
 
 @_row
@@ -715,29 +792,31 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
     The row loop lives here, the buffers bound once before it: every array a row function receives costs an
     atomic reference-count increment and decrement per call, so per row only the row's own views are taken."""
     n = pos.shape[1] - 1
+    work = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
     (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all, pv, tj, wj, rhs,
-     target, rw, av, rmat, wp, rp, proj) = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
+     target, rw, av, rmat, wp, rp, proj) = borrowed(work)
+    (rows, pos, goal, centers, radii, vel, active, p, jv, lam, cobs, clink_out, crit_pt, crit_dir,
+     lclr) = borrowed((rows, pos, goal, centers, radii, vel, active, p, jv, lam, cobs, clink_out, crit_pt, crit_dir,
+                       lclr))
     damping = p[C_DAMPING]
     for e in range(rows.shape[0]):
         i = rows[e]
-        row_pos = pos[i]
-        row_jv = jv[i]
         # (Two rows never take the LU path: its right-hand side buffer, here ``lu``, is not used.)
-        step0, step1 = end_effector_motion(row_pos, goal[i], p[C_EE_SPEED], p[C_EE_WAYPOINTS], damping, je, jep, eev,
+        step0, step1 = end_effector_motion(pos, goal, i, p[C_EE_SPEED], p[C_EE_WAYPOINTS], damping, je, jep, eev,
                                            lu, lu, svd_w, svd_q)
-        segment_clearances(row_pos, centers[i], radii[i], active[i], s_all, lclr[i])
-        n_tasks = critical_points(row_pos, centers[i], radii[i], active[i], p[C_CHECKED], s_all, lclr[i], clink, tk,
-                                  cs, cclr, cpt, cnorm)
+        segment_clearances_at(pos, centers, radii, active, i, s_all, lclr)
+        n_tasks = critical_points(pos, centers, radii, active, i, p[C_CHECKED], s_all, lclr, clink, tk, cs, cclr,
+                                  cpt, cnorm)
         any_near, most_critical, row_lam = priorities(cclr, n_tasks, p, wts, prio)
         if any_near:
-            avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel[i], has_vel, p, speed)
-            point_jacobians(row_pos, clink, cs, n_tasks, pj)
-            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, row_jv, pv, tj, wj,
+            avoiding_speed(cclr, cnorm, tk, wts, n_tasks, vel, i, has_vel, p, speed)
+            point_jacobians(pos, i, clink, cs, n_tasks, pj)
+            combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, row_lam, n_tasks, p, jv, i, pv, tj, wj,
                     rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q)
         else:
             for j in range(n):
-                row_jv[j] = eev[j]
-        limit_joint_speed(row_jv, p[C_MAX_JOINT_SPEED])
+                jv[i, j] = eev[j]
+        limit_joint_speed(jv, i, p[C_MAX_JOINT_SPEED])
         if any_near:
             crit_pt[i, 0] = cpt[most_critical, 0]
             crit_pt[i, 1] = cpt[most_critical, 1]
@@ -754,6 +833,7 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
             lam[i] = 0.0
             cobs[i] = -1
             clink_out[i] = -1
+    keep_alive(work)  # the buffers' owners, until the borrowed views are done with
 
 
 @_jit
@@ -773,9 +853,9 @@ def critical_points_batch(pos, centers, radii, active, mode, link, s, point, cle
     s_all = np.empty((n, k_obs))
     obstacle = np.empty(link.shape[1], dtype=np.int64)
     for i in range(pos.shape[0]):
-        segment_clearances(pos[i], centers[i], radii[i], active[i], s_all, lclr[i])
-        critical_points(pos[i], centers[i], radii[i], active[i], mode, s_all, lclr[i], link[i], obstacle, s[i],
-                        clearance[i], point[i], normal[i])
+        segment_clearances_at(pos, centers, radii, active, i, s_all, lclr)
+        critical_points(pos, centers, radii, active, i, mode, s_all, lclr, link[i], obstacle, s[i], clearance[i],
+                        point[i], normal[i])
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -840,51 +920,52 @@ def advance_obstacles_batch(centers, velocities, radii, half_width, keepout, new
 
 
 @_row
-def report_points_clearance(pos, centers, radii, active, collision_distance):  # pragma: no cover - compiled
-    """The report's collision rule for one row: returns ``(collision, clearance)``; a collision is any joint (base
+def report_points_clearance(pos, centers, radii, active, i, collision_distance):  # pragma: no cover - compiled
+    """The report's collision rule for row ``i``: returns ``(collision, clearance)``; a collision is any joint (base
     included) or link midpoint ``(p_i + p_{i+1}) / 2`` within ``collision_distance`` of an active centre; the
     clearance is the least gap minus radius over the report's checked points (base, joints, end-effector,
     midpoints ``p_i + ½ (p_{i+1} − p_i)``)."""
-    n = pos.shape[0] - 1
+    n = pos.shape[1] - 1
     hit = False
     low = np.inf
-    for k in range(centers.shape[0]):
-        if not active[k]:
+    for k in range(centers.shape[1]):
+        if not active[i, k]:
             continue
-        cx = centers[k, 0]
-        cy = centers[k, 1]
+        cx = centers[i, k, 0]
+        cy = centers[i, k, 1]
         for pt in range(2 * n + 1):
             if pt <= n:
-                gx = pos[pt, 0] - cx
-                gy = pos[pt, 1] - cy
+                gx = pos[i, pt, 0] - cx
+                gy = pos[i, pt, 1] - cy
             else:
-                gx = 0.5 * (pos[pt - n, 0] + pos[pt - n - 1, 0]) - cx
-                gy = 0.5 * (pos[pt - n, 1] + pos[pt - n - 1, 1]) - cy
+                gx = 0.5 * (pos[i, pt - n, 0] + pos[i, pt - n - 1, 0]) - cx
+                gy = 0.5 * (pos[i, pt - n, 1] + pos[i, pt - n - 1, 1]) - cy
             if math.sqrt(gx * gx + gy * gy) < collision_distance:
                 hit = True
         for pt in range(2 * n + 1):
             link, s = report_point(pt, n)
-            gx = pos[link, 0] + s * (pos[link + 1, 0] - pos[link, 0]) - cx
-            gy = pos[link, 1] + s * (pos[link + 1, 1] - pos[link, 1]) - cy
-            low = min(low, math.sqrt(gx * gx + gy * gy) - radii[k])
+            gx = pos[i, link, 0] + s * (pos[i, link + 1, 0] - pos[i, link, 0]) - cx
+            gy = pos[i, link, 1] + s * (pos[i, link + 1, 1] - pos[i, link, 1]) - cy
+            low = min(low, math.sqrt(gx * gx + gy * gy) - radii[i, k])
     return hit, low
 
 
 @_row
-def look_ahead_clearance(q, jv, centers, velocities, radii, active, lengths, max_joint_speed, pos):  # pragma: no cover
-    """Smallest link clearance of one row after one step of the controller's own (normalized, clipped) command
-    ``jv``, every obstacle moved on by its velocity (bounces ignored); ``+inf`` without active obstacles."""
-    n = q.shape[0]
-    qn = np.empty(n)
+def look_ahead_clearance(q, jv, centers, velocities, radii, active, i, lengths, max_joint_speed, qn,
+                         pos):  # pragma: no cover
+    """Smallest link clearance of row ``i`` after one step of the controller's own (normalized, clipped) command
+    ``jv[i]``, every obstacle moved on by its velocity (bounces ignored); ``+inf`` without active obstacles.
+    ``qn (n,)`` and ``pos (n + 1, 2)`` are work buffers (the stepped joints and their positions)."""
+    n = q.shape[1]
     for j in range(n):
-        qn[j] = q[j] + max_joint_speed * min(max(jv[j] / max_joint_speed, -1.0), 1.0)
+        qn[j] = q[i, j] + max_joint_speed * min(max(jv[i, j] / max_joint_speed, -1.0), 1.0)
     joint_positions(qn, lengths, pos)
     low = np.inf
     for link in range(n):
-        for k in range(centers.shape[0]):
-            if active[k]:
-                low = min(low, _segment_gap(pos, link, centers[k, 0] + velocities[k, 0],
-                                            centers[k, 1] + velocities[k, 1]) - radii[k])
+        for k in range(centers.shape[1]):
+            if active[i, k]:
+                low = min(low, _segment_gap(pos, link, centers[i, k, 0] + velocities[i, k, 0],
+                                            centers[i, k, 1] + velocities[i, k, 1]) - radii[i, k])
     return low
 
 
@@ -1070,7 +1151,9 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     ``load=True``: rows ``rows`` start the instances ``q0 (R, n)``, ``goal0 (R, 2)``, ``centers0/velocities0
     (R, K, 2)``, ``radii0 (R, K)`` with ``counts (R,)`` obstacles each, written in place (the ``old_*`` packs are
     the new ones; ``goal``, ``radii``, ``active``, ``keepout`` are written too). ``load=False``: every row steps
-    from the ``old_*`` packs into the new ones. Packs (rows named by the ``J_*``, ``F_*``, ``I_*``, ``B_*``
+    from the ``old_*`` packs into the new ones, except the rows ``rows``, which start their instances as a load
+    does (the vector env's autoreset in the same pass; their action is ignored, their reward terms, reward, cost and
+    step flags are 0). Packs (rows named by the ``J_*``, ``F_*``, ``I_*``, ``B_*``
     constants): ``pos (N, n + 1, 2)``, ``joints (4, N, n)``, ``floats (N_FLOAT_ROWS, N)``, ``ints (4, N)``,
     ``points = (critical_point, avoid_direction)``, ``lclr (N, n, K)``, ``moved = (centers, velocities)``,
     ``bools (5, N)``, ``obs (N, D)`` float32."""
@@ -1080,13 +1163,22 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     mjs = t[T_MAX_JOINT_SPEED]
     wrap = t[T_WRAP] != 0.0
     report_rule = t[T_COLLISION_RULE] != 0.0
-    next_pos = np.empty((n + 1, 2))
-    link_low = np.empty(n)
-    terms = np.empty(len(REWARD_TERMS))
     has_vel = k_obs >= 0  # a run-time True: one compiled specialization of controller_rows for both callers
     n_rows = rows.shape[0] if load else goal.shape[0]
-    index = rows if load else np.arange(n_rows)
-    action_sq = np.zeros(n_rows)
+    # Work buffers; then every array the row loops touch as borrowed views (see ``borrowed``).
+    work = (np.empty(n), np.empty((n + 1, 2)), np.empty(n), np.empty(len(REWARD_TERMS)), np.zeros(n_rows),
+            np.arange(n_rows), np.full(0 if load else n_rows, -1))
+    next_q, next_pos, link_low, terms, action_sq, steps, source = borrowed(work)
+    (rows, q0, goal0, centers0, velocities0, radii0, counts, action, goal, radii, active, keepout, lengths, t, w,
+     low, high, old_pos, old_joints, old_floats, old_ints, old_moved, old_bools, pos, joints, floats, ints, points,
+     lclr, moved, bools, obs) = borrowed((rows, q0, goal0, centers0, velocities0, radii0, counts, action, goal, radii,
+                                         active, keepout, lengths, t, w, low, high, old_pos, old_joints, old_floats,
+                                         old_ints, old_moved, old_bools, pos, joints, floats, ints, points, lclr,
+                                         moved, bools, obs))
+    index = rows if load else steps
+    if not load:
+        for e in range(rows.shape[0]):
+            source[rows[e]] = e  # the instance a row starts instead of stepping
     q = old_joints[J_Q]
     prev_jv = old_joints[J_JOINT_VELOCITY]
     centers = old_moved[0]
@@ -1096,18 +1188,19 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
     new_v = moved[1]
     for e in range(n_rows):
         i = rows[e] if load else e
-        if load:
+        src = e if load else source[e]
+        if src >= 0:
             for j in range(n):
-                new_q[i, j] = wrap_angle(q0[e, j]) if wrap else q0[e, j]
-            goal[i, 0] = goal0[e, 0]
-            goal[i, 1] = goal0[e, 1]
+                new_q[i, j] = wrap_angle(q0[src, j]) if wrap else q0[src, j]
+            goal[i, 0] = goal0[src, 0]
+            goal[i, 1] = goal0[src, 1]
             for k in range(k_obs):
-                inside = k < counts[e]
-                new_c[i, k, 0] = centers0[e, k, 0] if inside else 0.0
-                new_c[i, k, 1] = centers0[e, k, 1] if inside else 0.0
-                new_v[i, k, 0] = velocities0[e, k, 0] if inside else 0.0
-                new_v[i, k, 1] = velocities0[e, k, 1] if inside else 0.0
-                radii[i, k] = radii0[e, k] if inside else 0.0
+                inside = k < counts[src]
+                new_c[i, k, 0] = centers0[src, k, 0] if inside else 0.0
+                new_c[i, k, 1] = centers0[src, k, 1] if inside else 0.0
+                new_v[i, k, 0] = velocities0[src, k, 0] if inside else 0.0
+                new_v[i, k, 1] = velocities0[src, k, 1] if inside else 0.0
+                radii[i, k] = radii0[src, k] if inside else 0.0
                 active[i, k] = inside
                 # Never larger than the start distance, so that no obstacle jumps at its first step.
                 cx = new_c[i, k, 0]
@@ -1120,8 +1213,8 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             if mode == ACTION_RESIDUAL and t[T_GATE] == 1.0:
                 gate = min(max(old_floats[F_LAMBDA, i], 0.0), 1.0)
             elif mode == ACTION_RESIDUAL and t[T_GATE] == 2.0:
-                ahead = look_ahead_clearance(q[i], prev_jv[i], centers[i], velocities[i], radii[i], active[i],
-                                             lengths, mjs, next_pos)
+                ahead = look_ahead_clearance(q, prev_jv, centers, velocities, radii, active, i, lengths, mjs,
+                                             next_q, next_pos)
                 gate = smooth_lambda(ahead, t[T_GATE_LOW], t[T_GATE_HIGH])
             act_sq = 0.0
             for j in range(n):
@@ -1150,7 +1243,7 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
                 new_v[i, k, 0] = vx
                 new_v[i, k, 1] = vy
         # The new state's joint positions and goal distance.
-        joint_positions(new_q[i], lengths, pos[i])
+        joint_positions_at(new_q, i, lengths, pos)
         gx = pos[i, n, 0] - goal[i, 0]
         gy = pos[i, n, 1] - goal[i, 1]
         floats[F_GOAL_DISTANCE, i] = math.sqrt(gx * gx + gy * gy)
@@ -1170,12 +1263,12 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             if low_j < low_all:
                 low_all = low_j
         if report_rule:
-            hit, low_all = report_points_clearance(pos[i], new_c[i], radii[i], active[i], t[T_REPORT_DISTANCE])
+            hit, low_all = report_points_clearance(pos, new_c, radii, active, i, t[T_REPORT_DISTANCE])
         else:
             hit = low_all < 0
         got = distance < t[T_TOLERANCE]
         floats[F_MIN_CLEARANCE, i] = low_all
-        if load:
+        if load or source[i] >= 0:
             # A start in collision counts: the strict protocol never samples one, a pinned instance may.
             ints[I_ELAPSED, i] = 0
             floats[F_PATH_LENGTH, i] = 0.0
@@ -1184,6 +1277,17 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             floats[F_EPISODE_MIN, i] = low_all
             bools[B_COLLIDED, i] = hit
             ints[I_N_COLLISIONS, i] = 1 if hit else 0
+            if not load:  # a start within a step: nothing of a step happened
+                for j in range(n):
+                    joints[J_CONTROLLER_ACTION, i, j] = 0.0
+                for term in range(terms.shape[0]):
+                    floats[F_TERMS + term, i] = 0.0
+                floats[F_REWARD, i] = 0.0
+                floats[F_COST, i] = 0.0
+                bools[B_COLLISION, i] = False
+                bools[B_REACHED, i] = False
+                bools[B_TERMINATED, i] = False
+                bools[B_SUCCESS, i] = False
         else:
             elapsed = old_ints[I_ELAPSED, i] + 1
             ints[I_ELAPSED, i] = elapsed
@@ -1210,15 +1314,16 @@ def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, ac
             bools[B_SUCCESS, i] = got and not collided
     observe_rows(index, new_q, pos, goal, new_c, new_v, radii, active, lclr, joints[J_JOINT_VELOCITY], t, lengths,
                  low, high, obs)
+    keep_alive(work)
 
 
 @_jit
 def look_ahead_batch(q, jv, centers, velocities, radii, active, lengths, max_joint_speed, out):  # pragma: no cover
     """:func:`look_ahead_clearance` over a batch into ``out (N,)``."""
+    qn = np.empty(q.shape[1])
     pos = np.empty((q.shape[1] + 1, 2))
     for i in range(q.shape[0]):
-        out[i] = look_ahead_clearance(q[i], jv[i], centers[i], velocities[i], radii[i], active[i], lengths,
-                                      max_joint_speed, pos)
+        out[i] = look_ahead_clearance(q, jv, centers, velocities, radii, active, i, lengths, max_joint_speed, qn, pos)
 
 
 @_jit
@@ -1232,3 +1337,112 @@ def link_features_batch(q, pos, centers, velocities, radii, active, lengths, com
     for i in range(q.shape[0]):
         link_features_row(q[i], pos[i], centers[i], velocities[i], radii[i], active[i], lengths, command[i],
                           max_joint_speed, clip_value, s_all, lclr, next_pos, out[i])
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The strict protocol's rejection sampler
+# ----------------------------------------------------------------------------------------------------------
+
+# Its settings as floats (``scenarios.strict_params``).
+(S_RADIUS, S_SPEED_LOW, S_SPEED_HIGH, S_GOAL_MARGIN, S_START_CLEARANCE, S_GOAL_CLEARANCE, S_BASE_CLEARANCE,
+ S_COORDINATE_RANGE, S_REACH, S_INNER_REACH, S_MAX_ATTEMPTS) = range(11)
+N_SAMPLING_PARAMS = 11
+
+
+def _next_double_python(function, state):  # the interpreted twin of the intrinsic (NUMBA_DISABLE_JIT=1)
+    return ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_void_p)(int(function))(int(state))
+
+
+if numba.core.config.DISABLE_JIT:
+    next_double = _next_double_python
+else:
+    @intrinsic
+    def next_double(typingctx, function, state):  # pragma: no cover - compiled
+        """``double next_double(void *state)`` of a NumPy ``BitGenerator``, called at its address (the
+        bit generator's ``ctypes`` interface, as numba's own ``Generator`` support does): the generator's state
+        advances in place, so the draws are the very numbers ``Generator.random()`` would give."""
+        def codegen(context, builder, signature, args):
+            function_type = ir.FunctionType(ir.DoubleType(), (ir.IntType(64),))
+            pointer = builder.inttoptr(args[0], function_type.as_pointer())
+            return builder.call(pointer, (args[1],))
+
+        return nb_types.float64(nb_types.uint64, nb_types.uint64), codegen
+
+
+@_row
+def uniform(function, state, low, high):  # pragma: no cover - compiled
+    """``Generator.uniform(low, high)``: NumPy's ``low + (high - low) · next_double``."""
+    return low + (high - low) * next_double(function, state)
+
+
+@_jit
+def sample_strict_rows(bit_generators, lengths, s, q0, goal, centers, velocities, radii,
+                       rejected):  # pragma: no cover - compiled
+    """The ``strict`` protocol's rejection sampler for each row ``e``: draws candidates from generator ``e``
+    (``bit_generators (R, 2)``: its ``next_double`` function and state addresses) until one is feasible and writes
+    it into ``q0 (R, n)``, ``goal (R, 2)``, ``centers/velocities (R, K, 2)``, ``radii (R, K)``, with the number of
+    rejected draws into ``rejected (R,)``. Returns the first row that found none in ``s[S_MAX_ATTEMPTS]`` draws, or
+    -1.
+
+    The draws are ``scenarios``' reading of the protocol, number for number: per candidate ``q0`` (uniform in
+    ``[-π, π)``), the goal and the centres (uniform in ``[-c, c)``), the speeds and the headings; then the tests of
+    ``scenarios.is_feasible`` in its order (goal within reach, goal and base clear, every link clear at the start,
+    exact point–segment distances summed as there)."""
+    n = lengths.shape[0]
+    k_obs = radii.shape[1]
+    c = s[S_COORDINATE_RANGE]
+    status = -1
+    for e in range(bit_generators.shape[0]):
+        function = bit_generators[e, 0]
+        state = bit_generators[e, 1]
+        found = False
+        attempts = 0
+        while not found and attempts < s[S_MAX_ATTEMPTS]:
+            for j in range(n):
+                q0[e, j] = uniform(function, state, -np.pi, np.pi)
+            goal[e, 0] = uniform(function, state, -c, c)
+            goal[e, 1] = uniform(function, state, -c, c)
+            for k in range(k_obs):
+                centers[e, k, 0] = uniform(function, state, -c, c)
+                centers[e, k, 1] = uniform(function, state, -c, c)
+            for k in range(k_obs):
+                velocities[e, k, 0] = uniform(function, state, s[S_SPEED_LOW], s[S_SPEED_HIGH])  # the speed, for now
+            for k in range(k_obs):
+                heading = uniform(function, state, -np.pi, np.pi)
+                speed = velocities[e, k, 0]
+                velocities[e, k, 0] = math.cos(heading) * speed
+                velocities[e, k, 1] = math.sin(heading) * speed
+                radii[e, k] = s[S_RADIUS]
+            attempts += 1
+            gx = goal[e, 0]
+            gy = goal[e, 1]
+            goal_norm = math.hypot(gx, gy)
+            found = s[S_INNER_REACH] + s[S_GOAL_MARGIN] <= goal_norm <= s[S_REACH] - s[S_GOAL_MARGIN]
+            for k in range(k_obs):
+                cx = centers[e, k, 0]
+                cy = centers[e, k, 1]
+                if math.hypot(cx - gx, cy - gy) - radii[e, k] < s[S_GOAL_CLEARANCE]:
+                    found = False
+                if math.hypot(cx, cy) - radii[e, k] < s[S_BASE_CLEARANCE]:
+                    found = False
+            x = 0.0
+            y = 0.0
+            angle = np.pi / 2
+            for j in range(n):
+                if found:
+                    angle += q0[e, j]
+                    dx = lengths[j] * math.cos(angle)
+                    dy = lengths[j] * math.sin(angle)
+                    for k in range(k_obs):
+                        cx = centers[e, k, 0]
+                        cy = centers[e, k, 1]
+                        t = min(max(((cx - x) * dx + (cy - y) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+                        if math.hypot(cx - x - t * dx, cy - y - t * dy) - radii[e, k] < s[S_START_CLEARANCE]:
+                            found = False
+                    x = x + dx
+                    y = y + dy
+        rejected[e] = attempts - 1
+        if not found and status < 0:
+            status = e
+            break
+    return status
