@@ -760,7 +760,7 @@ def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_task
                 res1 += je[1, j] * av[j]
             res0 = step0 - res0
             res1 = step1 - res1
-            damped_pseudo_inverse(rmat, 2, n, damping, rp, lu, rhs, svd_w, svd_q)
+            damped_pseudo_inverse(rmat, rmat.shape[0], n, damping, rp, lu, rhs, svd_w, svd_q)
             for j in range(n):
                 out[i, j] = av[j] + (rp[j, 0] * res0 + rp[j, 1] * res1)
 
