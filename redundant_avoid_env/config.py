@@ -106,6 +106,7 @@ class EnvConfig:
     residual_gate: str = "none"
     proximity_penalty: float = 0.0
     link_features: bool = False
+    obstacle_side_features: bool = False
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -119,6 +120,7 @@ class EnvConfig:
         if self.residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
         put("link_features", _bool_arg("link_features", self.link_features))
+        put("obstacle_side_features", _bool_arg("obstacle_side_features", self.obstacle_side_features))
         if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
         if self.action_mode not in ACTION_MODES:
@@ -228,6 +230,7 @@ class EnvConfig:
             max_radius=self.max_radius,
             residual_gate=self.residual_gate,
             link_features=self.link_features,
+            obstacle_side_features=self.obstacle_side_features,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:

@@ -20,7 +20,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | collision rules (exact segment clearance / the report's joints and midpoints) | :func:`report_points_clearance` |
 | reward terms (:data:`REWARD_TERMS`, one formula each) | :func:`reward_terms` |
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
-| observation, link features | :func:`observe_rows`, :func:`link_features_row` |
+| observation, link features, obstacle sides | :func:`observe_rows`, :func:`link_features_row`, :func:`obstacle_sides_row` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
@@ -93,8 +93,8 @@ def controller_params(config: object) -> np.ndarray:
 # joints and link midpoints within T_REPORT_DISTANCE of an obstacle centre. Gates: 0 none, 1 λ, 2 look-ahead.
 (T_ACTION_MODE, T_MAX_JOINT_SPEED, T_RESIDUAL_SCALE, T_TOLERANCE, T_TERMINATE, T_HALF_WIDTH, T_WRAP, T_GATE,
  T_GATE_LOW, T_GATE_HIGH, T_COLLISION_RULE, T_REPORT_DISTANCE, T_LINK_FEATURES, T_CLEARANCE_CLIP, T_REACH,
- T_PROXIMITY_MARGIN, T_BASE_KEEPOUT) = range(17)
-N_TASK_PARAMS = 17
+ T_PROXIMITY_MARGIN, T_BASE_KEEPOUT, T_SIDE_FEATURES) = range(18)
+N_TASK_PARAMS = 18
 ACTION_JOINT_VELOCITY, ACTION_RESIDUAL, ACTION_CONTROLLER = 0.0, 1.0, 2.0
 
 #: The reward terms, in the order of the kernels' weight array and output rows (``info["reward_<term>"]``);
@@ -986,13 +986,61 @@ def link_features_row(q, pos, centers, velocities, radii, active, lengths, comma
 
 
 @_row
+def obstacle_sides_row(pos, goal, centers, active, reach, out):  # pragma: no cover - compiled
+    """Which way round each obstacle, into ``out (1 + 3 K,)``: first the goal's bearing about the base relative to
+    the end-effector's (``wrap(θ_goal − θ_ee) / π``: > 0 means turning counter-clockwise is the shorter way), then
+    per slot the obstacle's bearing ``wrap(θ_c − θ_ee) / π``, its signed offset from the base–goal line
+    (``ĝ × (c − base) / R``: > 0 left of the line), and its signed offset from the arm's nearest link
+    (``û × (c − p) / R``, ``û`` the link's direction, ``p`` the link's point nearest the centre: > 0 on the
+    link's left); zeros for an empty slot. Bearings are angles about the base (``pos[0]``)."""
+    n = pos.shape[0] - 1
+    k_obs = centers.shape[0]
+    bx = pos[0, 0]
+    by = pos[0, 1]
+    theta_e = math.atan2(pos[n, 1] - by, pos[n, 0] - bx)
+    gx = goal[0] - bx
+    gy = goal[1] - by
+    out[0] = wrap_angle(math.atan2(gy, gx) - theta_e) / math.pi
+    gnorm = math.sqrt(gx * gx + gy * gy)
+    ux = gx / gnorm if gnorm > 1e-9 else 1.0
+    uy = gy / gnorm if gnorm > 1e-9 else 0.0
+    for k in range(k_obs):
+        o = 1 + 3 * k
+        out[o] = 0.0
+        out[o + 1] = 0.0
+        out[o + 2] = 0.0
+        if active[k]:
+            cx = centers[k, 0] - bx
+            cy = centers[k, 1] - by
+            out[o] = wrap_angle(math.atan2(cy, cx) - theta_e) / math.pi
+            out[o + 1] = (ux * cy - uy * cx) / reach
+            best = np.inf
+            side = 0.0
+            for link in range(n):
+                ax = pos[link, 0]
+                ay = pos[link, 1]
+                dx = pos[link + 1, 0] - ax
+                dy = pos[link + 1, 1] - ay
+                length_sq = dx * dx + dy * dy
+                s = ((centers[k, 0] - ax) * dx + (centers[k, 1] - ay) * dy) / max(length_sq, 1e-18)
+                s = min(max(s, 0.0), 1.0)
+                wx = centers[k, 0] - (ax + s * dx)
+                wy = centers[k, 1] - (ay + s * dy)
+                gap = math.sqrt(wx * wx + wy * wy)
+                if gap < best:
+                    best = gap
+                    side = (dx * wy - dy * wx) / max(math.sqrt(length_sq), 1e-9) / reach
+            out[o + 2] = side
+
+
+@_row
 def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, jv, t, lengths, low, high,
                  out):  # pragma: no cover - compiled
     """The observation of the batch rows ``rows`` into ``out (N, D)`` float32, clipped into ``[low, high]`` in
     float64 (layout: the env's docstring): joints' cos/sin, end-effector, goal and their offset over the reach;
     per obstacle slot its offset, velocity, radius, activity; per link its clearance (clipped); residual mode: the
-    controller's command; with link features: :func:`link_features_row`. (The row loop lives here, as in
-    :func:`controller_rows`.)"""
+    controller's command; with link features: :func:`link_features_row`; with obstacle side features:
+    :func:`obstacle_sides_row`. (The row loop lives here, as in :func:`controller_rows`.)"""
     n = q.shape[1]
     k_obs = centers.shape[1]
     reach = t[T_REACH]
@@ -1004,6 +1052,7 @@ def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, j
     lclr2 = np.empty((n, k_obs))
     next_pos = np.empty((n + 1, 2))
     command = np.empty(n)
+    sides = np.empty(1 + 3 * k_obs)
     for e in range(rows.shape[0]):
         i = rows[e]
         ex = pos[i, n, 0]
@@ -1051,6 +1100,11 @@ def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, j
                 for f in range(n + 2):
                     row[o] = features[a, f]
                     o += 1
+        if t[T_SIDE_FEATURES] != 0.0:
+            obstacle_sides_row(pos[i], goal[i], centers[i], active[i], reach, sides)
+            for f in range(sides.shape[0]):
+                row[o + f] = sides[f]
+            o += sides.shape[0]
         for f in range(out.shape[1]):
             out[i, f] = np.float32(min(max(row[f], low[f]), high[f]))
 
@@ -1232,3 +1286,10 @@ def link_features_batch(q, pos, centers, velocities, radii, active, lengths, com
     for i in range(q.shape[0]):
         link_features_row(q[i], pos[i], centers[i], velocities[i], radii[i], active[i], lengths, command[i],
                           max_joint_speed, clip_value, s_all, lclr, next_pos, out[i])
+
+
+@_jit
+def obstacle_sides_batch(pos, goal, centers, active, reach, out):  # pragma: no cover - compiled
+    """:func:`obstacle_sides_row` over a batch into ``out (N, 1 + 3 K)``."""
+    for i in range(pos.shape[0]):
+        obstacle_sides_row(pos[i], goal[i], centers[i], active[i], reach, out[i])

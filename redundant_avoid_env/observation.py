@@ -21,6 +21,7 @@ observation (:mod:`agents.baseline`, :mod:`agents.look_ahead_filter`)::
 | ``link_clearance`` | ``n`` | each link's clearance to its nearest obstacle, clipped | [-r_max, 5] |
 | ``controller_command`` | ``n`` (residual mode) | the controller's command / ``max_joint_speed`` | [-1, 1] |
 | ``link_features`` | ``n (n + 2)`` (``link_features=True``) | per link: ``∂d/∂c`` (``n``), clearance rate, clearance one step ahead | ``±R·max_joint_speed``, [-2, 2], [-r_max - 1, 5] |
+| ``obstacle_sides`` | ``1 + 3 K`` (``obstacle_side_features=True``) | which way round: the goal's bearing about the base relative to the end-effector's (/π); per slot the obstacle's bearing (/π), its signed offset from the base–goal line (/R), its signed offset from the arm's nearest link (/R) | [-1, 1]; [-1, 1], [-2, 2], [-2, 2] |
 
 ``R`` is the arm's reach, ``n`` its joints (``len(link_lengths)``), ``K = n_obstacles``.
 """
@@ -38,11 +39,16 @@ from .task import CLEARANCE_CLIP, RELATIVE_POSITION_BOUND, VELOCITY_BOUND
 if TYPE_CHECKING:
     from .config import EnvConfig
 
-__all__ = ["BLOCK_NAMES", "OBSTACLE_FIELDS", "OBSTACLE_SLOT_SIZE", "ObservationLayout", "ObstacleSlots"]
+__all__ = ["BLOCK_NAMES", "OBSTACLE_FIELDS", "OBSTACLE_SLOT_SIZE", "ObservationLayout", "ObstacleSlots", "SIDE_FIELDS"]
 
-#: The blocks in observation order (the last two only in residual mode / with ``link_features``).
+#: The blocks in observation order (the last three only in residual mode / with ``link_features`` / with
+#: ``obstacle_side_features``).
 BLOCK_NAMES = ("cos_q", "sin_q", "end_effector", "goal", "goal_offset", "obstacles", "link_clearance",
-               "controller_command", "link_features")
+               "controller_command", "link_features", "obstacle_sides")
+#: Per-slot fields of the ``obstacle_sides`` block (after its first entry, the goal's bearing).
+SIDE_FIELDS = ("bearing", "goal_line_offset", "arm_offset")
+#: Bound of the side block's offsets (/R; an obstacle farther than 2 R only keeps its sign).
+SIDE_OFFSET_BOUND = 2.0
 #: Fields of one obstacle slot, as offsets into the slot.
 OBSTACLE_FIELDS = {"offset": slice(0, 2), "velocity": slice(2, 4), "radius": 4, "present": 5}
 OBSTACLE_SLOT_SIZE = 6
@@ -66,6 +72,7 @@ class ObservationLayout:
         n_obstacles: obstacle slots ``K``.
         residual: residual action mode (the controller's command is appended).
         link_features: the per-link features are appended.
+        obstacle_side_features: the ``obstacle_sides`` block (which way round each obstacle) is appended.
         reach: the arm's reach ``R`` (positions are divided by it).
         max_radius: largest obstacle radius (bound of the radius and of negative clearances).
         max_joint_speed: rad per step of a unit command (scales the link features' gradient bound).
@@ -78,6 +85,7 @@ class ObservationLayout:
     reach: float = 12.0
     max_radius: float = 1.0
     max_joint_speed: float = 0.2
+    obstacle_side_features: bool = False
     slices: dict[str, slice] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -95,7 +103,8 @@ class ObservationLayout:
         """The layout of the env built with ``config``."""
         return cls(n_joints=config.arm.n_joints, n_obstacles=config.n_obstacles,
                    residual=config.action_mode == "residual", link_features=config.link_features,
-                   reach=config.arm.reach, max_radius=config.max_radius, max_joint_speed=config.max_joint_speed)
+                   reach=config.arm.reach, max_radius=config.max_radius, max_joint_speed=config.max_joint_speed,
+                   obstacle_side_features=config.obstacle_side_features)
 
     def _sizes(self) -> list[tuple[str, int]]:
         n, k = self.n_joints, self.n_obstacles
@@ -105,6 +114,8 @@ class ObservationLayout:
             sizes.append(("controller_command", n))
         if self.link_features:
             sizes.append(("link_features", n * (n + 2)))
+        if self.obstacle_side_features:
+            sizes.append(("obstacle_sides", 1 + len(SIDE_FIELDS) * k))
         return sizes
 
     # -- sizes and bounds ----------------------------------------------------------------------------------
@@ -119,8 +130,11 @@ class ObservationLayout:
 
     @property
     def base_size(self) -> int:
-        """Size without the link features (what the observation kernel fills)."""
-        return self.slices["link_features"].start if self.link_features else self.size
+        """Size without the link features and the obstacle sides."""
+        for name in ("link_features", "obstacle_sides"):
+            if name in self.slices:
+                return self.slices[name].start
+        return self.size
 
     def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Finite ``(low, high)`` of the observation, float64."""
@@ -138,6 +152,8 @@ class ObservationLayout:
         link_low = np.concatenate((np.full(n, -gradient_bound), [-2.0 * VELOCITY_BOUND, -r_max - 1.0]))
         link_high = np.concatenate((np.full(n, gradient_bound), [2.0 * VELOCITY_BOUND, CLEARANCE_CLIP]))
         parts["link_features"] = (np.tile(link_low, n), np.tile(link_high, n))
+        side_high = np.concatenate(([1.0], np.tile([1.0, SIDE_OFFSET_BOUND, SIDE_OFFSET_BOUND], self.n_obstacles)))
+        parts["obstacle_sides"] = (-side_high, side_high)
         for name, where in self.slices.items():
             low[where], high[where] = parts[name]
         return low, high
@@ -197,6 +213,12 @@ class ObservationLayout:
         """``(..., n, n + 2)`` per link: ``∂d/∂c`` (``n``), clearance rate, clearance one step ahead."""
         features = self.block(observation, "link_features")
         return features.reshape(*features.shape[:-1], self.n_joints, self.n_joints + 2)
+
+    def obstacle_sides(self, observation: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(goal_bearing (...,), per_slot (..., K, 3))`` of the ``obstacle_sides`` block (fields
+        :data:`SIDE_FIELDS`)."""
+        block = self.block(observation, "obstacle_sides")
+        return block[..., 0], block[..., 1:].reshape(*block.shape[:-1], self.n_obstacles, len(SIDE_FIELDS))
 
     def _array(self, observation: ArrayLike) -> NDArray[np.float64]:
         obs = np.asarray(observation, dtype=np.float64)

@@ -90,12 +90,12 @@ def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_fea
 
 def observation_bounds(n_joints: int, n_obstacles: int, action_mode: str, max_radius: float,
                        link_features: bool = False, reach: float = 12.0, max_joint_speed: float = 0.2,
-                       ) -> tuple[FloatArray, FloatArray]:
+                       obstacle_side_features: bool = False) -> tuple[FloatArray, FloatArray]:
     """Finite ``(low, high)`` of the observation: :meth:`~.observation.ObservationLayout.bounds`."""
     from .observation import ObservationLayout
 
     return ObservationLayout(n_joints, n_obstacles, action_mode == "residual", link_features, reach, max_radius,
-                             max_joint_speed).bounds()
+                             max_joint_speed, obstacle_side_features).bounds()
 
 
 def link_geometry_features(
@@ -167,6 +167,8 @@ class BatchedTask:
             the gate of :meth:`look_ahead_clearance` (open only where the controller's next step comes close to
             an obstacle); ``"none"``: not gated.
         link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation.
+        obstacle_side_features: append which way round each obstacle (``1 + 3 K`` values,
+            :func:`.kernels.obstacle_sides_row`; the ``obstacle_sides`` block of the observation layout).
         collision_rule: ``"segments"`` (exact clearance < 0) or ``"report_points"`` (the report's Table-1 rule;
             ``min_clearance`` is then over the report's checked points).
         wrap_angles: keep joint angles in ``[-π, π)`` (the envs); the evaluation protocols do not wrap.
@@ -194,6 +196,7 @@ class BatchedTask:
         link_features: bool = False,
         collision_rule: str = "segments",
         wrap_angles: bool = True,
+        obstacle_side_features: bool = False,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
@@ -203,6 +206,7 @@ class BatchedTask:
             raise ValueError(f"collision_rule must be one of {COLLISION_RULES}, got {collision_rule!r}")
         self.residual_gate = residual_gate
         self.link_features = bool(link_features)
+        self.obstacle_side_features = bool(obstacle_side_features)
         self.arm = arm
         self.controller = controller
         self.n_envs = n_envs
@@ -220,7 +224,8 @@ class BatchedTask:
         self.wrap_angles = bool(wrap_angles)
         obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
-                                                         self.link_features, arm.reach, max_joint_speed)
+                                                         self.link_features, arm.reach, max_joint_speed,
+                                                         self.obstacle_side_features)
         self._lengths = _f64(arm.link_lengths)
         t = np.zeros(kernels.N_TASK_PARAMS)
         t[kernels.T_ACTION_MODE] = TASK_ACTION_MODES.index(action_mode)
@@ -235,6 +240,7 @@ class BatchedTask:
         t[kernels.T_COLLISION_RULE] = COLLISION_RULES.index(collision_rule)
         t[kernels.T_REPORT_DISTANCE] = REPORT_COLLISION_DISTANCE
         t[kernels.T_LINK_FEATURES] = self.link_features
+        t[kernels.T_SIDE_FEATURES] = self.obstacle_side_features
         t[kernels.T_CLEARANCE_CLIP] = CLEARANCE_CLIP
         t[kernels.T_REACH] = arm.reach
         t[kernels.T_PROXIMITY_MARGIN] = PROXIMITY_MARGIN
