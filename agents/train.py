@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-envs", type=int, default=None, help="parallel sub-envs (default: n_envs of the entry)")
     parser.add_argument("--seed", type=int, default=0, help="seed of PPO and of the training env (sub-env i: seed+i)")
     parser.add_argument("--scenario", choices=SCENARIO_NAMES, default="random", help="env scenario (default random)")
+    parser.add_argument("--env-id", default=None, metavar="LEVEL",
+                        help="train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0): its "
+                             "env arguments win over --scenario and env_kwargs; hyperparameter entry "
+                             "LEVEL-<action-mode>, else LEVEL")
     parser.add_argument("--hyperparams", type=Path, default=None, help="YAML file (default hyperparams/ppo.yml)")
     parser.add_argument("--hyperparams-key", default=None,
                         help="entry of the YAML file (default RedundantAvoid-v0-<action-mode>)")
@@ -91,6 +95,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--imitate-envs", type=int, default=0,
                         help="run the teacher in an env of this many sub-envs (faster for many steps; 0: the "
                              "training env)")
+    parser.add_argument("--dagger", type=int, default=0, metavar="N",
+                        help="with --imitate planner: N DAgger rounds after behaviour cloning (the clone acts, the "
+                             "planner labels the states it visits; agents/imitation.py:clone_teacher)")
+    parser.add_argument("--demo-episodes", type=int, default=200,
+                        help="with --imitate planner: episodes of planner demonstrations (default 200)")
+    parser.add_argument("--dagger-episodes", type=int, default=100, help="episodes per DAgger round (default 100)")
+    parser.add_argument("--dagger-epochs", type=int, default=None,
+                        help="regression epochs after each DAgger round (default --imitate-epochs)")
+    parser.add_argument("--demo-workers", type=int, default=2, help="processes collecting demonstrations")
+    parser.add_argument("--demo-envs", type=int, default=16, help="sub-envs per collecting process")
+    parser.add_argument("--demos", type=Path, default=None, metavar="FILE.npz",
+                        help="with --imitate planner: start from these recorded demonstrations (agents."
+                             "demonstrations) instead of collecting them")
+    parser.add_argument("--teacher-fraction", type=float, default=0.0,
+                        help="DAgger's beta: share of DAgger episodes the planner acts in (default 0)")
+    parser.add_argument("--imitate-lr", type=float, default=1e-3, help="Adam learning rate of the regression")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -168,6 +188,34 @@ def warm_start(parser: argparse.ArgumentParser, args: argparse.Namespace, model:
     return stats
 
 
+def clone_planner(parser: argparse.ArgumentParser, args: argparse.Namespace, model: Any, train_env: Any,
+                  env_kwargs: dict[str, Any], out: Path) -> dict[str, Any]:
+    """``--imitate planner``: behaviour cloning on planner demonstrations collected across processes, then
+    ``--dagger`` rounds (agents/imitation.py:clone_teacher); the statistics for config.json."""
+    from agents.demonstrations import Demonstrations
+    from agents.imitation import clone_teacher
+
+    if args.env_id is None:
+        parser.error("--imitate planner needs --env-id (the level whose episodes the planner demonstrates)")
+    demos = None
+    if args.demos is not None:
+        try:
+            demos = Demonstrations.load(args.demos)
+        except (OSError, ValueError) as error:
+            parser.error(f"--demos: {error}")
+    try:
+        stats = clone_teacher(model, train_env, args.env_id, env_kwargs, teacher=args.imitate,
+                              episodes=args.demo_episodes, dagger_rounds=args.dagger,
+                              dagger_episodes=args.dagger_episodes, seed=args.seed, workers=args.demo_workers,
+                              n_envs=args.demo_envs, epochs=args.imitate_epochs, dagger_epochs=args.dagger_epochs,
+                              batch_size=args.imitate_batch_size, learning_rate=args.imitate_lr,
+                              teacher_fraction=args.teacher_fraction, save_dir=out / "imitation", demos=demos,
+                              log=lambda message: print(message, file=sys.stderr))
+    except ValueError as error:
+        parser.error(f"--imitate {args.imitate}: {error}")
+    return stats
+
+
 def versions() -> dict[str, str]:
     import gymnasium
     import stable_baselines3
@@ -185,6 +233,18 @@ def versions() -> dict[str, str]:
     except metadata.PackageNotFoundError:
         pass
     return result
+
+
+def level_hyperparams_key(path: Path, env_id: str, action_mode: str) -> str | None:
+    """The entry of a level: ``<env_id>-<action_mode>``, else ``<env_id>``, else ``None`` (the default one)."""
+    import yaml
+
+    with Path(path).open() as file:
+        document = yaml.safe_load(file) or {}
+    for key in (f"{env_id}-{action_mode}", env_id):
+        if key in document:
+            return key
+    return None
 
 
 def resume_config(resume: Path) -> dict[str, Any]:
@@ -253,7 +313,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         parser.error(f"--action-mode {action_mode} but {args.resume} was trained with {previous['action_mode']}")
 
     hyperparams_path = args.hyperparams or DEFAULT_HYPERPARAMS
-    key, raw = load_hyperparams(hyperparams_path, args.hyperparams_key, action_mode, args.hp)
+    level = None
+    if args.env_id is not None:
+        from agents.evaluation import level_of
+
+        try:
+            level = level_of(args.env_id)
+        except ValueError as error:
+            parser.error(f"--env-id: {error}")
+    hyperparams_key = args.hyperparams_key or (level_hyperparams_key(hyperparams_path, args.env_id, action_mode)
+                                               if level is not None else None)
+    key, raw = load_hyperparams(hyperparams_path, hyperparams_key, action_mode, args.hp)
     hp = resolve_hyperparams(raw)
     n_envs = args.n_envs if args.n_envs is not None else hp["n_envs"]
     total_timesteps = int(args.total_timesteps) if args.total_timesteps is not None else hp["n_timesteps"]
@@ -263,9 +333,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         parser.error("--n-envs must be >= 1")
     env_kwargs = dict(hp["env_kwargs"])
     for name, value in (("action_mode", action_mode), ("scenario", args.scenario)):
-        if name in env_kwargs and env_kwargs[name] != value:
+        if name in env_kwargs and env_kwargs[name] != value and not (name == "scenario" and args.env_id):
             parser.error(f"env_kwargs.{name}={env_kwargs[name]!r} conflicts with --{name.replace('_', '-')} {value}")
     env_kwargs = {"action_mode": action_mode, "scenario": args.scenario, **env_kwargs}
+    if args.env_id is not None:
+        env_kwargs.update(level.kwargs)
     normalize = hp["normalize"]
     eval_env_kwargs = {**env_kwargs, **parse_eval_env(parser, args.eval_env)}
     eval_seed = args.eval_seed if args.eval_seed is not None else args.seed + EVAL_SEED_OFFSET
@@ -295,7 +367,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         train_seed = args.seed
         train_env = make_train_env(env_kwargs, n_envs, train_seed, normalize)
         model = PPO(hp["policy"], train_env, seed=args.seed, device="cpu", verbose=args.verbose, **ppo_kwargs)
-        if args.imitate is not None:
+        if args.imitate == "planner" or args.dagger > 0 or args.demos is not None:
+            if args.imitate != "planner":
+                parser.error("--dagger and --demos go with --imitate planner")
+            imitation = clone_planner(parser, args, model, train_env, env_kwargs, out)
+        elif args.imitate is not None:
             imitation = warm_start(parser, args, model, train_env, env_kwargs)
     else:
         train_env = make_train_env(env_kwargs, n_envs, None, normalize, normalize_stats=stats_path)
@@ -331,7 +407,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     earlier = [s for s in earlier if s.get("end_timesteps", 0) <= start_timesteps]
     config: dict[str, Any] = {
         "algo": "PPO",
-        "env_id": ENV_ID,
+        "env_id": args.env_id or ENV_ID,
         "status": "running",
         "command": segment["command"],
         "argv": list(sys.argv if argv is None else ["train_ppo.py", *argv]),

@@ -74,3 +74,43 @@ RedundantAvoid-v0-residual:
   policy_kwargs: "dict(log_std_init=-2, ortho_init=True, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
   env_kwargs:
     residual_scale: 0.5
+
+# Policies learned from the planner (agents/imitation.py:clone_teacher; `train_ppo.py --env-id LEVEL --imitate
+# planner --dagger N`, see models/README.md). PPO fine-tunes the clone: a small learning rate and clip range,
+# little exploration noise (exp(-3) = 0.05 of the action, i.e. 0.1 of the command at residual_scale=2), so that
+# the first updates do not undo the cloning. The residual has the planner's full authority (residual_scale=2, no
+# gate); the observation carries the link features and which way round each obstacle (obstacle_side_features).
+RedundantAvoidLevel1-v0-residual: &from_planner
+  n_envs: 16
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 1024
+  gamma: 0.99
+  gae_lambda: 0.95
+  n_epochs: 5
+  ent_coef: 0.0
+  learning_rate: lin_5e-5
+  clip_range: 0.1
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  policy_kwargs: "dict(log_std_init=-3, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+  env_kwargs:
+    residual_scale: 2.0
+    link_features: true
+    obstacle_side_features: true
+    collision_penalty: 10.0
+
+RedundantAvoidLevel2-v0-residual:
+  <<: *from_planner
+
+RedundantAvoidLevel1-v0-joint_velocity: &direct_from_planner
+  <<: *from_planner
+  env_kwargs:
+    link_features: true
+    obstacle_side_features: true
+    collision_penalty: 10.0
+
+RedundantAvoidLevel2-v0-joint_velocity:
+  <<: *direct_from_planner
