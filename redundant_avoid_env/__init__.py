@@ -7,7 +7,7 @@ works without the import):
 |---|---|---|---|---|
 | ``RedundantAvoid-v0`` | 0 | defaults: ``random`` (strict protocol), one obstacle at 0.05–0.2 per step | 200 | 18.0 |
 | ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"``: one static obstacle in the way | 200 | see :data:`LEVELS` |
-| ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=4``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=3.0``: every obstacle placed in the way, all moving and bouncing (off the walls and a disc 3.0 wider than the obstacle around the base) | 200 | see :data:`LEVELS` |
+| ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=5``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=2.0``: five obstacles, every one placed in the way, all moving and bouncing (off the walls and a disc 2.0 wider than the obstacle around the base) | 200 | see :data:`LEVELS` |
 
 A level's ``reward_threshold`` is the analytic controller's (the baseline's) mean return on it: a policy above it
 does better than the baseline.
@@ -49,7 +49,7 @@ MAX_EPISODE_STEPS = 200
 REWARD_THRESHOLD = 18.0
 #: Level 1's and level 2's thresholds (see :data:`LEVELS`).
 LEVEL1_REWARD_THRESHOLD = 13.0  # 13.07 (baseline success 63.7 %)
-LEVEL2_REWARD_THRESHOLD = 15.0  # 15.49 (baseline success 75.0 %)
+LEVEL2_REWARD_THRESHOLD = 12.0  # 12.68 (baseline success 60.6 %)
 #: The heading ``gymnasium.pprint_registry()`` lists this package's envs under.
 REGISTRY_HEADING = "redundant_avoid_env"
 
@@ -73,8 +73,8 @@ LEVELS: dict[str, Level] = {
     for level in (
         Level("RedundantAvoid-v0", 0, {}, MAX_EPISODE_STEPS, REWARD_THRESHOLD),
         Level("RedundantAvoidLevel1-v0", 1, {"scenario": "trap"}, MAX_EPISODE_STEPS, LEVEL1_REWARD_THRESHOLD),
-        Level("RedundantAvoidLevel2-v0", 2, {"scenario": "crowded", "n_obstacles": 4,
-                                             "obstacle_speed_range": (0.05, 0.3), "base_keepout": 3.0},
+        Level("RedundantAvoidLevel2-v0", 2, {"scenario": "crowded", "n_obstacles": 5,
+                                             "obstacle_speed_range": (0.05, 0.3), "base_keepout": 2.0},
               MAX_EPISODE_STEPS, LEVEL2_REWARD_THRESHOLD),
     )
 }

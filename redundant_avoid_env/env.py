@@ -236,7 +236,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     |---|---|---|---|---|
     | ``RedundantAvoid-v0`` | 0 | none (``random``: one obstacle at 0.05–0.2 per step) | 200 | 18.0 |
     | ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"`` (one static obstacle in the way) | 200 | 13.0 |
-    | ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=4``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=3.0`` | 200 | 15.0 |
+    | ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=5``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=2.0`` | 200 | 12.0 |
 
     ``reward_threshold`` is the analytic controller's mean return on the level (1000 seeded episodes, rounded down).
     Any argument may still be given to ``gym.make`` (e.g. ``action_mode="residual"``).
@@ -306,6 +306,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       [1e-3, 1e3], moving obstacles inside their bounce box); ``ResetNeeded`` after a rejected reset; copies that
       continue; bounded render trail; registered with ``disable_env_checker=True`` (see the README) and
       ``reward_threshold=18.0``. The dynamics, rewards and observations are unchanged (bit-identical).
+    * v0, ``RedundantAvoidLevel2-v0`` (unreleased, so the id stays): five obstacles (was four) and a base keep-out
+      of 2.0 (was 3.0), ``reward_threshold`` 12.0 (was 15.0): the baseline's success falls to about 60 % (was
+      73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

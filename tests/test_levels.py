@@ -119,7 +119,7 @@ def test_level2_env_obstacles_move_and_bounce(seed: int) -> None:
     env = gym.make("RedundantAvoidLevel2-v0", terminate_on_collision=False)
     env.reset(seed=seed)
     task, config = env.unwrapped.task, env.unwrapped.config
-    assert config.base_keepout == 3.0
+    assert config.base_keepout == LEVELS["RedundantAvoidLevel2-v0"].kwargs["base_keepout"] > 1.0
     start = task.centers.copy()
     radii = task.radii.copy()
     # The keep-out disc around the base: radius + base_keepout, or the start distance if the obstacle began closer.
