@@ -19,7 +19,7 @@ features: the blocks options add come last), so one run records, per step:
 | array | shape | what |
 |---|---|---|
 | ``observations`` | ``(T, D)`` float32 | the residual-mode observation with the options |
-| ``actions`` | ``(T, n)`` float32 | the teacher's residual action (the residual policy's target) |
+| ``actions`` | ``(T, n)`` float32 | the teacher's residual action at scale 2 (a residual policy of scale ``s`` is fitted on ``clip((commands − c) / s, −1, 1)``) |
 | ``commands`` | ``(T, n)`` float32 | the command it applies, ``clip(c + 2 a, −1, 1)`` (the direct policy's target) |
 | ``executed`` | ``(T, n)`` float32 | the residual action executed (the teacher's, or the learner's in DAgger) |
 | ``rewards``, ``returns`` | ``(T,)`` float32 | the step's reward and its discounted return to the episode's end |
@@ -222,9 +222,11 @@ class _Job:
     seed: int
     learner: Any  # an agents.model_files.MlpPolicy (picklable arrays) or None
     learner_mode: str
+    learner_scale: float
     teacher_fraction: float
     replan_tolerance: float
     min_replan_steps: int
+    action_noise: float
     gamma: float
 
 
@@ -275,9 +277,14 @@ def _run_job(job: _Job) -> Demonstrations:
             if job.learner_mode == "joint_velocity":
                 direct = np.asarray(job.learner(direct_observations(obs, layout)), dtype=np.float64)
                 learned = np.clip((direct - controller) / scale, -1.0, 1.0).astype(np.float32)
-            else:
-                learned = np.asarray(job.learner(obs), dtype=np.float32)
+            else:  # its residual at its own scale, as the collection's residual (scale 2) that applies the same
+                own = np.asarray(job.learner(obs), dtype=np.float64)
+                applied = np.clip(controller + job.learner_scale * own, -1.0, 1.0)
+                learned = np.clip((applied - controller) / scale, -1.0, 1.0).astype(np.float32)
             executed = np.where(teacher_rows[:, None], label, learned).astype(np.float32)
+        elif job.action_noise > 0:  # DART: the teacher's own action, perturbed; it labels where that leads
+            noise = rng.normal(0.0, job.action_noise, label.shape)
+            executed = np.clip(label + noise, -1.0, 1.0).astype(np.float32)
         record["obs"].append(obs.copy())
         record["label"].append(label)
         record["command"].append(command.astype(np.float32))
@@ -334,9 +341,11 @@ def collect_demonstrations(
     env_kwargs: Mapping[str, Any] | None = None,
     learner: Callable[[NDArray[np.float32]], NDArray[np.float32]] | None = None,
     learner_mode: str = "residual",
+    learner_scale: float = 2.0,
     teacher_fraction: float = 0.0,
     replan_tolerance: float = 0.1,
     min_replan_steps: int = 4,
+    action_noise: float = 0.0,
     gamma: float = 0.99,
 ) -> Demonstrations:
     """Run ``teacher`` (a registered policy name; ``"planner"`` by default) on ``episodes`` episodes of the level
@@ -351,9 +360,14 @@ def collect_demonstrations(
             ``teacher_fraction``, where the teacher acts (DAgger's β).
         learner_mode: ``"residual"`` (the learner's action is the residual, scale 2) or ``"joint_velocity"``
             (it sees the observation without the controller's command and gives the command itself).
+        learner_scale: the ``residual_scale`` a residual learner was trained with (its action is applied as
+            ``clip(c + learner_scale · a, −1, 1)``).
         replan_tolerance: see the module docstring.
         min_replan_steps: with a learner, at least this many steps between the replans a deviation (or an
             unsafe plan) asks for (obstacles deviating from their prediction still replan at once).
+        action_noise: without a learner, execute the teacher's action plus Gaussian noise of this standard
+            deviation (DART, Laskey et al. 2017: the teacher labels the states its perturbed actions reach, which
+            costs no replanning while they stay within ``replan_tolerance`` of its plan).
         gamma: discount of ``returns``.
     """
     from agents.evaluation import level_of
@@ -363,10 +377,14 @@ def collect_demonstrations(
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     if learner_mode not in ("residual", "joint_velocity"):
         raise ValueError(f"learner_mode must be 'residual' or 'joint_velocity', got {learner_mode!r}")
+    if not (np.isfinite(learner_scale) and 0.0 < learner_scale <= 2.0):
+        raise ValueError(f"learner_scale must be in (0, 2], got {learner_scale!r}")
     if not 0.0 <= teacher_fraction <= 1.0:
         raise ValueError(f"teacher_fraction must be in [0, 1], got {teacher_fraction!r}")
     if not (np.isfinite(replan_tolerance) and replan_tolerance > 0):
         raise ValueError(f"replan_tolerance must be a finite number > 0, got {replan_tolerance!r}")
+    if not (np.isfinite(action_noise) and action_noise >= 0):
+        raise ValueError(f"action_noise must be a finite number >= 0, got {action_noise!r}")
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
     level = level_of(env_id)
@@ -377,8 +395,9 @@ def collect_demonstrations(
     share = np.full(workers, episodes // workers)
     share[: episodes % workers] += 1
     jobs = [_Job(teacher, kwargs, level.max_episode_steps, int(share[w]), int(n_envs), int(seed + w * n_envs),
-                 learner, learner_mode, float(teacher_fraction), float(replan_tolerance), int(min_replan_steps),
-                 float(gamma)) for w in range(workers)]
+                 learner, learner_mode, float(learner_scale), float(teacher_fraction), float(replan_tolerance),
+                 int(min_replan_steps),
+                 float(action_noise), float(gamma)) for w in range(workers)]
     started = time.perf_counter()
     if workers == 1:
         parts = [_run_job(jobs[0])]
@@ -391,6 +410,7 @@ def collect_demonstrations(
                   "workers": workers, "n_envs": int(n_envs), "env_kwargs": {k: v for k, v in kwargs.items()},
                   "learner": None if learner is None else learner_mode, "teacher_fraction": float(teacher_fraction),
                   "replan_tolerance": float(replan_tolerance), "min_replan_steps": int(min_replan_steps),
+                  "action_noise": float(action_noise),
                   "gamma": float(gamma),
                   "wall_time_s": round(time.perf_counter() - started, 2), "steps": len(demos),
                   "success_rate": demos.success_rate, "collision_rate": demos.collision_rate}

@@ -186,12 +186,19 @@ def imitate_demonstrations(
     """Fit ``model`` (the ``env``'s PPO, residual or joint_velocity) on :class:`agents.demonstrations.Demonstrations`
     recorded in the collection env whose observation ``layout`` is given: a residual policy on the teacher's
     residual actions, a direct one on the commands it applied (its observation without the controller's
-    command). If ``env`` is a training ``VecNormalize``, its statistics are first updated with the new states."""
+    command; a residual of scale ``s`` is fitted on ``clip((command − c) / s, −1, 1)``, the teacher's own action
+    at ``s = 2``). If ``env`` is a training ``VecNormalize``, its statistics are first updated with the new states."""
     from agents.demonstrations import direct_observations
 
-    action_mode = "residual" if _is_residual(env) else "joint_velocity"
+    from redundant_avoid_env.config import config_of
+
+    config = config_of(env)
+    action_mode = config.action_mode
     if action_mode == "residual":
-        inputs, targets = demos.observations, demos.actions
+        # The residual at the policy's own scale that applies the teacher's command (exactly, where it can).
+        inputs = demos.observations
+        controller = layout.controller_command(inputs)
+        targets = np.clip((demos.commands - controller) / config.residual_scale, -1.0, 1.0).astype(np.float32)
     else:
         inputs, targets = direct_observations(demos.observations, layout), demos.commands
     normalizer = env if isinstance(env, VecNormalize) else None
@@ -203,12 +210,6 @@ def imitate_demonstrations(
     stats.update(fitted_states=len(demos), zero_action_mse=float(np.mean(targets.astype(np.float64) ** 2)),
                  action_mode=action_mode)
     return stats
-
-
-def _is_residual(env: VecEnv) -> bool:
-    from redundant_avoid_env.config import config_of
-
-    return config_of(env).action_mode == "residual"
 
 
 def clone_teacher(
@@ -229,6 +230,8 @@ def clone_teacher(
     learning_rate: float = 1e-3,
     teacher_fraction: float = 0.0,
     replan_tolerance: float = 0.1,
+    min_replan_steps: int = 4,
+    action_noise: float = 0.0,
     save_dir: str | Path | None = None,
     demos: Any = None,
     log: Callable[[str], None] | None = None,
@@ -236,8 +239,10 @@ def clone_teacher(
     """Behaviour cloning of ``teacher`` on ``episodes`` demonstrations of the level ``env_id``, then
     ``dagger_rounds`` DAgger rounds of ``dagger_episodes`` each; returns the statistics of every round.
 
-    ``env`` is the PPO model's training env (its action mode chooses residual or direct targets; residual mode
-    must have ``residual_scale=2`` and no gate, the planner's authority). Collection seeds: ``seed + 10000 · r``
+    ``env`` is the PPO model's training env (its action mode chooses residual or direct targets; a residual is
+    fitted at the env's ``residual_scale``, 2 giving it the planner's full authority; no gate).
+    ``min_replan_steps``, ``action_noise``, ``replan_tolerance``, ``teacher_fraction``: of
+    :func:`agents.demonstrations.collect_demonstrations`. Collection seeds: ``seed + 10000 · r``
     for round ``r`` (0: the demonstrations). ``save_dir``: each round's data as ``round_{r}.npz`` and the clone
     after each round as an mlp-v1 folder ``clone_{r}/``. ``demos``: start from these demonstrations (e.g.
     loaded from a file) instead of collecting round 0.
@@ -248,10 +253,9 @@ def clone_teacher(
 
     config = config_of(env)
     mode = config.action_mode
-    if mode == "residual" and (config.residual_scale != 2.0 or config.residual_gate != "none"):
-        raise ValueError(f"cloning {teacher!r} into a residual policy needs residual_scale=2.0 and residual_gate="
-                         f"'none' (the teacher's authority), got {config.residual_scale} and "
-                         f"{config.residual_gate!r}")
+    if mode == "residual" and config.residual_gate != "none":
+        raise ValueError(f"cloning {teacher!r} into a residual policy needs residual_gate='none' (the gate would "
+                         f"change what the clone's action does), got {config.residual_gate!r}")
     say = log or (lambda message: None)
     layout = EnvConfig(**collection_env_kwargs(env_id, env_kwargs)).observation_layout
     options = {k: v for k, v in env_kwargs.items() if k not in ("action_mode", "residual_scale", "residual_gate")}
@@ -260,7 +264,8 @@ def clone_teacher(
     started = time.time()
     rounds: list[dict[str, Any]] = []
     if demos is None:
-        demos = collect_demonstrations(teacher, env_id, episodes, seed, workers, n_envs, options)
+        demos = collect_demonstrations(teacher, env_id, episodes, seed, workers, n_envs, options,
+                                       action_noise=action_noise)
     if folder is not None:
         demos.save(folder / "round_0.npz")
     data = demos
@@ -275,8 +280,9 @@ def clone_teacher(
             save_mlp_policy(folder / f"clone_{r - 1}", clone, env_kwargs, trained_by="imitation",
                             source=f"clone after round {r - 1}", env_id=env_id)
         new = collect_demonstrations(teacher, env_id, dagger_episodes, seed + 10_000 * r, workers, n_envs, options,
-                                     learner=clone, learner_mode=mode, teacher_fraction=teacher_fraction,
-                                     replan_tolerance=replan_tolerance)
+                                     learner=clone, learner_mode=mode, learner_scale=config.residual_scale,
+                                     teacher_fraction=teacher_fraction,
+                                     replan_tolerance=replan_tolerance, min_replan_steps=min_replan_steps)
         if folder is not None:
             new.save(folder / f"round_{r}.npz")
         data = Demonstrations.concatenate([data, new])
@@ -293,5 +299,6 @@ def clone_teacher(
     return {"teacher": teacher, "env_id": env_id, "episodes": episodes, "dagger_rounds": dagger_rounds,
             "dagger_episodes": dagger_episodes, "seed": seed, "workers": workers, "epochs": epochs,
             "dagger_epochs": dagger_epochs or epochs, "batch_size": batch_size, "learning_rate": learning_rate,
-            "teacher_fraction": teacher_fraction, "replan_tolerance": replan_tolerance, "rounds": rounds,
+            "teacher_fraction": teacher_fraction, "replan_tolerance": replan_tolerance,
+            "min_replan_steps": min_replan_steps, "action_noise": action_noise, "rounds": rounds,
             "wall_time_s": round(time.time() - started, 1)}

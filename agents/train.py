@@ -111,6 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--teacher-fraction", type=float, default=0.0,
                         help="DAgger's beta: share of DAgger episodes the planner acts in (default 0)")
     parser.add_argument("--imitate-lr", type=float, default=1e-3, help="Adam learning rate of the regression")
+    parser.add_argument("--dagger-replan-steps", type=int, default=4,
+                        help="DAgger labels: at least this many steps between the planner's replans when the learner "
+                             "leaves its plan (default 4; more is cheaper)")
+    parser.add_argument("--demo-noise", type=float, default=0.0,
+                        help="DART: Gaussian noise (std) added to the planner's executed actions in the "
+                             "demonstrations (default 0)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -209,7 +215,8 @@ def clone_planner(parser: argparse.ArgumentParser, args: argparse.Namespace, mod
                               dagger_episodes=args.dagger_episodes, seed=args.seed, workers=args.demo_workers,
                               n_envs=args.demo_envs, epochs=args.imitate_epochs, dagger_epochs=args.dagger_epochs,
                               batch_size=args.imitate_batch_size, learning_rate=args.imitate_lr,
-                              teacher_fraction=args.teacher_fraction, save_dir=out / "imitation", demos=demos,
+                              teacher_fraction=args.teacher_fraction, min_replan_steps=args.dagger_replan_steps,
+                              action_noise=args.demo_noise, save_dir=out / "imitation", demos=demos,
                               log=lambda message: print(message, file=sys.stderr))
     except ValueError as error:
         parser.error(f"--imitate {args.imitate}: {error}")

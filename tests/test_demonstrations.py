@@ -106,3 +106,31 @@ def test_collection_keeps_the_level_and_the_planners_action_settings() -> None:
                                                                "link_features": True})
     assert kwargs["scenario"] == "crowded" and kwargs["link_features"]
     assert {k: kwargs[k] for k in COLLECTION_ENV_KWARGS} == COLLECTION_ENV_KWARGS
+
+
+@pytest.mark.parametrize("action_mode", ["residual", "joint_velocity"])
+def test_training_front_end_runs_the_whole_pipeline_on_a_tiny_budget(tmp_path, action_mode: str) -> None:
+    """Demonstrations (2 processes), behaviour cloning, one DAgger round, PPO fine-tuning, the exported policy
+    evaluated on the level."""
+    pytest.importorskip("stable_baselines3")
+    from agents.evaluation import evaluate
+    from agents.train import main
+
+    out = tmp_path / action_mode
+    config = main(["--env-id", LEVEL1, "--action-mode", action_mode, "--imitate", "planner", "--demo-episodes", "4",
+                   "--dagger", "1", "--dagger-episodes", "2", "--demo-envs", "2", "--imitate-epochs", "3",
+                   "--dagger-replan-steps", "50",
+                   "--total-timesteps", "256", "--n-envs", "2", "--hp", "n_steps=128", "--hp", "batch_size=128",
+                   "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress-bar", "--verbose", "0",
+                   "--seed", "3", "--out", str(out)])
+    rounds = config["imitation"]["rounds"]
+    assert [r["round"] for r in rounds] == [0, 1] and rounds[0]["teacher_success"] == 1.0
+    assert rounds[1]["aggregated_states"] > rounds[0]["states"]
+    assert rounds[0]["action_mse"] < rounds[0]["zero_action_mse"]  # the clone learned something of the planner
+    assert config["env_id"] == LEVEL1 and config["env_kwargs"]["scenario"] == "trap"
+    assert config["env_kwargs"]["obstacle_side_features"] is True  # the level's hyperparameter entry
+    for name in ("round_0.npz", "round_1.npz", "clone_0/weights.safetensors", "clone_1/config.json"):
+        assert (out / "imitation" / name).is_file(), name
+    report = evaluate(str(out), 2, 11, env_id=LEVEL1, n_envs=2)
+    assert report.record["policy"]["env_kwargs"]["action_mode"] == action_mode if "policy" in report.record else True
+    assert sum(r.success.size for r in report.results.values()) == 2
