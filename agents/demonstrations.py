@@ -52,7 +52,7 @@ from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 __all__ = ["COLLECTION_ENV_KWARGS", "DEMO_ARRAYS", "Demonstrations", "collect_demonstrations",
-           "collection_env_kwargs", "direct_observations"]
+           "collection_env_kwargs", "direct_observations", "level_policy_env_kwargs"]
 
 #: The collection env's action settings: the planner's (full authority of the residual over the controller).
 COLLECTION_ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0, "residual_gate": "none"}
@@ -141,6 +141,15 @@ def collection_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any] | None = No
     extra = {k: v for k, v in dict(env_kwargs or {}).items()
              if k not in ("action_mode", "residual_scale", "residual_gate")}
     return {**extra, **level.kwargs, **COLLECTION_ENV_KWARGS}
+
+
+def level_policy_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The env arguments a policy trained on the level ``env_id`` records: ``env_kwargs`` without the level's own
+    (``env_id`` implies them; the evaluation sets them for the level's episodes, so they must not come twice)."""
+    from agents.evaluation import level_of
+
+    own = level_of(env_id).kwargs
+    return {k: v for k, v in env_kwargs.items() if k not in own}
 
 
 def direct_observations(observations: NDArray[np.floating], layout: Any) -> NDArray[np.float32]:

@@ -247,7 +247,12 @@ def clone_teacher(
     after each round as an mlp-v1 folder ``clone_{r}/``. ``demos``: start from these demonstrations (e.g.
     loaded from a file) instead of collecting round 0.
     """
-    from agents.demonstrations import Demonstrations, collect_demonstrations, collection_env_kwargs
+    from agents.demonstrations import (
+        Demonstrations,
+        collect_demonstrations,
+        collection_env_kwargs,
+        level_policy_env_kwargs,
+    )
     from agents.model_files import save_mlp_policy, sb3_to_mlp
     from redundant_avoid_env.config import EnvConfig, config_of
 
@@ -260,6 +265,7 @@ def clone_teacher(
     layout = EnvConfig(**collection_env_kwargs(env_id, env_kwargs)).observation_layout
     options = {k: v for k, v in env_kwargs.items() if k not in ("action_mode", "residual_scale", "residual_gate")}
     normalizer = env if isinstance(env, VecNormalize) else None
+    policy_kwargs = level_policy_env_kwargs(env_id, env_kwargs)
     folder = Path(save_dir) if save_dir is not None else None
     started = time.time()
     rounds: list[dict[str, Any]] = []
@@ -277,7 +283,7 @@ def clone_teacher(
     for r in range(1, dagger_rounds + 1):
         clone = sb3_to_mlp(model, normalizer)
         if folder is not None:
-            save_mlp_policy(folder / f"clone_{r - 1}", clone, env_kwargs, trained_by="imitation",
+            save_mlp_policy(folder / f"clone_{r - 1}", clone, policy_kwargs, trained_by="imitation",
                             source=f"clone after round {r - 1}", env_id=env_id)
         new = collect_demonstrations(teacher, env_id, dagger_episodes, seed + 10_000 * r, workers, n_envs, options,
                                      learner=clone, learner_mode=mode, learner_scale=config.residual_scale,
@@ -294,7 +300,7 @@ def clone_teacher(
                        "wall_time_s": round(time.time() - started, 1)})
         say(f"round {r}: {rounds[-1]}")
     if folder is not None:
-        save_mlp_policy(folder / f"clone_{dagger_rounds}", sb3_to_mlp(model, normalizer), env_kwargs,
+        save_mlp_policy(folder / f"clone_{dagger_rounds}", sb3_to_mlp(model, normalizer), policy_kwargs,
                         trained_by="imitation", source=f"clone after round {dagger_rounds}", env_id=env_id)
     return {"teacher": teacher, "env_id": env_id, "episodes": episodes, "dagger_rounds": dagger_rounds,
             "dagger_episodes": dagger_episodes, "seed": seed, "workers": workers, "epochs": epochs,

@@ -265,7 +265,12 @@ def export_policy(run: RunFolder, folder: Path, model: Any, normalizer: Any, con
     """Write the policy of ``model`` (and its frozen normaliser) into ``folder`` as mlp-v1, under ``config``."""
     from agents.model_files import save_mlp_policy, sb3_to_mlp
 
-    save_mlp_policy(folder, sb3_to_mlp(model, normalizer), config["env_kwargs"], trained_by="sb3",
+    env_kwargs = config["env_kwargs"]
+    if config.get("env_id") not in (None, "RedundantAvoid-v0"):  # a level's own arguments come with its env id
+        from agents.demonstrations import level_policy_env_kwargs
+
+        env_kwargs = level_policy_env_kwargs(config["env_id"], env_kwargs)
+    save_mlp_policy(folder, sb3_to_mlp(model, normalizer), env_kwargs, trained_by="sb3",
                     source=f"train_ppo run {run.path.name}", env_id=config["env_id"], extra_config=config)
 
 

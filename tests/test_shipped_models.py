@@ -26,6 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
 GOLDEN = Path(__file__).resolve().parent / "data" / "shipped_model_actions.npz"
 SHIPPED = ("residual_ppo", "residual_ppo_scratch", "residual_ppo_lambda", "residual_ppo_ungated", "direct_ppo")
+#: Policies learned from the planner for levels 1 and 2 (tests/test_level_models.py runs them on their level).
+LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", "level2_direct_bc")
 
 
 @contextlib.contextmanager
@@ -47,7 +49,7 @@ def no_unpickling() -> Iterator[None]:
 def test_models_hold_no_pickle() -> None:
     suffixes = {p.suffix for p in MODELS.rglob("*") if p.is_file()}
     assert not suffixes & {".pkl", ".zip", ".pt", ".pth", ".pickle"}, suffixes
-    assert sorted(p.name for p in MODELS.iterdir() if p.is_dir()) == sorted(SHIPPED)
+    assert sorted(p.name for p in MODELS.iterdir() if p.is_dir()) == sorted(SHIPPED + LEVEL_MODELS)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
