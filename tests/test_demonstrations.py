@@ -77,15 +77,20 @@ def test_direct_observation_is_the_joint_velocity_env_observation() -> None:
         np.testing.assert_allclose(direct_observations(a, layout), b, atol=2e-6)
 
 
-def test_dagger_round_labels_the_learners_states() -> None:
+@pytest.mark.parametrize("scale", [2.0, 0.5])
+def test_dagger_round_labels_the_learners_states(scale: float) -> None:
     layout = RedundantAvoidVectorEnv(num_envs=1, **collection_env_kwargs(LEVEL1, OPTIONS)).observation_layout
     rng = np.random.default_rng(1)
     learner = MlpPolicy([rng.normal(0, 0.1, (8, layout.size)), rng.normal(0, 0.1, (6, 8))],
                         [np.zeros(8), np.full(6, 0.3)])
     dagger = collect_demonstrations("planner", LEVEL1, episodes=2, seed=9, workers=1, n_envs=2, env_kwargs=OPTIONS,
-                                    learner=learner, replan_tolerance=0.1)
+                                    learner=learner, learner_scale=scale, replan_tolerance=0.1)
     assert not np.any(dagger.teacher_acted) and dagger.meta["env_kwargs"]["terminate_on_collision"]
-    np.testing.assert_allclose(dagger.executed, learner(dagger.observations), atol=1e-6)
+    # The learner's residual (at its own scale) is executed as the collection's residual (scale 2) that applies
+    # the same command.
+    controller = layout.controller_command(dagger.observations)
+    applied = np.clip(controller + scale * learner(dagger.observations), -1.0, 1.0)
+    np.testing.assert_allclose(dagger.executed, (applied - controller) / 2.0, atol=1e-6)
     assert not np.allclose(dagger.executed, dagger.actions)  # the labels are the planner's, not the learner's
     assert np.all(np.abs(dagger.actions) <= 1.0)
 
