@@ -75,6 +75,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | next ``n`` | each link's clearance to the nearest obstacle, clipped | [-r_max, 5] |
     | next ``n`` (residual only) | controller command, normalized | [-1, 1] |
     | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the clearance's rate of change from the obstacle's motion (< 0: closing in), the clearance one step ahead under the controller's command (see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
+    | next ``1 + 3K`` (``obstacle_side_features`` only) | which way round each obstacle: the goal's bearing about the base relative to the end-effector's, ``wrap(θ_g − θ_e)/π``; per obstacle ``k`` its bearing ``wrap(θ_c − θ_e)/π``, its signed offset from the base–goal line and from the arm's nearest link, / R (see :func:`~redundant_avoid_env.kernels.obstacle_sides_row`) | [-1, 1], [-1, 1], [-2, 2], [-2, 2] |
 
     ## Rewards
 
@@ -163,6 +164,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away); ``"look_ahead"``: by a gate open only where the controller's next step would bring a link within 0.2–0.6 of an obstacle | ``"none"`` |
     | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
     | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
+    | ``obstacle_side_features`` | append which way round each obstacle (bearings and signed offsets, see the observation table) | ``False`` |
     | ``config`` | an :class:`~.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
 
     ``reset(seed=..., options=...)``: ``options`` may hold ``scenario`` (for this episode) and any of ``q0 (n,)``,
@@ -186,6 +188,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     * v0, ``RedundantAvoidLevel2-v0`` (unreleased, so the id stays): five obstacles (was four) and a base keep-out
       of 2.0 (was 3.0), ``reward_threshold`` 12.0 (was 15.0): the baseline's success falls to about 60 % (was
       73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
+    * v0: ``obstacle_side_features`` (off by default, so the observation is unchanged unless it is asked for); the
+      ``random`` scenario's resets are compiled, with the same draws from each sub-env's ``np_random``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
