@@ -157,3 +157,10 @@ def test_a_script_imports_no_other_script(script: Path) -> None:
               if isinstance(node, ast.ImportFrom) and not node.level}
     assert not names & others, f"{script.name} imports the scripts {sorted(names & others)}"
     assert "sys.path.insert(0, str(Path(__file__).resolve().parent))" not in script.read_text(encoding="utf-8")
+
+
+def test_every_script_is_a_short_front_end() -> None:
+    """Scripts are argparse front ends over the library (issue 9: each under ~150 lines)."""
+    scripts = Path(__file__).resolve().parents[1] / "scripts"
+    lengths = {p.name: len(p.read_text().splitlines()) for p in scripts.glob("*.py")}
+    assert lengths and all(n <= 150 for n in lengths.values()), {k: n for k, n in lengths.items() if n > 150}

@@ -38,8 +38,10 @@ def _level2_model(folder: Path) -> Path:
 
 def test_level_model_runs_on_its_level_only(tmp_path: Path) -> None:
     module = _leaderboard()
+    from agents import leaderboard
+
     model = str(_level2_model(tmp_path / "level2_model"))
-    assert module.model_level(model) == "RedundantAvoidLevel2-v0" and module.model_level("baseline") is None
+    assert leaderboard.model_level(model) == "RedundantAvoidLevel2-v0" and leaderboard.model_level("baseline") is None
     out = tmp_path / "lb.json"
     assert module.main(["--episodes", "4", "--n-envs", "2", "--workers", "1", "--levels", "RedundantAvoidLevel1-v0",
                         "RedundantAvoidLevel2-v0", "--policies", "baseline", model, "--json", str(out)]) == 0
@@ -51,14 +53,15 @@ def test_level_model_runs_on_its_level_only(tmp_path: Path) -> None:
     # A zero residual is the controller: the same episodes end as the baseline's.
     baseline = cells[("RedundantAvoidLevel2-v0", "baseline")]
     assert ran["record"]["success_rate"] == baseline["record"]["success_rate"]
-    text = module.table(list(cells.values()))
+    text = leaderboard.table(list(cells.values()))
     assert "| 1 | level2_model | n/a |" in text and "trained for level 2" in text
 
 
 def test_default_policies_add_every_level_model() -> None:
-    module = _leaderboard()
-    defaults = module.default_policies()
-    assert defaults[:6] == list(module.BASE_POLICIES)
+    from agents import leaderboard
+
+    defaults = leaderboard.default_policies()
+    assert defaults[:6] == list(leaderboard.BASE_POLICIES)
     for config in (ROOT / "models").glob("*/config.json"):
         env_id = json.loads(config.read_text()).get("env_id")
         if env_id not in (None, "RedundantAvoid-v0"):

@@ -215,7 +215,9 @@ def test_leaderboard_script_cells(tmp_path) -> None:
         ("RedundantAvoidLevel2-v0", "baseline"), ("RedundantAvoidLevel2-v0", "models/residual_ppo")]
     assert cells[0]["record"]["episodes"] == 4 and cells[1]["policy_seconds_per_step"] > 0
     assert "error" in cells[3]  # a level-0 model cannot read level 2's four obstacle slots
-    text = module.table(cells)
+    from agents.leaderboard import table
+
+    text = table(cells)
     assert "| 1 | baseline |" in text and "n/a" in text
 
 
