@@ -26,15 +26,17 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.evaluation import evaluate
+from agents.planner import certify_episodes, episode_instances, success_over_certified
+from agents.policies import resolve_policy
+from agents.reports import wilson_interval
 from redundant_avoid_env import LEVEL_IDS, LEVELS
+from redundant_avoid_env.evaluation import episode_quota
 
 
 def run_group(job: tuple[str, str, int, int, int, int]) -> dict:
     """One contiguous group of sub-envs: ``(policy, env_id, episodes, seed, n_envs, policy_seed)`` -> per-episode
     success, collision and steps to goal."""
-    from agents.evaluation import evaluate
-    from agents.policies import resolve_policy
-
     spec, env_id, episodes, seed, n_envs, policy_seed = job
     report = evaluate(resolve_policy(spec, policy_seed), episodes, seed, env_id=env_id, n_envs=n_envs)
     (results,) = report.results.values()
@@ -44,9 +46,6 @@ def run_group(job: tuple[str, str, int, int, int, int]) -> dict:
 
 def same_episodes(env_id: str, episodes: int, seed: int, n_envs: int, bigger: int) -> dict:
     """Whether the episodes of an ``episodes`` run are those of a ``bigger`` run's first quotas, and where."""
-    from agents.evaluation import episode_quota
-    from agents.planner import episode_instances
-
     kwargs = dict(LEVELS[env_id].kwargs)
     small = episode_instances(episodes, seed, kwargs, n_envs)
     big_quota = episode_quota(bigger, n_envs)
@@ -64,8 +63,6 @@ def same_episodes(env_id: str, episodes: int, seed: int, n_envs: int, bigger: in
 
 
 def summarize(out: dict, success: np.ndarray, collided: np.ndarray, steps: np.ndarray) -> str:
-    from agents.reports import wilson_interval
-
     n = success.size
     s_lo, s_hi = wilson_interval(int(success.sum()), n)
     c_lo, c_hi = wilson_interval(int(collided.sum()), n)
@@ -130,8 +127,6 @@ def merge(paths: list[Path], json_path: Path | None, same_as: int | None, partia
 
 def heldout_main(argv: list[str] | None = None, prog: str | None = None) -> int:
     """The command line of ``scripts/heldout_levels.py``."""
-    from agents.reports import wilson_interval
-
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument("--policy", default="baseline")
     parser.add_argument("--env-id", default="RedundantAvoidLevel2-v0", choices=LEVEL_IDS)
@@ -156,8 +151,6 @@ def heldout_main(argv: list[str] | None = None, prog: str | None = None) -> int:
                                                          for k, v in LEVELS[args.env_id].kwargs.items()},
                  "episodes": args.episodes, "seed": args.seed, "n_envs": args.n_envs, "workers": args.workers}
     if args.oracle:
-        from agents.planner import certify_episodes, success_over_certified
-
         kwargs = {**LEVELS[args.env_id].kwargs, "max_episode_steps": LEVELS[args.env_id].max_episode_steps}
         certs = certify_episodes(args.episodes, args.seed, kwargs, n_envs=args.n_envs, workers=args.workers)
         summary = success_over_certified(np.zeros(len(certs), dtype=bool), certs)
@@ -172,11 +165,10 @@ def heldout_main(argv: list[str] | None = None, prog: str | None = None) -> int:
                 f"closed loop {summary['certified_closed_loop']}")
     else:
         w = args.workers
-        if args.n_envs % w or args.episodes % args.n_envs:
-            raise ValueError("--n-envs must be a multiple of --workers and --episodes a multiple of --n-envs")
         groups = args.groups or w
-        if args.n_envs % groups or args.episodes % args.n_envs:
-            raise ValueError("--n-envs must be a multiple of --groups")
+        if args.n_envs % w or args.n_envs % groups or args.episodes % args.n_envs:
+            raise ValueError("--n-envs must be a multiple of --workers and of --groups, and --episodes a multiple "
+                             "of --n-envs")
         per = args.n_envs // groups
         jobs = [(args.policy, args.env_id, args.episodes // groups, args.seed + g * per, per, args.seed)
                 for g in range(groups)]

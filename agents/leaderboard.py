@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.evaluation import evaluate
+from agents.policies import resolve_policy
 from redundant_avoid_env import LEVEL_IDS, LEVELS
 
 # The checkout's root, where models/ lives (a model folder is looked up relative to the working directory first).
@@ -69,9 +71,6 @@ def skip_reason(env_id: str, spec: str) -> str | None:
 
 def run_cell(job: tuple[str, str, int, int, int]) -> dict:
     """One (level, policy) cell: the evaluation record plus the policy's predict time per sub-env step."""
-    from agents.evaluation import evaluate
-    from agents.policies import resolve_policy
-
     env_id, spec, episodes, seed, n_envs = job
     reason = skip_reason(env_id, spec)
     if reason is not None:
@@ -89,9 +88,8 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
             clock["rows"] += int(np.asarray(observation).shape[0])
             return action
 
-        for name in ("episode_start",):  # stateful policies (the planner) keep their hooks
-            if hasattr(predict, name):
-                timed.episode_start = getattr(predict, name)  # type: ignore[attr-defined]
+        if hasattr(predict, "episode_start"):  # stateful policies (the planner) keep their hook
+            timed.episode_start = predict.episode_start  # type: ignore[attr-defined]
         return timed
 
     policy = dataclasses.replace(resolved, builder=timed_builder)
