@@ -238,7 +238,21 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
     if "obstacle_speed_range" in env_kwargs:
         env_kwargs["obstacle_speed_range"] = tuple(env_kwargs["obstacle_speed_range"])
 
+    shield_settings = config.get("shield")
+    if shield_settings:  # trained through the shield: deployed under it, at the shield's full authority
+        from agents.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
+
+        env_kwargs.update(SHIELD_ENV_KWARGS)
+
     def builder(env: Any, seed: int) -> PredictFn:
+        predict = _model_builder(env)
+        if not shield_settings:
+            return predict
+        from agents.shield import ShieldConfig, ShieldedPolicy
+
+        return ShieldedPolicy(env, predict, ShieldConfig.from_dict(shield_settings))
+
+    def _model_builder(env: Any) -> PredictFn:
         env_obs, env_act = _spaces(env)
         if (env_obs, env_act) != (observation_dim, action_dim):
             raise ValueError(
@@ -305,3 +319,13 @@ register_policy("random", _random, {"action_mode": "joint_velocity"}, ("joint_ve
                 "uniform joint velocities, seeded")
 register_policy("planner", _planner, PLANNER_ENV_KWARGS, description="the GTSAM factor-graph planner, tracked through the "
                 "residual action with the controller as the safety layer (agents/planner.py)")
+
+
+def _shield(env: Any) -> Any:
+    from agents.shield import ShieldedPolicy
+
+    return ShieldedPolicy(env)
+
+
+register_policy("shield", _shield, PLANNER_ENV_KWARGS, description="the controller under the predictive safety "
+                "shield (agents/shield.py)")

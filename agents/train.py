@@ -117,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--demo-noise", type=float, default=0.0,
                         help="DART: Gaussian noise (std) added to the planner's executed actions in the "
                              "demonstrations (default 0)")
+    parser.add_argument("--shield", action="store_true",
+                        help="train the residual through the predictive safety shield (agents/shield.py): the env "
+                             "runs at residual_scale 2, the policy's action is read at --shield-inner-scale, and the "
+                             "saved policy is always deployed under the shield")
+    parser.add_argument("--shield-inner-scale", type=float, default=0.5,
+                        help="with --shield: the scale of the policy's residual action (default 0.5)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
                         help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
     parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
@@ -350,6 +356,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     env_kwargs = {"action_mode": action_mode, "scenario": args.scenario, **env_kwargs}
     if args.env_id is not None:
         env_kwargs.update(level.kwargs)
+    shield = None
+    if args.shield:
+        from agents.shield import ENV_KWARGS as SHIELD_ENV_KWARGS, ShieldConfig
+
+        if action_mode != "residual":
+            parser.error("--shield goes with --action-mode residual")
+        try:
+            shield = ShieldConfig(inner_residual_scale=args.shield_inner_scale)
+        except ValueError as error:
+            parser.error(f"--shield-inner-scale: {error}")
+        env_kwargs.update(SHIELD_ENV_KWARGS)
     normalize = hp["normalize"]
     eval_env_kwargs = {**env_kwargs, **parse_eval_env(parser, args.eval_env)}
     eval_seed = args.eval_seed if args.eval_seed is not None else args.seed + EVAL_SEED_OFFSET
@@ -377,7 +394,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ppo_kwargs = dict(hp["ppo_kwargs"])
     if args.resume is None:
         train_seed = args.seed
-        train_env = make_train_env(env_kwargs, n_envs, train_seed, normalize)
+        train_env = make_train_env(env_kwargs, n_envs, train_seed, normalize, shield=shield)
         model = PPO(hp["policy"], train_env, seed=args.seed, device="cpu", verbose=args.verbose, **ppo_kwargs)
         if args.imitate == "planner" or args.dagger > 0 or args.demos is not None:
             if args.imitate != "planner":
@@ -386,7 +403,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         elif args.imitate is not None:
             imitation = warm_start(parser, args, model, train_env, env_kwargs)
     else:
-        train_env = make_train_env(env_kwargs, n_envs, None, normalize, normalize_stats=stats_path)
+        train_env = make_train_env(env_kwargs, n_envs, None, normalize, normalize_stats=stats_path, shield=shield)
         load_kwargs = {k: v for k, v in ppo_kwargs.items() if k != "policy_kwargs"}
         model = PPO.load(str(args.resume), env=train_env, device="cpu", verbose=args.verbose, **load_kwargs)
         # Seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
@@ -396,7 +413,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         if wanted != model.policy_kwargs:
             print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
                   file=sys.stderr)
-    eval_env = make_eval_env(eval_env_kwargs, eval_envs, eval_seed, normalize)
+    eval_env = make_eval_env(eval_env_kwargs, eval_envs, eval_seed, normalize, shield=shield)
     start_timesteps = int(model.num_timesteps)
     remaining = total_timesteps - start_timesteps
     if remaining <= 0:
@@ -428,6 +445,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "scenario": args.scenario,
         "env_kwargs": env_kwargs,
         "normalize": normalize,
+        "shield": shield.to_dict() if shield is not None else None,
         "seed": args.seed,
         "eval_seed": eval_seed,
         "n_envs": n_envs,

@@ -294,13 +294,19 @@ def make_vec_env(
     n_envs: int,
     seed: int | None,
     info_keys: Sequence[str] | None = DEFAULT_INFO_KEYS,
+    shield: Any = None,
 ) -> VecMonitor:
     """``VecMonitor(RedundantAvoidSB3VecEnv(n_envs, **env_kwargs))`` seeded with ``seed`` (sub-env ``i``:
-    ``seed + i``) at its next reset, with :data:`MONITOR_INFO_KEYWORDS` in the episode infos."""
+    ``seed + i``) at its next reset, with :data:`MONITOR_INFO_KEYWORDS` in the episode infos; with ``shield`` (an
+    :class:`agents.shield.ShieldConfig`) the actions pass the safety shield first (:class:`agents.shield.ShieldedVecEnv`)."""
     keys = None if info_keys is None else tuple(dict.fromkeys((*info_keys, *MONITOR_INFO_KEYWORDS)))
-    venv = RedundantAvoidSB3VecEnv(num_envs=n_envs, info_keys=keys, **dict(env_kwargs))
+    venv: VecEnv = RedundantAvoidSB3VecEnv(num_envs=n_envs, info_keys=keys, **dict(env_kwargs))
     if seed is not None:
         venv.seed(int(seed))
+    if shield is not None:
+        from agents.shield import ShieldedVecEnv
+
+        venv = ShieldedVecEnv(venv, shield)
     return VecMonitor(venv, info_keywords=MONITOR_INFO_KEYWORDS)
 
 
@@ -310,10 +316,11 @@ def make_train_env(
     seed: int | None,
     normalize: Mapping[str, Any] | None = None,
     normalize_stats: str | Path | None = None,
+    shield: Any = None,
 ) -> VecEnv:
     """The training env: :func:`make_vec_env`, in ``VecNormalize(**normalize)`` if ``normalize`` is not ``None``
     (statistics loaded from ``normalize_stats`` if given, e.g. to resume)."""
-    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed)
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
     if normalize_stats is not None:
         normalizer = VecNormalize.load(str(normalize_stats), venv)
         normalizer.training = True
@@ -330,11 +337,12 @@ def make_eval_env(
     n_envs: int,
     seed: int | None,
     normalize: Mapping[str, Any] | None = None,
+    shield: Any = None,
 ) -> VecEnv:
     """An evaluation env like the training one: if ``normalize`` is not ``None`` it is wrapped in a frozen
     ``VecNormalize`` (``training=False``, ``norm_reward=False``) whose statistics EvalCallback syncs from the
     training env before each evaluation (``sync_envs_normalization``)."""
-    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed)
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
     if normalize is not None:
         kwargs = {**dict(normalize), "norm_reward": False}
         venv = VecNormalize(venv, training=False, **kwargs)

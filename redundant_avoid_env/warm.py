@@ -11,7 +11,7 @@ package data; see :mod:`redundant_avoid_env._jit` for the locator, the content-h
 
 Nothing here lists kernels: it runs what users run (every registered level in every action mode and residual gate,
 with and without link features, the vector env, the controller, both evaluation protocols, the look-ahead
-filter's and the planner's kernels), and every ``cache=True`` function those reach is compiled or loaded. The summary
+filter's, the planner's and the safety shield's kernels), and every ``cache=True`` function those reach is compiled or loaded. The summary
 lists each cached function of the package with its signatures, so one left uncompiled shows up.
 """
 
@@ -125,6 +125,13 @@ def _exercise() -> None:
     from redundant_avoid_env.scenarios import named_scenario
 
     planning.plan_instance(named_scenario("failure"))
+
+    from redundant_avoid_env.safety import candidate_spread, shield_commands  # the shield's kernels
+
+    n = instances.q0.shape[1]
+    shield_commands(instances.q0, np.zeros_like(instances.q0), np.zeros_like(instances.q0), instances.centers,
+                    velocities, instances.radii, active, np.zeros(instances.radii.shape), arm.link_lengths, 0.2,
+                    15.0, candidate_spread(n), 2, 0.3, 0.05)
 
 
 def warm_cache() -> WarmReport:
