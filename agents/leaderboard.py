@@ -33,7 +33,8 @@ from redundant_avoid_env import LEVEL_IDS, LEVELS
 
 # The checkout's root, where models/ lives (a model folder is looked up relative to the working directory first).
 ROOT = Path(__file__).resolve().parents[1]
-BASE_POLICIES = ("random", "baseline", "look_ahead_filter", "planner", "models/residual_ppo", "models/direct_ppo")
+BASE_POLICIES = ("random", "baseline", "look_ahead_filter", "shield", "planner", "models/residual_ppo",
+                 "models/direct_ppo")
 
 
 def model_level(spec: str) -> str | None:

@@ -61,7 +61,7 @@ def test_default_policies_add_every_level_model() -> None:
     from agents import leaderboard
 
     defaults = leaderboard.default_policies()
-    assert defaults[:6] == list(leaderboard.BASE_POLICIES)
+    assert defaults[:len(leaderboard.BASE_POLICIES)] == list(leaderboard.BASE_POLICIES)
     for config in (ROOT / "models").glob("*/config.json"):
         env_id = json.loads(config.read_text()).get("env_id")
         if env_id not in (None, "RedundantAvoid-v0"):
