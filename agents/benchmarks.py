@@ -1,19 +1,10 @@
 """Benchmarks with their reference measured in the same run: the env's speed, and the factor-graph planner's.
 
-The env (``scripts/bench_env.py`` is its command line)::
-
-    cases = env_cases(steps=2000, vector_sizes=[64, 1024], vector_steps=200, evaluation=True)
-    samples = measure(cases, repeats=5)   # every case once per repeat, interleaved
-    text, rows = env_table(cases, samples)
-
-Figures are medians over the repeats; compare the *ratios* against ``Reacher-v5`` (same moment, same load), which
-are what the targets are stated in. :func:`cold_start_times` times the first ``gym.make`` + ``reset`` + ``step``
-in a new process with an empty numba cache.
-
-The planner (``scripts/bench_planner.py``): :func:`planner_timing_lines` (time per plan against the same planner on
-plain-Python callbacks), :func:`planner_table` (baseline / look-ahead filter / planner on the same seeded
-episodes) and :func:`certify_lines` (the feasibility oracle on those episodes). They yield their Markdown lines as
-they are measured.
+The env (``scripts/bench_env.py``): :func:`env_cases`, :func:`measure` (every case once per repeat, interleaved),
+:func:`env_table` (medians; compare the *ratios* against ``Reacher-v5``, same moment, same load) and
+:func:`cold_start_times` (the first ``gym.make`` + ``reset`` + ``step`` in a new process with an empty numba cache).
+The planner (``scripts/bench_planner.py``): :func:`planner_timing_lines`, :func:`planner_table` and
+:func:`certify_lines` yield their Markdown lines as they are measured.
 """
 
 from __future__ import annotations

@@ -5,42 +5,21 @@
     from agents.evaluation import evaluate
     report = evaluate("baseline", episodes=5000, seed=0, controller="report")        # the report's Table 1
     report = evaluate("models/residual_ppo", episodes=2000, seed=123, protocol="strict", moving=True)
-    report = evaluate("baseline", episodes=200, protocol="strict", link_lengths=(3.0,) * 4)   # any arm
     print(report.to_markdown()); open("r.json", "w").write(report.to_json())
 
-What is run (``engine="auto"``):
-
-| ``scenario`` | ``protocol`` | policy | engine: instances and rollout |
-|---|---|---|---|
-| ``random`` | ``report`` | baseline | rollout: ``sample_report_instances``, ``rollout_report`` (Table 1's count) |
-| ``random`` | ``report`` | others | env: ``random_report`` scenario (same distribution, unfiltered), strict scoring |
-| ``random`` | ``strict`` | any | env: feasible draws of the ``random`` scenario, 200 steps |
-| a name / ``all`` | (ignored) | any | env: that named scenario (each), ``frames`` (100) steps |
-
-The baseline with ``controller="report"`` always runs on the rollouts (``rollout_report`` / ``rollout_strict``),
-since the env would cap its unlimited joint speed at ``max_joint_speed``. Env arguments given as keywords
-(``link_lengths``, ``n_obstacles``, a level's settings, ...) go to the env engine; the rollout engine honours
-``link_lengths`` only (``auto`` picks the env engine for any other).
-
-On the env engine every policy meets the same seeded episodes: episodes are identified by (sub-env ``i``, episode
-``j`` of that sub-env); sub-env ``i`` of ``n_envs`` is seeded ``seed + i`` and draws its episodes from its own
-generator at each reset, independently of what the policy does, so every policy is evaluated on exactly the same
-goals, starts and obstacle motions.
-
-Controllers: ``report`` — ``ControllerConfig.report(alpha)`` (the report's notebook; under the report protocol
-triggered 1.2 from the obstacle centre, whose collision distance is 1.0); ``default`` — ``ControllerConfig()``
-(``alpha`` ignored unless ``constant_lambda``). ``alpha`` defaults to 1.5 for ``scenario="random"`` (Table 1)
-and 1.0 for named scenarios. ``moving`` (strict protocol): speed uniform in [0.05, 0.2] per step, random heading,
-base keep-out as in the env.
-
-Timing: ``wall_seconds`` is the rollout only, ``total_seconds`` all of :func:`evaluate` (sampling, rollout,
-tables). The rollout engine splits the batch into ``workers`` processes (default: the CPUs, at most 8; 1 below
-1000 episodes); the numbers do not depend on it. Success and collision rates carry Wilson 95 % intervals.
+Two engines (``engine="auto"`` picks, :meth:`EvaluationSettings.engine_to_run`): ``rollout`` runs the baseline on
+the batched rollouts of :mod:`redundant_avoid_env.evaluation` (Table 1 as the report counted it, and the report's
+controller, whose unlimited joint speed the env would cap; it honours ``link_lengths`` only), split over
+``workers`` processes; ``env`` runs any policy on the vector env, where sub-env ``i`` of ``n_envs`` is seeded
+``seed + i`` and draws its episodes independently of what the policy does, so every policy meets exactly the same
+episodes. ``protocol="report"`` on the env engine is the ``random_report`` scenario (Table 1's distribution,
+unfiltered) under the strict metric. ``alpha`` defaults to 1.5 for random episodes (Table 1) and 1.0 for the named
+scenarios. ``wall_seconds`` is the rollout only, ``total_seconds`` all of :func:`evaluate`. Success and collision
+rates carry Wilson 95 % intervals.
 """
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import time
@@ -64,6 +43,7 @@ from agents.reports import (
     wilson_interval,
     write_text,
 )
+from redundant_avoid_env import validation
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
@@ -368,16 +348,12 @@ class EvaluationSettings:
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         for name in ("episodes", "n_envs", "frames", "workers"):
-            value = getattr(self, name)
-            if value is None and name in ("frames", "workers"):
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            if getattr(self, name) is not None or name in ("episodes", "n_envs"):
+                validation.integer_in_range(name, getattr(self, name), 1)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
-        if self.alpha is not None and not (isinstance(self.alpha, (int, float)) and np.isfinite(self.alpha)
-                                           and self.alpha >= 0):
-            raise ValueError(f"alpha must be finite and >= 0, got {self.alpha!r}")
+        if self.alpha is not None:
+            validation.number_in_range("alpha", self.alpha, 0.0, low_inclusive=True)
         if not self.is_baseline and (self.controller != "default" or self.constant_lambda):
             raise ValueError("controller/constant_lambda (--controller/--constant-lambda) configure the baseline only "
                              "(its analytic controller)")
@@ -636,9 +612,6 @@ class EvaluationReport:
     def to_json(self) -> str:
         """Strict JSON (non-finite numbers as ``null``)."""
         return to_json(self.record)
-
-    def to_dict(self) -> dict[str, Any]:
-        return json.loads(self.to_json())
 
     def write(self, json_path: str | Path | None = None, markdown_path: str | Path | None = None) -> None:
         write_text(None if markdown_path is None else Path(markdown_path), self.markdown)

@@ -1,20 +1,12 @@
 """Pickle-free policy files: the shared ``redundant-avoid/mlp-v1`` format, and the guarded door to SB3's pickles.
 
-An ``mlp-v1`` policy is a folder holding
-
-* ``config.json``: ``{"format": "redundant-avoid/mlp-v1", "env_id", "env_kwargs", "observation_dim",
-  "action_dim", "hidden_sizes", "activation" ("tanh" | "relu"), "observation_mean", "observation_var",
-  "observation_clip", "epsilon", "trained_by", "source"}`` (a run folder of ``train_ppo`` adds its training
-  record to the same file);
-* ``weights.safetensors``: ``layers.{i}.weight`` (out × in) and ``layers.{i}.bias`` for ``i = 0 … len(hidden)``.
-
-The action is ``clip(mlp(x), -1, 1)`` with ``x = clip((obs - mean) / sqrt(var + epsilon), -clip, clip)`` when
-the normaliser statistics are given (no clip when ``observation_clip`` is null): the deterministic action of an
-SB3 ``MlpPolicy`` under a frozen ``VecNormalize``. Loading reads JSON and safetensors only: nothing is unpickled.
-
-Stable-Baselines3's own files are pickles (``model.zip`` holds cloudpickled entries, ``vecnormalize.pkl`` is
-one): loading a crafted one runs its code. :func:`agents.training.load_sb3` refuses unless ``trust_pickle=True``
-(``--trust-pickle`` on the command line); :func:`sb3_to_mlp` converts a trusted one once, for good.
+An ``mlp-v1`` policy is a folder holding ``config.json`` (``format``, ``env_id``, ``env_kwargs``, the layer sizes,
+``activation`` "tanh" | "relu", the normaliser's ``observation_mean`` / ``observation_var`` / ``observation_clip``
+/ ``epsilon``, provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
+(``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is ``clip(mlp(x), -1, 1)`` with ``x`` the
+normalised, clipped observation: the deterministic action of an SB3 ``MlpPolicy`` under a frozen ``VecNormalize``.
+Loading reads JSON and safetensors only. SB3's own files are pickles: :func:`agents.training.load_sb3` refuses
+them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one once, for good.
 """
 
 from __future__ import annotations

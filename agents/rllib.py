@@ -1,27 +1,10 @@
-"""Ray on RedundantAvoid. RLlib: the PPO config, the episode metrics, checkpoints, and an export of the trained policy
-to the pickle-free ``redundant-avoid/mlp-v1`` folder that the project's own evaluation harness loads without Ray.
+"""Ray on RedundantAvoid: RLlib PPO, its episode metrics and checkpoints, an export of the trained policy to the
+pickle-free ``redundant-avoid/mlp-v1`` folder, and a Ray Tune trainable over the project's SB3 training.
 
 Needs the ``rllib`` extra (``bash scripts/setup.sh rllib`` makes ``.venv-rllib``: ``ray[rllib]`` pins
-``gymnasium==1.2.2``, so it lives in its own environment). Importing this module without Ray raises ``ImportError``.
-
-* :func:`ppo_config`: RLlib PPO (new API stack) on any registered env id. RLlib vectorizes the *single* env itself
-  (``gym_env_vectorize_mode="sync"``, Gymnasium's next-step autoreset, which RLlib's sampler assumes); the env is named
-  ``"redundant_avoid_env:<id>"`` so that every env-runner process, on any machine, imports the package (and so
-  registers the ids) before making it.
-* :func:`log_episode_metrics`: the ``on_episode_end`` callback; ``is_success``, ``collided`` and
-  ``episode_min_clearance`` of each finished episode, averaged by RLlib over the last episodes of each env runner
-  (``result["env_runners"]["is_success"]`` ...).
-* :func:`train`: ``algo.train()`` for some iterations, with checkpoints (``Algorithm.save_to_path``).
-* :func:`export_mlp_v1`: the deterministic actor (encoder + mean half of the policy head) as
-  ``config.json`` + ``weights.safetensors``; the export checks itself against RLlib's own deterministic actions.
-
-Ray Tune over the project's SB3 training:
-
-* :func:`sb3_ppo_trial`: a Tune function trainable; SB3 PPO with the ``hyperparams/ppo.yml`` entry of its action mode,
-  the trial's sampled values written over it, trained in chunks; after each chunk the deterministic policy runs on the
-  same seeded validation episodes (:func:`agents.evaluation.run_episodes`) and ``tune.report`` gets the success rate
-  with its Wilson 95 % interval. It uses :func:`agents.training.load_hyperparams`, :func:`~agents.training.
-  resolve_hyperparams` and :func:`~agents.training.make_train_env` and calls ``PPO(...).learn`` itself.
+``gymnasium==1.2.2``). Importing this module without Ray raises ``ImportError``. RLlib vectorizes the *single* env
+itself (next-step autoreset, which its sampler assumes); the env is named ``"redundant_avoid_env:<id>"`` so that
+every env-runner process imports the package (and so registers the ids) before making it.
 """
 
 from __future__ import annotations

@@ -1,22 +1,12 @@
 """Reusable pieces of PPO training on ``RedundantAvoid-v0``: hyperparameters, envs, saved policies, learning curves.
 
-* :func:`load_hyperparams` / :func:`resolve_hyperparams`: an rl-baselines3-zoo style YAML entry (``lin_3e-4``
-  schedules, ``policy_kwargs`` and ``normalize`` given as strings, ``--hp KEY=VALUE`` overrides) to PPO arguments.
-* :func:`make_train_env` / :func:`make_eval_env`: ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, seeded, optionally
-  in a ``VecNormalize`` (the eval one frozen: ``training=False``, ``norm_reward=False``).
-* :func:`load_policy`: a saved SB3 model with its ``VecNormalize`` statistics and the run's ``config.json``; these
-  are pickles, so it needs ``trust_pickle=True`` (your own runs: to resume, or to convert). To evaluate, use the
-  pickle-free run folder with :func:`agents.policies.resolve_policy` instead::
-
-      model, vecnormalize, config = load_policy("runs/ppo_residual/model.zip", trust_pickle=True)
-      env = make_eval_env(config["env_kwargs"], n_envs=1, seed=0)    # raw observations
-      obs = env.reset()
-      action, _ = model.predict(vecnormalize.normalize_obs(obs) if vecnormalize else obs, deterministic=True)
-
-* :func:`read_learning_curve` / :func:`plot_learning_curve`: ``learning_curve.csv`` written during training and its
-  figure ``learning_curve.png``.
-
-Needs the ``train`` extra (stable-baselines3, torch, pyyaml); ``plot_learning_curve`` needs matplotlib.
+:func:`load_hyperparams` / :func:`resolve_hyperparams` read an rl-baselines3-zoo style YAML entry;
+:func:`make_train_env` / :func:`make_eval_env` build ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, optionally in a
+``VecNormalize`` (the eval one frozen); :func:`load_policy` loads a saved SB3 model with its statistics and the
+run's ``config.json``. SB3's files are pickles, so the SB3 loaders need ``trust_pickle=True``; to evaluate, use the
+pickle-free run folder with :func:`agents.policies.resolve_policy`. :func:`read_learning_curve` /
+:func:`plot_learning_curve` read and draw ``learning_curve.csv``. Needs the ``train`` extra (stable-baselines3,
+torch, pyyaml); the figure needs matplotlib.
 """
 
 from __future__ import annotations

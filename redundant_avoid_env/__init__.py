@@ -1,16 +1,9 @@
 """redundant-avoid: obstacle avoidance for a kinematically redundant planar arm as a Gymnasium environment.
 
-``import redundant_avoid_env`` registers the difficulty levels (``gym.make("redundant_avoid_env:RedundantAvoid-v0")``
-works without the import):
-
-| id | level | env arguments | ``max_episode_steps`` | ``reward_threshold`` |
-|---|---|---|---|---|
-| ``RedundantAvoid-v0`` | 0 | defaults: ``random`` (strict protocol), one obstacle at 0.05–0.2 per step | 200 | 18.0 |
-| ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"``: one static obstacle in the way | 200 | see :data:`LEVELS` |
-| ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=5``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=2.0``: five obstacles, every one placed in the way, all moving and bouncing (off the walls and a disc 2.0 wider than the obstacle around the base) | 200 | see :data:`LEVELS` |
-
-A level's ``reward_threshold`` is the analytic controller's (the baseline's) mean return on it: a policy above it
-does better than the baseline.
+``import redundant_avoid_env`` registers the difficulty levels of :data:`LEVELS` (``RedundantAvoid-v0``,
+``RedundantAvoidLevel1-v0``, ``RedundantAvoidLevel2-v0``; their table is in
+:class:`~redundant_avoid_env.env.RedundantAvoidEnv`); ``gym.make("redundant_avoid_env:RedundantAvoid-v0")`` works
+without the import. A level's ``reward_threshold`` is the analytic controller's mean return on it.
 """
 
 from dataclasses import dataclass

@@ -1,41 +1,17 @@
 """numba's on-disk cache for the package's kernels: portable, shippable, and safe on read-only file systems.
 
-Without a cache the first ``gym.make`` + ``reset`` + ``step`` spends ~20 s (idle machine) compiling the task kernel.
-numba can cache compiled code on disk (``cache=True``), but its own cache is tied to the place it was made: in
-``NUMBA_CACHE_DIR`` or ``~/.cache/numba`` it is filed under a hash of the source folder's absolute path, and older
-numba releases stamp it with the source file's mtime and size, so a cache made once is not found after the package
-is installed or cloned elsewhere. This module gives every ``cache=True`` function defined in this package's files
-(``@njit`` below *and* a plain ``@numba.njit(cache=True)``; no list to maintain) a locator of its own,
-:class:`PackageCacheLocator`:
+Every ``cache=True`` function defined in this package's files (``@njit`` below *and* a plain
+``@numba.njit(cache=True)``; no list to maintain) gets a :class:`PackageCacheLocator`: the cache lives inside the
+package, in ``redundant_avoid_env/_numba_cache/`` (a wheel ships it, see :mod:`redundant_avoid_env.warm`), and its
+source stamp is the SHA-256 of the source file's contents, not its mtime, so it stays valid wherever the package is
+copied. numba still keys each entry by Python and numba version, bytecode and CPU (another CPU: a miss, one
+:class:`RuntimeWarning`).
 
-* the cache lives **inside the package**, in ``redundant_avoid_env/_numba_cache/``, so it moves with the package
-  (a wheel ships it as package data, see :mod:`redundant_avoid_env.warm`);
-* its source stamp is the **SHA-256 of the source file's contents**: valid wherever the file is copied, with any
-  mtime, and rejected as soon as the source changes;
-* numba itself keys each entry by Python and numba version, the function's bytecode and the CPU (name and
-  features): a cache made on another CPU is simply a miss, the function compiles and the new entry is added
-  (one :class:`RuntimeWarning` per process says so when the shipped cache was built for another CPU).
-
-Where the cache is read and written (the first that is writable):
-
-1. ``NUMBA_CACHE_DIR``, if set, and only it, as numba means it (filed under the source folder's path as numba
-   does): a fresh one is "no cache at all", what ``scripts/bench_env.py --cold-start`` measures;
-2. the package's ``_numba_cache/`` (a checkout, a user-owned venv: the shipped cache itself);
-3. numba's user-wide directory (``~/.cache/numba``), e.g. for a site-packages this user cannot write;
-4. a private per-user directory under the temp dir (``<tmp>/redundant_avoid_numba-<uid>``, mode 0700, used only if
-   it is owned by this user and no one else can write to it: numba's cache index is a pickle, so a directory
-   another user could plant files in must never be read);
-5. else no cache (every process compiles again).
-
-In cases 3 and 4 the shipped entries are copied there first (index and data files, where the copy is missing or
-older), so a read-only install still starts fast. Cases 4 and 5 give one :class:`RuntimeWarning` per process;
-nothing else changes: the same compiled code runs. numba's global settings (``numba.config.CACHE_DIR``) are
-touched only for the duration of one decoration, so other packages' numba caching is unaffected; the locator
-answers only for this package's files.
-
-Cache files are never committed to git (``.gitignore``): numba's index is a pickle, and a pull request swapping a
-committed one would run code on the machines that load it. Each machine produces its own, by compiling
-(``redundant-avoid warm-cache``, run by ``scripts/setup.sh`` and before building the wheel).
+Where the cache is read and written, the first that is writable: ``NUMBA_CACHE_DIR`` if set (and only it, as numba
+means it); the package's ``_numba_cache/``; ``~/.cache/numba``; a private per-user directory under the temp dir
+(mode 0700, owned by this user and writable by nobody else: numba's index is a pickle); else no cache. In the third
+and fourth case the shipped entries are copied there first. numba's global settings are touched only for the
+duration of one decoration. The README ("The compiled kernels' cache") tells the whole story.
 """
 
 from __future__ import annotations

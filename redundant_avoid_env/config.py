@@ -126,25 +126,13 @@ class EnvConfig:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
-        n_obstacles = self.n_obstacles
-        if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or not 0 <= n_obstacles <= 8:
-            raise ValueError(f"n_obstacles must be an integer in [0, 8], got {n_obstacles!r}")
+        n_obstacles = validation.integer_in_range("n_obstacles", self.n_obstacles, 0, 8)
         if self.scenario != "random" and n_obstacles < 1:
             raise ValueError(f"n_obstacles must be >= 1 for the named scenario {self.scenario!r}, got {n_obstacles}")
         if self.scenario == "crowded" and n_obstacles < 3:  # level 2: 3 or more obstacles, all in the way
             raise ValueError(f"n_obstacles must be >= 3 for scenario 'crowded', got {n_obstacles}")
-        put("n_obstacles", int(n_obstacles))
-        try:
-            speed_lo, speed_hi = (validation.real_number("obstacle_speed_range", v)  # no strings or bools
-                                  for v in self.obstacle_speed_range)  # type: ignore[union-attr]
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"obstacle_speed_range must be two numbers (lo, hi), got {self.obstacle_speed_range!r}"
-            ) from None
-        if not (0.0 <= speed_lo <= speed_hi <= 1.0):
-            raise ValueError(
-                f"obstacle_speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.obstacle_speed_range!r}"
-            )
+        put("n_obstacles", n_obstacles)
+        speed_lo, speed_hi = validation.ordered_pair("obstacle_speed_range", self.obstacle_speed_range, 0.0, 1.0)
         put("obstacle_speed_range", (speed_lo, speed_hi))
         put("terminate_on_collision", validation.check_bool("terminate_on_collision", self.terminate_on_collision))
         for name, low, high, low_inclusive in (

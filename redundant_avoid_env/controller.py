@@ -1,38 +1,15 @@
 """The analytic baseline: velocity-level redundancy resolution with task priority (the report's eqs. 4–8).
 
 With ``J_e`` the end-effector position Jacobian, ``ẋ_e`` the step along the re-planned straight line to the
-goal, ``J_A`` the Jacobian of the *critical point* (the point of the arm closest to an obstacle) and ``ẋ_A``
-its avoiding velocity, the default (obstacle avoidance first, eq. 8) is::
+goal, ``J_A`` the Jacobian of the *critical point* and ``ẋ_A`` its avoiding velocity, the default (obstacle
+avoidance first, eq. 8) is ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e``; the end-effector-first order (eq. 6) is
+``q̇ = J_e⁺ ẋ_e + (I − J_e⁺ J_e) J_A⁺ ẋ_A``. The report's future work (exact critical points on the segments, the
+1-D normal task, a smooth ``λ``, a velocity damper, unilateral avoidance, damped pseudo-inverses, a joint-speed
+limit, several obstacles) is a switch each of :class:`ControllerConfig`; the README ("The controller") compares
+them against the report's settings.
 
-    q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e
-
-and the end-effector-first order (eq. 6), kept to reproduce the report's finding that it does worse, is::
-
-    q̇ = J_e⁺ ẋ_e + (I − J_e⁺ J_e) J_A⁺ ẋ_A
-
-What this module adds to the report (its "future work"), each a switch of :class:`ControllerConfig`:
-
-* the critical point is the exact closest point of the link *segments* (not just joints and midpoints), or one
-  per link and obstacle (``checked_points="every_link"``);
-* the avoiding task is one-dimensional, along the obstacle normal ``n̂ᵀ J_A`` (Petrič & Žlajpah's reduced
-  operational space), or the full 2-D point task as the report did;
-* ``λ`` is a smooth function of clearance ``d``: 1 below ``d_m`` (``safety_distance``), 0 beyond ``d_i``
-  (``influence_distance``), ``½(1 + cos(π (d − d_m)/(d_i − d_m)))`` between — or the report's constant ``α``;
-* the avoiding speed grows as clearance shrinks — a velocity damper ``v(d) = min(k (d_m − d), v_max)``: the
-  critical point may approach at a rate that vanishes at ``d_m`` and is pushed out faster the deeper inside it
-  is — plus the obstacle's approach speed along the normal for moving obstacles; or the report's constant step;
-* *unilateral* avoidance: the avoiding task only acts when the end-effector motion alone would not move the
-  critical point away at ``v``. It then is eq. 8 with ``ẋ_A = λ v`` applied to the shortfall, which is
-  continuous in ``d`` (no jump when an obstacle enters or leaves the influence zone) and leaves tangential
-  motion free, so the arm slides around obstacles instead of being pinned;
-* damped least-squares pseudo-inverses (the arm is singular when stretched) and a joint-speed limit;
-* several obstacles: every obstacle contributes a row to ``J_A`` weighted by its own ``λ_k``, so rows fade in and
-  out smoothly.
-
-The maths is written once, as the compiled row functions of :mod:`.kernels` (one per concept:
-``damped_pseudo_inverse``, ``critical_points``, ``priorities``, ``avoiding_speed``, ``combine``,
-``limit_joint_speed``); this module holds the settings and the batched front ends. :class:`NullSpaceController`
-is batched and also accepts a single configuration.
+The maths is written once, as the compiled row functions of :mod:`.kernels`; this module holds the settings and
+the batched front ends. :class:`NullSpaceController` is batched and also accepts a single configuration.
 """
 
 from __future__ import annotations
@@ -45,15 +22,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import kernels, validation
 from .arm import FloatArray, PlanarArm, joint_positions_batch
-
-_PRIORITIES = ("avoid_first", "ee_first")
-_AVOID_TASKS = ("normal", "full")
-_LAMBDA_MODES = ("smooth", "constant")
-_SPEED_MODES = ("proximity", "constant")
-_CHECKED_POINTS = ("segments", "every_link", "joints_and_midpoints")
-_EE_IN_NULL_SPACE = ("optimal", "projected")
-_EE_WAYPOINTS = ("exact", "intermediate", "intermediate_unrounded")
-
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -116,22 +84,11 @@ class ControllerConfig:
         validation.check_controller_numbers(
             self, ("alpha", "avoid_speed", "avoid_gain", "max_avoid_speed", "safety_distance", "influence_distance",
                    "ee_speed", "damping", "max_joint_speed"), ("obstacle_feedforward", "unilateral"))
-        choices = {
-            "priority": _PRIORITIES,
-            "avoid_task": _AVOID_TASKS,
-            "lambda_mode": _LAMBDA_MODES,
-            "avoid_speed_mode": _SPEED_MODES,
-            "checked_points": _CHECKED_POINTS,
-            "ee_in_null_space": _EE_IN_NULL_SPACE,
-            "ee_waypoints": _EE_WAYPOINTS,
-        }
-        for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name, codes in kernels.CODES.items():  # the option values are the kernels' codes
+            if getattr(self, name) not in tuple(codes):
+                raise ValueError(f"{name} must be one of {tuple(codes)}, got {getattr(self, name)!r}")
         for name in ("alpha", "avoid_speed", "avoid_gain", "max_avoid_speed", "ee_speed", "damping", "safety_distance"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            validation.number_in_range(name, getattr(self, name), 0.0, low_inclusive=True)
         if not (np.isfinite(self.influence_distance) and self.influence_distance > self.safety_distance):
             raise ValueError(
                 f"influence_distance must be finite and > safety_distance ({self.safety_distance}), "

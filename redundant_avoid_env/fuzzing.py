@@ -1,19 +1,12 @@
 """Long fuzzing runs of the env (the suite's hypothesis state machines run a few hundred short examples).
 
-:func:`run_fuzz` cycles over every constructor option that changes the code path (scenario, action mode, obstacle
-count, residual gate, link features, termination, controller variants incl. the ends of the damping range) and, for
-each, drives a vector env (:func:`fuzz_vector`) and a ``gym.make`` single env (:func:`fuzz_single`) with random
-actions (in range, at the bounds, far outside, zero), resets with random valid and invalid options, invalid
-actions, invalid seeds, copies and pickles. Checks: observations finite and inside the observation space, rewards
-and infos finite (``min_clearance`` may be ``+inf`` with no obstacle), obstacles moving continuously, truncation
-exactly at 200, every invalid call a ``ValueError`` that changes nothing, copies continuing identically. Each
-configuration's vector env runs one of the three autoreset modes (``NEXT_STEP``, ``SAME_STEP``, ``DISABLED``: ended
-rows reset with ``reset_mask``, and stepping them before is a ``ResetNeeded`` that changes nothing).
+:func:`run_fuzz` cycles over every constructor option that changes the code path and drives a vector env
+(:func:`fuzz_vector`, one of the three autoreset modes each) and a ``gym.make`` single env (:func:`fuzz_single`)
+with random, boundary and invalid actions, seeds and reset options, copies and pickles; the checks are listed in
+the README ("Fuzzing"). ``scripts/fuzz.py`` is its command line::
 
     report = run_fuzz(steps=100_000, seed=0)
     print("\n".join(report.lines())); assert not report.failures
-
-``scripts/fuzz.py`` is its command line.
 """
 
 from __future__ import annotations

@@ -1,38 +1,20 @@
 """Trajectory optimisation for the arm as a GTSAM factor graph, after GPMP2 (Mukadam et al., IJRR 2018).
 
-The unknowns are the support states ``q_0 … q_T`` (joint vectors, ``gtsam`` ``Vector`` values), spaced
-``steps_per_state`` env steps apart. The graph holds
+The unknowns are the support states ``q_0 … q_T`` (joint vectors), ``steps_per_state`` env steps apart; the graph
+holds a tight prior on ``q_0``, ``BetweenFactorVector`` smoothness, one interval ``CustomFactor`` per pair of
+supports (joint-speed hinges ``(|Δq_j| − v)₊`` and obstacle hinges ``(ε − d_ik)₊`` of every link ``i`` to every
+obstacle ``k`` at ``check_resolution`` points per env step, obstacles at their predicted positions, so no link
+tunnels through an obstacle between supports) and a goal ``CustomFactor`` on ``fk(q_T)``; error and Jacobians are
+numba-compiled. ``d_ik`` is the exact segment clearance, with gradient ``−n · ∂p/∂q`` at the closest point ``p``.
+Obstacles are predicted with the env's own motion and bounces (:func:`predict_centers`). The README ("Planning
+around obstacles") has the factor table and the results.
 
-| factor | keys | error |
-|---|---|---|
-| ``PriorFactorVector`` | ``q_0`` | ``q_0 − q_start`` (tight: the start is given) |
-| ``BetweenFactorVector`` | ``q_t, q_t+1`` | ``q_t+1 − q_t`` (smoothness: shortest, evenly paced motion) |
-| interval ``CustomFactor`` | ``q_t, q_t+1`` | speed hinge ``(|Δq_j| − v)₊``; obstacle hinges ``(ε − d_ik)₊`` |
-| goal ``CustomFactor`` | ``q_T`` | ``fk(q_T) − goal`` with the analytic end-effector Jacobian |
-
-The interval factor's obstacle hinges cover ``check_resolution`` points per env step of the interval (the points
-the certificate checks), every link ``i`` and every obstacle ``k`` at its position predicted for that time.
-``d_ik`` is the exact clearance of link segment ``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the
-closest point ``p`` (``n`` the unit normal from ``p`` to the centre: the closest point moves along the segment
-but does not change the distance to first order).
-Like GPMP2's interpolated obstacle factors, the states between supports are checked (here: linear interpolation
-in joint space, which is what the tracker executes), so a link cannot tunnel through an obstacle between two
-supports. All links and sub-steps of one interval sit in one vector-valued factor (one Python callback per
-interval and linearisation); error and Jacobians are numba-compiled.
-
-Obstacles are predicted at constant velocity with the env's wall and base keep-out bounces
-(:func:`predict_centers`, the env's own :func:`~redundant_avoid_env.obstacles.advance_obstacles`).
-
-:func:`plan_trajectory` solves the graph with Levenberg–Marquardt from several initialisations — straight lines in
-joint space to damped-least-squares IK solutions of different bending families (seeded from the start, its mirror
-image across the base–goal line, uniform bends either way, seeded random configurations) and the start held still
-— in order of their initial cost, and keeps the best feasible one (or stops at the first). A :class:`Plan` is
-*feasible* when an exact check at ``check_resolution`` points per env step finds no collision, the joint-speed
-limit holds at every env step and the end-effector ends within ``goal_tolerance`` of the goal.
-
-:func:`certify` is the offline feasibility oracle: the same planner with a generous budget on every instance.
-:func:`check_trajectory` is the same exact check for any joint trajectory at env steps (e.g. one an env executed
-under the replanning planner policy: the closed-loop certificate of :func:`agents.planner.certify_episodes`).
+:func:`plan_trajectory` runs Levenberg–Marquardt from several initialisations (straight lines in joint space to
+damped-least-squares IK solutions of different bending families, and the start held still) in order of their
+initial cost, and keeps the best feasible :class:`Plan`: no collision at ``check_resolution`` points per env step,
+the joint-speed limit at every env step, the end-effector within ``goal_tolerance`` of the goal.
+:func:`certify` is the offline feasibility oracle (the same planner, a generous budget); :func:`check_trajectory`
+the same exact check for any joint trajectory at env steps.
 """
 
 from __future__ import annotations
@@ -48,6 +30,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import validation
 from .arm import BASE_ANGLE, clearances_batch, joint_positions_batch
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
@@ -109,24 +92,16 @@ class PlannerConfig:
     hinge_sigma: float = 0.01
 
     def __post_init__(self) -> None:
-        for name, low in (("n_intervals", 1), ("steps_per_state", 1), ("n_initialisations", 1),
-                          ("max_iterations", 1), ("check_resolution", 1), ("min_intervals", 1),
-                          ("max_total_iterations", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        for name in ("n_intervals", "steps_per_state", "n_initialisations", "max_iterations", "check_resolution",
+                     "min_intervals", "max_total_iterations"):
+            validation.integer_in_range(name, getattr(self, name), 1)
         if self.min_intervals > self.n_intervals:
             raise ValueError(f"min_intervals must be <= n_intervals ({self.n_intervals}), got {self.min_intervals}")
         for name in ("max_joint_speed", "safety_margin", "goal_tolerance", "workspace_half_width", "prior_sigma",
-                     "horizon_slack",
-                     "smooth_sigma", "goal_sigma", "hinge_sigma"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (np.isfinite(self.speed_fraction) and 0 < self.speed_fraction <= 1):
-            raise ValueError(f"speed_fraction must be in (0, 1], got {self.speed_fraction!r}")
-        if not (np.isfinite(self.base_keepout) and self.base_keepout >= 0):
-            raise ValueError(f"base_keepout must be finite and >= 0, got {self.base_keepout!r}")
+                     "horizon_slack", "smooth_sigma", "goal_sigma", "hinge_sigma"):
+            validation.number_in_range(name, getattr(self, name), 0.0)
+        validation.number_in_range("speed_fraction", self.speed_fraction, 0.0, 1.0)
+        validation.number_in_range("base_keepout", self.base_keepout, 0.0, low_inclusive=True)
 
     def with_(self, **changes: Any) -> PlannerConfig:
         return replace(self, **changes)

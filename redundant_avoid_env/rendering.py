@@ -2,28 +2,12 @@
 
 Rendering is kept apart from the dynamics, as in Gymnasium's ``classic_control`` environments: every frame
 the environment packs what is worth showing into a plain, frozen :class:`SceneFrame` and passes it to
-:meth:`ArmRenderer.render`. The renderer knows nothing about the environment, so it can replay recorded
-frames, and the environment never touches pygame.
-
-pygame is imported only when an :class:`ArmRenderer` is created, so importing this module (and therefore
-the environment) is cheap and works where pygame is not installed, as long as nobody asks for a picture.
-
-``"rgb_array"`` mode draws on an off-screen :class:`pygame.Surface` and only initialises ``pygame.font``;
-it never touches ``pygame.display``, so it works on a headless machine without ``DISPLAY`` and without
-``SDL_VIDEODRIVER=dummy``. ``"human"`` mode additionally opens a window.
-
-What one frame shows (world ``y`` points up):
-
-* a light background with a grid and the axes through the base;
-* every active obstacle as a filled blue disc, its influence zone (``radius + influence_distance``) as a
-  translucent halo, and its velocity as a dark arrow scaled by :data:`VELOCITY_ARROW_STEPS` steps;
-* the goal as a red dot inside a circle of radius ``goal_tolerance``;
-* the recent end-effector path as a trail that fades with age;
-* the links as thick bars coloured from the base (dark blue) to the tip (yellow), joints as small
-  discs, the base as a block on a hatched mount, the end-effector as an orange disc;
-* the critical point as a magenta diamond with an arrow along the avoidance direction;
-* a red border and tint when the arm collides;
-* a text panel (step, goal distance, minimum clearance, lambda) and a small legend.
+:meth:`ArmRenderer.render`, so recorded frames can be replayed and the environment never touches pygame.
+pygame is imported only when an :class:`ArmRenderer` is created. ``"rgb_array"`` mode draws on an off-screen
+surface and never touches ``pygame.display`` (no ``DISPLAY`` or ``SDL_VIDEODRIVER=dummy`` needed); ``"human"``
+mode also opens a window. A frame shows the obstacles with their influence zone and velocity arrow
+(:data:`VELOCITY_ARROW_STEPS`), the goal zone, the fading end-effector trail, the links coloured base to tip,
+the critical point with its avoidance direction, a red tint on collision, and a text panel with a legend.
 """
 
 from __future__ import annotations

@@ -1,41 +1,17 @@
-"""Episode instances: the report's named scenarios and the two random protocols.
+"""Episode instances: the report's named scenarios and the random protocols.
 
 An :class:`Instance` fixes everything an episode starts from: initial joints, goal and obstacles (centre,
-velocity per step, radius). Named scenarios reproduce the values of the report's notebook; random ones are drawn
-from a :class:`numpy.random.Generator` (in the env: Gymnasium's ``np_random``).
+velocity per step, radius). Named scenarios (:data:`NAMED_SCENARIOS`: ``free``, ``arm_blocked``, ``on_path``,
+``moving``, ``moving_crossing``, ``failure``) reproduce the values of the report's notebook: six links of 2.0,
+``q0 = (60, 0, 0, −30, 0, −30)°``, goal (2.5, −7.5), obstacle diameter 1.0, 100 frames. Random ones are drawn from
+a :class:`numpy.random.Generator` (in the env: Gymnasium's ``np_random``):
 
-| name | report | obstacle |
-|---|---|---|
-| ``free`` | Scenario I | out of reach at (20, 20) |
-| ``arm_blocked`` | Scenario II | static at (0, −2.5) |
-| ``on_path`` | Scenario III | static at (2, −5) |
-| ``moving`` | Scenario IV, run 1 | from (−2.5, −5), velocity (−0.06, 0.12) |
-| ``moving_crossing`` | Scenario IV, run 2 | from (7.5, −2.5), velocity (−0.12, −0.12) |
-| ``failure`` | failure case | static at (0, 2.5), goal (7.5, 5) |
-
-Shared by all named scenarios: six links of 2.0, ``q0 = (60, 0, 0, −30, 0, −30)°``, goal (2.5, −7.5), obstacle
-diameter 1.0, 100 frames.
-
-Random protocols:
-
-* ``report`` — Table 1 as the report ran it: integer-degree joints uniform in [−180, 180), goal and obstacle
-  centre each ``randint(−100, 100)/10`` per coordinate, a static obstacle; instances are kept whatever they are.
-* ``strict`` — the same distributions (continuous), but only feasible instances are kept (see
-  :func:`is_feasible`); optionally moving obstacles with a random velocity. The rejected share is counted.
-* ``trap`` — obstacles *in the way*, where local control stalls or collides (:func:`sample_trap_instance`):
-  joints uniform in [−π, π), the goal in a random direction at 4–10.5 from the base, and the first obstacle
-  (radius 0.5–1.0) placed by one of three rules, chosen uniformly:
-
-  | placement | centre |
-  |---|---|
-  | ``base_goal`` | at 35–75 % of the way from the base to the goal, ±0.5 off that line |
-  | ``ee_path`` | at 30–70 % of the end-effector's straight path to the goal, ±0.5 off it |
-  | ``bend`` | across the arm's bend: 30–70 % from the middle joint to its foot on the base–goal line, ±0.5 |
-
-  Further obstacles (``n_obstacles > 1``) are placed uniformly as in ``strict``. Instances are filtered like
-  ``strict`` (start clear by 0.3, goal and base clear by 0.5; the rejected share is counted). Obstacles are
-  static (env scenario ``trap``) or move in a random direction at a speed from the env's
-  ``obstacle_speed_range`` (env scenario ``trap_moving``). This is difficulty level 1.
+* ``report`` — Table 1 as the report ran it (integer-degree joints, ``randint(−100, 100)/10`` goal and centre, a
+  static obstacle), every instance kept;
+* ``strict`` — the same distributions, continuous, only feasible instances kept (:func:`is_feasible`), optionally
+  moving obstacles; the rejected share is counted;
+* ``trap`` — obstacles *in the way* (difficulty level 1, :func:`sample_trap_instance`, :class:`TrapSampling`);
+* ``crowded`` — every obstacle in the way, all moving (level 2, :func:`sample_crowded_instance`).
 """
 
 from __future__ import annotations
@@ -50,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
+from . import kernels, validation
 from .arm import BASE_ANGLE, FloatArray, PlanarArm, clearances_batch, joint_positions_batch
 
 REPORT_Q0_DEGREES = (60.0, 0.0, 0.0, -30.0, 0.0, -30.0)
@@ -104,18 +80,12 @@ class StrictSampling:
     max_attempts: int = field(default=10_000, repr=False)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.n_obstacles, (int, np.integer)) and 0 <= self.n_obstacles <= 16):
-            raise ValueError(f"n_obstacles must be an integer in [0, 16], got {self.n_obstacles!r}")
-        if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"radius must be finite and > 0, got {self.radius!r}")
-        lo, hi = self.speed_range
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi <= 1.0):
-            raise ValueError(f"speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.speed_range!r}")
+        validation.integer_in_range("n_obstacles", self.n_obstacles, 0, 16)
+        validation.ordered_pair("speed_range", self.speed_range, 0.0, 1.0)
+        for name in ("radius", "coordinate_range"):
+            validation.number_in_range(name, getattr(self, name), 0.0)
         for name in ("goal_margin", "start_clearance", "goal_clearance", "base_clearance"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
-        if not (np.isfinite(self.coordinate_range) and self.coordinate_range > 0):
-            raise ValueError(f"coordinate_range must be finite and > 0, got {self.coordinate_range!r}")
+            validation.number_in_range(name, getattr(self, name), 0.0, low_inclusive=True)
 
 
 def _report_instance(name: str, goal: tuple[float, float], center: tuple[float, float],
@@ -335,21 +305,12 @@ class TrapSampling:
     max_attempts: int = field(default=10_000, repr=False)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.n_obstacles, (int, np.integer)) and 1 <= self.n_obstacles <= 16):
-            raise ValueError(f"n_obstacles must be an integer in [1, 16], got {self.n_obstacles!r}")
-        lo, hi = self.radius_range
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
-            raise ValueError(f"radius_range must satisfy 0 < lo <= hi, got {self.radius_range!r}")
-        lo, hi = self.goal_distance_range
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-            raise ValueError(f"goal_distance_range must satisfy 0 <= lo <= hi, got {self.goal_distance_range!r}")
-        lo, hi = self.speed_range
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi <= 1.0):
-            raise ValueError(f"speed_range must satisfy 0 <= lo <= hi <= 1.0, got {self.speed_range!r}")
-        if not (np.isfinite(self.lateral_offset) and self.lateral_offset >= 0):
-            raise ValueError(f"lateral_offset must be finite and >= 0, got {self.lateral_offset!r}")
-        if not (np.isfinite(self.other_radius) and self.other_radius > 0):
-            raise ValueError(f"other_radius must be finite and > 0, got {self.other_radius!r}")
+        validation.integer_in_range("n_obstacles", self.n_obstacles, 1, 16)
+        validation.ordered_pair("radius_range", self.radius_range, 0.0, low_inclusive=False)
+        validation.ordered_pair("goal_distance_range", self.goal_distance_range, 0.0)
+        validation.ordered_pair("speed_range", self.speed_range, 0.0, 1.0)
+        validation.number_in_range("lateral_offset", self.lateral_offset, 0.0, low_inclusive=True)
+        validation.number_in_range("other_radius", self.other_radius, 0.0)
         bad = [p for p in self.placements if p not in TRAP_PLACEMENTS]
         if bad or not self.placements:
             raise ValueError(f"placements must be a non-empty subset of {TRAP_PLACEMENTS}, got {self.placements!r}")

@@ -1,21 +1,10 @@
 """Input checks shared by the single env, the vector env, the SB3 adapter and the controller settings.
 
 Every check raises a short ``ValueError`` naming the parameter and the allowed range *before* anything changes,
-so a rejected call leaves the env as it was. Nothing here imports the rest of the package (the controller and the
-env both call in), so the helpers take plain values.
-
-| check | what it refuses |
-|---|---|
-| :func:`real_number`, :func:`number_in_range` | strings, bools, complex numbers, ``None``; NaN, inf and out-of-range values |
-| :func:`real_array` | arrays of strings, bools, complex numbers or objects (numpy would convert ``"0.5"`` or ``True``) |
-| :func:`check_action` | wrong shape, non-real or non-finite actions; names at most a few bad rows |
-| :func:`check_seed` | seeds that are not ``None`` or an integer ``>= 0`` |
-| :func:`check_damping` | damped least-squares ``μ`` outside ``{0} ∪ [1e-3, 1e3]`` |
-| :func:`check_link_lengths` | links outside ``[1e-3, 1e3]`` |
-| :func:`scenario_problem` | a named scenario on an arm it was not written for; the random protocol on an arm too short for it |
-| :func:`check_moving_obstacles_in_box` | a moving obstacle starting outside the box it bounces in |
-
-:func:`json_safe` turns results into strict JSON (``min_clearance`` is ``+inf`` with no obstacle in the scene).
+so a rejected call leaves the env as it was. Real numbers are real (:func:`real_number`, :func:`real_array`: no
+strings, bools, complex numbers or objects, which numpy would convert). Nothing here imports the rest of the
+package (the controller and the env both call in), so the helpers take plain values. :func:`json_safe` turns
+results into strict JSON (``min_clearance`` is ``+inf`` with no obstacle in the scene).
 """
 
 from __future__ import annotations
@@ -71,6 +60,31 @@ def number_in_range(name: str, value: Any, low: float, high: float = math.inf, l
         interval = f"{'[' if low_inclusive else '('}{low}, {high}{']' if high_inclusive else ')'}"
         raise ValueError(f"{name} must be a finite number in {interval}, got {value!r}")
     return number
+
+
+def integer_in_range(name: str, value: Any, low: int, high: int | None = None) -> int:
+    """An integer (numpy integers too, not bools) in ``[low, high]`` (``high=None``: no upper bound), as an int."""
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < low
+            or (high is not None and value > high)):
+        span = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be an integer {span}, got {value!r}")
+    return int(value)
+
+
+def ordered_pair(name: str, value: Any, low: float, high: float = math.inf, low_inclusive: bool = True
+                 ) -> tuple[float, float]:
+    """A range ``(lo, hi)`` of two finite real numbers with ``low <= lo <= hi <= high`` (``low < lo`` if not
+    ``low_inclusive``), as floats; the error names ``name`` and the constraint."""
+    try:
+        lo, hi = (real_number(name, v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two numbers (lo, hi), got {value!r}") from None
+    above = lo >= low if low_inclusive else lo > low
+    if not (math.isfinite(lo) and math.isfinite(hi) and above and lo <= hi <= high):
+        upper = f" <= {high}" if math.isfinite(high) else ""
+        raise ValueError(f"{name} must satisfy {low} {'<=' if low_inclusive else '<'} lo <= hi{upper}, "
+                         f"got {value!r}")
+    return lo, hi
 
 
 def real_array(name: str, value: Any) -> NDArray[np.float64]:

@@ -4,24 +4,13 @@
 is the same episode stream as a single ``RedundantAvoid-v0`` seeded with ``seed + i``: each sub-env owns its
 ``np_random`` and only its resets draw from it, so observations, rewards and infos agree to floating-point noise.
 
-Autoreset (``autoreset_mode``, in ``metadata["autoreset_mode"]``; Gymnasium's conventions,
-https://farama.org/Vector-Autoreset-Mode):
-
-* ``NEXT_STEP`` (default): when sub-env ``i`` terminates or truncates, ``step`` returns the episode's last
-  observation; the *next* ``step`` ignores ``i``'s action, starts its new episode and returns its first observation
-  with reward 0 and ``terminated = truncated = False``. In that step's info, ``i`` is masked out (``infos["_key"][i]``
-  is False; the values there are unspecified) except ``infeasible_draws`` of the new episode.
-* ``SAME_STEP``: the observation ``step`` returns for a finished ``i`` is already the first of its next episode; the
-  last observation and the step's info are in ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where
-  ``infos["_final_obs"]``) and ``infos["final_info"]`` (a dict of ``(N, ...)`` arrays with ``_key`` masks). The
-  top-level info arrays mask ``i`` out as Gymnasium does, but still hold that step's values (SB3's adapter reads
-  them); ``infeasible_draws`` is that of the episodes the autoreset started.
-* ``DISABLED``: nothing restarts by itself: call ``reset(options={"reset_mask": terminated | truncated})``; stepping
-  a finished sub-env raises ``gymnasium.error.ResetNeeded`` (and changes nothing).
-
-Choose it with ``gym.make_vec(..., vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP)``
-(Gymnasium 1.2 and 1.4 pass ``make_vec``'s keyword arguments to a vector entry point and refuse ``vector_kwargs``
-there), or ``RedundantAvoidVectorEnv(num_envs, autoreset_mode=...)``; its value or name as a string (``"SameStep"``, ``"SAME_STEP"``) also works.
+Autoreset (``autoreset_mode``, also as a string such as ``"SameStep"``; Gymnasium's conventions, the README's
+table): ``NEXT_STEP`` (default) returns a finished sub-env's last observation and restarts it on the next
+``step``, which ignores its action, returns reward 0 and masks it out of that step's info (except
+``infeasible_draws``); ``SAME_STEP`` returns the next episode's first observation at once, with the last one and
+its info in ``infos["final_obs"]`` and ``infos["final_info"]`` (the top-level info arrays still hold that step's
+values, which SB3's adapter reads); ``DISABLED`` restarts nothing: ``reset(options={"reset_mask": ...})``, and
+stepping a finished sub-env raises ``gymnasium.error.ResetNeeded`` (changing nothing).
 """
 
 from __future__ import annotations

@@ -1,18 +1,12 @@
 """Compile the package's kernels ahead of time into its numba cache: ``python -m redundant_avoid_env.warm``
-(or ``redundant-avoid warm-cache``).
-
-Without it the first ``gym.make`` + ``reset`` + ``step`` of a fresh install compiles the task kernel (~20 s idle,
-~30-60 s on a loaded machine); with it, it loads the compiled code (~1 s). ``scripts/setup.sh`` runs it after
-installing, and the wheel is built after it, so the wheel ships the cache (``redundant_avoid_env/_numba_cache/``,
-package data; see :mod:`redundant_avoid_env._jit` for the locator, the content-hash stamp and the fallbacks)::
-
-    python -m redundant_avoid_env.warm                      # in the checkout (setup.sh does this)
-    python -m pip wheel --no-deps --no-build-isolation -w dist .   # the wheel then carries the cache
+(or ``redundant-avoid warm-cache``; ``scripts/setup.sh`` runs it, and the wheel built after it ships the cache, see
+:mod:`redundant_avoid_env._jit`). Without it the first ``gym.make`` + ``reset`` + ``step`` of a fresh install
+compiles the task kernel (~20 s idle); with it, it loads the compiled code (~1 s).
 
 Nothing here lists kernels: it runs what users run (every registered level in every action mode and residual gate,
 with and without link features, the vector env, the controller, both evaluation protocols, the look-ahead
-filter's and the planner's kernels), and every ``cache=True`` function those reach is compiled or loaded. The summary
-lists each cached function of the package with its signatures, so one left uncompiled shows up.
+filter's and the planner's kernels). The summary lists each cached function of the package with its signatures,
+so one left uncompiled shows up.
 """
 
 from __future__ import annotations
