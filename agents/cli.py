@@ -385,13 +385,14 @@ def record_video_parser() -> argparse.ArgumentParser:
                              "joint_velocity with NullSpacePolicy), or of a model without a config.json")
     parser.add_argument("--n-obstacles", type=int, default=None, help="obstacle slots (default: the policy's/env's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
-    parser.add_argument("--episodes", type=int, default=1, help="episodes per scenario")
-    parser.add_argument("--fps", type=int, default=20, help="frames per second")
-    parser.add_argument("--max-steps", type=int, default=None, help="truncate episodes (default: the env's 200)")
+    parser.add_argument("--episodes", type=_positive_int, default=1, help="episodes per scenario")
+    parser.add_argument("--fps", type=_positive_int, default=20, help="frames per second")
+    parser.add_argument("--max-steps", type=_positive_int, default=None,
+                        help="truncate episodes (default: the env's 200)")
     parser.add_argument("--gif", action=argparse.BooleanOptionalAction, default=True, help="write a GIF")
     parser.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=True, help="write an MP4")
-    parser.add_argument("--gif-size", type=int, default=300, help="GIF size in pixels")
-    parser.add_argument("--gif-every", type=int, default=2, help="keep every k-th frame in the GIF")
+    parser.add_argument("--gif-size", type=_positive_int, default=300, help="GIF size in pixels")
+    parser.add_argument("--gif-every", type=_positive_int, default=2, help="keep every k-th frame in the GIF")
     parser.add_argument("--name", default=DEFAULT_NAME,
                         help="file name template without extension; fields {scenario} {policy} {episode} {seed}")
     parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
@@ -409,11 +410,6 @@ def record_video_main(argv: Sequence[str] | None = None) -> int:
     unknown = [s for s in scenarios if s not in SCENARIO_NAMES]
     if unknown:
         parser.error(f"unknown scenario(s) {unknown}; choose from {', '.join(SCENARIO_NAMES)} or 'all'")
-    for option in ("episodes", "fps", "gif_size", "gif_every"):
-        if getattr(args, option) < 1:
-            parser.error(f"--{option.replace('_', '-')} must be >= 1, got {getattr(args, option)}")
-    if args.max_steps is not None and args.max_steps < 1:
-        parser.error(f"--max-steps must be >= 1, got {args.max_steps}")
     if not (args.mp4 or args.gif):
         parser.error("--no-mp4 and --no-gif together would write nothing")
     try:

@@ -12,7 +12,6 @@ them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one
 from __future__ import annotations
 
 import json
-import math
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redundant_avoid_env import validation
 from redundant_avoid_env.validation import json_safe
 
 __all__ = [
@@ -95,11 +95,9 @@ class MlpPolicy:
                     raise ValueError(f"{name} must be {self.observation_dim} finite numbers, got shape {value.shape}")
             if np.any(self.observation_var < 0):
                 raise ValueError("observation_var must be >= 0")
-        if self.observation_clip is not None and not (math.isfinite(self.observation_clip)
-                                                      and self.observation_clip > 0):
-            raise ValueError(f"observation_clip must be a finite number > 0 or null, got {self.observation_clip!r}")
-        if not (math.isfinite(self.epsilon) and self.epsilon >= 0):
-            raise ValueError(f"epsilon must be a finite number >= 0, got {self.epsilon!r}")
+        if self.observation_clip is not None:
+            validation.number_in_range("observation_clip", self.observation_clip, 0.0)
+        validation.number_in_range("epsilon", self.epsilon, 0.0, low_inclusive=True)
 
     @property
     def observation_dim(self) -> int:

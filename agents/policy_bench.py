@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from redundant_avoid_env import validation
+
 __all__ = ["PolicyCost", "measure_policy_cost", "bench_policies", "cost_table", "policy_env_id"]
 
 #: The reference every ratio is taken against.
@@ -102,8 +104,7 @@ def measure_policy_cost(spec: str, env_id: str, n_envs: int = 50, batched_steps:
                         single_steps: int = 200, seed: int = 0) -> PolicyCost:
     """:class:`PolicyCost` of ``spec`` (a policy name or model folder) on level ``env_id``."""
     for name, value in (("n_envs", n_envs), ("batched_steps", batched_steps), ("single_steps", single_steps)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        validation.integer_in_range(name, value, 1)
     try:
         batched, rows = _time_predict(spec, env_id, n_envs, batched_steps, seed)
         single, steps = _time_predict(spec, env_id, 1, single_steps, seed)

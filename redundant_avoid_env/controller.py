@@ -157,20 +157,6 @@ def _f64(x: object) -> FloatArray:
     return array if array.flags.writeable else array.copy()
 
 
-def _critical_points(positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_],
-                     mode: str, n_tasks: int) -> tuple[CriticalPoints, FloatArray]:
-    positions, centers, radii = _f64(positions), _f64(centers), _f64(radii)
-    active = np.array(active, dtype=np.bool_)
-    n_batch, n_points, _ = positions.shape
-    link = np.empty((n_batch, n_tasks), dtype=np.int64)
-    s, clearance = np.empty((n_batch, n_tasks)), np.empty((n_batch, n_tasks))
-    point, normal = np.empty((n_batch, n_tasks, 2)), np.empty((n_batch, n_tasks, 2))
-    link_clearances = np.empty((n_batch, n_points - 1, centers.shape[1]))
-    kernels.critical_points_batch(positions, centers, radii, active, kernels.CODES["checked_points"][mode], link, s,
-                                  point, clearance, normal, link_clearances)
-    return CriticalPoints(link, s, point, clearance, normal), link_clearances
-
-
 def critical_points(
     joint_positions: FloatArray,
     centers: FloatArray,
@@ -178,27 +164,27 @@ def critical_points(
     active: NDArray[np.bool_],
     checked_points: str = "segments",
 ) -> tuple[CriticalPoints, FloatArray]:
-    """Closest arm point to each obstacle (``"segments"``, or the report's ``"joints_and_midpoints"``), and the
-    ``(N, n, K)`` exact link clearances (:func:`.kernels.critical_points`).
+    """Closest arm point to each obstacle (``checked_points`` as in :class:`ControllerConfig`; ``"every_link"``:
+    each link's own, ``n · K`` points ordered ``link * K + obstacle``), and the ``(N, n, K)`` exact link
+    clearances (:func:`.kernels.critical_points`).
 
     Inactive obstacles get clearance ``+inf``. Where the point coincides with the obstacle centre (normal
     undefined) the link's left normal is used, so the output never holds NaN.
     """
-    if checked_points not in ("segments", "joints_and_midpoints"):
-        raise ValueError(f"checked_points must be 'segments' or 'joints_and_midpoints', got {checked_points!r}")
-    return _critical_points(joint_positions, centers, radii, active, checked_points, np.shape(centers)[1])
-
-
-def critical_points_every_link(
-    joint_positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_]
-) -> tuple[CriticalPoints, FloatArray]:
-    """Each link's closest point to each obstacle, as ``n · K`` critical points ordered ``link * K + obstacle``.
-
-    With one critical point per obstacle, a link that is not the closest one can swing into the obstacle during
-    a step; giving every link near an obstacle its own avoiding task closes that gap.
-    """
-    n_tasks = (np.shape(joint_positions)[1] - 1) * np.shape(centers)[1]
-    return _critical_points(joint_positions, centers, radii, active, "every_link", n_tasks)
+    if checked_points not in kernels.CODES["checked_points"]:
+        raise ValueError(f"checked_points must be one of {tuple(kernels.CODES['checked_points'])}, "
+                         f"got {checked_points!r}")
+    positions, centers, radii = _f64(joint_positions), _f64(centers), _f64(radii)
+    active = np.array(active, dtype=np.bool_)
+    n_batch, n_points, _ = positions.shape
+    n_tasks = centers.shape[1] * ((n_points - 1) if checked_points == "every_link" else 1)
+    link = np.empty((n_batch, n_tasks), dtype=np.int64)
+    s, clearance = np.empty((n_batch, n_tasks)), np.empty((n_batch, n_tasks))
+    point, normal = np.empty((n_batch, n_tasks, 2)), np.empty((n_batch, n_tasks, 2))
+    link_clearances = np.empty((n_batch, n_points - 1, centers.shape[1]))
+    kernels.critical_points_batch(positions, centers, radii, active, kernels.CODES["checked_points"][checked_points],
+                                  link, s, point, clearance, normal, link_clearances)
+    return CriticalPoints(link, s, point, clearance, normal), link_clearances
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -23,11 +23,8 @@ from .config import (
 from .rendering import TRAIL_POINTS
 from .task import BatchedTask
 
-__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "EnvSettings", "RedundantAvoidEnv", "check_options", "draw_checked",
+__all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "RedundantAvoidEnv", "check_options", "draw_checked",
            "draw_instance", "make_controller_config", "validate_action"]
-
-#: The former name of :class:`~redundant_avoid_env.config.EnvConfig`.
-EnvSettings = EnvConfig
 
 
 class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils.EzPickle):

@@ -738,12 +738,10 @@ def check_trajectory(
         raise ValueError(f"steps must be a finite (S + 1, {n}) array, got shape {q.shape}")
     for name, value in (("max_joint_speed", max_joint_speed), ("goal_tolerance", goal_tolerance),
                         ("workspace_half_width", workspace_half_width)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        validation.number_in_range(name, value, 0.0)
     if max_joint_speed >= math.pi:
         raise ValueError(f"max_joint_speed must be < pi (steps are unwrapped), got {max_joint_speed!r}")
-    if isinstance(check_resolution, bool) or not isinstance(check_resolution, (int, np.integer)) or check_resolution < 1:
-        raise ValueError(f"check_resolution must be an integer >= 1, got {check_resolution!r}")
+    validation.integer_in_range("check_resolution", check_resolution, 1)
     q0, goal, centers, velocities, radii = _check_inputs(instance.q0, instance.goal, instance.centers,
                                                          instance.velocities, instance.radii, n)
     # Unwrap: the executed motion is the short way round (|Δq| <= max_joint_speed < π).

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
+from . import validation
+
 if TYPE_CHECKING:
     import pygame
 
@@ -100,13 +102,6 @@ def _import_pygame() -> Any:
     return pygame
 
 
-def _check_positive_int(name: str, value: object) -> int:
-    # bool is an int subclass; width=True is certainly a bug, not a 1-pixel request.
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-        raise ValueError(f"{name} must be a positive int, got {value!r}")
-    return int(value)
-
-
 def _fmt(value: float, digits: int = 3) -> str:
     value = float(value)
     if math.isnan(value):
@@ -184,9 +179,9 @@ class ArmRenderer:
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.width = _check_positive_int("width", width)
-        self.height = _check_positive_int("height", height)
-        self.render_fps = _check_positive_int("render_fps", render_fps)
+        self.width = validation.integer_in_range("width", width, 1)
+        self.height = validation.integer_in_range("height", height, 1)
+        self.render_fps = validation.integer_in_range("render_fps", render_fps, 1)
         self._pg = _import_pygame()
 
         self._canvas: pygame.Surface | None = None

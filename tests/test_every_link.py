@@ -6,7 +6,7 @@ import numpy as np
 
 from agents.evaluation import run_episodes
 from redundant_avoid_env.arm import PlanarArm
-from redundant_avoid_env.controller import ControllerConfig, NullSpaceController, critical_points_every_link
+from redundant_avoid_env.controller import ControllerConfig, NullSpaceController, critical_points
 
 ARM = PlanarArm()
 
@@ -17,7 +17,7 @@ def test_every_link_critical_points_are_each_links_closest_point():
     positions = ARM.joint_positions_batch(q)
     centers = rng.uniform(-6, 6, (5, 2, 2))
     radii = np.full((5, 2), 0.5)
-    crit, link_clearances = critical_points_every_link(positions, centers, radii, np.ones((5, 2), dtype=bool))
+    crit, link_clearances = critical_points(positions, centers, radii, np.ones((5, 2), dtype=bool), "every_link")
     assert crit.clearance.shape == (5, 12)
     for row in range(5):
         for link in range(6):

@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 from agents.evaluation import episode_quota, run_episodes
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import NullSpaceController
-from redundant_avoid_env.env import EnvSettings
+from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import Instance
@@ -20,7 +20,7 @@ def _zero_policy(observation: np.ndarray) -> np.ndarray:
     return np.zeros((observation.shape[0], 6), dtype=np.float32)
 
 
-def _episode_set(settings: EnvSettings, seed: int, n_episodes: int, n_envs: int) -> Instance:
+def _episode_set(settings: EnvConfig, seed: int, n_episodes: int, n_envs: int) -> Instance:
     """The instances the harness runs, re-drawn the way each sub-env draws them."""
     instances = []
     for i, count in enumerate(episode_quota(n_episodes, n_envs)):
