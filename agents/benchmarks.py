@@ -206,23 +206,12 @@ Steps per second of ``RedundantAvoid-v0`` against Gymnasium's ``Reacher-v5`` and
 
     python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
 
-Everything is measured in this one process and, per repeat, interleaved (every case once, then every case again),
-so that load from other processes hits all cases alike: compare the *ratios* (against ``Reacher-v5``), which are
-what the targets are stated in. Figures are medians over the repeats.
-
-* single envs: ``gym.make(id)`` with its default wrappers; actions sampled from the action space beforehand;
-  ``reset()`` when an episode ends, timed as part of stepping (as an RL loop would);
-* the vector env: ``gym.make_vec("RedundantAvoid-v0", num_envs=N, vectorization_mode="vector_entry_point")``,
-  env-steps/s (``N`` times steps per second), autoreset included;
-* the 5000-episode x 200-frame Table-1 evaluation (``evaluation.rollout_report`` with
-  ``ControllerConfig.report(1.5, trigger_distance=1.2, obstacle_radius=1.0)`` on
-  ``sample_report_instances(np.random.default_rng(0), 5000)``) and the same with the default controller: seconds.
-
-Every case is run once before timing (numba's JIT compile or cache load, MuJoCo's model load).
-
-``--cold-start``: also the seconds of the first ``gym.make`` + ``reset`` + ``step`` on a fresh install, i.e. with
-an empty numba cache (a fresh ``NUMBA_CACHE_DIR`` in a new process: every kernel the env uses compiled), for
-both action modes, and the same with the cache warm.
+Every case is run once untimed (JIT compile or cache load), then the cases are interleaved per repeat so that load
+from other processes hits all alike: compare the *ratios* against ``Reacher-v5`` (medians over the repeats). Cases:
+the single envs (``gym.make`` with default wrappers, resets timed as part of stepping), the vector env at each
+size (env-steps/s, autoreset included) and the 5000 x 200 Table-1 evaluation with the report's and the default
+controller (seconds). ``--cold-start``: also the first ``gym.make`` + ``reset`` + ``step`` with an empty numba
+cache in a new process, for both action modes, and again with the cache warm.
 """
 
 

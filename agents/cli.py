@@ -456,7 +456,7 @@ def demo_table(results: Sequence[Any]) -> str:
 
 def demo_main(argv: Sequence[str] | None = None) -> int:
     from agents.policies import resolve_policy
-    from agents.video import DEFAULT_NAME, make_env, output_stem, run_episode, single_act, write_gif, write_mp4
+    from agents.video import make_env, record, run_episode, single_act
     from redundant_avoid_env.scenarios import NAMED_SCENARIOS
     from redundant_avoid_env.task import ACTION_MODES
 
@@ -477,17 +477,15 @@ def demo_main(argv: Sequence[str] | None = None) -> int:
     policy = resolve_policy("baseline", 0, action_mode=args.action_mode)
     results, video_files = [], []
     for scenario in NAMED_SCENARIOS:
-        render = args.video and scenario == DEMO_VIDEO_SCENARIO
-        env = make_env(scenario, policy.env_kwargs, render=render)
-        try:
-            result = run_episode(env, single_act(policy, env), seed=0, render=render)
-        finally:
-            env.close()
-        if render:
-            stem = output_stem(DEFAULT_NAME, scenario, policy.name, 0, 0)
-            video_files.append(write_mp4(result.frames, args.out / f"{stem}.mp4", args.fps))
-            video_files.append(write_gif(result.frames, args.out / f"{stem}.gif", args.fps))
-            result.frames = []
+        if args.video and scenario == DEMO_VIDEO_SCENARIO:
+            ((result, paths),) = record(scenario, policy, args.out, fps=args.fps, verbose=False)
+            video_files += paths
+        else:
+            env = make_env(scenario, policy.env_kwargs, render=False)
+            try:
+                result = run_episode(env, single_act(policy, env), seed=0, render=False)
+            finally:
+                env.close()
         results.append(result)
     print(f"Null-space controller ({args.action_mode} mode) on the report's scenarios:\n")
     print(demo_table(results))

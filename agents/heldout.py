@@ -1,19 +1,11 @@
 """Held-out measurements on a level: a policy's success and collisions (Wilson 95 %), or the oracle's share
 (``scripts/heldout_levels.py`` is its command line, :func:`heldout_main`).
 
-A policy runs ``evaluate(policy, episodes, seed, env_id=level, n_envs=...)``'s episodes (sub-env ``i`` seeded
-``seed + i``). With ``--workers W`` the sub-envs are split into ``W`` contiguous groups, each its own process
-(group ``g`` is ``evaluate(policy, episodes / W, seed + g * n_envs / W, n_envs=n_envs / W)``): the same episodes
-as one run, the policy's own seed kept at ``seed``. ``--oracle`` runs the feasibility oracle on them instead
-(offline plan and closed-loop planner trajectory, each counted). ``--same-as N`` checks that these episodes are
-the ones the first quota of each sub-env of an ``N``-episode run holds (so a 2000-episode run is a subset of a
-10 000-episode one) and says which result indices they are.
-
-For a long run, ``--groups G --only g`` runs group ``g`` of ``G`` alone (its own process, its own JSON), and
-``--merge A.json B.json ...`` joins the groups' files in group order into the run's report.
-
-    python scripts/heldout_levels.py --policy planner --env-id RedundantAvoidLevel2-v0 --episodes 2000 \
-        --seed 31337 --n-envs 50 --workers 2 --same-as 10000 --json docs/figures/heldout_level2_planner.json
+With ``--workers W`` the sub-envs of ``evaluate(policy, episodes, seed, env_id=level, n_envs=...)`` are split into
+``W`` contiguous groups, one process each (group ``g``: ``seed + g * n_envs / W``, ``n_envs / W`` sub-envs, the
+policy's own seed kept): the same episodes as one run. ``--oracle`` runs the feasibility oracle on them instead;
+``--same-as N`` checks that they are the first quotas of an ``N``-episode run; ``--groups G --only g`` runs one
+group alone and ``--merge`` joins the groups' JSON files in group order.
 """
 
 from __future__ import annotations
@@ -62,16 +54,19 @@ def same_episodes(env_id: str, episodes: int, seed: int, n_envs: int, bigger: in
     return {"bigger_run_episodes": bigger, "same_episodes": bool(same), "indices_in_bigger_run": index.tolist()}
 
 
+def rate(count: int, n: int) -> dict:
+    """``{"count", "rate", "ci95"}`` of ``count`` events in ``n`` episodes (Wilson 95 % interval)."""
+    return {"count": int(count), "rate": count / n, "ci95": list(wilson_interval(int(count), n))}
+
+
 def summarize(out: dict, success: np.ndarray, collided: np.ndarray, steps: np.ndarray) -> str:
     n = success.size
-    s_lo, s_hi = wilson_interval(int(success.sum()), n)
-    c_lo, c_hi = wilson_interval(int(collided.sum()), n)
-    out.update(success={"count": int(success.sum()), "rate": float(success.mean()), "ci95": [s_lo, s_hi]},
-               collisions={"count": int(collided.sum()), "rate": float(collided.mean()), "ci95": [c_lo, c_hi]},
+    out.update(success=rate(success.sum(), n), collisions=rate(collided.sum(), n),
                mean_steps_to_goal=float(steps[steps >= 0].mean()) if np.any(steps >= 0) else None,
                per_episode={"success": "".join("1" if s else "0" for s in success),
                             "collided": "".join("1" if c else "0" for c in collided),
                             "steps_to_goal": steps.tolist()})
+    (s_lo, s_hi), (c_lo, c_hi) = out["success"]["ci95"], out["collisions"]["ci95"]
     return (f"{out['policy']} on {out['env_id']}, {n} episodes seed {out['seed']}: success "
             f"{100 * success.mean():.2f} % [{100 * s_lo:.2f}, {100 * s_hi:.2f}], collisions "
             f"{100 * collided.mean():.2f} % [{100 * c_lo:.2f}, {100 * c_hi:.2f}]")
@@ -156,8 +151,7 @@ def heldout_main(argv: list[str] | None = None, prog: str | None = None) -> int:
         summary = success_over_certified(np.zeros(len(certs), dtype=bool), certs)
         out["policy"] = "oracle"
         for key in ("certified", "certified_offline", "certified_closed_loop"):
-            lo, hi = wilson_interval(summary[key], args.episodes)
-            out[key] = {"count": summary[key], "rate": summary[key] / args.episodes, "ci95": [lo, hi]}
+            out[key] = rate(summary[key], args.episodes)
         out["uncertified_indices"] = [i for i, c in enumerate(certs) if not c.feasible]
         line = (f"oracle on {args.episodes} episodes: certified {summary['certified']} "
                 f"({100 * summary['certified'] / args.episodes:.1f} % [{100 * out['certified']['ci95'][0]:.1f}, "

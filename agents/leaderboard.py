@@ -1,19 +1,10 @@
 """The leaderboard: every policy on every difficulty level, on the same seeded held-out episodes
 (``scripts/leaderboard.py`` is its command line, :func:`leaderboard_main`).
 
-For each registered level (``RedundantAvoid-v0``, ``RedundantAvoidLevel1-v0``, ``RedundantAvoidLevel2-v0``) and each
-policy, ``evaluate(policy, episodes, seed, env_id=level)`` (the env engine: sub-env ``i`` seeded ``seed + i``, so
-every policy meets the same episodes), with the policy's ``predict`` timed: *wall time per step of the policy* is
-its predict time divided by the sub-env steps it answered (the env's own step is not counted). Cells run in
-``--workers`` processes. Prints a Markdown table (success and collisions with Wilson 95 % intervals, mean steps to
-goal over the episodes that reached it) and writes JSON and the figure if asked.
-
-A model folder whose ``config.json`` names a level other than level 0 (``"env_id": "RedundantAvoidLevel2-v0"``)
-was trained for that level: it runs there only, and its row on the other levels says so. The default policies
-are the named ones, the two level-0 models and every model folder under ``models/`` trained for another level.
-
-    python scripts/leaderboard.py --episodes 500 --seed 90000 --workers 2 \
-        --json docs/figures/leaderboard.json --png docs/figures/leaderboard.png
+Each cell is ``evaluate(policy, episodes, seed, env_id=level)`` (sub-env ``i`` seeded ``seed + i``: every policy
+meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered; cells run in
+``--workers`` processes. A model folder whose ``config.json`` names a level other than level 0 runs there only.
+The README ("Leaderboard") has the command and the table.
 """
 
 from __future__ import annotations

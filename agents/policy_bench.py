@@ -1,16 +1,10 @@
 """Per-step cost of policies: the wall time of a policy's own ``predict`` per sub-env step, batched and single.
 
-Each policy acts in its own closed-loop episodes (stateful policies such as the planner plan at reset and
-replan as they go, so their cost is an average over whole episodes) on a vector env of the level (the level's
-registered arguments plus the policy's own env arguments, as :func:`agents.evaluation.evaluate` builds it):
-
-* **batched**: ``n_envs`` sub-envs, one ``predict`` call per env step answering all of them;
-* **single**: one sub-env, one ``predict`` call per step (batch of one).
-
-Only the ``predict`` calls are timed (the env's step is not), after a warm-up of a throw-away instance of
-the policy. The planner is measured in the same run, on the
-same level, and every policy's cost is given as a ratio to it (the target of issue 12: a learned policy at
-≤ 1/50 of the planner's per-step cost).
+Each policy acts in its own closed-loop episodes on a vector env of the level (as :func:`agents.evaluation.evaluate`
+builds it: stateful policies such as the planner replan as they go, so their cost averages whole episodes):
+**batched**, ``n_envs`` sub-envs answered by one ``predict`` call per step, and **single**, a batch of one. Only
+the ``predict`` calls are timed, after a warm-up; every cost is also given as a ratio to the planner's, measured
+in the same run (the target of issue 12: a learned policy at ≤ 1/50 of it).
 """
 
 from __future__ import annotations

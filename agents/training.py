@@ -39,8 +39,6 @@ __all__ = [
     "MONITOR_INFO_KEYWORDS",
     "apply_overrides",
     "convert_sb3",
-    "find_config",
-    "find_vecnormalize",
     "hyperparams_key",
     "load_hyperparams",
     "load_policy",
@@ -336,16 +334,6 @@ def make_eval_env(
 # ----------------------------------------------------------------------------------------------------------
 
 
-def find_vecnormalize(model_path: str | Path) -> Path | None:
-    """The VecNormalize statistics of a saved model (see :meth:`agents.runs.RunFolder.find_vecnormalize`)."""
-    return RunFolder.find_vecnormalize(model_path)
-
-
-def find_config(model_path: str | Path) -> Path | None:
-    """The run's ``config.json``: next to the model, else one folder up (checkpoints/, best/)."""
-    return RunFolder.find_config(model_path)
-
-
 class _SpacesEnv(gym.Env):
     """A stand-in env with given spaces: VecNormalize.load needs an env, only its spaces matter to it."""
 
@@ -377,9 +365,9 @@ def load_policy(
     model_path = check_sb3_zip(RunFolder.model_file(path))
     if not trust_pickle:
         raise ValueError(f"{model_path} {PICKLE_WARNING}")
-    config_path = find_config(model_path)
+    config_path = RunFolder.find_config(model_path)
     config: dict[str, Any] = RunFolder(config_path.parent).read_config() if config_path is not None else {}
-    stats = Path(vecnormalize_path) if vecnormalize_path is not None else find_vecnormalize(model_path)
+    stats = Path(vecnormalize_path) if vecnormalize_path is not None else RunFolder.find_vecnormalize(model_path)
     if stats is None and config.get("normalize"):
         raise ValueError(f"{model_path} was trained with VecNormalize but no statistics were found next to it "
                          f"({VECNORMALIZE_FILE} or a matching checkpoint .pkl): its actions would be wrong")

@@ -1,29 +1,14 @@
 """``ObservationLayout``: the order, size and bounds of the observation's blocks, and readers that take them apart.
 
-The observation itself is computed on the hot path (:func:`~redundant_avoid_env.kernels.task_observe` and
-:meth:`~redundant_avoid_env.task.BatchedTask.observe`); this module is the one description of what is where, used
-by the spaces' bounds (:func:`~redundant_avoid_env.task.observation_bounds`) and by the policies that read an
-observation (:mod:`agents.baseline`, :mod:`agents.look_ahead_filter`)::
+The observation itself is computed on the hot path (:func:`~redundant_avoid_env.kernels.observe_rows`); this
+module is the one description of what is where (the blocks :data:`BLOCK_NAMES`, their content and bounds as in the
+observation table of :class:`~redundant_avoid_env.env.RedundantAvoidEnv`), used by the spaces' bounds and by the
+policies that read an observation (:mod:`agents.baseline`, :mod:`agents.look_ahead_filter`)::
 
     layout = ObservationLayout.of(env.unwrapped.config)
     q = layout.joint_angles(obs)              # (N, n) from atan2(sin, cos)
     centers = layout.obstacles(obs).centers   # (N, K, 2) world units, 0 where a slot is empty
     layout.slices["link_clearance"]           # slice(…) of the per-link clearances
-
-| block | size | content | bounds |
-|---|---|---|---|
-| ``cos_q`` | ``n`` | ``cos q`` | [-1, 1] |
-| ``sin_q`` | ``n`` | ``sin q`` | [-1, 1] |
-| ``end_effector`` | 2 | end-effector position / R | [-1, 1] |
-| ``goal`` | 2 | goal position / R | [-1, 1] |
-| ``goal_offset`` | 2 | (goal − end-effector) / R | [-2, 2] |
-| ``obstacles`` | ``6 K`` | per slot: centre − end-effector / R (2), velocity (2), radius, present | [-4, 4], [-1, 1], [0, r_max], {0, 1} |
-| ``link_clearance`` | ``n`` | each link's clearance to its nearest obstacle, clipped | [-r_max, 5] |
-| ``controller_command`` | ``n`` (residual mode) | the controller's command / ``max_joint_speed`` | [-1, 1] |
-| ``link_features`` | ``n (n + 2)`` (``link_features=True``) | per link: ``∂d/∂c`` (``n``), clearance rate, clearance one step ahead | ``±R·max_joint_speed``, [-2, 2], [-r_max - 1, 5] |
-| ``obstacle_sides`` | ``1 + 3 K`` (``obstacle_side_features=True``) | which way round: the goal's bearing about the base relative to the end-effector's (/π); per slot the obstacle's bearing (/π), its signed offset from the base–goal line (/R), its signed offset from the arm's nearest link (/R) | [-1, 1]; [-1, 1], [-2, 2], [-2, 2] |
-
-``R`` is the arm's reach, ``n`` its joints (``len(link_lengths)``), ``K = n_obstacles``.
 """
 
 from __future__ import annotations

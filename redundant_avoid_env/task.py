@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from . import kernels
 from .arm import FloatArray, PlanarArm
-from .controller import ControllerOutput, NullSpaceController
+from .controller import ControllerOutput, NullSpaceController, _f64
 from .observation import CLEARANCE_CLIP  # the observation's clip, defined with its layout
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
@@ -126,12 +126,6 @@ def link_geometry_features(
 def wrap_angle(q: FloatArray) -> FloatArray:
     """Angles in ``[-π, π)``: the state stays bounded however long an episode runs."""
     return np.mod(q + np.pi, 2 * np.pi) - np.pi
-
-
-def _f64(x: object) -> FloatArray:
-    """C-contiguous, writeable float64 (one compiled signature per kernel: numba types read-only arrays apart)."""
-    array = np.ascontiguousarray(x, dtype=np.float64)
-    return array if array.flags.writeable else array.copy()
 
 
 _NO_ROWS = np.zeros(0, dtype=np.int64)

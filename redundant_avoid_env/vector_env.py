@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from . import validation
 from .config import EnvConfig, build_config
-from .env import check_options, draw_checked, draw_instance, scene_frame, validate_action
+from .env import check_options, draw_checked, scene_frame, validate_action
 from .rendering import TRAIL_POINTS
 from .scenarios import bit_generator_addresses, sample_strict_arrays
 
@@ -140,13 +140,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
         rejected = np.zeros(self.num_envs, dtype=np.int64)
-        if all(checked[i] == ("random", {}) for i in rows):  # (a list of one shared check when per_env is None)
-            *arrays, rejected[rows] = self._draw_strict(rows)
-            self.task.load_arrays(*arrays)
-        else:
-            draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
-            self.task.load(rows, [instance for instance, _ in draws])
-            rejected[rows] = [r for _, r in draws]
+        rejected[rows] = self._load(rows, checked)
         self._has_reset = True
         self._ended[rows] = False
         for i in self._trails:
@@ -215,16 +209,20 @@ class RedundantAvoidVectorEnv(VectorEnv):
             self._ended = done
         return observation, reward, terminated, truncated, infos
 
-    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
-        """New episodes in ``rows`` from their own generators; ``infeasible_draws`` of them into ``infos``."""
-        if self.config.scenario == "random":
+    def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> NDArray[np.int64]:
+        """New episodes in ``rows`` from their own generators, under the checked ``(scenario, pins)`` of each
+        sub-env (indexed by sub-env); returns their rejected draws."""
+        if all(checked[i] == ("random", {}) for i in rows):  # the default scenario's draws are compiled
             *arrays, rejected = self._draw_strict(rows)
             self.task.load_arrays(*arrays)
-        else:
-            draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
-            self.task.load(rows, [instance for instance, _ in draws])
-            rejected = np.array([r for _, r in draws], dtype=np.int64)
-        self._started(rows, rejected, infos)
+            return rejected
+        draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
+        self.task.load(rows, [instance for instance, _ in draws])
+        return np.array([r for _, r in draws], dtype=np.int64)
+
+    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
+        """New episodes in ``rows`` (the env's own scenario); ``infeasible_draws`` of them into ``infos``."""
+        self._started(rows, self._load(rows, [(self.config.scenario, {})] * self.num_envs), infos)
 
     def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64], infos: dict[str, Any]) -> None:
         """``infeasible_draws`` of the episodes just started in ``rows`` into ``infos``; their render trails."""
