@@ -161,7 +161,8 @@ class MlpPolicy:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def _read_json_object(path: Path) -> dict[str, Any]:
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``; ``ValueError`` if it is not valid JSON or not an object."""
     try:
         data = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -171,13 +172,22 @@ def _read_json_object(path: Path) -> dict[str, Any]:
     return data
 
 
+def write_json_atomic(path: Path, value: Any) -> Path:
+    """Write ``value`` as indented JSON to ``path`` through a temporary file (never a half-written file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2, default=str) + "\n")
+    tmp.replace(path)
+    return path
+
+
 def is_mlp_folder(path: str | Path) -> bool:
     """Whether ``path`` is a folder whose ``config.json`` declares the ``mlp-v1`` format."""
     config = Path(path) / CONFIG_FILE
     if not config.is_file():
         return False
     try:
-        return _read_json_object(config).get("format") == FORMAT
+        return read_json_object(config).get("format") == FORMAT
     except ValueError:
         return False
 
@@ -198,7 +208,7 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
     if not config_path.is_file():
         raise ValueError(f"{folder}: no {CONFIG_FILE}; an {FORMAT} policy folder holds {CONFIG_FILE} and "
                          f"{WEIGHTS_FILE}")
-    config = _read_json_object(config_path)
+    config = read_json_object(config_path)
     if config.get("format") != FORMAT:
         raise ValueError(f"{config_path}: format must be {FORMAT!r}, got {config.get('format')!r}")
     weights_path = folder / WEIGHTS_FILE
@@ -275,9 +285,7 @@ def save_mlp_policy(
     save_file(tensors, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT})
     config = {**dict(extra_config or {}), "env_id": env_id, "env_kwargs": json_safe(dict(env_kwargs)),
               **policy.format_config(), "trained_by": trained_by, "source": source}
-    tmp = folder / (CONFIG_FILE + ".tmp")
-    tmp.write_text(json.dumps(config, indent=2, default=str) + "\n")
-    tmp.replace(folder / CONFIG_FILE)
+    write_json_atomic(folder / CONFIG_FILE, config)
     policy.config = config
     return folder
 

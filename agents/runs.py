@@ -17,12 +17,11 @@ A run folder whose ``config.json`` holds the mlp-v1 keys is a policy folder: eva
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
 
-from agents.model_files import CONFIG_FILE, WEIGHTS_FILE, is_mlp_folder
+from agents.model_files import CONFIG_FILE, WEIGHTS_FILE, is_mlp_folder, read_json_object, write_json_atomic
 
 __all__ = ["RunFolder"]
 
@@ -88,24 +87,11 @@ class RunFolder:
     # -- config.json ---------------------------------------------------------------------------------------
     def read_config(self) -> dict[str, Any]:
         """``config.json`` (``{}`` if there is none); ``ValueError`` if it is not a JSON object."""
-        if not self.config_path.is_file():
-            return {}
-        try:
-            config = json.loads(self.config_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{self.config_path} is not valid JSON ({exc}); fix or remove it") from None
-        if not isinstance(config, dict):
-            raise ValueError(f"{self.config_path} must hold a JSON object, got {type(config).__name__}")
-        return config
+        return read_json_object(self.config_path) if self.config_path.is_file() else {}
 
     def write_config(self, config: dict[str, Any], folder: Path | None = None) -> Path:
         """Write ``config`` atomically as ``config.json`` of the run (or of ``folder``, e.g. ``best``)."""
-        target = (folder or self.path) / self.CONFIG
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(config, indent=2, default=str) + "\n")
-        tmp.replace(target)
-        return target
+        return write_json_atomic((folder or self.path) / self.CONFIG, config)
 
     # -- finding a run from one of its files ---------------------------------------------------------------
     @classmethod

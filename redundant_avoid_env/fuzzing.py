@@ -29,7 +29,8 @@ from .scenarios import ENV_SCENARIO_NAMES
 from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = ["AUTORESET_MODES", "CONTROLLERS", "FuzzReport", "check_step", "configurations", "fuzz_single",
-           "fuzz_vector", "invalid_action", "invalid_options", "random_actions", "run_fuzz", "valid_options"]
+           "fuzz_vector", "invalid_action", "invalid_options", "random_actions", "refused", "run_fuzz",
+           "valid_options"]
 
 MAX_STEPS = 200
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
@@ -122,6 +123,16 @@ def _same(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
+def refused(call: Any, error: type[Exception], counts: Counter, key: str, accepted: str) -> None:
+    """``call()`` must raise ``error`` (counted as ``key``); ``AssertionError(accepted)`` if it does not."""
+    try:
+        call()
+    except error:
+        counts[key] += 1
+        return
+    raise AssertionError(accepted)
+
+
 def check_step(space: gym.Space, obs: np.ndarray, reward: Any, info: dict[str, Any], counts: Counter) -> None:
     """``AssertionError`` unless the step's observation is finite and in ``space`` and its reward and infos finite."""
     assert np.all(np.isfinite(obs)), "non-finite observation"
@@ -154,11 +165,8 @@ def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, b
         if mode != AutoresetMode.DISABLED or not np.any(ended):
             return
         before = _state(envs[0].task)
-        try:
-            envs[0].step(np.zeros(shape))
-            raise AssertionError("DISABLED: an ended row was stepped")
-        except gym.error.ResetNeeded:
-            counts["reset_needed_raised"] += 1
+        refused(lambda: envs[0].step(np.zeros(shape)), gym.error.ResetNeeded, counts, "reset_needed_raised",
+                "DISABLED: an ended row was stepped")
         assert _same(before, _state(envs[0].task)), "a refused step changed an episode"
         first = [env.reset(options={"reset_mask": ended.copy()})[0] for env in envs]
         assert all(np.array_equal(first[0], o) for o in first), "copy diverged at a masked reset"
@@ -175,11 +183,8 @@ def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, b
             options = {"env_options": rows}
             if rng.random() < 0.5:
                 options["reset_mask"] = np.zeros(n_envs, bool)
-            try:
-                venv.reset(options=options)
-                raise AssertionError(f"invalid reset options accepted: {options}")
-            except ValueError:
-                counts["resets_rejected"] += 1
+            refused(lambda: venv.reset(options=options), ValueError, counts, "resets_rejected",
+                    f"invalid reset options accepted: {options}")
             assert _same(before, _state(venv.task)), "a rejected reset changed an episode"
             assert gens == [str(g.bit_generator.state) for g in venv.sub_env_generators], "rejected reset drew"
         elif event < 0.04:
@@ -191,11 +196,8 @@ def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, b
             counts["resets_accepted"] += 1
         elif event < 0.06:
             before = _state(venv.task)
-            try:
-                venv.step(invalid_action(rng, shape))
-                raise AssertionError("invalid action accepted")
-            except ValueError:
-                counts["invalid_actions_rejected"] += 1
+            refused(lambda: venv.step(invalid_action(rng, shape)), ValueError, counts, "invalid_actions_rejected",
+                    "invalid action accepted")
             assert _same(before, _state(venv.task)), "a rejected step changed an episode"
         elif event < 0.065:
             clone = copy.deepcopy(venv) if rng.random() < 0.5 else pickle.loads(pickle.dumps(venv))
@@ -242,11 +244,8 @@ def fuzz_single(kwargs: dict[str, Any], rng: np.random.Generator, counts: Counte
     """One episode of a ``gym.make`` env under ``kwargs``: invalid and valid resets, a copy, invalid seeds."""
     env = gym.make("RedundantAvoid-v0", **kwargs)
     k = kwargs["n_obstacles"]
-    try:
-        env.reset(options=invalid_options(rng, k))
-        raise AssertionError("invalid first reset accepted")
-    except ValueError:
-        counts["resets_rejected"] += 1
+    refused(lambda: env.reset(options=invalid_options(rng, k)), ValueError, counts, "resets_rejected",
+            "invalid first reset accepted")
     env.reset(seed=int(rng.integers(2**31)), options=valid_options(rng, k))
     counts["resets_accepted"] += 1
     for step in range(1, MAX_STEPS + 1):
@@ -262,16 +261,9 @@ def fuzz_single(kwargs: dict[str, Any], rng: np.random.Generator, counts: Counte
             counts["single_steps"] += 1
             break
     bad_seed = [-1, "0", 1.5, True][int(rng.integers(4))]
-    try:
-        env.reset(seed=bad_seed)
-        raise AssertionError(f"seed {bad_seed!r} accepted")
-    except ValueError:
-        counts["resets_rejected"] += 1
-    try:
-        env.step(np.zeros(6, np.float32))
-        raise AssertionError("step after a rejected reset accepted")
-    except gym.error.ResetNeeded:
-        counts["reset_needed_raised"] += 1
+    refused(lambda: env.reset(seed=bad_seed), ValueError, counts, "resets_rejected", f"seed {bad_seed!r} accepted")
+    refused(lambda: env.step(np.zeros(6, np.float32)), gym.error.ResetNeeded, counts, "reset_needed_raised",
+            "step after a rejected reset accepted")
     env.close()
 
 

@@ -39,20 +39,9 @@ PROXIMITY_MARGIN = 0.2
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the reward terms (each reported in ``info`` as ``reward_<term>``).
-
-    | term | per step | default |
-    |---|---|---|
-    | ``progress`` | ``w · (previous goal distance − goal distance)`` | 1.0 |
-    | ``success`` | ``+w`` on the step the goal is reached | 10.0 |
-    | ``collision`` | ``−w`` on every step the arm intersects an obstacle | 2.0 |
-    | ``action`` | ``−w · mean(a²)`` of the (normalized) action | 0.01 |
-    | ``smoothness`` | ``−w · mean((ċ_t − ċ_{t−1})²)`` of the normalized joint-velocity command | 0.05 |
-    | ``proximity`` | ``−w · Σ_links max(0, 1 − clearance / PROXIMITY_MARGIN)`` (dense near-miss cost) | 0.0 |
-
-    The terms are :data:`.kernels.REWARD_TERMS`, their formulas :func:`.kernels.reward_terms`: a new term is a
-    field here, an entry there and its formula.
-    """
+    """Weights ``w`` of the reward terms (each reported in ``info`` as ``reward_<term>``). The terms are
+    :data:`.kernels.REWARD_TERMS`, their formulas the table of :func:`.kernels.reward_terms` (``proximity``'s margin
+    is :data:`PROXIMITY_MARGIN`): a new term is a field here, an entry there and its formula."""
 
     progress: float = 1.0
     success: float = 10.0
