@@ -93,28 +93,20 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     (``free``, ``arm_blocked``, ``on_path``, ``moving``, ``moving_crossing``, ``failure``) starts from the report's
     values.
 
-    ``scenario="trap"``: difficulty level 1, obstacles *in the way* (see
-    :func:`~redundant_avoid_env.scenarios.sample_trap_instance`): joints uniform in [-π, π), the goal in a random
-    direction 4–10.5 from the base, and an obstacle of radius 0.5–1.0 centred, by one of three rules chosen uniformly,
-    at 35–75 % of the way from the base to the goal, at 30–70 % of the end-effector's straight path to the goal, or
-    across the arm's current bend, each up to 0.5 off its line; further obstacles (``n_obstacles > 1``) uniform as in
-    ``strict``. Instances are filtered like ``strict`` (``infeasible_draws`` counts the rejected ones). Obstacles are
-    static; ``scenario="trap_moving"`` moves them in a random direction at a speed from ``obstacle_speed_range``.
-
-    ``scenario="crowded"`` (``n_obstacles >= 3``, level 2): *every* obstacle placed by one of the trap rules, each
-    moving in a random direction at a speed from ``obstacle_speed_range`` and bouncing, the start clear by 1.0
-    (:func:`~redundant_avoid_env.scenarios.sample_crowded_instance`).
+    ``scenario="trap"`` (difficulty level 1, :func:`~redundant_avoid_env.scenarios.sample_trap_instance`): one
+    obstacle of radius 0.5–1.0 placed *in the way* (on the base–goal line, on the end-effector's straight path, or
+    across the arm's bend), further ones uniform as in ``strict``, filtered like ``strict``; static, or moving with
+    ``scenario="trap_moving"``. ``scenario="crowded"`` (level 2, ``n_obstacles >= 3``,
+    :func:`~redundant_avoid_env.scenarios.sample_crowded_instance`): *every* obstacle placed in the way, all moving
+    and bouncing, the start clear by 1.0. ``info["infeasible_draws"]`` counts the rejected draws.
 
     ## Difficulty levels
 
-    | id | level | registered arguments | ``max_episode_steps`` | ``reward_threshold`` |
-    |---|---|---|---|---|
-    | ``RedundantAvoid-v0`` | 0 | none (``random``: one obstacle at 0.05–0.2 per step) | 200 | 18.0 |
-    | ``RedundantAvoidLevel1-v0`` | 1 | ``scenario="trap"`` (one static obstacle in the way) | 200 | 13.0 |
-    | ``RedundantAvoidLevel2-v0`` | 2 | ``scenario="crowded"``, ``n_obstacles=5``, ``obstacle_speed_range=(0.05, 0.3)``, ``base_keepout=2.0`` | 200 | 12.0 |
-
-    ``reward_threshold`` is the analytic controller's mean return on the level (1000 seeded episodes, rounded down).
-    Any argument may still be given to ``gym.make`` (e.g. ``action_mode="residual"``).
+    ``RedundantAvoid-v0`` (level 0), ``RedundantAvoidLevel1-v0`` (``scenario="trap"``) and
+    ``RedundantAvoidLevel2-v0`` (``scenario="crowded"``, five obstacles at 0.05–0.3 per step, ``base_keepout=2.0``),
+    200 steps each; their registered arguments and ``reward_threshold`` (the analytic controller's mean return on
+    the level, 1000 seeded episodes, rounded down) are :data:`redundant_avoid_env.LEVELS`. Any argument may still be
+    given to ``gym.make`` (e.g. ``action_mode="residual"``).
 
     ## Episode end
 
