@@ -62,11 +62,6 @@ class NullSpacePolicy:
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
 
-    @classmethod
-    def from_env(cls, env: Any) -> NullSpacePolicy:
-        """Same as ``NullSpacePolicy(env)``."""
-        return cls(env)
-
     def __repr__(self) -> str:
         return (f"NullSpacePolicy(action_mode={self.action_mode!r}, n_obstacles={self.n_obstacles}, "
                 f"max_joint_speed={self.max_joint_speed})")

@@ -34,6 +34,7 @@ from . import validation
 from .arm import BASE_ANGLE, clearances_batch, joint_positions_batch
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
+from .task import wrap_angle
 
 __all__ = ["PlannerConfig", "Plan", "plan_trajectory", "plan_instance", "certify", "predict_centers",
            "interval_error", "goal_error", "trajectory_clearance", "CERTIFY_CONFIG", "TrajectoryCheck",
@@ -62,11 +63,11 @@ class PlannerConfig:
     | ``seed`` | seed of the random IK initialisations | 0 |
     | ``adaptive_horizon`` | each initialisation over the intervals it needs (see below) | ``True`` |
     | ``min_intervals``, ``horizon_slack`` | the shortest adaptive horizon; its slack over the speed limit | 6, 3.0 |
+    | ``workspace_half_width``, ``base_keepout`` | the env's bounce rules for moving obstacles | 15.0, 1.0 |
 
     With ``adaptive_horizon`` an initialisation spans ``horizon_slack`` times the intervals its largest joint
     motion needs at the speed limit (between ``min_intervals`` and ``n_intervals``); a plan that fails only by
     being too fast is re-optimised over the full ``n_intervals``.
-    | ``workspace_half_width``, ``base_keepout`` | the env's bounce rules for moving obstacles | 15.0, 1.0 |
     """
 
     n_intervals: int = 30
@@ -369,10 +370,6 @@ def trajectory_clearance(configs: FloatArray, link_lengths: FloatArray, centers:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def _wrap(angle: FloatArray) -> FloatArray:
-    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
-
-
 def _key(t: int) -> int:
     return gtsam.symbol("q", t)
 
@@ -559,7 +556,7 @@ def plan_trajectory(
             candidates.append(("warm_start", warm, full))
     for name, seed in _ik_seeds(q0, goal, rng, config.n_initialisations):
         q_goal = _ik(seed, goal, lengths, goal_centers, goal_radii, config.safety_margin, 200, 0.05)
-        q_goal = q0 + _wrap(q_goal - q0)
+        q_goal = q0 + wrap_angle(q_goal - q0)
         needed = math.ceil(config.horizon_slack * float(np.max(np.abs(q_goal - q0))) / vmax_interval)
         horizon = int(np.clip(needed, config.min_intervals, full)) if config.adaptive_horizon else full
         candidates.append((name, q_goal, horizon))
@@ -745,8 +742,8 @@ def check_trajectory(
     q0, goal, centers, velocities, radii = _check_inputs(instance.q0, instance.goal, instance.centers,
                                                          instance.velocities, instance.radii, n)
     # Unwrap: the executed motion is the short way round (|Δq| <= max_joint_speed < π).
-    q = q[0] + np.concatenate((np.zeros((1, n)), np.cumsum(_wrap(np.diff(q, axis=0)), axis=0)))
-    starts = bool(np.max(np.abs(_wrap(q[0] - q0))) <= 1e-9)
+    q = q[0] + np.concatenate((np.zeros((1, n)), np.cumsum(wrap_angle(np.diff(q, axis=0)), axis=0)))
+    starts = bool(np.max(np.abs(wrap_angle(q[0] - q0))) <= 1e-9)
     speed_ok = bool(np.all(np.abs(np.diff(q, axis=0)) <= max_joint_speed + 1e-9))
     res = int(check_resolution)
     if radii.size:

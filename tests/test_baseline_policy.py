@@ -74,7 +74,7 @@ def test_residual_mode_returns_zeros(make_env: Any) -> None:
 def test_spaces_match_the_env(make_env: Any) -> None:
     for mode in ("joint_velocity", "residual"):
         env = make_env(action_mode=mode, n_obstacles=3)
-        policy = NullSpacePolicy.from_env(env)
+        policy = NullSpacePolicy(env)
         assert policy.observation_space == env.observation_space
         assert policy.action_space == env.action_space
 
