@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from redundant_avoid_env.config import EnvConfig, config_of
@@ -58,9 +57,7 @@ class NullSpacePolicy:
         self.controller = NullSpaceController(settings.arm, settings.controller_config)
         self.layout = settings.observation_layout
         self.obs_dim: int = self.layout.size
-        low, high = self.layout.bounds()
-        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
+        self.action_space, self.observation_space = settings.spaces()
 
     def __repr__(self) -> str:
         return (f"NullSpacePolicy(action_mode={self.action_mode!r}, n_obstacles={self.n_obstacles}, "

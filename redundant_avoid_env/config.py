@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces as gym_spaces
 
 from . import validation
 from .arm import PlanarArm
@@ -180,6 +181,12 @@ class EnvConfig:
     @property
     def observation_layout(self) -> ObservationLayout:
         return ObservationLayout.of(self)
+
+    def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
+        """The single env's ``(action_space, observation_space)`` (float32; the observation's finite bounds)."""
+        low, high = self.observation_layout.bounds()
+        return (gym_spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32),
+                gym_spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))
 
     # -- building ------------------------------------------------------------------------------------------
     def with_(self, **changes: Any) -> EnvConfig:

@@ -195,10 +195,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         self.render_mode = render_mode
         self.task = self.config.make_task(1)
         self.observation_layout = self.config.observation_layout
-        self.action_space = spaces.Box(-1.0, 1.0, (self.config.n_joints,), np.float32)
-        low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
-        assert low.shape == (self.observation_layout.size,)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space, self.observation_space = self.config.spaces()
         self._renderer: Any = None
         self._trail: deque[NDArray[np.float64]] = deque(maxlen=TRAIL_POINTS)  # bounded: render time stays flat
         self._has_reset = False

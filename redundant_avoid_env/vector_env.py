@@ -21,7 +21,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
@@ -93,9 +92,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self.render_env_indices = indices
         self.task = self.config.make_task(self.num_envs)
         self.observation_layout = self.config.observation_layout
-        self.single_action_space = spaces.Box(-1.0, 1.0, (self.config.n_joints,), np.float32)
-        low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
-        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space, self.single_observation_space = self.config.spaces()
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self._generators: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
