@@ -7,11 +7,10 @@ video script, comparison tables)::
     policy = NullSpacePolicy(env)
     action, _ = policy.predict(obs)
 
-* ``residual`` mode: the env already adds the controller's command to the action, so the policy returns zeros.
-* ``joint_velocity`` mode: the policy rebuilds the controller's inputs from the observation alone (joint angles
-  from ``atan2(sin, cos)``, the goal and the obstacles from their reach-scaled positions) and returns the
-  controller's command normalized by ``max_joint_speed``. It matches the env's ``info["controller_action"]`` up
-  to the float32 rounding of the observation (~1e-5).
+In ``residual`` mode the env already adds the controller's command, so the policy returns zeros; in
+``joint_velocity`` mode it rebuilds the controller's inputs from the observation alone (through the
+:class:`~redundant_avoid_env.observation.ObservationLayout`) and returns its normalized command, the env's
+``info["controller_action"]`` up to the float32 rounding of the observation (~1e-5).
 """
 
 from __future__ import annotations

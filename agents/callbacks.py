@@ -1,13 +1,7 @@
-"""Stable-Baselines3 callbacks for ``RedundantAvoid-v0``: safety metrics of training episodes and of evaluations.
-
-* :class:`EpisodeSafetyCallback` logs, after every rollout, the collision rate, success rate and mean episode
-  minimum clearance of the last ``stats_window_size`` (100) training episodes, read from ``model.ep_info_buffer``
-  (the env must be in ``VecMonitor(..., info_keywords=MONITOR_INFO_KEYWORDS)``).
-* :class:`SafetyEvalCallback` is SB3's ``EvalCallback`` (same ``evaluations.npz``, ``best_model.zip``,
-  ``eval/mean_reward`` and ``eval/success_rate``) plus: the same episodes at every evaluation (the eval env is
-  re-seeded), ``eval/collision_rate`` and ``eval/mean_min_clearance`` in the same logger dump, one row of
-  ``learning_curve.csv`` per evaluation, the VecNormalize statistics saved next to the best model, an optional
-  evaluation before the first update, and history kept when training resumes.
+"""Stable-Baselines3 callbacks for ``RedundantAvoid-v0``: safety metrics of training episodes
+(:class:`EpisodeSafetyCallback`, from ``model.ep_info_buffer``: the env must be in ``VecMonitor(...,
+info_keywords=MONITOR_INFO_KEYWORDS)``) and of evaluations (:class:`SafetyEvalCallback`, SB3's ``EvalCallback``
+on a fixed evaluation set, with ``learning_curve.csv`` and history kept when training resumes).
 """
 
 from __future__ import annotations
