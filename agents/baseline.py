@@ -7,11 +7,10 @@ video script, comparison tables)::
     policy = NullSpacePolicy(env)
     action, _ = policy.predict(obs)
 
-* ``residual`` mode: the env already adds the controller's command to the action, so the policy returns zeros.
-* ``joint_velocity`` mode: the policy rebuilds the controller's inputs from the observation alone (joint angles
-  from ``atan2(sin, cos)``, the goal and the obstacles from their reach-scaled positions) and returns the
-  controller's command normalized by ``max_joint_speed``. It matches the env's ``info["controller_action"]`` up
-  to the float32 rounding of the observation (~1e-5).
+In ``residual`` mode the env already adds the controller's command, so the policy returns zeros; in
+``joint_velocity`` mode it rebuilds the controller's inputs from the observation alone (through the
+:class:`~redundant_avoid_env.observation.ObservationLayout`) and returns its normalized command, the env's
+``info["controller_action"]`` up to the float32 rounding of the observation (~1e-5).
 """
 
 from __future__ import annotations
@@ -19,7 +18,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from redundant_avoid_env.config import EnvConfig, config_of
@@ -58,14 +56,7 @@ class NullSpacePolicy:
         self.controller = NullSpaceController(settings.arm, settings.controller_config)
         self.layout = settings.observation_layout
         self.obs_dim: int = self.layout.size
-        low, high = self.layout.bounds()
-        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
-
-    @classmethod
-    def from_env(cls, env: Any) -> NullSpacePolicy:
-        """Same as ``NullSpacePolicy(env)``."""
-        return cls(env)
+        self.action_space, self.observation_space = settings.spaces()
 
     def __repr__(self) -> str:
         return (f"NullSpacePolicy(action_mode={self.action_mode!r}, n_obstacles={self.n_obstacles}, "

@@ -1,26 +1,17 @@
 """Pickle-free policy files: the shared ``redundant-avoid/mlp-v1`` format, and the guarded door to SB3's pickles.
 
-An ``mlp-v1`` policy is a folder holding
-
-* ``config.json``: ``{"format": "redundant-avoid/mlp-v1", "env_id", "env_kwargs", "observation_dim",
-  "action_dim", "hidden_sizes", "activation" ("tanh" | "relu"), "observation_mean", "observation_var",
-  "observation_clip", "epsilon", "trained_by", "source"}`` (a run folder of ``train_ppo`` adds its training
-  record to the same file);
-* ``weights.safetensors``: ``layers.{i}.weight`` (out × in) and ``layers.{i}.bias`` for ``i = 0 … len(hidden)``.
-
-The action is ``clip(mlp(x), -1, 1)`` with ``x = clip((obs - mean) / sqrt(var + epsilon), -clip, clip)`` when
-the normaliser statistics are given (no clip when ``observation_clip`` is null): the deterministic action of an
-SB3 ``MlpPolicy`` under a frozen ``VecNormalize``. Loading reads JSON and safetensors only: nothing is unpickled.
-
-Stable-Baselines3's own files are pickles (``model.zip`` holds cloudpickled entries, ``vecnormalize.pkl`` is
-one): loading a crafted one runs its code. :func:`agents.training.load_sb3` refuses unless ``trust_pickle=True``
-(``--trust-pickle`` on the command line); :func:`sb3_to_mlp` converts a trusted one once, for good.
+An ``mlp-v1`` policy is a folder holding ``config.json`` (``format``, ``env_id``, ``env_kwargs``, the layer sizes,
+``activation`` "tanh" | "relu", the normaliser's ``observation_mean`` / ``observation_var`` / ``observation_clip``
+/ ``epsilon``, provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
+(``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is ``clip(mlp(x), -1, 1)`` with ``x`` the
+normalised, clipped observation: the deterministic action of an SB3 ``MlpPolicy`` under a frozen ``VecNormalize``.
+Loading reads JSON and safetensors only. SB3's own files are pickles: :func:`agents.training.load_sb3` refuses
+them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one once, for good.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -30,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redundant_avoid_env import validation
 from redundant_avoid_env.validation import json_safe
 
 __all__ = [
@@ -103,11 +95,9 @@ class MlpPolicy:
                     raise ValueError(f"{name} must be {self.observation_dim} finite numbers, got shape {value.shape}")
             if np.any(self.observation_var < 0):
                 raise ValueError("observation_var must be >= 0")
-        if self.observation_clip is not None and not (math.isfinite(self.observation_clip)
-                                                      and self.observation_clip > 0):
-            raise ValueError(f"observation_clip must be a finite number > 0 or null, got {self.observation_clip!r}")
-        if not (math.isfinite(self.epsilon) and self.epsilon >= 0):
-            raise ValueError(f"epsilon must be a finite number >= 0, got {self.epsilon!r}")
+        if self.observation_clip is not None:
+            validation.number_in_range("observation_clip", self.observation_clip, 0.0)
+        validation.number_in_range("epsilon", self.epsilon, 0.0, low_inclusive=True)
 
     @property
     def observation_dim(self) -> int:
@@ -171,7 +161,8 @@ class MlpPolicy:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def _read_json_object(path: Path) -> dict[str, Any]:
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``; ``ValueError`` if it is not valid JSON or not an object."""
     try:
         data = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -181,13 +172,22 @@ def _read_json_object(path: Path) -> dict[str, Any]:
     return data
 
 
+def write_json_atomic(path: Path, value: Any) -> Path:
+    """Write ``value`` as indented JSON to ``path`` through a temporary file (never a half-written file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2, default=str) + "\n")
+    tmp.replace(path)
+    return path
+
+
 def is_mlp_folder(path: str | Path) -> bool:
     """Whether ``path`` is a folder whose ``config.json`` declares the ``mlp-v1`` format."""
     config = Path(path) / CONFIG_FILE
     if not config.is_file():
         return False
     try:
-        return _read_json_object(config).get("format") == FORMAT
+        return read_json_object(config).get("format") == FORMAT
     except ValueError:
         return False
 
@@ -208,7 +208,7 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
     if not config_path.is_file():
         raise ValueError(f"{folder}: no {CONFIG_FILE}; an {FORMAT} policy folder holds {CONFIG_FILE} and "
                          f"{WEIGHTS_FILE}")
-    config = _read_json_object(config_path)
+    config = read_json_object(config_path)
     if config.get("format") != FORMAT:
         raise ValueError(f"{config_path}: format must be {FORMAT!r}, got {config.get('format')!r}")
     weights_path = folder / WEIGHTS_FILE
@@ -285,9 +285,7 @@ def save_mlp_policy(
     save_file(tensors, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT})
     config = {**dict(extra_config or {}), "env_id": env_id, "env_kwargs": json_safe(dict(env_kwargs)),
               **policy.format_config(), "trained_by": trained_by, "source": source}
-    tmp = folder / (CONFIG_FILE + ".tmp")
-    tmp.write_text(json.dumps(config, indent=2, default=str) + "\n")
-    tmp.replace(folder / CONFIG_FILE)
+    write_json_atomic(folder / CONFIG_FILE, config)
     policy.config = config
     return folder
 

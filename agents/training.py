@@ -1,22 +1,12 @@
 """Reusable pieces of PPO training on ``RedundantAvoid-v0``: hyperparameters, envs, saved policies, learning curves.
 
-* :func:`load_hyperparams` / :func:`resolve_hyperparams`: an rl-baselines3-zoo style YAML entry (``lin_3e-4``
-  schedules, ``policy_kwargs`` and ``normalize`` given as strings, ``--hp KEY=VALUE`` overrides) to PPO arguments.
-* :func:`make_train_env` / :func:`make_eval_env`: ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, seeded, optionally
-  in a ``VecNormalize`` (the eval one frozen: ``training=False``, ``norm_reward=False``).
-* :func:`load_policy`: a saved SB3 model with its ``VecNormalize`` statistics and the run's ``config.json``; these
-  are pickles, so it needs ``trust_pickle=True`` (your own runs: to resume, or to convert). To evaluate, use the
-  pickle-free run folder with :func:`agents.policies.resolve_policy` instead::
-
-      model, vecnormalize, config = load_policy("runs/ppo_residual/model.zip", trust_pickle=True)
-      env = make_eval_env(config["env_kwargs"], n_envs=1, seed=0)    # raw observations
-      obs = env.reset()
-      action, _ = model.predict(vecnormalize.normalize_obs(obs) if vecnormalize else obs, deterministic=True)
-
-* :func:`read_learning_curve` / :func:`plot_learning_curve`: ``learning_curve.csv`` written during training and its
-  figure ``learning_curve.png``.
-
-Needs the ``train`` extra (stable-baselines3, torch, pyyaml); ``plot_learning_curve`` needs matplotlib.
+:func:`load_hyperparams` / :func:`resolve_hyperparams` read an rl-baselines3-zoo style YAML entry;
+:func:`make_train_env` / :func:`make_eval_env` build ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, optionally in a
+``VecNormalize`` (the eval one frozen); :func:`load_policy` loads a saved SB3 model with its statistics and the
+run's ``config.json``. SB3's files are pickles, so the SB3 loaders need ``trust_pickle=True``; to evaluate, use the
+pickle-free run folder with :func:`agents.policies.resolve_policy`. :func:`read_learning_curve` /
+:func:`plot_learning_curve` read and draw ``learning_curve.csv``. Needs the ``train`` extra (stable-baselines3,
+torch, pyyaml); the figure needs matplotlib.
 """
 
 from __future__ import annotations
@@ -49,8 +39,6 @@ __all__ = [
     "MONITOR_INFO_KEYWORDS",
     "apply_overrides",
     "convert_sb3",
-    "find_config",
-    "find_vecnormalize",
     "hyperparams_key",
     "load_hyperparams",
     "load_policy",
@@ -354,16 +342,6 @@ def make_eval_env(
 # ----------------------------------------------------------------------------------------------------------
 
 
-def find_vecnormalize(model_path: str | Path) -> Path | None:
-    """The VecNormalize statistics of a saved model (see :meth:`agents.runs.RunFolder.find_vecnormalize`)."""
-    return RunFolder.find_vecnormalize(model_path)
-
-
-def find_config(model_path: str | Path) -> Path | None:
-    """The run's ``config.json``: next to the model, else one folder up (checkpoints/, best/)."""
-    return RunFolder.find_config(model_path)
-
-
 class _SpacesEnv(gym.Env):
     """A stand-in env with given spaces: VecNormalize.load needs an env, only its spaces matter to it."""
 
@@ -395,9 +373,9 @@ def load_policy(
     model_path = check_sb3_zip(RunFolder.model_file(path))
     if not trust_pickle:
         raise ValueError(f"{model_path} {PICKLE_WARNING}")
-    config_path = find_config(model_path)
+    config_path = RunFolder.find_config(model_path)
     config: dict[str, Any] = RunFolder(config_path.parent).read_config() if config_path is not None else {}
-    stats = Path(vecnormalize_path) if vecnormalize_path is not None else find_vecnormalize(model_path)
+    stats = Path(vecnormalize_path) if vecnormalize_path is not None else RunFolder.find_vecnormalize(model_path)
     if stats is None and config.get("normalize"):
         raise ValueError(f"{model_path} was trained with VecNormalize but no statistics were found next to it "
                          f"({VECNORMALIZE_FILE} or a matching checkpoint .pkl): its actions would be wrong")

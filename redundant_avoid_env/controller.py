@@ -1,38 +1,15 @@
 """The analytic baseline: velocity-level redundancy resolution with task priority (the report's eqs. 4–8).
 
 With ``J_e`` the end-effector position Jacobian, ``ẋ_e`` the step along the re-planned straight line to the
-goal, ``J_A`` the Jacobian of the *critical point* (the point of the arm closest to an obstacle) and ``ẋ_A``
-its avoiding velocity, the default (obstacle avoidance first, eq. 8) is::
+goal, ``J_A`` the Jacobian of the *critical point* and ``ẋ_A`` its avoiding velocity, the default (obstacle
+avoidance first, eq. 8) is ``q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e``; the end-effector-first order (eq. 6) is
+``q̇ = J_e⁺ ẋ_e + (I − J_e⁺ J_e) J_A⁺ ẋ_A``. The report's future work (exact critical points on the segments, the
+1-D normal task, a smooth ``λ``, a velocity damper, unilateral avoidance, damped pseudo-inverses, a joint-speed
+limit, several obstacles) is a switch each of :class:`ControllerConfig`; the README ("The controller") compares
+them against the report's settings.
 
-    q̇ = J_A⁺ ẋ_A + (I − λ J_A⁺ J_A) J_e⁺ ẋ_e
-
-and the end-effector-first order (eq. 6), kept to reproduce the report's finding that it does worse, is::
-
-    q̇ = J_e⁺ ẋ_e + (I − J_e⁺ J_e) J_A⁺ ẋ_A
-
-What this module adds to the report (its "future work"), each a switch of :class:`ControllerConfig`:
-
-* the critical point is the exact closest point of the link *segments* (not just joints and midpoints), or one
-  per link and obstacle (``checked_points="every_link"``);
-* the avoiding task is one-dimensional, along the obstacle normal ``n̂ᵀ J_A`` (Petrič & Žlajpah's reduced
-  operational space), or the full 2-D point task as the report did;
-* ``λ`` is a smooth function of clearance ``d``: 1 below ``d_m`` (``safety_distance``), 0 beyond ``d_i``
-  (``influence_distance``), ``½(1 + cos(π (d − d_m)/(d_i − d_m)))`` between — or the report's constant ``α``;
-* the avoiding speed grows as clearance shrinks — a velocity damper ``v(d) = min(k (d_m − d), v_max)``: the
-  critical point may approach at a rate that vanishes at ``d_m`` and is pushed out faster the deeper inside it
-  is — plus the obstacle's approach speed along the normal for moving obstacles; or the report's constant step;
-* *unilateral* avoidance: the avoiding task only acts when the end-effector motion alone would not move the
-  critical point away at ``v``. It then is eq. 8 with ``ẋ_A = λ v`` applied to the shortfall, which is
-  continuous in ``d`` (no jump when an obstacle enters or leaves the influence zone) and leaves tangential
-  motion free, so the arm slides around obstacles instead of being pinned;
-* damped least-squares pseudo-inverses (the arm is singular when stretched) and a joint-speed limit;
-* several obstacles: every obstacle contributes a row to ``J_A`` weighted by its own ``λ_k``, so rows fade in and
-  out smoothly.
-
-The maths is written once, as the compiled row functions of :mod:`.kernels` (one per concept:
-``damped_pseudo_inverse``, ``critical_points``, ``priorities``, ``avoiding_speed``, ``combine``,
-``limit_joint_speed``); this module holds the settings and the batched front ends. :class:`NullSpaceController`
-is batched and also accepts a single configuration.
+The maths is written once, as the compiled row functions of :mod:`.kernels`; this module holds the settings and
+the batched front ends. :class:`NullSpaceController` is batched and also accepts a single configuration.
 """
 
 from __future__ import annotations
@@ -45,15 +22,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import kernels, validation
 from .arm import FloatArray, PlanarArm, joint_positions_batch
-
-_PRIORITIES = ("avoid_first", "ee_first")
-_AVOID_TASKS = ("normal", "full")
-_LAMBDA_MODES = ("smooth", "constant")
-_SPEED_MODES = ("proximity", "constant")
-_CHECKED_POINTS = ("segments", "every_link", "joints_and_midpoints")
-_EE_IN_NULL_SPACE = ("optimal", "projected")
-_EE_WAYPOINTS = ("exact", "intermediate", "intermediate_unrounded")
-
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -116,22 +84,11 @@ class ControllerConfig:
         validation.check_controller_numbers(
             self, ("alpha", "avoid_speed", "avoid_gain", "max_avoid_speed", "safety_distance", "influence_distance",
                    "ee_speed", "damping", "max_joint_speed"), ("obstacle_feedforward", "unilateral"))
-        choices = {
-            "priority": _PRIORITIES,
-            "avoid_task": _AVOID_TASKS,
-            "lambda_mode": _LAMBDA_MODES,
-            "avoid_speed_mode": _SPEED_MODES,
-            "checked_points": _CHECKED_POINTS,
-            "ee_in_null_space": _EE_IN_NULL_SPACE,
-            "ee_waypoints": _EE_WAYPOINTS,
-        }
-        for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        for name, codes in kernels.CODES.items():  # the option values are the kernels' codes
+            if getattr(self, name) not in tuple(codes):
+                raise ValueError(f"{name} must be one of {tuple(codes)}, got {getattr(self, name)!r}")
         for name in ("alpha", "avoid_speed", "avoid_gain", "max_avoid_speed", "ee_speed", "damping", "safety_distance"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            validation.number_in_range(name, getattr(self, name), 0.0, low_inclusive=True)
         if not (np.isfinite(self.influence_distance) and self.influence_distance > self.safety_distance):
             raise ValueError(
                 f"influence_distance must be finite and > safety_distance ({self.safety_distance}), "
@@ -200,20 +157,6 @@ def _f64(x: object) -> FloatArray:
     return array if array.flags.writeable else array.copy()
 
 
-def _critical_points(positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_],
-                     mode: str, n_tasks: int) -> tuple[CriticalPoints, FloatArray]:
-    positions, centers, radii = _f64(positions), _f64(centers), _f64(radii)
-    active = np.array(active, dtype=np.bool_)
-    n_batch, n_points, _ = positions.shape
-    link = np.empty((n_batch, n_tasks), dtype=np.int64)
-    s, clearance = np.empty((n_batch, n_tasks)), np.empty((n_batch, n_tasks))
-    point, normal = np.empty((n_batch, n_tasks, 2)), np.empty((n_batch, n_tasks, 2))
-    link_clearances = np.empty((n_batch, n_points - 1, centers.shape[1]))
-    kernels.critical_points_batch(positions, centers, radii, active, kernels.CODES["checked_points"][mode], link, s,
-                                  point, clearance, normal, link_clearances)
-    return CriticalPoints(link, s, point, clearance, normal), link_clearances
-
-
 def critical_points(
     joint_positions: FloatArray,
     centers: FloatArray,
@@ -221,27 +164,27 @@ def critical_points(
     active: NDArray[np.bool_],
     checked_points: str = "segments",
 ) -> tuple[CriticalPoints, FloatArray]:
-    """Closest arm point to each obstacle (``"segments"``, or the report's ``"joints_and_midpoints"``), and the
-    ``(N, n, K)`` exact link clearances (:func:`.kernels.critical_points`).
+    """Closest arm point to each obstacle (``checked_points`` as in :class:`ControllerConfig`; ``"every_link"``:
+    each link's own, ``n · K`` points ordered ``link * K + obstacle``), and the ``(N, n, K)`` exact link
+    clearances (:func:`.kernels.critical_points`).
 
     Inactive obstacles get clearance ``+inf``. Where the point coincides with the obstacle centre (normal
     undefined) the link's left normal is used, so the output never holds NaN.
     """
-    if checked_points not in ("segments", "joints_and_midpoints"):
-        raise ValueError(f"checked_points must be 'segments' or 'joints_and_midpoints', got {checked_points!r}")
-    return _critical_points(joint_positions, centers, radii, active, checked_points, np.shape(centers)[1])
-
-
-def critical_points_every_link(
-    joint_positions: FloatArray, centers: FloatArray, radii: FloatArray, active: NDArray[np.bool_]
-) -> tuple[CriticalPoints, FloatArray]:
-    """Each link's closest point to each obstacle, as ``n · K`` critical points ordered ``link * K + obstacle``.
-
-    With one critical point per obstacle, a link that is not the closest one can swing into the obstacle during
-    a step; giving every link near an obstacle its own avoiding task closes that gap.
-    """
-    n_tasks = (np.shape(joint_positions)[1] - 1) * np.shape(centers)[1]
-    return _critical_points(joint_positions, centers, radii, active, "every_link", n_tasks)
+    if checked_points not in kernels.CODES["checked_points"]:
+        raise ValueError(f"checked_points must be one of {tuple(kernels.CODES['checked_points'])}, "
+                         f"got {checked_points!r}")
+    positions, centers, radii = _f64(joint_positions), _f64(centers), _f64(radii)
+    active = np.array(active, dtype=np.bool_)
+    n_batch, n_points, _ = positions.shape
+    n_tasks = centers.shape[1] * ((n_points - 1) if checked_points == "every_link" else 1)
+    link = np.empty((n_batch, n_tasks), dtype=np.int64)
+    s, clearance = np.empty((n_batch, n_tasks)), np.empty((n_batch, n_tasks))
+    point, normal = np.empty((n_batch, n_tasks, 2)), np.empty((n_batch, n_tasks, 2))
+    link_clearances = np.empty((n_batch, n_points - 1, centers.shape[1]))
+    kernels.critical_points_batch(positions, centers, radii, active, kernels.CODES["checked_points"][checked_points],
+                                  link, s, point, clearance, normal, link_clearances)
+    return CriticalPoints(link, s, point, clearance, normal), link_clearances
 
 
 # ----------------------------------------------------------------------------------------------------------

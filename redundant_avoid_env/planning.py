@@ -1,38 +1,20 @@
 """Trajectory optimisation for the arm as a GTSAM factor graph, after GPMP2 (Mukadam et al., IJRR 2018).
 
-The unknowns are the support states ``q_0 … q_T`` (joint vectors, ``gtsam`` ``Vector`` values), spaced
-``steps_per_state`` env steps apart. The graph holds
+The unknowns are the support states ``q_0 … q_T`` (joint vectors), ``steps_per_state`` env steps apart; the graph
+holds a tight prior on ``q_0``, ``BetweenFactorVector`` smoothness, one interval ``CustomFactor`` per pair of
+supports (joint-speed hinges ``(|Δq_j| − v)₊`` and obstacle hinges ``(ε − d_ik)₊`` of every link ``i`` to every
+obstacle ``k`` at ``check_resolution`` points per env step, obstacles at their predicted positions, so no link
+tunnels through an obstacle between supports) and a goal ``CustomFactor`` on ``fk(q_T)``; error and Jacobians are
+numba-compiled. ``d_ik`` is the exact segment clearance, with gradient ``−n · ∂p/∂q`` at the closest point ``p``.
+Obstacles are predicted with the env's own motion and bounces (:func:`predict_centers`). The README ("Planning
+around obstacles") has the factor table and the results.
 
-| factor | keys | error |
-|---|---|---|
-| ``PriorFactorVector`` | ``q_0`` | ``q_0 − q_start`` (tight: the start is given) |
-| ``BetweenFactorVector`` | ``q_t, q_t+1`` | ``q_t+1 − q_t`` (smoothness: shortest, evenly paced motion) |
-| interval ``CustomFactor`` | ``q_t, q_t+1`` | speed hinge ``(|Δq_j| − v)₊``; obstacle hinges ``(ε − d_ik)₊`` |
-| goal ``CustomFactor`` | ``q_T`` | ``fk(q_T) − goal`` with the analytic end-effector Jacobian |
-
-The interval factor's obstacle hinges cover ``check_resolution`` points per env step of the interval (the points
-the certificate checks), every link ``i`` and every obstacle ``k`` at its position predicted for that time.
-``d_ik`` is the exact clearance of link segment ``i`` to circle ``k``; its gradient is ``−n · ∂p/∂q`` at the
-closest point ``p`` (``n`` the unit normal from ``p`` to the centre: the closest point moves along the segment
-but does not change the distance to first order).
-Like GPMP2's interpolated obstacle factors, the states between supports are checked (here: linear interpolation
-in joint space, which is what the tracker executes), so a link cannot tunnel through an obstacle between two
-supports. All links and sub-steps of one interval sit in one vector-valued factor (one Python callback per
-interval and linearisation); error and Jacobians are numba-compiled.
-
-Obstacles are predicted at constant velocity with the env's wall and base keep-out bounces
-(:func:`predict_centers`, the env's own :func:`~redundant_avoid_env.obstacles.advance_obstacles`).
-
-:func:`plan_trajectory` solves the graph with Levenberg–Marquardt from several initialisations — straight lines in
-joint space to damped-least-squares IK solutions of different bending families (seeded from the start, its mirror
-image across the base–goal line, uniform bends either way, seeded random configurations) and the start held still
-— in order of their initial cost, and keeps the best feasible one (or stops at the first). A :class:`Plan` is
-*feasible* when an exact check at ``check_resolution`` points per env step finds no collision, the joint-speed
-limit holds at every env step and the end-effector ends within ``goal_tolerance`` of the goal.
-
-:func:`certify` is the offline feasibility oracle: the same planner with a generous budget on every instance.
-:func:`check_trajectory` is the same exact check for any joint trajectory at env steps (e.g. one an env executed
-under the replanning planner policy: the closed-loop certificate of :func:`agents.planner.certify_episodes`).
+:func:`plan_trajectory` runs Levenberg–Marquardt from several initialisations (straight lines in joint space to
+damped-least-squares IK solutions of different bending families, and the start held still) in order of their
+initial cost, and keeps the best feasible :class:`Plan`: no collision at ``check_resolution`` points per env step,
+the joint-speed limit at every env step, the end-effector within ``goal_tolerance`` of the goal.
+:func:`certify` is the offline feasibility oracle (the same planner, a generous budget); :func:`check_trajectory`
+the same exact check for any joint trajectory at env steps.
 """
 
 from __future__ import annotations
@@ -48,9 +30,11 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import validation
 from .arm import BASE_ANGLE, clearances_batch, joint_positions_batch
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
+from .task import wrap_angle
 
 __all__ = ["PlannerConfig", "Plan", "plan_trajectory", "plan_instance", "certify", "predict_centers",
            "interval_error", "goal_error", "trajectory_clearance", "CERTIFY_CONFIG", "TrajectoryCheck",
@@ -79,11 +63,11 @@ class PlannerConfig:
     | ``seed`` | seed of the random IK initialisations | 0 |
     | ``adaptive_horizon`` | each initialisation over the intervals it needs (see below) | ``True`` |
     | ``min_intervals``, ``horizon_slack`` | the shortest adaptive horizon; its slack over the speed limit | 6, 3.0 |
+    | ``workspace_half_width``, ``base_keepout`` | the env's bounce rules for moving obstacles | 15.0, 1.0 |
 
     With ``adaptive_horizon`` an initialisation spans ``horizon_slack`` times the intervals its largest joint
     motion needs at the speed limit (between ``min_intervals`` and ``n_intervals``); a plan that fails only by
     being too fast is re-optimised over the full ``n_intervals``.
-    | ``workspace_half_width``, ``base_keepout`` | the env's bounce rules for moving obstacles | 15.0, 1.0 |
     """
 
     n_intervals: int = 30
@@ -109,24 +93,16 @@ class PlannerConfig:
     hinge_sigma: float = 0.01
 
     def __post_init__(self) -> None:
-        for name, low in (("n_intervals", 1), ("steps_per_state", 1), ("n_initialisations", 1),
-                          ("max_iterations", 1), ("check_resolution", 1), ("min_intervals", 1),
-                          ("max_total_iterations", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        for name in ("n_intervals", "steps_per_state", "n_initialisations", "max_iterations", "check_resolution",
+                     "min_intervals", "max_total_iterations"):
+            validation.integer_in_range(name, getattr(self, name), 1)
         if self.min_intervals > self.n_intervals:
             raise ValueError(f"min_intervals must be <= n_intervals ({self.n_intervals}), got {self.min_intervals}")
         for name in ("max_joint_speed", "safety_margin", "goal_tolerance", "workspace_half_width", "prior_sigma",
-                     "horizon_slack",
-                     "smooth_sigma", "goal_sigma", "hinge_sigma"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (np.isfinite(self.speed_fraction) and 0 < self.speed_fraction <= 1):
-            raise ValueError(f"speed_fraction must be in (0, 1], got {self.speed_fraction!r}")
-        if not (np.isfinite(self.base_keepout) and self.base_keepout >= 0):
-            raise ValueError(f"base_keepout must be finite and >= 0, got {self.base_keepout!r}")
+                     "horizon_slack", "smooth_sigma", "goal_sigma", "hinge_sigma"):
+            validation.number_in_range(name, getattr(self, name), 0.0)
+        validation.number_in_range("speed_fraction", self.speed_fraction, 0.0, 1.0)
+        validation.number_in_range("base_keepout", self.base_keepout, 0.0, low_inclusive=True)
 
     def with_(self, **changes: Any) -> PlannerConfig:
         return replace(self, **changes)
@@ -394,10 +370,6 @@ def trajectory_clearance(configs: FloatArray, link_lengths: FloatArray, centers:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def _wrap(angle: FloatArray) -> FloatArray:
-    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
-
-
 def _key(t: int) -> int:
     return gtsam.symbol("q", t)
 
@@ -584,7 +556,7 @@ def plan_trajectory(
             candidates.append(("warm_start", warm, full))
     for name, seed in _ik_seeds(q0, goal, rng, config.n_initialisations):
         q_goal = _ik(seed, goal, lengths, goal_centers, goal_radii, config.safety_margin, 200, 0.05)
-        q_goal = q0 + _wrap(q_goal - q0)
+        q_goal = q0 + wrap_angle(q_goal - q0)
         needed = math.ceil(config.horizon_slack * float(np.max(np.abs(q_goal - q0))) / vmax_interval)
         horizon = int(np.clip(needed, config.min_intervals, full)) if config.adaptive_horizon else full
         candidates.append((name, q_goal, horizon))
@@ -763,17 +735,15 @@ def check_trajectory(
         raise ValueError(f"steps must be a finite (S + 1, {n}) array, got shape {q.shape}")
     for name, value in (("max_joint_speed", max_joint_speed), ("goal_tolerance", goal_tolerance),
                         ("workspace_half_width", workspace_half_width)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        validation.number_in_range(name, value, 0.0)
     if max_joint_speed >= math.pi:
         raise ValueError(f"max_joint_speed must be < pi (steps are unwrapped), got {max_joint_speed!r}")
-    if isinstance(check_resolution, bool) or not isinstance(check_resolution, (int, np.integer)) or check_resolution < 1:
-        raise ValueError(f"check_resolution must be an integer >= 1, got {check_resolution!r}")
+    validation.integer_in_range("check_resolution", check_resolution, 1)
     q0, goal, centers, velocities, radii = _check_inputs(instance.q0, instance.goal, instance.centers,
                                                          instance.velocities, instance.radii, n)
     # Unwrap: the executed motion is the short way round (|Δq| <= max_joint_speed < π).
-    q = q[0] + np.concatenate((np.zeros((1, n)), np.cumsum(_wrap(np.diff(q, axis=0)), axis=0)))
-    starts = bool(np.max(np.abs(_wrap(q[0] - q0))) <= 1e-9)
+    q = q[0] + np.concatenate((np.zeros((1, n)), np.cumsum(wrap_angle(np.diff(q, axis=0)), axis=0)))
+    starts = bool(np.max(np.abs(wrap_angle(q[0] - q0))) <= 1e-9)
     speed_ok = bool(np.all(np.abs(np.diff(q, axis=0)) <= max_joint_speed + 1e-9))
     res = int(check_resolution)
     if radii.size:

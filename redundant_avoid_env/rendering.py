@@ -2,28 +2,12 @@
 
 Rendering is kept apart from the dynamics, as in Gymnasium's ``classic_control`` environments: every frame
 the environment packs what is worth showing into a plain, frozen :class:`SceneFrame` and passes it to
-:meth:`ArmRenderer.render`. The renderer knows nothing about the environment, so it can replay recorded
-frames, and the environment never touches pygame.
-
-pygame is imported only when an :class:`ArmRenderer` is created, so importing this module (and therefore
-the environment) is cheap and works where pygame is not installed, as long as nobody asks for a picture.
-
-``"rgb_array"`` mode draws on an off-screen :class:`pygame.Surface` and only initialises ``pygame.font``;
-it never touches ``pygame.display``, so it works on a headless machine without ``DISPLAY`` and without
-``SDL_VIDEODRIVER=dummy``. ``"human"`` mode additionally opens a window.
-
-What one frame shows (world ``y`` points up):
-
-* a light background with a grid and the axes through the base;
-* every active obstacle as a filled blue disc, its influence zone (``radius + influence_distance``) as a
-  translucent halo, and its velocity as a dark arrow scaled by :data:`VELOCITY_ARROW_STEPS` steps;
-* the goal as a red dot inside a circle of radius ``goal_tolerance``;
-* the recent end-effector path as a trail that fades with age;
-* the links as thick bars coloured from the base (dark blue) to the tip (yellow), joints as small
-  discs, the base as a block on a hatched mount, the end-effector as an orange disc;
-* the critical point as a magenta diamond with an arrow along the avoidance direction;
-* a red border and tint when the arm collides;
-* a text panel (step, goal distance, minimum clearance, lambda) and a small legend.
+:meth:`ArmRenderer.render`, so recorded frames can be replayed and the environment never touches pygame.
+pygame is imported only when an :class:`ArmRenderer` is created. ``"rgb_array"`` mode draws on an off-screen
+surface and never touches ``pygame.display`` (no ``DISPLAY`` or ``SDL_VIDEODRIVER=dummy`` needed); ``"human"``
+mode also opens a window. A frame shows the obstacles with their influence zone and velocity arrow
+(:data:`VELOCITY_ARROW_STEPS`), the goal zone, the fading end-effector trail, the links coloured base to tip,
+the critical point with its avoidance direction, a red tint on collision, and a text panel with a legend.
 """
 
 from __future__ import annotations
@@ -36,6 +20,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
+
+from . import validation
 
 if TYPE_CHECKING:
     import pygame
@@ -116,13 +102,6 @@ def _import_pygame() -> Any:
     return pygame
 
 
-def _check_positive_int(name: str, value: object) -> int:
-    # bool is an int subclass; width=True is certainly a bug, not a 1-pixel request.
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
-        raise ValueError(f"{name} must be a positive int, got {value!r}")
-    return int(value)
-
-
 def _fmt(value: float, digits: int = 3) -> str:
     value = float(value)
     if math.isnan(value):
@@ -200,9 +179,9 @@ class ArmRenderer:
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.width = _check_positive_int("width", width)
-        self.height = _check_positive_int("height", height)
-        self.render_fps = _check_positive_int("render_fps", render_fps)
+        self.width = validation.integer_in_range("width", width, 1)
+        self.height = validation.integer_in_range("height", height, 1)
+        self.render_fps = validation.integer_in_range("render_fps", render_fps, 1)
         self._pg = _import_pygame()
 
         self._canvas: pygame.Surface | None = None

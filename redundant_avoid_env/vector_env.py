@@ -4,24 +4,13 @@
 is the same episode stream as a single ``RedundantAvoid-v0`` seeded with ``seed + i``: each sub-env owns its
 ``np_random`` and only its resets draw from it, so observations, rewards and infos agree to floating-point noise.
 
-Autoreset (``autoreset_mode``, in ``metadata["autoreset_mode"]``; Gymnasium's conventions,
-https://farama.org/Vector-Autoreset-Mode):
-
-* ``NEXT_STEP`` (default): when sub-env ``i`` terminates or truncates, ``step`` returns the episode's last
-  observation; the *next* ``step`` ignores ``i``'s action, starts its new episode and returns its first observation
-  with reward 0 and ``terminated = truncated = False``. In that step's info, ``i`` is masked out (``infos["_key"][i]``
-  is False; the values there are unspecified) except ``infeasible_draws`` of the new episode.
-* ``SAME_STEP``: the observation ``step`` returns for a finished ``i`` is already the first of its next episode; the
-  last observation and the step's info are in ``infos["final_obs"]`` (``(N, obs_dim)`` float32, valid where
-  ``infos["_final_obs"]``) and ``infos["final_info"]`` (a dict of ``(N, ...)`` arrays with ``_key`` masks). The
-  top-level info arrays mask ``i`` out as Gymnasium does, but still hold that step's values (SB3's adapter reads
-  them); ``infeasible_draws`` is that of the episodes the autoreset started.
-* ``DISABLED``: nothing restarts by itself: call ``reset(options={"reset_mask": terminated | truncated})``; stepping
-  a finished sub-env raises ``gymnasium.error.ResetNeeded`` (and changes nothing).
-
-Choose it with ``gym.make_vec(..., vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP)``
-(Gymnasium 1.2 and 1.4 pass ``make_vec``'s keyword arguments to a vector entry point and refuse ``vector_kwargs``
-there), or ``RedundantAvoidVectorEnv(num_envs, autoreset_mode=...)``; its value or name as a string (``"SameStep"``, ``"SAME_STEP"``) also works.
+Autoreset (``autoreset_mode``, also as a string such as ``"SameStep"``; Gymnasium's conventions, the README's
+table): ``NEXT_STEP`` (default) returns a finished sub-env's last observation and restarts it on the next
+``step``, which ignores its action, returns reward 0 and masks it out of that step's info (except
+``infeasible_draws``); ``SAME_STEP`` returns the next episode's first observation at once, with the last one and
+its info in ``infos["final_obs"]`` and ``infos["final_info"]`` (the top-level info arrays still hold that step's
+values, which SB3's adapter reads); ``DISABLED`` restarts nothing: ``reset(options={"reset_mask": ...})``, and
+stepping a finished sub-env raises ``gymnasium.error.ResetNeeded`` (changing nothing).
 """
 
 from __future__ import annotations
@@ -32,14 +21,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
 from . import validation
 from .config import EnvConfig, build_config
-from .env import check_options, draw_checked, draw_instance, scene_frame, validate_action
+from .env import check_options, draw_checked, scene_frame, validate_action
 from .rendering import TRAIL_POINTS
 from .scenarios import bit_generator_addresses, sample_strict_arrays
 
@@ -88,12 +76,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         config: EnvConfig | None = None,
         **settings: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or (
-            max_episode_steps < 1
-        ):
-            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        validation.integer_in_range("num_envs", num_envs, 1)
+        validation.integer_in_range("max_episode_steps", max_episode_steps, 1)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         indices = [int(i) for i in render_env_indices]
@@ -108,9 +92,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self.render_env_indices = indices
         self.task = self.config.make_task(self.num_envs)
         self.observation_layout = self.config.observation_layout
-        self.single_action_space = spaces.Box(-1.0, 1.0, (self.config.n_joints,), np.float32)
-        low, high = self.task.obs_low.astype(np.float32), self.task.obs_high.astype(np.float32)
-        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space, self.single_observation_space = self.config.spaces()
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self._generators: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
@@ -155,13 +137,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
         rejected = np.zeros(self.num_envs, dtype=np.int64)
-        if all(checked[i] == ("random", {}) for i in rows):  # (a list of one shared check when per_env is None)
-            *arrays, rejected[rows] = self._draw_strict(rows)
-            self.task.load_arrays(*arrays)
-        else:
-            draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
-            self.task.load(rows, [instance for instance, _ in draws])
-            rejected[rows] = [r for _, r in draws]
+        rejected[rows] = self._load(rows, checked)
         self._has_reset = True
         self._ended[rows] = False
         for i in self._trails:
@@ -230,16 +206,20 @@ class RedundantAvoidVectorEnv(VectorEnv):
             self._ended = done
         return observation, reward, terminated, truncated, infos
 
-    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
-        """New episodes in ``rows`` from their own generators; ``infeasible_draws`` of them into ``infos``."""
-        if self.config.scenario == "random":
+    def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> NDArray[np.int64]:
+        """New episodes in ``rows`` from their own generators, under the checked ``(scenario, pins)`` of each
+        sub-env (indexed by sub-env); returns their rejected draws."""
+        if all(checked[i] == ("random", {}) for i in rows):  # the default scenario's draws are compiled
             *arrays, rejected = self._draw_strict(rows)
             self.task.load_arrays(*arrays)
-        else:
-            draws = [draw_instance(self.config, self._generators[i], None) for i in rows]
-            self.task.load(rows, [instance for instance, _ in draws])
-            rejected = np.array([r for _, r in draws], dtype=np.int64)
-        self._started(rows, rejected, infos)
+            return rejected
+        draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
+        self.task.load(rows, [instance for instance, _ in draws])
+        return np.array([r for _, r in draws], dtype=np.int64)
+
+    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
+        """New episodes in ``rows`` (the env's own scenario); ``infeasible_draws`` of them into ``infos``."""
+        self._started(rows, self._load(rows, [(self.config.scenario, {})] * self.num_envs), infos)
 
     def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64], infos: dict[str, Any]) -> None:
         """``infeasible_draws`` of the episodes just started in ``rows`` into ``infos``; their render trails."""
