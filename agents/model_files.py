@@ -2,9 +2,11 @@
 
 An ``mlp-v1`` policy is a folder holding ``config.json`` (``format``, ``env_id``, ``env_kwargs``, the layer sizes,
 ``activation`` "tanh" | "relu", the normaliser's ``observation_mean`` / ``observation_var`` / ``observation_clip``
-/ ``epsilon``, provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
-(``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is ``clip(mlp(x), -1, 1)`` with ``x`` the
-normalised, clipped observation: the deterministic action of an SB3 ``MlpPolicy`` under a frozen ``VecNormalize``.
+/ ``epsilon``, the Gaussian's ``action_std`` (null in older files), provenance; a ``train_ppo`` run folder adds its
+training record) and ``weights.safetensors`` (``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is
+``clip(mlp(x), -1, 1)`` with ``x`` the normalised, clipped observation: the deterministic action of an SB3
+``MlpPolicy`` under a frozen ``VecNormalize``; a file whose ``deterministic`` is false is deployed sampling
+``N(mlp(x), action_std)`` from the evaluation's seed (:func:`gaussian_sampler`).
 Loading reads JSON and safetensors only. SB3's own files are pickles: :func:`agents.training.load_sb3` refuses
 them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one once, for good.
 """
@@ -13,7 +15,7 @@ from __future__ import annotations
 
 import json
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,7 @@ __all__ = [
     "WEIGHTS_FILE",
     "MlpPolicy",
     "check_sb3_zip",
+    "gaussian_sampler",
     "is_mlp_folder",
     "load_mlp_policy",
     "save_mlp_policy",
@@ -67,6 +70,7 @@ class MlpPolicy:
     observation_var: NDArray[np.float64] | None = None
     observation_clip: float | None = None
     epsilon: float = 1e-8
+    action_std: NDArray[np.float64] | None = None
     config: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -98,6 +102,11 @@ class MlpPolicy:
         if self.observation_clip is not None:
             validation.number_in_range("observation_clip", self.observation_clip, 0.0)
         validation.number_in_range("epsilon", self.epsilon, 0.0, low_inclusive=True)
+        if self.action_std is not None:
+            self.action_std = np.asarray(self.action_std, dtype=np.float64)
+            if (self.action_std.shape != (self.action_dim,) or not np.all(np.isfinite(self.action_std))
+                    or np.any(self.action_std <= 0)):
+                raise ValueError(f"action_std must be {self.action_dim} finite numbers > 0, got {self.action_std}")
 
     @property
     def observation_dim(self) -> int:
@@ -153,6 +162,7 @@ class MlpPolicy:
             "observation_var": None if self.observation_var is None else self.observation_var.tolist(),
             "observation_clip": self.observation_clip,
             "epsilon": self.epsilon,
+            "action_std": None if self.action_std is None else self.action_std.tolist(),
         }
 
 
@@ -246,6 +256,7 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
         observation_var=_float_list(config, "observation_var", config_path),
         observation_clip=None if clip is None else float(clip),
         epsilon=float(epsilon),
+        action_std=_float_list(config, "action_std", config_path),
         config=config,
     )
     for key, actual in (("observation_dim", policy.observation_dim), ("action_dim", policy.action_dim)):
@@ -350,4 +361,20 @@ def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
         rms = normalizer.obs_rms
         mean, var = np.asarray(rms.mean, dtype=np.float64), np.asarray(rms.var, dtype=np.float64)
         clip, epsilon = float(normalizer.clip_obs), float(normalizer.epsilon)
-    return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon)
+    log_std = getattr(policy, "log_std", None)  # the Gaussian's state-independent log std (DiagGaussian)
+    std = None if log_std is None else np.exp(log_std.detach().cpu().numpy().astype(np.float64))
+    return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon, std)
+
+
+def gaussian_sampler(mean_action: Callable[[NDArray[np.float32]], NDArray[np.float32]],
+                     action_std: NDArray[np.floating], seed: int) -> Callable[[NDArray[np.float32]], NDArray[np.float32]]:
+    """``observations -> clip(mean + std * z, -1, 1)``, ``z`` standard normal from ``default_rng(seed)``: the
+    policy acting as PPO trained it (SB3 samples its Gaussian and clips the action to the box), reproducibly."""
+    rng = np.random.default_rng(seed)
+    std = np.asarray(action_std, dtype=np.float64)
+
+    def sample(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        mean = np.asarray(mean_action(observation), dtype=np.float64)
+        return np.clip(mean + std * rng.standard_normal(mean.shape), -1.0, 1.0).astype(np.float32)
+
+    return sample

@@ -181,12 +181,14 @@ def _named(entry: PolicyEntry, seed: int, action_mode: str | None) -> ResolvedPo
 
 
 def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None = None,
-                   trust_pickle: bool = False) -> ResolvedPolicy:
+                   trust_pickle: bool = False, deterministic: bool | None = None) -> ResolvedPolicy:
     """A registered name or the path of a policy (see the module docstring); ``ValueError`` with the fix.
 
     ``action_mode`` chooses the mode of a named policy that can act in several (``baseline``: residual with zero
     actions, or joint_velocity with :class:`agents.NullSpacePolicy`); a model keeps the one it was trained with.
-    ``trust_pickle`` allows unpickling a Stable-Baselines3 file (only for files you trust).
+    ``trust_pickle`` allows unpickling a Stable-Baselines3 file (only for files you trust). ``deterministic``:
+    a model acts by its mean action (``True``) or samples its Gaussian from ``seed`` (``False``); ``None`` takes
+    the ``deterministic`` of its ``config.json`` (``train_ppo --stochastic`` writes false), else ``True``.
     """
     if isinstance(spec, str) and spec in _REGISTRY:
         return _named(_REGISTRY[spec], seed, action_mode)
@@ -203,6 +205,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         config = mlp.config
         name = folder.name
         predict_of_model: Callable[[], PredictFn] = lambda: mlp  # noqa: E731
+        action_std = mlp.action_std
         observation_dim = mlp.observation_dim
         action_dim = mlp.action_dim
         source = str(folder)
@@ -215,6 +218,8 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         observation_dim = int(np.prod(model.observation_space.shape))
         action_dim = int(np.prod(model.action_space.shape))
         source = str(model_path)
+        log_std = getattr(model.policy, "log_std", None)
+        action_std = None if log_std is None else np.exp(log_std.detach().cpu().numpy().astype(np.float64))
 
         def predict_of_model() -> PredictFn:
             def model_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -244,8 +249,20 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
 
         env_kwargs.update(SHIELD_ENV_KWARGS)
 
+    if deterministic is None:
+        deterministic = config.get("deterministic", True)
+        if not isinstance(deterministic, bool):
+            raise ValueError(f"{source}: config.json's deterministic must be true or false, got {deterministic!r}")
+    if not deterministic and action_std is None:
+        raise ValueError(f"{source} holds no action_std (exported before it was kept), so it can only act "
+                         "deterministically; re-export it with `redundant-avoid convert --trust-pickle`")
+
     def builder(env: Any, seed: int) -> PredictFn:
         predict = _model_builder(env)
+        if not deterministic:
+            from agents.model_files import gaussian_sampler
+
+            predict = gaussian_sampler(predict, action_std, seed)
         if not shield_settings:
             return predict
         from agents.shield import ShieldConfig, ShieldedPolicy

@@ -121,6 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="train the residual through the predictive safety shield (agents/shield.py): the env "
                              "runs at residual_scale 2, the policy's action is read at --shield-inner-scale, and the "
                              "saved policy is always deployed under the shield")
+    parser.add_argument("--stochastic", action="store_true",
+                        help="deploy the policy as PPO trains it, sampling its Gaussian (seeded by the evaluation's "
+                             "seed) instead of its mean action: config.json records deterministic=false, which "
+                             "evaluation, the leaderboard and the periodic evaluation follow")
     parser.add_argument("--shield-inner-scale", type=float, default=0.5,
                         help="with --shield: the scale of the policy's residual action (default 0.5)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
@@ -446,12 +450,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "env_kwargs": env_kwargs,
         "normalize": normalize,
         "shield": shield.to_dict() if shield is not None else None,
+        "deterministic": not args.stochastic,
         "seed": args.seed,
         "eval_seed": eval_seed,
         "n_envs": n_envs,
         "eval": {"freq": args.eval_freq, "episodes": args.eval_episodes, "n_envs": eval_envs,
                  "env_kwargs": eval_env_kwargs,
-                 "deterministic": True, "at_start": args.eval_at_start},
+                 "deterministic": not args.stochastic, "at_start": args.eval_at_start},
         "checkpoint_freq": args.checkpoint_freq,
         "torch_threads": max(1, args.torch_threads),
         "hyperparams_file": str(hyperparams_path),
@@ -485,7 +490,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             eval_freq=max(args.eval_freq // n_envs, 1),
             log_path=str(out),
             best_model_save_path=str(best),
-            deterministic=True,
+            deterministic=not args.stochastic,
             verbose=args.verbose,
             eval_seed=eval_seed,
             learning_curve_path=out / "learning_curve.csv",

@@ -219,6 +219,11 @@ def test_converted_sb3_model_gives_the_same_actions(tmp_path: Path) -> None:
     obs = np.random.default_rng(3).normal(0, 2, (64, sb3_model.observation_space.shape[0])).astype(np.float32)
     expected, _ = sb3_model.predict(normalizer.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(policy.predict(obs), expected, atol=1e-5)
+    # The Gaussian's std goes with it, so the converted file can act as PPO trained it (sampling).
+    np.testing.assert_allclose(load_mlp_policy(tmp_path / "converted").action_std,
+                               np.exp(sb3_model.policy.log_std.detach().numpy()), rtol=1e-6)
+    sampled = resolve_policy(str(tmp_path / "converted"), seed=4, deterministic=False).predict(obs)
+    assert not np.allclose(sampled, expected, atol=1e-3)
     # The SB3 run itself is refused without consent, accepted with it.
     with pytest.raises(ValueError, match="--trust-pickle"):
         resolve_policy(str(run))
@@ -227,3 +232,45 @@ def test_converted_sb3_model_gives_the_same_actions(tmp_path: Path) -> None:
     (run / "vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="VecNormalize"):
         resolve_policy(str(run), trust_pickle=True)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Stochastic deployment: the Gaussian PPO trained, sampled from the evaluation's seed
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _stochastic_folder(tmp_path: Path, std: list[float] | None, deterministic: bool = False) -> Path:
+    write_mlp_folder(tmp_path / "p")
+    config = json.loads((tmp_path / "p" / "config.json").read_text())
+    (tmp_path / "p" / "config.json").write_text(json.dumps({**config, "action_std": std,
+                                                            "deterministic": deterministic}))
+    return tmp_path / "p"
+
+
+def test_a_stochastic_policy_samples_its_gaussian_reproducibly(tmp_path: Path) -> None:
+    std = [0.05, 0.1, 0.2, 0.05, 0.1, 0.3]
+    folder = _stochastic_folder(tmp_path, std)
+    mean_policy = load_mlp_policy(folder)
+    obs = np.repeat(np.random.default_rng(2).normal(0, 1, (1, OBS_DIM)), 4000, axis=0).astype(np.float32)
+    mean = mean_policy(obs[:1])[0]
+    first = resolve_policy(str(folder), seed=7).predict(obs)
+    np.testing.assert_array_equal(first, resolve_policy(str(folder), seed=7).predict(obs))  # same seed, same draws
+    assert not np.array_equal(first, resolve_policy(str(folder), seed=8).predict(obs))
+    inside = np.all(np.abs(first) < 1.0, axis=0)  # unclipped coordinates: the sample mean and std of the Gaussian
+    np.testing.assert_allclose(first.mean(axis=0)[inside], mean[inside], atol=0.02)
+    np.testing.assert_allclose(first.std(axis=0)[inside], np.asarray(std)[inside], rtol=0.1)
+    assert np.all(np.abs(first) <= 1.0)
+    # deterministic=True overrides the file: the mean action.
+    np.testing.assert_allclose(resolve_policy(str(folder), deterministic=True).predict(obs[:3]), mean_policy(obs[:3]))
+
+
+@pytest.mark.parametrize("std, deterministic, message", [
+    (None, False, "action_std"),              # an older file cannot be sampled
+    ([0.1] * 5, False, "action_std"),         # wrong length
+    ([0.1, -0.1, 0.1, 0.1, 0.1, 0.1], True, "action_std"),
+    ([0.1] * 6, "no", "deterministic"),
+])
+def test_bad_stochastic_settings_are_refused(tmp_path: Path, std, deterministic, message: str) -> None:
+    folder = _stochastic_folder(tmp_path, std, deterministic)
+    with pytest.raises(ValueError, match=message):
+        resolve_policy(str(folder))
