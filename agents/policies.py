@@ -346,3 +346,18 @@ def _shield(env: Any) -> Any:
 
 register_policy("shield", _shield, PLANNER_ENV_KWARGS, description="the controller under the predictive safety "
                 "shield (agents/shield.py)")
+
+
+def _shield_noise(env: Any, seed: int = 0) -> Any:
+    """The control for a stochastic policy under the shield: the controller plus seeded Gaussian residuals (std 0.5
+    at the shield's inner scale 0.5, the exploration noise of the level-1 shielded PPO at the start of training)."""
+    from agents.model_files import gaussian_sampler
+    from agents.shield import ShieldedPolicy
+
+    n_joints = _spaces(env)[1]
+    zero = lambda observation: np.zeros((np.shape(observation)[0], n_joints), dtype=np.float32)  # noqa: E731
+    return ShieldedPolicy(env, gaussian_sampler(zero, np.full(n_joints, 0.5), seed))
+
+
+register_policy("shield_noise", _shield_noise, PLANNER_ENV_KWARGS, description="the controller plus seeded "
+                "Gaussian residuals (std 0.5) under the shield: what noise alone does under it")

@@ -125,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="deploy the policy as PPO trains it, sampling its Gaussian (seeded by the evaluation's "
                              "seed) instead of its mean action: config.json records deterministic=false, which "
                              "evaluation, the leaderboard and the periodic evaluation follow")
+    parser.add_argument("--shield-inner-output", choices=("residual", "command"), default="residual",
+                        help="with --shield: the policy's action is a residual on the controller's command "
+                             "(default) or the normalized joint-velocity command itself (a direct policy)")
     parser.add_argument("--shield-inner-scale", type=float, default=0.5,
                         help="with --shield: the scale of the policy's residual action (default 0.5)")
     parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
@@ -367,9 +370,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         if action_mode != "residual":
             parser.error("--shield goes with --action-mode residual")
         try:
-            shield = ShieldConfig(inner_residual_scale=args.shield_inner_scale)
+            shield = ShieldConfig(inner_residual_scale=args.shield_inner_scale, inner_output=args.shield_inner_output)
         except ValueError as error:
-            parser.error(f"--shield-inner-scale: {error}")
+            parser.error(f"--shield-inner-scale / --shield-inner-output: {error}")
         env_kwargs.update(SHIELD_ENV_KWARGS)
     normalize = hp["normalize"]
     eval_env_kwargs = {**env_kwargs, **parse_eval_env(parser, args.eval_env)}

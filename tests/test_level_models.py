@@ -1,4 +1,5 @@
-"""The policies learned from the planner (models/level*_bc) load pickle-free and run on their level's episodes."""
+"""The level models load pickle-free and run on their level's episodes: the planner's clones (models/level*_bc) and
+the residuals trained through the safety shield (models/level*_residual_shield, deployed under it, sampling)."""
 
 from __future__ import annotations
 
@@ -30,3 +31,22 @@ def test_level_model_runs_on_its_level(name: str) -> None:
     report = evaluate(str(MODELS / name), 4, 77, env_id=env_id, n_envs=2)
     results = next(iter(report.results.values()))
     assert results.episodes == 4 and np.all(np.isfinite(results.path_length))
+
+
+SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0"}
+
+
+@pytest.mark.parametrize("name", sorted(SHIELD_MODELS))
+def test_shielded_model_runs_under_the_shield_sampling_reproducibly(name: str) -> None:
+    env_id = SHIELD_MODELS[name]
+    config = json.loads((MODELS / name / "config.json").read_text())
+    assert config["env_id"] == env_id and config["shield"]["inner_residual_scale"] == 0.5
+    assert config["deterministic"] is False and len(config["action_std"]) == 6
+    policy = resolve_policy(str(MODELS / name))
+    assert policy.env_kwargs == {"action_mode": "residual", "residual_scale": 2.0}  # the shield's full authority
+    first, again = (next(iter(evaluate(str(MODELS / name), 30, 91, env_id=env_id, n_envs=10).results.values()))
+                    for _ in range(2))
+    np.testing.assert_array_equal(first.success, again.success)  # the same seed, the same draws
+    np.testing.assert_array_equal(first.steps_to_goal, again.steps_to_goal)
+    # Held out it reaches 82 % (level 1) and 98.7 % (level 2) with < 1 % collisions; 30 episodes are far above 50 %.
+    assert first.success.sum() >= 18 and first.collided.sum() <= 1

@@ -153,6 +153,18 @@ def test_shield_cuts_level2_collisions_and_is_deterministic():
         np.testing.assert_array_equal(a, b)
 
 
+def test_shield_noise_is_the_controller_plus_seeded_noise_under_the_shield():
+    env = RedundantAvoidVectorEnv(num_envs=8, **ENV_KWARGS, scenario="trap")
+    obs, _ = env.reset(seed=3)
+    quiet = resolve_policy("shield").build(env)(obs)
+    noisy, same, other = (resolve_policy("shield_noise", seed).build(env)(obs) for seed in (5, 5, 6))
+    env.close()
+    np.testing.assert_array_equal(noisy, same)
+    assert not np.allclose(noisy, quiet) and not np.allclose(noisy, other)
+    # The shield's residual at scale 2 applies the controller + N(0, 0.5) * 0.5 where it is safe: ~0.125 per joint.
+    assert 0.03 < float(np.std(noisy - quiet)) < 0.3
+
+
 def test_training_wrapper_applies_the_shield(tmp_path):
     from redundant_avoid_env.sb3 import RedundantAvoidSB3VecEnv
 
@@ -196,3 +208,23 @@ def test_a_model_trained_through_the_shield_is_deployed_under_it(tmp_path):
     with pytest.raises(SystemExit):
         train_main(["--action-mode", "joint_velocity", "--shield", "--total-timesteps", "512", "--out",
                     str(tmp_path / "bad")])
+
+
+def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampling(tmp_path):
+    from agents.train import main as train_main
+
+    out = tmp_path / "run"
+    train_main(["--env-id", "RedundantAvoidLevel1-v0", "--action-mode", "residual", "--shield",
+                "--shield-inner-output", "command", "--stochastic", "--total-timesteps", "512", "--n-envs", "4",
+                "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress-bar", "--verbose", "0",
+                "--hp", "n_steps=64", "--hp", "batch_size=64", "--out", str(out)])
+    config = json.loads((out / "config.json").read_text())
+    assert config["shield"]["inner_output"] == "command" and config["deterministic"] is False
+    assert len(config["action_std"]) == 6  # the Gaussian the final policy samples
+    env = RedundantAvoidVectorEnv(num_envs=4, **resolve_policy(out).env_kwargs, scenario="trap")
+    obs, _ = env.reset(seed=2)
+    first, same, other = (resolve_policy(out, seed).build(env)(obs) for seed in (1, 1, 2))
+    mean = resolve_policy(out, 1, deterministic=True).build(env)(obs)
+    env.close()
+    np.testing.assert_array_equal(first, same)
+    assert not np.allclose(first, other) and not np.allclose(first, mean)
