@@ -33,7 +33,8 @@ def test_level_model_runs_on_its_level(name: str) -> None:
     assert results.episodes == 4 and np.all(np.isfinite(results.path_length))
 
 
-SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0"}
+SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0",
+                 "level1_direct_shield": "RedundantAvoidLevel1-v0"}
 
 
 @pytest.mark.parametrize("name", sorted(SHIELD_MODELS))
@@ -48,5 +49,5 @@ def test_shielded_model_runs_under_the_shield_sampling_reproducibly(name: str) -
                     for _ in range(2))
     np.testing.assert_array_equal(first.success, again.success)  # the same seed, the same draws
     np.testing.assert_array_equal(first.steps_to_goal, again.steps_to_goal)
-    # Held out it reaches 82 % (level 1) and 98.7 % (level 2) with < 1 % collisions; 30 episodes are far above 50 %.
+    # Held out they reach 82-89 % (level 1) and 98.7 % (level 2) with < 1 % collisions; 30 episodes: far above 50 %.
     assert first.success.sum() >= 18 and first.collided.sum() <= 1

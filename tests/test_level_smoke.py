@@ -13,6 +13,7 @@ import json
 import pickle
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -30,8 +31,9 @@ def test_models_are_found() -> None:
 @pytest.mark.parametrize("config_path", MODEL_CONFIGS, ids=[p.parent.name for p in MODEL_CONFIGS])
 def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    from agents.model_files import FORMAT, load_mlp_policy
+    from agents.model_files import FORMAT, gaussian_sampler, load_mlp_policy
     from agents.policies import resolve_policy
+    from agents.shield import ShieldConfig, ShieldedPolicy
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
     folder = config_path.parent
@@ -58,13 +60,20 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
                                    **{**level.kwargs, **policy.env_kwargs})
     try:
         predict = policy.build(venv)
+        # What the resolver must compose: the network, sampled if the file says so (seed 0, the resolver's
+        # default), under the shield if it was trained through it.
+        expected: Any = mlp
+        if config.get("deterministic") is False:
+            expected = gaussian_sampler(mlp, mlp.action_std, 0)
+        if config.get("shield"):
+            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(config["shield"]))
         observation, _ = venv.reset(seed=0)
         assert observation.shape == (3, mlp.observation_dim)
         for _ in range(5):
             action = np.asarray(predict(observation))
             assert action.shape == (3, mlp.action_dim) and np.all(np.isfinite(action))
             assert np.all(np.abs(action) <= 1.0)
-            np.testing.assert_allclose(action, mlp(observation), atol=1e-6)
+            np.testing.assert_allclose(action, expected(observation), atol=1e-6)
             observation, reward, _, _, _ = venv.step(action)
             assert np.all(np.isfinite(reward))
     finally:
