@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from .scenarios import ENV_SCENARIO_NAMES
+from .scenarios import CROWDED_MIN_OBSTACLES, ENV_SCENARIO_NAMES
 from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = ["AUTORESET_MODES", "CONTROLLERS", "FuzzReport", "check_step", "configurations", "fuzz_single",
@@ -90,7 +90,9 @@ def valid_options(rng: np.random.Generator, k: int) -> dict[str, Any]:
     """Random valid ``reset`` options for an env of ``k`` obstacles."""
     options: dict[str, Any] = {}
     if rng.random() < 0.3:
-        options["scenario"] = str(rng.choice(ENV_SCENARIO_NAMES if k else ("random",)))
+        # crowded (level 2) needs CROWDED_MIN_OBSTACLES slots: with fewer, the env refuses it (an invalid option)
+        names = [n for n in ENV_SCENARIO_NAMES if n != "crowded" or k >= CROWDED_MIN_OBSTACLES] if k else ["random"]
+        options["scenario"] = str(rng.choice(names))
     if rng.random() < 0.3:
         options["q0"] = rng.uniform(-10, 10, 6)
     if rng.random() < 0.3:

@@ -335,3 +335,19 @@ def test_fuzz_script_runs_its_checks_and_prints_counts(capsys: pytest.CaptureFix
     counts = {line.split()[0]: int(line.split()[1]) for line in out.splitlines()[1:] if len(line.split()) == 2}
     assert counts["failures"] == 0 and counts["vector_steps"] + counts["single_steps"] >= 3000
     assert counts["resets_rejected"] > 0 and counts["invalid_actions_rejected"] > 0
+
+
+def test_fuzzer_valid_options_are_accepted_by_the_env() -> None:
+    """The fuzzer's "valid" reset options must be valid: crowded (level 2) is never drawn for fewer than
+    CROWDED_MIN_OBSTACLES slots, which the env refuses (a false fuzz failure with --steps 20000 --seed 3 before)."""
+    from redundant_avoid_env.fuzzing import valid_options
+    from redundant_avoid_env.scenarios import CROWDED_MIN_OBSTACLES
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    rng = np.random.default_rng(0)
+    drawn = {k: {valid_options(rng, k).get("scenario") for _ in range(600)} for k in (1, 2, CROWDED_MIN_OBSTACLES)}
+    assert "crowded" not in drawn[1] | drawn[2] and "crowded" in drawn[CROWDED_MIN_OBSTACLES]
+    env = RedundantAvoidVectorEnv(num_envs=1, n_obstacles=2)
+    for _ in range(40):  # each is accepted (no ValueError)
+        env.reset(seed=1, options=valid_options(rng, 2))
+    env.close()
