@@ -13,7 +13,7 @@
 #       this project's residual entry (the zoo never reads it: it is not an env id): load_hyperparams picks
 #       "RedundantAvoid-v0-<action_mode>" first. Its env_kwargs key is this project's (the zoo takes env arguments
 #       from --env-kwargs on its command line instead). The zoo trains the residual policy with this entry's
-#       values given on the command line (see docs/notes/levels.md).
+#       values given on the command line (README, "Training any level with rl-baselines3-zoo").
 #
 # Values follow the zoo's conventions:
 #   n_envs, n_timesteps, policy         - zoo keys (n_timesteps may be a float such as 1.0e6)
