@@ -54,6 +54,11 @@ EVAL_SEED_OFFSET = 1000
 TB_LOG_NAME = "PPO"
 
 
+#: Options a resumed run takes from its first run's command line unless given again.
+RESUMED_SETTINGS = ("env_id", "scenario", "hyperparams", "hyperparams_key", "shield", "shield_inner_output",
+                    "shield_inner_scale", "stochastic")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -331,6 +336,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             first = parser.parse_args(list(previous["argv"][1:]))
             args.hp = [*first.hp, *args.hp]
             args.eval_env = args.eval_env or first.eval_env
+            # What the model's spaces and deployment depend on comes from the first run unless given now
+            # (resuming a level or shielded run without them built the wrong env).
+            for name in RESUMED_SETTINGS:
+                if getattr(args, name) == parser.get_default(name):
+                    setattr(args, name, getattr(first, name))
     action_mode = args.action_mode or previous.get("action_mode")
     if action_mode is None:
         parser.error("--action-mode is required")

@@ -228,3 +228,9 @@ def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampl
     env.close()
     np.testing.assert_array_equal(first, same)
     assert not np.allclose(first, other) and not np.allclose(first, mean)
+    # Resuming keeps the level, the shield and the sampling of the first run (none given again).
+    train_main(["--resume", str(out / "model.zip"), "--total-timesteps", "1024", "--out", str(out),
+                "--no-progress-bar", "--verbose", "0"])
+    resumed = json.loads((out / "config.json").read_text())
+    assert resumed["total_timesteps"] >= 1024 and resumed["env_id"] == "RedundantAvoidLevel1-v0"
+    assert resumed["shield"] == config["shield"] and resumed["deterministic"] is False
