@@ -222,7 +222,9 @@ def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     rows = {name: ({**rate_intervals(r), **r} if "table" in r else r) for name, r in rows.items()}
     names = list(rows)
     labels = [Path(name).name or name for name in names]
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    # One distinct colour per policy: tab10 up to 10 policies, tab20 up to 20 (beyond that colours repeat).
+    palette = "tab10" if len(names) <= 10 else "tab20"
+    colours = plt.get_cmap(palette)(np.arange(len(names)) % (10 if palette == "tab10" else 20))
 
     def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = np.array([100 * rows[name][key] for name in names])

@@ -56,7 +56,8 @@ TB_LOG_NAME = "PPO"
 
 #: Options a resumed run takes from its first run's command line unless given again.
 RESUMED_SETTINGS = ("env_id", "scenario", "hyperparams", "hyperparams_key", "shield", "shield_inner_output",
-                    "shield_inner_scale", "stochastic")
+                    "shield_inner_scale", "stochastic", "eval_freq", "eval_episodes", "eval_envs", "eval_seed",
+                    "checkpoint_freq")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,8 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="allow training into an --out that already holds a run (without --resume)")
     parser.add_argument("--resume", type=Path, default=None, metavar="MODEL.zip",
                         help="continue training this model (a checkpoint or model.zip), with its VecNormalize stats "
-                             "and the first run's --hp / --eval-env (given ones override them). These are SB3 "
-                             "pickles, unpickled here: resume only runs you made")
+                             "and the first run's --hp / --eval-env, level, shield, sampling and evaluation settings "
+                             "(given ones override them). These are SB3 pickles, unpickled here: resume only runs "
+                             "you made")
     parser.add_argument("--imitate", default=None, metavar="POLICY",
                         help="warm start: clone this teacher policy (any policy of agents.policies, e.g. "
                              "look_ahead_filter, or a policy folder) into the actor and value before PPO fine-tunes "
