@@ -34,7 +34,7 @@ def test_level_model_runs_on_its_level(name: str) -> None:
 
 
 SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0",
-                 "level1_direct_shield": "RedundantAvoidLevel1-v0"}
+                 "level1_direct_shield": "RedundantAvoidLevel1-v0", "level2_direct_shield": "RedundantAvoidLevel2-v0"}
 
 
 @pytest.mark.parametrize("name", sorted(SHIELD_MODELS))
