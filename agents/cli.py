@@ -379,7 +379,8 @@ def record_video_parser() -> argparse.ArgumentParser:
                     "Episode k uses seed --seed + k; files are named --name + .mp4/.gif.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--scenario", nargs="+", default=["moving_crossing"], metavar="NAME",
-                        help=f"one or more of {', '.join(SCENARIO_NAMES)}, or 'all' (every named scenario)")
+                        help=f"one or more of {', '.join(SCENARIO_NAMES)}, or 'all' (every named scenario), or a "
+                             "registered level id (RedundantAvoidLevel1-v0 ...: its episodes)")
     parser.add_argument("--policy", default="baseline", help=POLICY_HELP.format(names=_policy_names()))
     parser.add_argument("--out", type=Path, default=Path("videos"), help="output folder (created)")
     parser.add_argument("--action-mode", choices=ACTION_MODES, default=None,
@@ -404,14 +405,16 @@ def record_video_parser() -> argparse.ArgumentParser:
 def record_video_main(argv: Sequence[str] | None = None) -> int:
     from agents.policies import resolve_policy
     from agents.video import output_stem, record
+    from redundant_avoid_env import LEVEL_IDS
     from redundant_avoid_env.scenarios import NAMED_SCENARIOS, SCENARIO_NAMES
 
     parser = record_video_parser()
     args = parser.parse_args(argv)
     scenarios = list(NAMED_SCENARIOS) if args.scenario == ["all"] else args.scenario
-    unknown = [s for s in scenarios if s not in SCENARIO_NAMES]
+    unknown = [s for s in scenarios if s not in SCENARIO_NAMES and s not in LEVEL_IDS]
     if unknown:
-        parser.error(f"unknown scenario(s) {unknown}; choose from {', '.join(SCENARIO_NAMES)} or 'all'")
+        parser.error(f"unknown scenario(s) {unknown}; choose from {', '.join(SCENARIO_NAMES)}, 'all' or a level id "
+                     f"({', '.join(LEVEL_IDS)})")
     if not (args.mp4 or args.gif):
         parser.error("--no-mp4 and --no-gif together would write nothing")
     try:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from agents.policies import ResolvedPolicy
+from redundant_avoid_env import LEVELS
 
 __all__ = ["DEFAULT_NAME", "EpisodeRecord", "make_env", "output_stem", "record", "run_episode", "write_gif",
            "write_mp4"]
@@ -70,9 +71,13 @@ class EpisodeRecord:
 
 def make_env(scenario: str, env_kwargs: dict[str, Any] | None = None, render: bool = True,
              max_steps: int | None = None) -> gym.Env:
-    """``RedundantAvoid-v0`` for ``scenario`` (``rgb_array`` rendering if ``render``)."""
-    return gym.make(ENV_ID, scenario=scenario, render_mode="rgb_array" if render else None,
-                    max_episode_steps=max_steps, **(env_kwargs or {}))
+    """``RedundantAvoid-v0`` for ``scenario``, or the registered level ``scenario`` names (e.g.
+    ``RedundantAvoidLevel1-v0``, its own arguments and time limit); ``rgb_array`` rendering if ``render``."""
+    render_mode = "rgb_array" if render else None
+    if scenario in LEVELS:
+        return gym.make(scenario, render_mode=render_mode, max_episode_steps=max_steps, **(env_kwargs or {}))
+    return gym.make(ENV_ID, scenario=scenario, render_mode=render_mode, max_episode_steps=max_steps,
+                    **(env_kwargs or {}))
 
 
 def run_episode(env: gym.Env, act: Act, seed: int, render: bool = True) -> EpisodeRecord:

@@ -99,3 +99,17 @@ def test_record_video_takes_every_registered_policy(tmp_path: Path) -> None:
                               "--max-steps", "4", "--no-mp4", "--gif-size", "64"])
     assert code == 0
     assert (tmp_path / "moving_look_ahead_filter_ep0.gif").stat().st_size > 0
+
+
+def test_record_video_runs_a_level_with_a_shielded_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from agents.cli import record_video_main
+
+    model = Path(__file__).resolve().parents[1] / "models" / "level1_direct_shield"
+    code = record_video_main(["--scenario", "RedundantAvoidLevel1-v0", "--policy", str(model), "--out",
+                              str(tmp_path / "v"), "--max-steps", "6", "--no-mp4", "--seed", "3"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "RedundantAvoidLevel1-v0 ep0 seed=3: steps=6" in out  # the level's episode, cut at --max-steps
+    assert len(list((tmp_path / "v").glob("*.gif"))) == 1
+    with pytest.raises(SystemExit):
+        record_video_main(["--scenario", "RedundantAvoidLevel9-v0", "--out", str(tmp_path / "w")])
