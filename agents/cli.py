@@ -223,8 +223,8 @@ def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     names = list(rows)
     labels = [Path(name).name or name for name in names]
     # One distinct colour per policy: tab10 up to 10 policies, tab20 up to 20 (beyond that colours repeat).
-    palette = "tab10" if len(names) <= 10 else "tab20"
-    colours = plt.get_cmap(palette)(np.arange(len(names)) % (10 if palette == "tab10" else 20))
+    palette = plt.get_cmap("tab10" if len(names) <= 10 else "tab20")
+    colours = palette(np.arange(len(names)) % palette.N)
 
     def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = np.array([100 * rows[name][key] for name in names])

@@ -37,6 +37,7 @@ __all__ = [
     "is_mlp_folder",
     "load_mlp_policy",
     "save_mlp_policy",
+    "sb3_action_std",
     "sb3_to_mlp",
 ]
 
@@ -361,9 +362,14 @@ def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
         rms = normalizer.obs_rms
         mean, var = np.asarray(rms.mean, dtype=np.float64), np.asarray(rms.var, dtype=np.float64)
         clip, epsilon = float(normalizer.clip_obs), float(normalizer.epsilon)
-    log_std = getattr(policy, "log_std", None)  # the Gaussian's state-independent log std (DiagGaussian)
-    std = None if log_std is None else np.exp(log_std.detach().cpu().numpy().astype(np.float64))
-    return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon, std)
+    return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon,
+                     sb3_action_std(policy))
+
+
+def sb3_action_std(policy: Any) -> NDArray[np.float64] | None:
+    """The std of an SB3 policy's state-independent Gaussian (``exp(log_std)``, DiagGaussian), else ``None``."""
+    log_std = getattr(policy, "log_std", None)
+    return None if log_std is None else np.exp(log_std.detach().cpu().numpy().astype(np.float64))
 
 
 def gaussian_sampler(mean_action: Callable[[NDArray[np.float32]], NDArray[np.float32]],

@@ -196,7 +196,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
     if not path.exists():
         raise ValueError(f"policy must be one of {registered_policies()} or the path of a saved model (a policy "
                          f"folder or an SB3 .zip), got {str(spec)!r} (not found)")
-    from agents.model_files import WEIGHTS_FILE, load_mlp_policy
+    from agents.model_files import WEIGHTS_FILE, load_mlp_policy, sb3_action_std
     from agents.runs import RunFolder
 
     folder = path.parent if path.name == WEIGHTS_FILE else RunFolder.pickle_free_twin(path) or path
@@ -218,8 +218,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         observation_dim = int(np.prod(model.observation_space.shape))
         action_dim = int(np.prod(model.action_space.shape))
         source = str(model_path)
-        log_std = getattr(model.policy, "log_std", None)
-        action_std = None if log_std is None else np.exp(log_std.detach().cpu().numpy().astype(np.float64))
+        action_std = sb3_action_std(model.policy)
 
         def predict_of_model() -> PredictFn:
             def model_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -354,9 +353,8 @@ def _shield_noise(env: Any, seed: int = 0) -> Any:
     from agents.model_files import gaussian_sampler
     from agents.shield import ShieldedPolicy
 
-    n_joints = _spaces(env)[1]
-    zero = lambda observation: np.zeros((np.shape(observation)[0], n_joints), dtype=np.float32)  # noqa: E731
-    return ShieldedPolicy(env, gaussian_sampler(zero, np.full(n_joints, 0.5), seed))
+    # _baseline in residual mode is the zero residual: the noise alone is the proposal's deviation.
+    return ShieldedPolicy(env, gaussian_sampler(_baseline(env), np.full(_spaces(env)[1], 0.5), seed))
 
 
 register_policy("shield_noise", _shield_noise, PLANNER_ENV_KWARGS, description="the controller plus seeded "

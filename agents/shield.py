@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redundant_avoid_env import validation
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.safety import candidate_spread, shield_commands
 
@@ -60,15 +61,12 @@ class ShieldConfig:
     def __post_init__(self) -> None:
         if self.inner_output not in INNER_OUTPUTS:
             raise ValueError(f"inner_output must be one of {INNER_OUTPUTS}, got {self.inner_output!r}")
+        # Stored as plain ints and floats (numpy scalars in, JSON-able settings out), as EnvConfig does.
         for name, low, high in (("horizon", 1, 50), ("n_commands", 8, 1024), ("seed", 0, 2**32 - 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
-                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-        for name, positive in (("margin", False), ("slope", False), ("inner_residual_scale", True)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not np.isfinite(value) \
-                    or value < 0 or (positive and value == 0):
-                raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+            object.__setattr__(self, name, validation.integer_in_range(name, getattr(self, name), low, high))
+        for name, zero_allowed in (("margin", True), ("slope", True), ("inner_residual_scale", False)):
+            object.__setattr__(self, name, validation.number_in_range(name, getattr(self, name), 0.0,
+                                                                      low_inclusive=zero_allowed))
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ShieldConfig:

@@ -89,17 +89,18 @@ def shield_rows(q, proposal, command, centers, velocities, radii, active, keepou
         for j in range(n):
             out[i, j] = proposal[i, j]
         replaced[i] = False
-        if _score(q[i], proposal[i], track, radii[i], active[i], lengths, max_joint_speed, slope, qn, pos) >= margin:
+        # The proposal is the first candidate, scored once: if unsafe, it stays the fallback (the best-scoring
+        # one) until another candidate scores higher; a NaN score (NaN input) is replaced like any unsafe one.
+        score = _score(q[i], proposal[i], track, radii[i], active[i], lengths, max_joint_speed, slope, qn, pos)
+        if score >= margin:
             continue
         replaced[i] = True
+        best_score = score if score == score else -np.inf
         best_safe = np.inf  # distance to the proposal of the closest safe candidate
-        best_score = -np.inf
         found_safe = False
-        for c in range(n_cand):
+        for c in range(1, n_cand):
             for j in range(n):
-                if c == 0:
-                    u[j] = proposal[i, j]
-                elif c == 1:
+                if c == 1:
                     u[j] = command[i, j]
                 elif c == 2:
                     u[j] = 0.0
@@ -123,9 +124,6 @@ def shield_rows(q, proposal, command, centers, velocities, radii, active, keepou
                 best_score = s
                 for j in range(n):
                     out[i, j] = u[j]
-        if not found_safe and best_score == -np.inf:  # no obstacle at all scored: keep the proposal
-            for j in range(n):
-                out[i, j] = proposal[i, j]
 
 
 def shield_commands(q: NDArray[np.float64], proposal: NDArray[np.float64], command: NDArray[np.float64],
