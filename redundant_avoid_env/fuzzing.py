@@ -1,4 +1,4 @@
-"""Long fuzzing runs of the env (the suite's hypothesis state machines run a few hundred short examples).
+r"""Long fuzzing runs of the env (the suite's hypothesis state machines run a few hundred short examples).
 
 :func:`run_fuzz` cycles over every constructor option that changes the code path and drives a vector env
 (:func:`fuzz_vector`, one of the three autoreset modes each) and a ``gym.make`` single env (:func:`fuzz_single`)

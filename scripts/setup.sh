@@ -3,6 +3,8 @@
 #   bash scripts/setup.sh          .venv: the package with every extra (what the README and CI use)
 #   bash scripts/setup.sh rllib    .venv-rllib: the package + Ray RLlib/Tune (ray[rllib] pins gymnasium==1.2.2,
 #                                  so it lives in its own environment; scripts/train_rllib.py, scripts/tune_ppo.py)
+#   bash scripts/setup.sh docs     .venv as above (its dev extra holds the docs extra: Sphinx, MyST, Furo); then
+#                                  .venv/bin/sphinx-build -W -n -b html docs/site docs/_build
 #   bash scripts/setup.sh wheel    .venv as above, then dist/redundant_avoid-*.whl built with the numba cache in it
 #                                  (package data: a fresh install of the wheel starts without compiling)
 # Idempotent: a second run only checks that everything is installed.
@@ -15,7 +17,8 @@ case "${1:-}" in
     "") VENV=.venv; SPEC=".[dev]" ;;
     rllib) VENV=.venv-rllib; SPEC=".[rllib]" ;;
     wheel) VENV=.venv; SPEC=".[dev]" ;;
-    *) echo "usage: bash scripts/setup.sh [rllib|wheel]" >&2; exit 2 ;;
+    docs) VENV=.venv; SPEC=".[dev]" ;;
+    *) echo "usage: bash scripts/setup.sh [rllib|wheel|docs]" >&2; exit 2 ;;
 esac
 PYTHON="${PYTHON:-python3.11}"
 command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3

@@ -1,0 +1,152 @@
+"""One page per registered level, as Gymnasium-Robotics' env pages: a header table (spaces, ``gymnasium.make``),
+then the sections of the env's docstring, with this level's own observation layout, reward weights, scenario and
+results filled in from the code and ``docs/figures/leaderboard.json``."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import rst_to_myst
+
+ENV_MODULE = "redundant_avoid_env.env"
+#: Editorial choice of the GIF shown on a level's page (docs/gifs/); ``docs/gifs/<id>.gif`` wins if it exists.
+GIFS = {
+    "RedundantAvoid-v0": ("moving_crossing.gif", "the analytic controller passes a moving obstacle"),
+    "RedundantAvoidLevel1-v0": ("level1_direct_shield.gif",
+                                "direct PPO through the safety shield (models/level1_direct_shield), seed 3"),
+    "RedundantAvoidLevel2-v0": ("level2_residual_shield.gif",
+                                "residual PPO through the safety shield (models/level2_residual_shield), seed 3"),
+}
+#: Docstring section -> heading on the page (others keep their own).
+HEADINGS = {"Info": "Info keys"}
+
+
+def slug(env_id: str) -> str:
+    return env_id.lower().replace("-", "_")
+
+
+def _space(space: Any) -> str:
+    low, high = float(space.low.min()), float(space.high.max())
+    return f"Box({low:g}, {high:g}, {tuple(space.shape)}, {space.dtype})"
+
+
+def _kwargs(kwargs: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in kwargs.items()) or "none (the env's defaults)"
+
+
+def _layout_table(layouts: dict[str, Any]) -> str:
+    names = list(dict.fromkeys(n for layout in layouts.values() for n in layout.names))
+    lines = ["| block | " + " | ".join(f"`{mode}`" for mode in layouts) + " |",
+             "|---|" + "---|" * len(layouts)]
+    for name in names:
+        cells = []
+        for layout in layouts.values():
+            s = layout.slices.get(name)
+            cells.append(f"`{s.start}:{s.stop}` ({s.stop - s.start})" if s else "–")
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    lines.append("| **size** | " + " | ".join(f"**{layout.size}**" for layout in layouts.values()) + " |")
+    return "\n".join(lines)
+
+
+def _results(env_id: str, leaderboard: Path) -> str:
+    if not leaderboard.exists():
+        return ""
+    cells = [c for c in json.loads(leaderboard.read_text()) if c["env_id"] == env_id and "record" in c]
+    cells.sort(key=lambda c: (-c["record"]["success_rate"], c["record"]["collision_rate"]))
+    lines = ["| policy | success | 95 % CI | collisions |", "|---|---|---|---|"]
+    for c in cells[:4]:
+        r = c["record"]
+        lo, hi = r["success_rate_ci95"]
+        lines.append(f"| `{c['policy']}` | {100 * r['success_rate']:.1f} % | [{100 * lo:.1f}, {100 * hi:.1f}] | "
+                     f"{100 * r['collision_rate']:.1f} % |")
+    episodes = cells[0]["record"]["episodes"] if cells else 0
+    return ("The four best policies of the [leaderboard](../../leaderboard.md) on this level "
+            f"({episodes} held-out episodes, seed {cells[0]['record']['config']['seed'] if cells else '-'}):\n\n"
+            + "\n".join(lines))
+
+
+def _weights(config: Any) -> str:
+    names = [n for n in ("progress_weight", "success_reward", "collision_penalty", "action_penalty",
+                         "smoothness_penalty", "proximity_penalty") if hasattr(config, n)]
+    if not names:
+        return ""
+    return ("This level's reward weights (the env's arguments, overridable in `gymnasium.make`): "
+            + ", ".join(f"`{n}={getattr(config, n)!r}`" for n in names) + ".")
+
+
+def _scenarios(level_kwargs: dict[str, Any]) -> str:
+    from redundant_avoid_env import scenarios
+
+    names = getattr(scenarios, "ENV_SCENARIO_NAMES", ())
+    this = level_kwargs.get("scenario", "random")
+    listed = ", ".join(f"**`{n}`** (this level's)" if n == this else f"`{n}`" for n in names)
+    return (f"This level draws its episodes from `scenario={this!r}`. Every scenario the env takes "
+            f"(`gymnasium.make(..., scenario=NAME)` or per episode `env.reset(options={{'scenario': NAME}})`): "
+            f"{listed}.")
+
+
+def page(env_id: str, root: Path, site_page: Path) -> str:
+    import gymnasium as gym
+
+    import redundant_avoid_env
+    from redundant_avoid_env.env import RedundantAvoidEnv
+
+    level = redundant_avoid_env.LEVELS[env_id]
+    spec = gym.spec(env_id)
+    envs = {mode: gym.make(env_id, action_mode=mode) for mode in ("joint_velocity", "residual")}
+    try:
+        layouts = {mode: env.unwrapped.observation_layout for mode, env in envs.items()}
+        default = envs[spec.kwargs.get("action_mode", "joint_velocity")] if "action_mode" in spec.kwargs \
+            else gym.make(env_id)
+        action, observation = _space(default.action_space), _space(default.observation_space)
+        config = default.unwrapped.config
+    finally:
+        for env in envs.values():
+            env.close()
+    intro, sections = rst_to_myst.sections(RedundantAvoidEnv.__doc__ or "")
+    convert = lambda text: rst_to_myst.convert(text, ENV_MODULE)  # noqa: E731
+    gif_name, caption = GIFS.get(env_id, (None, ""))
+    if (root / "docs" / "gifs" / f"{env_id}.gif").exists():
+        gif_name, caption = f"{env_id}.gif", env_id
+    out = [f"({slug(env_id)})=", f"# {env_id}", ""]
+    if gif_name and (root / "docs" / "gifs" / gif_name).exists():
+        rel = os.path.relpath(root / "docs" / "gifs" / gif_name, site_page.parent)
+        out += [f"```{{figure}} {rel}", ":width: 360px", f":alt: {caption}", "", f"{caption}", "```", ""]
+    out += [
+        "| | |", "|---|---|",
+        f"| Level | {level.level} |",
+        f"| Action space | `{action}` |",
+        f"| Observation space | `{observation}` (`action_mode=\"residual\"`: "
+        f"`{(layouts['residual'].size,)}`) |",
+        f"| Registered arguments | `{_kwargs(level.kwargs)}` |",
+        f"| `max_episode_steps` | {spec.max_episode_steps} |",
+        f"| `reward_threshold` | {spec.reward_threshold} (the analytic controller's mean return, rounded down) |",
+        f"| Import | `gymnasium.make(\"{env_id}\")` (after `import redundant_avoid_env`) |",
+        "", "## Description", "", convert(intro), "",
+    ]
+    results = _results(env_id, root / "docs" / "figures" / "leaderboard.json")
+    if results:
+        out += ["## Results on this level", "", results, ""]
+    for name, body in sections.items():
+        out += [f"## {HEADINGS.get(name, name)}", "", convert(body), ""]
+        if name == "Observation space":
+            out += ["This level's observation, block by block (index range and size), in each action mode "
+                    "(`env.unwrapped.observation_layout`):", "", _layout_table(layouts), ""]
+        elif name == "Rewards":
+            out += [_weights(config), ""]
+        elif name == "Starting state":
+            out += ["### Scenarios", "", _scenarios(level.kwargs), ""]
+    out += ["---", "",
+            "*Generated by `docs/site/_ext/env_pages.py` from `redundant_avoid_env.LEVELS`, the docstring of "
+            "{py:class}`~redundant_avoid_env.env.RedundantAvoidEnv` and `gymnasium.make` at build time.*", ""]
+    return "\n".join(out)
+
+
+def pages(out: Path, root: Path) -> dict[Path, str]:
+    import redundant_avoid_env
+
+    return {out / f"{slug(env_id)}.md": page(env_id, root, out / f"{slug(env_id)}.md")
+            for env_id in redundant_avoid_env.LEVELS}
