@@ -460,45 +460,10 @@ def demo_table(results: Sequence[Any]) -> str:
 
 
 def demo_main(argv: Sequence[str] | None = None) -> int:
-    from agents.policies import resolve_policy
-    from agents.video import make_env, record, run_episode, single_act
-    from redundant_avoid_env.scenarios import NAMED_SCENARIOS
-    from redundant_avoid_env.task import ACTION_MODES
+    """The demo: baseline, planner and the best learned policy side by side (:mod:`agents.demo`)."""
+    from agents.demo import demo_main as run
 
-    parser = argparse.ArgumentParser(
-        prog="redundant-avoid demo",
-        description="The analytic null-space controller on every scenario of the report: a metrics table and one "
-                    f"video ({DEMO_VIDEO_SCENARIO}). residual mode: zero actions (the controller exactly); "
-                    "joint_velocity: NullSpacePolicy on the observations.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--out", type=Path, default=Path("videos"), help="folder of the video files (created)")
-    parser.add_argument("--action-mode", choices=ACTION_MODES, default="residual",
-                        help="residual: zero actions; joint_velocity: NullSpacePolicy")
-    parser.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
-                        help=f"write an MP4 and a GIF of {DEMO_VIDEO_SCENARIO}")
-    parser.add_argument("--fps", type=_positive_int, default=20, help="frames per second of the video")
-    args = parser.parse_args(argv)
-    start = time.perf_counter()
-    policy = resolve_policy("baseline", 0, action_mode=args.action_mode)
-    results, video_files = [], []
-    for scenario in NAMED_SCENARIOS:
-        if args.video and scenario == DEMO_VIDEO_SCENARIO:
-            ((result, paths),) = record(scenario, policy, args.out, fps=args.fps, verbose=False)
-            video_files += paths
-        else:
-            env = make_env(scenario, policy.env_kwargs, render=False)
-            try:
-                result = run_episode(env, single_act(policy, env), seed=0, render=False)
-            finally:
-                env.close()
-        results.append(result)
-    print(f"Null-space controller ({args.action_mode} mode) on the report's scenarios:\n")
-    print(demo_table(results))
-    print()
-    for path in video_files:
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
-    print(f"done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return run(argv)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -589,7 +554,7 @@ COMMANDS: dict[str, tuple[Callable[[Sequence[str] | None], int], str]] = {
     "evaluate": (evaluate_main, "evaluate a policy (Table 1, strict protocol, named scenarios)"),
     "compare": (compare_main, "several policies side by side on the same seeded episodes"),
     "ablation": (ablation_main, "each controller switch against the default"),
-    "demo": (demo_main, "the controller on every named scenario, with a video"),
+    "demo": (demo_main, "baseline, planner and the best learned policy side by side, with videos"),
     "record-video": (record_video_main, "MP4/GIF of episodes under any policy"),
     "train": (train_main, "train PPO (Stable-Baselines3) into a run folder"),
     "convert": (convert_main, "convert an SB3 model into the pickle-free mlp-v1 format (--trust-pickle)"),

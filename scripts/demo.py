@@ -1,7 +1,8 @@
 #!/usr/bin/env python
-"""Demo: the analytic null-space controller on every scenario of the report, a metrics table and one video.
+"""Demo: the baseline, the planner and the best learned policy side by side on the report's failure scenario
+and on a level-1 episode; a video of each and a table with one line per episode.
 
-    python scripts/demo.py                 # table on stdout, videos/moving_crossing_baseline_ep0.mp4 and .gif
+    python scripts/demo.py                 # table on stdout, videos/demo_failure.mp4/.gif, demo_level1_seed5.*
     python scripts/demo.py --out /tmp/v    # elsewhere
     python scripts/demo.py --no-video      # table only
 

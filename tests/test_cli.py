@@ -53,6 +53,10 @@ def test_every_help_lists_every_option(command: str, capsys: pytest.CaptureFixtu
         from agents import train
 
         expected |= _options_used(train.build_parser)
+    if command == "demo":  # the demo's own parser
+        from agents import demo
+
+        expected = _options_used(demo.demo_main)
     if command == "bench":
         expected = {"--json"}  # the env benchmark's own parser
     missing = sorted(option for option in expected if option not in text)

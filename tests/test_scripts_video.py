@@ -14,15 +14,14 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = REPO_ROOT / "scripts"
-SCENARIOS = ("free", "arm_blocked", "on_path", "moving", "moving_crossing", "failure")
 
 
-def run_script(name: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+def run_script(name: str, *args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
     # This checkout's packages, whatever is installed in the interpreter.
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=timeout)
 
 
 def test_record_video_writes_mp4_and_gif(tmp_path: Path) -> None:
@@ -44,15 +43,24 @@ def test_record_video_rejects_a_bad_policy(tmp_path: Path) -> None:
     assert "baseline" in proc.stderr and "random" in proc.stderr
 
 
-def test_demo_prints_every_scenario(tmp_path: Path) -> None:
-    proc = run_script("demo.py", "--out", str(tmp_path / "v"), cwd=tmp_path)
+def test_demo_shows_planner_and_learned_policy_beside_the_baseline(tmp_path: Path) -> None:
+    # ~25 s of CPU (six episodes rendered, two videos); the timeout leaves room for a loaded machine.
+    proc = run_script("demo.py", "--out", str(tmp_path / "v"), cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stderr
     table = [line for line in proc.stdout.splitlines() if line.startswith("|")]
-    assert table[0].startswith("| scenario |")
-    listed = {line.split("|")[1].strip() for line in table[2:]}
-    assert listed == set(SCENARIOS)
-    assert (tmp_path / "v" / "moving_crossing_baseline_ep0.mp4").stat().st_size > 0
-    assert (tmp_path / "v" / "moving_crossing_baseline_ep0.gif").stat().st_size > 0
+    assert table[0].startswith("| episode | baseline")
+    rows = {line.split("|")[1].strip(): [cell.strip() for cell in line.split("|")[2:-1]] for line in table[2:]}
+    assert set(rows) == {"failure", "level1_seed5"}
+    baseline, planner, learned = rows["failure"]
+    assert baseline.startswith("not reached") and planner.startswith("reached")  # the report's open case, solved
+    baseline, planner, learned = rows["level1_seed5"]
+    assert baseline.startswith("not reached") and planner.startswith("reached")
+    assert learned.startswith("`models/level1_direct_shield`: reached")
+    for name in ("failure", "level1_seed5"):
+        gif = tmp_path / "v" / f"demo_{name}.gif"
+        assert (tmp_path / "v" / f"demo_{name}.mp4").stat().st_size > 1000
+        frames = iio.imread(gif, index=None)
+        assert frames.ndim == 4 and frames.shape[2] > 2 * frames.shape[1]  # three panels side by side
 
 
 def test_record_video_runs_a_saved_sb3_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
