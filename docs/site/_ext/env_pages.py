@@ -78,14 +78,24 @@ def _weights(config: Any) -> str:
 
 
 def _scenarios(level_kwargs: dict[str, Any]) -> str:
+    """Every scenario the env takes, from the scenario registry (its name, what it is, what it needs)."""
     from redundant_avoid_env import scenarios
 
-    names = getattr(scenarios, "ENV_SCENARIO_NAMES", ())
     this = level_kwargs.get("scenario", "random")
-    listed = ", ".join(f"**`{n}`** (this level's)" if n == this else f"`{n}`" for n in names)
-    return (f"This level draws its episodes from `scenario={this!r}`. Every scenario the env takes "
-            f"(`gymnasium.make(..., scenario=NAME)` or per episode `env.reset(options={{'scenario': NAME}})`): "
-            f"{listed}.")
+    head = (f"This level draws its episodes from `scenario={this!r}`. Every scenario the env takes, by "
+            "`gymnasium.make(..., scenario=NAME)` or per episode `env.reset(options={'scenario': NAME})`:")
+    if not hasattr(scenarios, "get_scenario"):  # before the scenario registry: names only
+        names = ", ".join(f"`{n}`" for n in getattr(scenarios, "ENV_SCENARIO_NAMES", ()))
+        return f"{head} {names}."
+    lines = ["| scenario | what it is | obstacles | fewest `n_obstacles` |", "|---|---|---|---|"]
+    for name in scenarios.scenario_names():
+        info = scenarios.get_scenario(name).info()
+        kind = "fixed" if info.get("fixed") else "sampled"
+        motion = "moving" if info.get("moving") else "static"
+        mark = f"**`{name}`** (this level)" if name == this else f"`{name}`"
+        description = str(info.get("description", "")).replace("|", "\\|")
+        lines.append(f"| {mark} | {description} | {kind}, {motion} | {info.get('min_obstacles', '')} |")
+    return head + "\n\n" + "\n".join(lines)
 
 
 def page(env_id: str, root: Path, site_page: Path) -> str:
@@ -116,6 +126,7 @@ def page(env_id: str, root: Path, site_page: Path) -> str:
         rel = os.path.relpath(root / "docs" / "gifs" / gif_name, site_page.parent)
         out += [f"```{{figure}} {rel}", ":width: 360px", f":alt: {caption}", "", f"{caption}", "```", ""]
     out += [
+        "```{table}", ":class: env-header", "",
         "| | |", "|---|---|",
         f"| Level | {level.level} |",
         f"| Action space | `{action}` |",
@@ -125,7 +136,7 @@ def page(env_id: str, root: Path, site_page: Path) -> str:
         f"| `max_episode_steps` | {spec.max_episode_steps} |",
         f"| `reward_threshold` | {spec.reward_threshold} (the analytic controller's mean return, rounded down) |",
         f"| Import | `gymnasium.make(\"{env_id}\")` (after `import redundant_avoid_env`) |",
-        "", "## Description", "", convert(intro), "",
+        "```", "", "## Description", "", convert(intro), "",
     ]
     results = _results(env_id, root / "docs" / "figures" / "leaderboard.json")
     if results:

@@ -35,7 +35,8 @@ def _policy(name: str) -> str:
 def level_table(cells: list[dict[str, Any]]) -> str:
     ran = sorted((c for c in cells if "record" in c),
                  key=lambda c: (-c["record"]["success_rate"], c["record"]["collision_rate"]))
-    lines = ["| policy | success | 95 % CI | collisions | 95 % CI | mean steps to goal | policy µs / step |",
+    lines = ["```{table}", ":class: leaderboard", "",
+             "| policy | success | 95 % CI | collisions | 95 % CI | mean steps to goal | policy µs / step |",
              "|---|---|---|---|---|---|---|"]
     for c in ran:
         r = c["record"]
@@ -43,7 +44,7 @@ def level_table(cells: list[dict[str, Any]]) -> str:
         lines.append(f"| {_policy(c['policy'])} | {_pct(r['success_rate'])} | {_ci(r['success_rate_ci95'])} | "
                      f"{_pct(r['collision_rate'])} | {_ci(r['collision_rate_ci95'])} | "
                      f"{'' if steps is None else f'{steps:.1f}'} | {_us(c)} |")
-    return "\n".join(lines)
+    return "\n".join([*lines, "```"])
 
 
 def page(path: Path, root: Path) -> str:
