@@ -86,17 +86,30 @@ def process_docstring(app: Any, what: str, name: str, obj: Any, options: Any, li
     lines[:] = markdown_to_rest(lines)
 
 
-def guard_attribute_docstring(app: Any, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
-    """Napoleon reads an attribute docstring's first line as ``type: description``; ours are prose. And a section
-    head with a remark (``Args (beyond EvalCallback's):``) is told apart from a plain one."""
-    if what in ("attribute", "data", "property") and lines and lines[0].strip():
-        lines.insert(0, "")
+def keep_napoleon_off_attributes(app: Any) -> None:
+    """Napoleon reads an attribute's or constant's docstring ``"Table 1's trigger: 1.2 x ..."`` as
+    ``type: description``; ours are prose, so its handler is wrapped to leave those alone."""
+    from sphinx.ext.napoleon import _process_docstring
+
+    listeners = app.events.listeners["autodoc-process-docstring"]
+    for listener in list(listeners):
+        if listener.handler is _process_docstring:
+            listeners.remove(listener)
+
+            def napoleon_but_not_attributes(app: Any, what: str, *args: Any) -> None:
+                if what not in ("attribute", "data", "property"):
+                    _process_docstring(app, what, *args)
+
+            app.connect("autodoc-process-docstring", napoleon_but_not_attributes, priority=listener.priority)
+
+
+def guard_section_remarks(app: Any, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
+    """A section head with a remark (``Args (beyond EvalCallback's):``) as the remark, then a plain head."""
     for i, line in enumerate(lines):
         match = re.match(r"^(\s*)(Args|Attributes|Returns|Raises) \((.+)\):$", line)
         if match:
             indent, head, remark = match.groups()
-            lines[i : i + 1] = [f"{indent}({remark})", "",
-                                                                              f"{indent}{head}:"]
+            lines[i : i + 1] = [f"{indent}({remark})", "", f"{indent}{head}:"]
 
 
 def resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:

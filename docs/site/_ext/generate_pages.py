@@ -61,8 +61,8 @@ def setup(app: Sphinx) -> dict[str, object]:
     import api_pages
 
     app.connect("builder-inited", _on_builder_inited)
-    # Before napoleon (priority 500): an attribute docstring "Table 1's trigger: 1.2 x ..." is not "type: text".
-    app.connect("autodoc-process-docstring", api_pages.guard_attribute_docstring, priority=400)
+    api_pages.keep_napoleon_off_attributes(app)
+    app.connect("autodoc-process-docstring", api_pages.guard_section_remarks, priority=400)
     app.connect("autodoc-process-docstring", api_pages.process_docstring, priority=600)
     app.connect("missing-reference", api_pages.resolve_short_name)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
