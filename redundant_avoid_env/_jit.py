@@ -2,9 +2,10 @@
 
 Every ``cache=True`` function defined in this package's files (``@njit`` below *and* a plain
 ``@numba.njit(cache=True)``; no list to maintain) gets a :class:`PackageCacheLocator`: the cache lives inside the
-package, in ``redundant_avoid_env/_numba_cache/`` (a wheel ships it, see :mod:`redundant_avoid_env.warm`), and its
-source stamp is the SHA-256 of the source file's contents, not its mtime, so it stays valid wherever the package is
-copied. numba still keys each entry by Python and numba version, bytecode and CPU (another CPU: a miss, one
+package, in ``redundant_avoid_env/_numba_cache/`` (a subpackage's functions in the same relative folder under it, e.g.
+``_numba_cache/kernels/``; a wheel ships it, see :mod:`redundant_avoid_env.warm`), and its source stamp is the
+SHA-256 of the source file's contents and of the kernels' package's (whose functions it may inline), not their
+mtimes, so it stays valid wherever the package is copied. numba still keys each entry by Python and numba version, bytecode and CPU (another CPU: a miss, one
 :class:`RuntimeWarning`).
 
 Where the cache is read and written, the first that is writable: ``NUMBA_CACHE_DIR`` if set (and only it, as numba
@@ -40,6 +41,10 @@ __all__ = ["CACHE_DIR", "PACKAGE_DIR", "PackageCacheLocator", "cache_key", "fall
 PACKAGE_DIR = os.path.dirname(os.path.realpath(__file__))
 #: The cache inside the package: what a checkout writes and a wheel ships.
 CACHE_DIR = os.path.join(PACKAGE_DIR, "_numba_cache")
+#: The compiled kernels' package: a cached function may inline (compile into itself) functions of these files, while
+#: numba stamps its entry with the function's own file only; so every entry's stamp covers them too (an edit of a
+#: kernel there would otherwise leave the entries of its callers elsewhere stale).
+KERNELS_DIR = os.path.join(PACKAGE_DIR, "kernels")
 #: Written next to the shipped cache by :func:`redundant_avoid_env.warm.warm_cache` (JSON, no pickle).
 MANIFEST_NAME = "manifest.json"
 
@@ -115,6 +120,19 @@ def _source_hash(path: str, mtime_ns: int, size: int) -> str:
         return hashlib.sha256(f.read()).hexdigest()
 
 
+def _sources_stamp(py_file: str) -> str:
+    """SHA-256 over the contents of ``py_file`` and of every module of the kernels' package (see KERNELS_DIR)."""
+    try:
+        shared = sorted(os.path.join(KERNELS_DIR, name) for name in os.listdir(KERNELS_DIR) if name.endswith(".py"))
+    except OSError:
+        shared = []
+    digest = hashlib.sha256()
+    for path in dict.fromkeys([py_file, *shared]):
+        st = os.stat(path)
+        digest.update(_source_hash(path, st.st_mtime_ns, st.st_size).encode())
+    return digest.hexdigest()
+
+
 class PackageCacheLocator(caching._CacheLocator):
     """numba cache locator for this package's files: the cache moves with the package, its stamp is the source's
     content hash (not its mtime and size); see the module docstring for where it is written."""
@@ -128,8 +146,7 @@ class PackageCacheLocator(caching._CacheLocator):
         return self._cache_path
 
     def get_source_stamp(self) -> tuple[str, str]:
-        st = os.stat(self._py_file)
-        return ("sha256", _source_hash(self._py_file, st.st_mtime_ns, st.st_size))
+        return ("sha256", _sources_stamp(self._py_file))
 
     def get_disambiguator(self) -> str:
         return str(self._lineno)
@@ -164,7 +181,7 @@ class PackageCacheLocator(caching._CacheLocator):
                 continue
             if seed:
                 _seed(shipped, path)
-            _check_cpu_once(path)
+            _check_cpu_once(shipped, path)
             return locator
         return None
 
@@ -214,7 +231,7 @@ def _copy_atomic(source: str, dest: str) -> None:
             os.unlink(tmp)
 
 
-def _check_cpu_once(cache_path: str) -> None:
+def _check_cpu_once(shipped_path: str, cache_path: str) -> None:
     """One warning per process when the shipped cache was made for another CPU or numba/Python version (its entries
     will miss); the writable cache then records this machine, so the next process (which hits) does not warn."""
     global _checked_cpu
@@ -222,7 +239,8 @@ def _check_cpu_once(cache_path: str) -> None:
         if _checked_cpu:
             return
         _checked_cpu = True
-    shipped = read_manifest(CACHE_DIR)
+    # The shipped folder's own manifest (warm_cache writes one per cache folder), else the package cache's.
+    shipped = read_manifest(shipped_path) or read_manifest(CACHE_DIR)
     if shipped is None:
         return  # no shipped cache: nothing to explain
     try:

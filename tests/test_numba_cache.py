@@ -31,7 +31,7 @@ with warnings.catch_warnings(record=True) as caught:
     if "record" in __import__("sys").argv:
         _jit.record_in_manifest(stats.cache_path)
 print(json.dumps({
-    "file": kernels.__file__,
+    "file": __import__("redundant_avoid_env").__file__,
     "wrapped": wrapped,
     "hits": sum(stats.cache_hits.values()),
     "misses": sum(stats.cache_misses.values()),
@@ -71,8 +71,9 @@ def test_cache_made_in_one_folder_is_used_after_a_copy_with_new_mtimes(tmp_path:
     first = _copy_package(tmp_path / "a")
     made = _run(tmp_path / "a", home)
     assert (made["misses"], made["hits"]) == (1, 0)
-    assert Path(made["cache_path"]).resolve() == (first / "_numba_cache").resolve()
-    assert list((first / "_numba_cache").glob("kernels.wrap_angle-*.nbi"))
+    # The kernels' subpackage caches in the same relative folder under the package's cache.
+    assert Path(made["cache_path"]).resolve() == (first / "_numba_cache" / "kernels").resolve()
+    assert list((first / "_numba_cache" / "kernels").glob("geometry.wrap_angle-*.nbi"))
     assert not list(first.glob("__pycache__/*.nbi")) and not list(home.rglob("*"))
 
     # Installed elsewhere: another absolute path, and every file with another mtime (as pip or git leave them).
@@ -81,12 +82,19 @@ def test_cache_made_in_one_folder_is_used_after_a_copy_with_new_mtimes(tmp_path:
     _touch_all(second, time.time() + 3600)
     moved = _run(tmp_path / "b", home)
     assert (moved["misses"], moved["hits"]) == (0, 1), moved
-    assert Path(moved["cache_path"]).resolve() == (second / "_numba_cache").resolve()
+    assert Path(moved["cache_path"]).resolve() == (second / "_numba_cache" / "kernels").resolve()
     assert moved["warnings"] == []
 
     # A changed source (same line numbers, same bytecode: only the contents' hash differs) is a miss.
-    source = second / "kernels.py"
+    source = second / "kernels" / "geometry.py"
     source.write_text(source.read_text() + "\n# an edit\n")
+    edited = _run(tmp_path / "b", home)
+    assert (edited["misses"], edited["hits"]) == (1, 0), edited
+    # So is an edit of another module of the kernels' package: an entry may hold kernels inlined from there.
+    again = _run(tmp_path / "b", home)
+    assert (again["misses"], again["hits"]) == (0, 1), again
+    other = second / "kernels" / "settings.py"
+    other.write_text(other.read_text() + "\n# an edit\n")
     edited = _run(tmp_path / "b", home)
     assert (edited["misses"], edited["hits"]) == (1, 0), edited
 
@@ -96,7 +104,7 @@ def test_cache_made_for_another_cpu_is_a_miss_with_one_warning(tmp_path: Path) -
     home.mkdir()
     package = _copy_package(tmp_path / "a")
     _run(tmp_path / "a", home, "record")  # this machine's entry, and its key in the manifest
-    assert json.loads((package / "_numba_cache" / "manifest.json").read_text())["keys"]
+    assert json.loads((package / "_numba_cache" / "kernels" / "manifest.json").read_text())["keys"]
 
     other = _run(tmp_path / "a", home, NUMBA_CPU_NAME="generic")  # numba keys entries by CPU name and features
     assert (other["misses"], other["hits"]) == (1, 0), other

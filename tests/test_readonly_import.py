@@ -31,7 +31,7 @@ with warnings.catch_warnings(record=True) as caught:
     from redundant_avoid_env import kernels
     wrapped = float(kernels.wrap_angle(4.0))  # compiles (and caches, where it can) a small kernel
 print(json.dumps({
-    "file": kernels.__file__,
+    "file": redundant_avoid_env.__file__,
     "wrapped": wrapped,
     "hits": sum(kernels.wrap_angle.stats.cache_hits.values()),
     "misses": sum(kernels.wrap_angle.stats.cache_misses.values()),
@@ -105,7 +105,7 @@ def test_import_on_readonly_package_and_home_caches_in_private_temp_dir(tmp_path
     assert len(result["cache_warnings"]) == 1, result["cache_warnings"]
     cache_dir = result["tmpdir"] / f"redundant_avoid_numba-{os.getuid()}"
     assert str(cache_dir) in result["cache_warnings"][0]
-    assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the kernel was not cached in the fallback directory"
+    assert list(cache_dir.rglob("geometry.wrap_angle-*.nbi")), "the kernel was not cached in the fallback directory"
     assert stat.S_IMODE(cache_dir.stat().st_mode) == 0o700
 
 
@@ -114,7 +114,7 @@ def test_readonly_install_loads_the_shipped_cache(tmp_path: Path) -> None:
     assert (result["misses"], result["hits"]) == (0, 1), result
     assert len(result["cache_warnings"]) == 1, result["cache_warnings"]
     cache_dir = result["tmpdir"] / f"redundant_avoid_numba-{os.getuid()}"
-    assert list(cache_dir.rglob("kernels.wrap_angle-*.nbi")), "the shipped entry was not copied to the temp cache"
+    assert list(cache_dir.rglob("geometry.wrap_angle-*.nbi")), "the shipped entry was not copied to the temp cache"
 
 
 def test_readonly_package_with_writable_home_loads_the_shipped_cache_from_home(tmp_path: Path) -> None:
@@ -122,7 +122,7 @@ def test_readonly_package_with_writable_home_loads_the_shipped_cache_from_home(t
     result = _run_readonly(tmp_path, readonly_tmpdir=False, shipped=True, readonly_home=False)
     assert (result["misses"], result["hits"]) == (0, 1), result
     assert result["cache_warnings"] == []
-    assert list((result["home"] / ".cache" / "numba").rglob("kernels.wrap_angle-*.nbi"))
+    assert list((result["home"] / ".cache" / "numba").rglob("geometry.wrap_angle-*.nbi"))
 
 
 def test_import_with_nothing_writable_runs_uncached(tmp_path: Path) -> None:

@@ -62,7 +62,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     assert warm.returncode == 0, warm.stderr[-3000:]
     warmed = json.loads(warm.stdout)["functions"]
     assert {Path(f["cache_path"]).resolve() for f in warmed if f["signatures"]} == {
-        (source / "redundant_avoid_env" / "_numba_cache").resolve()}
+        (source / "redundant_avoid_env" / "_numba_cache").resolve(),
+        (source / "redundant_avoid_env" / "_numba_cache" / "kernels").resolve()}
     wheels = tmp_path / "wheels"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(source)], check=True,
@@ -70,7 +71,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     (wheel,) = wheels.glob("redundant_avoid-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         shipped = archive.namelist()
-    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels.task_update-") for name in shipped)
+    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels/task.task_update-") for name in shipped)
     assert "redundant_avoid_env/_numba_cache/manifest.json" in shipped
 
     venv = tmp_path / "venv"
