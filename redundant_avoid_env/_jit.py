@@ -5,8 +5,8 @@ Every ``cache=True`` function defined in this package's files (``@njit`` below *
 package, in ``redundant_avoid_env/_numba_cache/`` (a subpackage's functions in the same relative folder under it, e.g.
 ``_numba_cache/kernels/``; a wheel ships it, see :mod:`redundant_avoid_env.warm`), and its source stamp is the
 SHA-256 of the source file's contents and of the kernels' package's (whose functions it may inline), not their
-mtimes, so it stays valid wherever the package is copied. numba still keys each entry by Python and numba version, bytecode and CPU (another CPU: a miss, one
-:class:`RuntimeWarning`).
+mtimes, so it stays valid wherever the package is copied. numba still keys each entry by Python and numba version,
+bytecode and CPU (another CPU: a miss, one :class:`RuntimeWarning`).
 
 Where the cache is read and written, the first that is writable: ``NUMBA_CACHE_DIR`` if set (and only it, as numba
 means it); the package's ``_numba_cache/``; ``~/.cache/numba``; a private per-user directory under the temp dir

@@ -4,9 +4,9 @@ Two implementations of the same quantities live here:
 
 * :class:`PlanarArm` builds every pose by composing :class:`gtsam.Pose2` transforms, as the project report
   did. It is the *reference*: slow but obviously right.
-* the module-level ``*_batch`` functions are pure numpy kernels over a leading batch dimension. Stepping,
-  the vector env and the evaluation of thousands of episodes use them. Tests assert they agree with the
-  GTSAM reference to 1e-9 and with finite differences.
+* the module-level ``*_batch`` functions work over a leading batch dimension: numpy kinematics, and the link
+  clearances of the compiled geometry (:func:`.kernels.link_obstacle_gap`, where an obstacle's shape is known).
+  Tests assert they agree with the GTSAM reference to 1e-9 and with finite differences.
 
 Conventions: the base sits at the origin and the zero configuration points along +y (base frame
 ``Pose2(0, 0, 90°)``). ``q[i]`` is the angle of joint ``i`` relative to link ``i - 1``. Link ``k`` runs from
@@ -20,6 +20,8 @@ from collections.abc import Sequence
 import gtsam
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from .kernels import link_gaps_batch
 
 BASE_ANGLE = np.pi / 2
 
@@ -93,19 +95,24 @@ def segment_closest_points(
         ``s`` — fraction along each link of its closest point, ``(N, n, K)`` in ``[0, 1]``;
         ``distance`` — centre-to-segment distance, ``(N, n, K)``.
     """
-    start = joint_positions[:, :-1, None, :]  # (N, n, 1, 2)
-    direction = joint_positions[:, 1:, None, :] - start
-    offset = centers[:, None, :, :] - start  # (N, n, K, 2)
-    length_sq = np.sum(direction * direction, axis=-1)
-    s = np.clip(np.sum(offset * direction, axis=-1) / length_sq, 0.0, 1.0)
-    gap = offset - s[..., None] * direction
-    return s, np.sqrt(np.sum(gap * gap, axis=-1))
+    positions = np.ascontiguousarray(joint_positions, dtype=np.float64)
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    shape = (positions.shape[0], positions.shape[1] - 1, centers.shape[1])
+    s, distance = np.empty(shape), np.empty(shape)
+    link_gaps_batch(positions, centers, np.zeros(centers.shape[:2]), s, distance)  # radius 0: to the centre
+    return s, distance
 
 
 def clearances_batch(joint_positions: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
-    """Signed distance ``(N, n, K)`` from each link segment to each circle; ``< 0`` is a collision."""
-    _, distance = segment_closest_points(joint_positions, centers)
-    return distance - radii[:, None, :]
+    """Signed distance ``(N, n, K)`` from each link segment to each circle; ``< 0`` is a collision
+    (:func:`.kernels.link_obstacle_gap` of each pair)."""
+    positions = np.ascontiguousarray(joint_positions, dtype=np.float64)
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    radii = np.ascontiguousarray(np.broadcast_to(radii, centers.shape[:2]), dtype=np.float64)
+    shape = (positions.shape[0], positions.shape[1] - 1, centers.shape[1])
+    s, gaps = np.empty(shape), np.empty(shape)
+    link_gaps_batch(positions, centers, radii, s, gaps)
+    return gaps
 
 
 # ----------------------------------------------------------------------------------------------------------

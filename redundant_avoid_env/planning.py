@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import validation
 from .arm import BASE_ANGLE, clearances_batch, joint_positions_batch
+from .kernels import closest_fraction, damped_two_rows, joint_jacobian_column, joint_positions, link_point_gap
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 from .task import wrap_angle
@@ -164,15 +165,11 @@ class Plan:
 # ----------------------------------------------------------------------------------------------------------
 
 
+# Kinematics, the jacobian, the pseudo-inverse and the link–obstacle gap are the kernels' (kernels.geometry).
 @numba.njit(cache=True)
 def _positions(q: FloatArray, lengths: FloatArray) -> FloatArray:
-    n = q.shape[0]
-    out = np.zeros((n + 1, 2))
-    angle = BASE_ANGLE
-    for i in range(n):
-        angle += q[i]
-        out[i + 1, 0] = out[i, 0] + lengths[i] * math.cos(angle)
-        out[i + 1, 1] = out[i, 1] + lengths[i] * math.sin(angle)
+    out = np.empty((q.shape[0] + 1, 2))
+    joint_positions(q, lengths, out)
     return out
 
 
@@ -205,27 +202,18 @@ def _interval_error(qa: FloatArray, qb: FloatArray, lengths: FloatArray, centers
             q[j] = qa[j] + w * (qb[j] - qa[j])
         pos = _positions(q, lengths)
         for i in range(n):
-            ax, ay = pos[i, 0], pos[i, 1]
-            dx, dy = pos[i + 1, 0] - ax, pos[i + 1, 1] - ay
-            length_sq = dx * dx + dy * dy
+            ax, ay, bx, by = pos[i, 0], pos[i, 1], pos[i + 1, 0], pos[i + 1, 1]
             for k in range(k_obs):
                 cx, cy = centers[s, k, 0], centers[s, k, 1]
-                t = ((cx - ax) * dx + (cy - ay) * dy) / length_sq
-                t = min(max(t, 0.0), 1.0)
-                px, py = ax + t * dx, ay + t * dy
-                gx, gy = cx - px, cy - py
-                dist = math.sqrt(gx * gx + gy * gy)
-                clearance = dist - radii[k]
+                t = closest_fraction(ax, ay, bx, by, cx, cy)
+                clearance, px, py, nx, ny = link_point_gap(ax, ay, bx, by, t, cx, cy, radii[k])
                 if clearance < eps:
                     err[row] = eps - clearance
-                    if dist > 1e-12:
-                        nx, ny = gx / dist, gy / dist
-                    else:  # centre on the link: push along the link's normal
-                        nx, ny = -dy / math.sqrt(length_sq), dx / math.sqrt(length_sq)
-                    # d(error)/dq_j = n · perp(p − p_j) for the joints j <= i that move the point.
+                    # d(error)/dq_j = −n · ∂p/∂q_j (n from the obstacle to the closest point p) for the joints
+                    # j <= i that move the point.
                     for j in range(i + 1):
-                        lx, ly = px - pos[j, 0], py - pos[j, 1]
-                        g = -nx * ly + ny * lx
+                        jx, jy = joint_jacobian_column(px, py, pos[j, 0], pos[j, 1])
+                        g = -(nx * jx + ny * jy)
                         ha[row, j] = (1.0 - w) * g
                         hb[row, j] = w * g
                 row += 1
@@ -241,8 +229,7 @@ def _goal_error(q: FloatArray, lengths: FloatArray, goal: FloatArray) -> tuple[F
     err[1] = pos[n, 1] - goal[1]
     jac = np.empty((2, n))
     for j in range(n):
-        jac[0, j] = -(pos[n, 1] - pos[j, 1])
-        jac[1, j] = pos[n, 0] - pos[j, 0]
+        jac[0, j], jac[1, j] = joint_jacobian_column(pos[n, 0], pos[n, 1], pos[j, 0], pos[j, 1])
     return err, jac
 
 
@@ -255,20 +242,8 @@ def _ik(seed: FloatArray, goal: FloatArray, lengths: FloatArray, centers: FloatA
     q = seed.copy()
     for _ in range(iterations):
         err, jac = _goal_error(q, lengths, goal)
-        # J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ written out for the 2 × 2 case (numba's linalg would need scipy).
-        a = damping * damping
-        b = 0.0
-        d = damping * damping
-        for j in range(n):
-            a += jac[0, j] * jac[0, j]
-            b += jac[0, j] * jac[1, j]
-            d += jac[1, j] * jac[1, j]
-        det = a * d - b * b
-        i00, i01, i11 = d / det, -b / det, a / det
         pinv = np.empty((n, 2))
-        for j in range(n):
-            pinv[j, 0] = jac[0, j] * i00 + jac[1, j] * i01
-            pinv[j, 1] = jac[0, j] * i01 + jac[1, j] * i11
+        damped_two_rows(jac, n, damping, pinv)  # J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹
         dq = np.empty(n)
         for j in range(n):
             dq[j] = -(pinv[j, 0] * err[0] + pinv[j, 1] * err[1])
@@ -276,20 +251,15 @@ def _ik(seed: FloatArray, goal: FloatArray, lengths: FloatArray, centers: FloatA
         pos = _positions(q, lengths)
         grad = np.zeros(n)
         for i in range(n):
-            ax, ay = pos[i, 0], pos[i, 1]
-            dx, dy = pos[i + 1, 0] - ax, pos[i + 1, 1] - ay
-            length_sq = dx * dx + dy * dy
+            ax, ay, bx, by = pos[i, 0], pos[i, 1], pos[i + 1, 0], pos[i + 1, 1]
             for k in range(centers.shape[0]):
                 cx, cy = centers[k, 0], centers[k, 1]
-                t = min(max(((cx - ax) * dx + (cy - ay) * dy) / length_sq, 0.0), 1.0)
-                px, py = ax + t * dx, ay + t * dy
-                gx, gy = cx - px, cy - py
-                dist = math.sqrt(gx * gx + gy * gy)
+                t = closest_fraction(ax, ay, bx, by, cx, cy)
+                dist, px, py, nx, ny = link_point_gap(ax, ay, bx, by, t, cx, cy, 0.0)  # radius 0: to the centre
                 if dist - radii[k] < eps and dist > 1e-12:
-                    nx, ny = gx / dist, gy / dist
                     for j in range(i + 1):
-                        lx, ly = px - pos[j, 0], py - pos[j, 1]
-                        grad[j] -= (-nx * ly + ny * lx) * (eps - dist + radii[k])
+                        jx, jy = joint_jacobian_column(px, py, pos[j, 0], pos[j, 1])
+                        grad[j] -= -(nx * jx + ny * jy) * (eps - dist + radii[k])
         jg0, jg1 = 0.0, 0.0
         for j in range(n):
             jg0 += jac[0, j] * grad[j]

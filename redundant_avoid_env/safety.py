@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import njit
-from .kernels import _segment_gap, advance_obstacle, joint_positions
+from .kernels import advance_obstacle, joint_positions, link_gap
 
 __all__ = ["candidate_spread", "shield_commands"]
 
@@ -51,7 +51,7 @@ def _clearance_along(q, u, moving_steps, track, radii, active, lengths, max_join
         for link in range(n):
             for k in range(track.shape[1]):
                 if active[k]:
-                    low = min(low, _segment_gap(pos, link, track[t, k, 0], track[t, k, 1]) - radii[k])
+                    low = min(low, link_gap(pos, link, track[t, k, 0], track[t, k, 1], radii[k]))
         best = min(best, low + slope * t)
     return best
 

@@ -14,11 +14,12 @@ Every quantity is a small compiled *row function* named after the concept it com
 | joint positions of ``q`` (``π/2 + cumsum(q)``), angle wrap | :func:`joint_positions`, :func:`wrap_angle` |
 | damped least-squares / Moore–Penrose pseudo-inverse | :func:`damped_pseudo_inverse` |
 | end-effector straight-line step and its joint velocity ``J_e⁺ ẋ_e`` | :func:`end_effector_motion` |
-| exact link–circle clearances | :func:`segment_clearances` |
+| a link and an obstacle: gap, closest point, normal (the one place that knows its shape) | :func:`link_obstacle_gap` |
+| exact link–circle clearances of every link and obstacle | :func:`segment_clearances` |
 | critical points (``segments``, ``joints_and_midpoints``, ``every_link``) | :func:`critical_points` |
 | priorities ``λ_k`` and row weights | :func:`priorities` |
 | avoiding speed (constant or velocity damper, obstacle feed-forward) | :func:`avoiding_speed` |
-| critical-point Jacobians | :func:`point_jacobians` |
+| critical-point Jacobians (their columns: :func:`joint_jacobian_column`) | :func:`point_jacobians` |
 | eq. 6 / eq. 8 combination, unilateral targets, optimal null-space tracking | :func:`combine` |
 | joint-speed limit | :func:`limit_joint_speed` |
 | the whole controller over batch rows | :func:`controller_rows` |
@@ -41,17 +42,56 @@ controller and task under ``tests/oracle/`` that the tests compare against.
 
 from __future__ import annotations
 
-from .controller import (avoiding_speed, combine, controller_batch, controller_rows, controller_workspace,
-                         critical_points, critical_points_batch, end_effector_motion, limit_joint_speed,
-                         point_jacobians, priorities, report_point, smooth_lambda)
-from .geometry import (_segment_gap, damped_pseudo_inverse, joint_positions, joint_positions_at, segment_clearances,
-                       segment_clearances_at, wrap_angle)
+from .controller import (
+    avoiding_speed,
+    combine,
+    controller_batch,
+    controller_rows,
+    controller_workspace,
+    critical_points,
+    critical_points_batch,
+    end_effector_motion,
+    limit_joint_speed,
+    point_jacobians,
+    priorities,
+    report_point,
+    smooth_lambda,
+)
+from .geometry import (
+    closest_fraction,
+    damped_pseudo_inverse,
+    damped_two_rows,
+    joint_jacobian_column,
+    joint_positions,
+    joint_positions_at,
+    link_gap,
+    link_gaps_batch,
+    link_obstacle_gap,
+    link_point_gap,
+    segment_clearances,
+    segment_clearances_at,
+    wrap_angle,
+)
 from .observation import link_features_row, observe_rows, obstacle_sides_row
 from .obstacles import advance_obstacle, advance_obstacles_batch, look_ahead_clearance, report_points_clearance
 from .reward import reward_terms
-from .sampler import (N_SAMPLING_PARAMS, S_BASE_CLEARANCE, S_COORDINATE_RANGE, S_GOAL_CLEARANCE, S_GOAL_MARGIN,
-                      S_INNER_REACH, S_MAX_ATTEMPTS, S_RADIUS, S_REACH, S_SPEED_HIGH, S_SPEED_LOW, S_START_CLEARANCE,
-                      next_double, sample_strict_rows, uniform)
+from .sampler import (
+    N_SAMPLING_PARAMS,
+    S_BASE_CLEARANCE,
+    S_COORDINATE_RANGE,
+    S_GOAL_CLEARANCE,
+    S_GOAL_MARGIN,
+    S_INNER_REACH,
+    S_MAX_ATTEMPTS,
+    S_RADIUS,
+    S_REACH,
+    S_SPEED_HIGH,
+    S_SPEED_LOW,
+    S_START_CLEARANCE,
+    next_double,
+    sample_strict_rows,
+    uniform,
+)
 from .settings import *  # noqa: F403 - the settings indices, option codes, reward terms and pack rows
 from .settings import CODES, REWARD_TERMS, controller_params
 from .task import link_features_batch, look_ahead_batch, task_update

@@ -8,10 +8,34 @@ import math
 import numpy as np
 
 from ._compile import _jit, _row, borrowed, keep_alive
-from .geometry import _pinv_svd, damped_pseudo_inverse, segment_clearances_at
-from .settings import (C_ALPHA, C_AVOID_GAIN, C_AVOID_SPEED, C_AVOID_TASK, C_CHECKED, C_DAMPING, C_EE_NULL, C_EE_SPEED,
-                       C_EE_WAYPOINTS, C_FEEDFORWARD, C_INFLUENCE, C_LAMBDA_MODE, C_MAX_AVOID, C_MAX_JOINT_SPEED,
-                       C_PRIORITY, C_SAFETY, C_SPEED_MODE, C_UNILATERAL)
+from .geometry import (
+    _pinv_svd,
+    damped_pseudo_inverse,
+    damped_two_rows,
+    joint_jacobian_column,
+    link_point_gap,
+    segment_clearances_at,
+)
+from .settings import (
+    C_ALPHA,
+    C_AVOID_GAIN,
+    C_AVOID_SPEED,
+    C_AVOID_TASK,
+    C_CHECKED,
+    C_DAMPING,
+    C_EE_NULL,
+    C_EE_SPEED,
+    C_EE_WAYPOINTS,
+    C_FEEDFORWARD,
+    C_INFLUENCE,
+    C_LAMBDA_MODE,
+    C_MAX_AVOID,
+    C_MAX_JOINT_SPEED,
+    C_PRIORITY,
+    C_SAFETY,
+    C_SPEED_MODE,
+    C_UNILATERAL,
+)
 
 
 @_row
@@ -66,8 +90,7 @@ def end_effector_motion(pos, goal, i, ee_speed, waypoints, damping, je, jep, eev
     ex = pos[i, n, 0]
     ey = pos[i, n, 1]
     for j in range(n):
-        je[0, j] = -(ey - pos[i, j, 1])
-        je[1, j] = ex - pos[i, j, 0]
+        je[0, j], je[1, j] = joint_jacobian_column(ex, ey, pos[i, j, 0], pos[i, j, 1])
     ox = goal[i, 0] - ex
     oy = goal[i, 1] - ey
     distance = math.sqrt(ox * ox + oy * oy)
@@ -81,25 +104,9 @@ def end_effector_motion(pos, goal, i, ee_speed, waypoints, damping, je, jep, eev
     step0 = ox * scale
     step1 = oy * scale
     if damping != 0.0:
-        # damped_pseudo_inverse's two-row closed form, written out: this runs for every row, and a call with
-        # array arguments costs more than the formula.
-        mu2 = damping * damping
-        g00 = 0.0
-        g01 = 0.0
-        g11 = 0.0
-        for j in range(n):
-            g00 += je[0, j] * je[0, j]
-            g01 += je[0, j] * je[1, j]
-            g11 += je[1, j] * je[1, j]
-        ga = g00 + mu2
-        gd = g11 + mu2
-        det = ga * gd - g01 * g01
-        i00 = gd / det
-        i01 = -g01 / det
-        i11 = ga / det
-        for j in range(n):
-            jep[j, 0] = je[0, j] * i00 + je[1, j] * i01
-            jep[j, 1] = je[0, j] * i01 + je[1, j] * i11
+        # damped_pseudo_inverse's two-row closed form, inlined: this runs for every row, and a call with array
+        # arguments costs more than the formula.
+        damped_two_rows(je, n, damping, jep)
     else:  # damped_pseudo_inverse's μ = 0 path, inlined (a call keeps numba from pruning reference counts)
         _pinv_svd(je, 2, n, jep, svd_w, svd_q)
     for j in range(n):
@@ -162,11 +169,9 @@ def critical_points(pos, centers, radii, active, i, mode, s_all, lclr, clink, tk
             first = True
             for pt in range(2 * n + 1):
                 link, s = report_point(pt, n)
-                stx = pos[i, link, 0]
-                sty = pos[i, link, 1]
-                gx = stx + s * (pos[i, link + 1, 0] - stx) - centers[i, k, 0]
-                gy = sty + s * (pos[i, link + 1, 1] - sty) - centers[i, k, 1]
-                gap = math.sqrt(gx * gx + gy * gy)
+                # radius 0: the checked point nearest the centre
+                gap, _, _, _, _ = link_point_gap(pos[i, link, 0], pos[i, link, 1], pos[i, link + 1, 0],
+                                                 pos[i, link + 1, 1], s, centers[i, k, 0], centers[i, k, 1], 0.0)
                 if first or gap < best_gap:
                     best_gap = gap
                     best_link = link
@@ -176,29 +181,17 @@ def critical_points(pos, centers, radii, active, i, mode, s_all, lclr, clink, tk
             cs[t] = best_s
         tk[t] = k
         link = clink[t]
-        stx = pos[i, link, 0]
-        sty = pos[i, link, 1]
-        dx = pos[i, link + 1, 0] - stx
-        dy = pos[i, link + 1, 1] - sty
-        px = stx + cs[t] * dx
-        py = sty + cs[t] * dy
+        gap, px, py, nx, ny = link_point_gap(pos[i, link, 0], pos[i, link, 1], pos[i, link + 1, 0],
+                                             pos[i, link + 1, 1], cs[t], centers[i, k, 0], centers[i, k, 1],
+                                             radii[i, k])
         cpt[t, 0] = px
         cpt[t, 1] = py
-        awx = px - centers[i, k, 0]
-        awy = py - centers[i, k, 1]
-        gap = math.sqrt(awx * awx + awy * awy)
-        if gap > 1e-9:
-            den = max(gap, 1e-9)
-            cnorm[t, 0] = awx / den
-            cnorm[t, 1] = awy / den
-        else:
-            fnorm = math.sqrt(dy * dy + dx * dx)
-            cnorm[t, 0] = -dy / fnorm
-            cnorm[t, 1] = dx / fnorm
+        cnorm[t, 0] = nx
+        cnorm[t, 1] = ny
         if every:
             cclr[t] = lclr[i, link, k]
         else:
-            cclr[t] = gap - radii[i, k] if active[i, k] else np.inf
+            cclr[t] = gap if active[i, k] else np.inf
     return n_tasks
 
 
@@ -260,8 +253,7 @@ def point_jacobians(pos, i, clink, cs, n_tasks, pj):  # pragma: no cover - compi
         py = sty + cs[k] * (pos[i, link + 1, 1] - sty)
         for j in range(n):
             if j <= link:
-                pj[k, 0, j] = -(py - pos[i, j, 1])
-                pj[k, 1, j] = px - pos[i, j, 0]
+                pj[k, 0, j], pj[k, 1, j] = joint_jacobian_column(px, py, pos[i, j, 0], pos[i, j, 1])
             else:
                 pj[k, 0, j] = 0.0
                 pj[k, 1, j] = 0.0

@@ -1,5 +1,11 @@
-"""Geometry of the planar arm and its circular obstacles, compiled: forward kinematics, angle wrap, the damped
-pseudo-inverse, link–obstacle clearances."""
+"""Geometry of the planar arm and its obstacles, written once and compiled: forward kinematics, the Jacobian's
+columns, the damped pseudo-inverse, angle wrap, and where a link meets an obstacle.
+
+:func:`link_obstacle_gap` (gap, closest point, normal), :func:`closest_fraction` and :func:`link_point_gap` are
+the only functions that know the obstacle's shape (a circle: centre and radius). The controller, the task, the
+observation, the look-ahead gate, the safety shield, the planner's factors and ``arm.clearances_batch`` all go
+through them, so another shape is a change of this module. (Not the strict protocol's sampler: it mirrors
+``scenarios``' numpy test of sampled circles number for number, ``math.hypot`` included.)"""
 
 from __future__ import annotations
 
@@ -50,6 +56,36 @@ def joint_positions_at(q, i, lengths, pos):  # pragma: no cover - compiled
 def joint_positions(q, lengths, pos):  # pragma: no cover - compiled
     """:func:`joint_positions_at` of one row ``q (n,)`` into ``pos (n + 1, 2)``."""
     joint_positions_at(q[np.newaxis], 0, lengths, pos[np.newaxis])
+
+
+@_row
+def joint_jacobian_column(px, py, jx, jy):  # pragma: no cover - compiled
+    """Column ``j`` of the position Jacobian of a point ``p`` of the arm for the revolute joint at ``(jx, jy)``:
+    ``∂p/∂q_j = perp(p − p_j) = (−(p_y − j_y), p_x − j_x)`` (for the joints up to the point's link; zero beyond)."""
+    return -(py - jy), px - jx
+
+
+@_row
+def damped_two_rows(jac, n, damping, out):  # pragma: no cover - compiled
+    """``J⁺ = Jᵀ (J Jᵀ + μ² I)⁻¹`` of a two-row ``jac[:2, :n]`` into ``out[:n, :2]`` in closed form (``μ > 0``):
+    :func:`damped_pseudo_inverse`'s two-row case, inlined where a call with array arguments costs more than it."""
+    mu2 = damping * damping
+    g00 = 0.0
+    g01 = 0.0
+    g11 = 0.0
+    for j in range(n):
+        g00 += jac[0, j] * jac[0, j]
+        g01 += jac[0, j] * jac[1, j]
+        g11 += jac[1, j] * jac[1, j]
+    a = g00 + mu2
+    d = g11 + mu2
+    det = a * d - g01 * g01
+    i00 = d / det
+    i01 = -g01 / det
+    i11 = a / det
+    for j in range(n):
+        out[j, 0] = jac[0, j] * i00 + jac[1, j] * i01
+        out[j, 1] = jac[0, j] * i01 + jac[1, j] * i11
 
 
 @_row
@@ -145,23 +181,7 @@ def damped_pseudo_inverse(jac, m, n, damping, out, lu, rhs, w, qm):  # pragma: n
             out[j, 0] = jac[0, j] / den
         return
     if m == 2:
-        g00 = 0.0
-        g01 = 0.0
-        g11 = 0.0
-        for j in range(n):
-            g00 += jac[0, j] * jac[0, j]
-            g01 += jac[0, j] * jac[1, j]
-            g11 += jac[1, j] * jac[1, j]
-        a = g00 + mu2
-        b = g01
-        d = g11 + mu2
-        det = a * d - b * b
-        i00 = d / det
-        i01 = -b / det
-        i11 = a / det
-        for j in range(n):
-            out[j, 0] = jac[0, j] * i00 + jac[1, j] * i01
-            out[j, 1] = jac[0, j] * i01 + jac[1, j] * i11
+        damped_two_rows(jac, n, damping, out)
         return
     for r in range(m):
         for c in range(m):
@@ -206,31 +226,80 @@ def damped_pseudo_inverse(jac, m, n, damping, out, lu, rhs, w, qm):  # pragma: n
             out[j, r] = rhs[r, j]
 
 
+# ----------------------------------------------------------------------------------------------------------
+# A link and an obstacle: the one place that knows the obstacle's shape (a circle: centre and radius)
+# ----------------------------------------------------------------------------------------------------------
+
+
+@_row
+def closest_fraction(ax, ay, bx, by, cx, cy):  # pragma: no cover - compiled
+    """Fraction ``s ∈ [0, 1]`` along the link ``a → b`` of its point nearest the obstacle centred at ``c`` (the
+    centre's projection onto the segment, clamped)."""
+    dx = bx - ax
+    dy = by - ay
+    s = ((cx - ax) * dx + (cy - ay) * dy) / (dx * dx + dy * dy)
+    if s < 0.0:
+        s = 0.0
+    elif s > 1.0:
+        s = 1.0
+    return s
+
+
+@_row
+def link_point_gap(ax, ay, bx, by, s, cx, cy, radius):  # pragma: no cover - compiled
+    """The point ``p = a + s (b − a)`` of the link ``a → b``, its gap to the circle ``(c, radius)``, ``|p − c| −
+    radius`` (radius 0: the distance to the centre), and the unit normal from the obstacle to ``p`` (the link's left
+    normal where ``p`` sits on the centre). Returns ``(gap, px, py, nx, ny)``."""
+    dx = bx - ax
+    dy = by - ay
+    px = ax + s * dx
+    py = ay + s * dy
+    awx = px - cx
+    awy = py - cy
+    distance = math.sqrt(awx * awx + awy * awy)
+    if distance > 1e-9:
+        den = max(distance, 1e-9)
+        nx = awx / den
+        ny = awy / den
+    else:
+        fnorm = math.sqrt(dy * dy + dx * dx)
+        nx = -dy / fnorm
+        ny = dx / fnorm
+    return distance - radius, px, py, nx, ny
+
+
+@_row
+def link_obstacle_gap(ax, ay, bx, by, cx, cy, radius):  # pragma: no cover - compiled
+    """Gap between the link segment ``a → b`` and the circle ``(c, radius)`` (negative: they overlap), with the
+    link's closest point ``p`` (at fraction ``s``) and the unit normal from the obstacle to ``p``. Returns ``(gap, s,
+    px, py, nx, ny)``.
+
+    The gap is ``|(c − a) − s (b − a)| − radius``: the clearance the env, the shield and the planner's check report
+    (:func:`link_point_gap` at the same ``s`` measures ``|p − c|``, which may differ in the last bit)."""
+    s = closest_fraction(ax, ay, bx, by, cx, cy)
+    dx = bx - ax
+    dy = by - ay
+    gx = (cx - ax) - s * dx
+    gy = (cy - ay) - s * dy
+    gap = math.sqrt(gx * gx + gy * gy) - radius
+    _, px, py, nx, ny = link_point_gap(ax, ay, bx, by, s, cx, cy, radius)
+    return gap, s, px, py, nx, ny
+
+
 @_row
 def segment_clearances_at(pos, centers, radii, active, i, s_all, lclr):  # pragma: no cover - compiled
     """Exact clearance ``lclr[i] (n, K)`` of every link segment of row ``i`` to every circle (``+inf`` for inactive
     ones) and the fraction ``s_all (n, K)`` along the link of its closest point (``pos (N, n + 1, 2)``, ``centers
-    (N, K, 2)``, ``radii/active (N, K)``, ``lclr (N, n, K)``)."""
+    (N, K, 2)``, ``radii/active (N, K)``, ``lclr (N, n, K)``): :func:`link_obstacle_gap` of each pair."""
     n = pos.shape[1] - 1
     k_obs = centers.shape[1]
     for link in range(n):
-        sx = pos[i, link, 0]
-        sy = pos[i, link, 1]
-        dx = pos[i, link + 1, 0] - sx
-        dy = pos[i, link + 1, 1] - sy
-        length_sq = dx * dx + dy * dy
         for k in range(k_obs):
-            offx = centers[i, k, 0] - sx
-            offy = centers[i, k, 1] - sy
-            s = (offx * dx + offy * dy) / length_sq
-            if s < 0.0:
-                s = 0.0
-            elif s > 1.0:
-                s = 1.0
-            gx = offx - s * dx
-            gy = offy - s * dy
+            gap, s, _, _, _, _ = link_obstacle_gap(pos[i, link, 0], pos[i, link, 1], pos[i, link + 1, 0],
+                                                   pos[i, link + 1, 1], centers[i, k, 0], centers[i, k, 1],
+                                                   radii[i, k])
             s_all[link, k] = s
-            lclr[i, link, k] = math.sqrt(gx * gx + gy * gy) - radii[i, k] if active[i, k] else np.inf
+            lclr[i, link, k] = gap if active[i, k] else np.inf
 
 
 @_row
@@ -242,14 +311,22 @@ def segment_clearances(pos, centers, radii, active, s_all, lclr):  # pragma: no 
 
 
 @_row
-def _segment_gap(pos, link, cx, cy):  # pragma: no cover - compiled
-    sx = pos[link, 0]
-    sy = pos[link, 1]
-    dx = pos[link + 1, 0] - sx
-    dy = pos[link + 1, 1] - sy
-    offx = cx - sx
-    offy = cy - sy
-    s = min(max((offx * dx + offy * dy) / (dx * dx + dy * dy), 0.0), 1.0)
-    gx = offx - s * dx
-    gy = offy - s * dy
-    return math.sqrt(gx * gx + gy * gy)
+def link_gap(pos, link, cx, cy, radius):  # pragma: no cover - compiled
+    """:func:`link_obstacle_gap`'s gap of link ``link`` of one arm pose ``pos (n + 1, 2)``."""
+    gap, _, _, _, _, _ = link_obstacle_gap(pos[link, 0], pos[link, 1], pos[link + 1, 0], pos[link + 1, 1], cx, cy,
+                                           radius)
+    return gap
+
+
+@_jit
+def link_gaps_batch(pos, centers, radii, s, gaps):  # pragma: no cover - compiled
+    """:func:`link_obstacle_gap` of every link of ``pos (N, n + 1, 2)`` and every circle ``centers (N, K, 2)``,
+    ``radii (N, K)``: the fractions ``s (N, n, K)`` and gaps ``gaps (N, n, K)`` (every circle counts)."""
+    for i in range(pos.shape[0]):
+        for link in range(pos.shape[1] - 1):
+            for k in range(centers.shape[1]):
+                gap, frac, _, _, _, _ = link_obstacle_gap(pos[i, link, 0], pos[i, link, 1], pos[i, link + 1, 0],
+                                                          pos[i, link + 1, 1], centers[i, k, 0], centers[i, k, 1],
+                                                          radii[i, k])
+                s[i, link, k] = frac
+                gaps[i, link, k] = gap

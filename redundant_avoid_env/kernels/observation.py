@@ -7,8 +7,24 @@ import math
 import numpy as np
 
 from ._compile import _row
-from .geometry import _segment_gap, joint_positions, segment_clearances, wrap_angle
-from .settings import ACTION_RESIDUAL, T_ACTION_MODE, T_CLEARANCE_CLIP, T_LINK_FEATURES, T_MAX_JOINT_SPEED, T_REACH, T_SIDE_FEATURES
+from .geometry import (
+    closest_fraction,
+    joint_jacobian_column,
+    joint_positions,
+    link_gap,
+    link_point_gap,
+    segment_clearances,
+    wrap_angle,
+)
+from .settings import (
+    ACTION_RESIDUAL,
+    T_ACTION_MODE,
+    T_CLEARANCE_CLIP,
+    T_LINK_FEATURES,
+    T_MAX_JOINT_SPEED,
+    T_REACH,
+    T_SIDE_FEATURES,
+)
 
 
 @_row
@@ -39,27 +55,15 @@ def link_features_row(q, pos, centers, velocities, radii, active, lengths, comma
             clearance = lclr[link, k]
             if not clearance < clip_value:
                 continue
-            sx = pos[link, 0]
-            sy = pos[link, 1]
-            dx = pos[link + 1, 0] - sx
-            dy = pos[link + 1, 1] - sy
-            px = sx + s_all[link, k] * dx
-            py = sy + s_all[link, k] * dy
-            awx = px - centers[k, 0]
-            awy = py - centers[k, 1]
-            gap = math.sqrt(awx * awx + awy * awy)
-            if gap > 1e-9:
-                nx = awx / max(gap, 1e-9)
-                ny = awy / max(gap, 1e-9)
-            else:
-                fnorm = math.sqrt(dy * dy + dx * dx)
-                nx = -dy / fnorm
-                ny = dx / fnorm
+            _, px, py, nx, ny = link_point_gap(pos[link, 0], pos[link, 1], pos[link + 1, 0], pos[link + 1, 1],
+                                               s_all[link, k], centers[k, 0], centers[k, 1], radii[k])
             for j in range(link + 1):
-                out[link, j] = (nx * -(py - pos[j, 1]) + ny * (px - pos[j, 0])) * max_joint_speed
+                jx, jy = joint_jacobian_column(px, py, pos[j, 0], pos[j, 1])
+                out[link, j] = (nx * jx + ny * jy) * max_joint_speed
             out[link, n] = -(nx * velocities[k, 0] + ny * velocities[k, 1])
-            ahead = _segment_gap(next_pos, link, centers[k, 0] + velocities[k, 0], centers[k, 1] + velocities[k, 1])
-            out[link, n + 1] = min(ahead - radii[k] if active[k] else np.inf, clip_value)
+            ahead = link_gap(next_pos, link, centers[k, 0] + velocities[k, 0], centers[k, 1] + velocities[k, 1],
+                             radii[k])
+            out[link, n + 1] = min(ahead if active[k] else np.inf, clip_value)
 
 
 @_row
@@ -99,11 +103,12 @@ def obstacle_sides_row(pos, goal, centers, active, reach, out):  # pragma: no co
                 dx = pos[link + 1, 0] - ax
                 dy = pos[link + 1, 1] - ay
                 length_sq = dx * dx + dy * dy
-                s = ((centers[k, 0] - ax) * dx + (centers[k, 1] - ay) * dy) / max(length_sq, 1e-18)
-                s = min(max(s, 0.0), 1.0)
-                wx = centers[k, 0] - (ax + s * dx)
-                wy = centers[k, 1] - (ay + s * dy)
-                gap = math.sqrt(wx * wx + wy * wy)
+                s = closest_fraction(ax, ay, pos[link + 1, 0], pos[link + 1, 1], centers[k, 0], centers[k, 1])
+                # radius 0: the link nearest the centre
+                gap, px, py, _, _ = link_point_gap(ax, ay, pos[link + 1, 0], pos[link + 1, 1], s, centers[k, 0],
+                                                   centers[k, 1], 0.0)
+                wx = centers[k, 0] - px
+                wy = centers[k, 1] - py
                 if gap < best:
                     best = gap
                     side = (dx * wy - dy * wx) / max(math.sqrt(length_sq), 1e-9) / reach

@@ -9,7 +9,7 @@ import numpy as np
 
 from ._compile import _jit, _row
 from .controller import report_point
-from .geometry import _segment_gap, joint_positions
+from .geometry import joint_positions, link_gap, link_point_gap
 
 
 @_row
@@ -93,9 +93,9 @@ def report_points_clearance(pos, centers, radii, active, i, collision_distance):
                 hit = True
         for pt in range(2 * n + 1):
             link, s = report_point(pt, n)
-            gx = pos[i, link, 0] + s * (pos[i, link + 1, 0] - pos[i, link, 0]) - cx
-            gy = pos[i, link, 1] + s * (pos[i, link + 1, 1] - pos[i, link, 1]) - cy
-            low = min(low, math.sqrt(gx * gx + gy * gy) - radii[i, k])
+            gap, _, _, _, _ = link_point_gap(pos[i, link, 0], pos[i, link, 1], pos[i, link + 1, 0],
+                                             pos[i, link + 1, 1], s, cx, cy, radii[i, k])
+            low = min(low, gap)
     return hit, low
 
 
@@ -113,6 +113,6 @@ def look_ahead_clearance(q, jv, centers, velocities, radii, active, i, lengths, 
     for link in range(n):
         for k in range(centers.shape[1]):
             if active[i, k]:
-                low = min(low, _segment_gap(pos, link, centers[i, k, 0] + velocities[i, k, 0],
-                                            centers[i, k, 1] + velocities[i, k, 1]) - radii[i, k])
+                low = min(low, link_gap(pos, link, centers[i, k, 0] + velocities[i, k, 0],
+                                        centers[i, k, 1] + velocities[i, k, 1], radii[i, k]))
     return low

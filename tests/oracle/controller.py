@@ -11,16 +11,16 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from redundant_avoid_env.controller import ControllerConfig
 from redundant_avoid_env.arm import (
     FloatArray,
     PlanarArm,
     end_effector_jacobian_from_positions,
     joint_positions_batch,
     point_jacobian_from_positions,
-    segment_closest_points,
 )
+from redundant_avoid_env.controller import ControllerConfig
 
+from .geometry import segment_closest_points
 
 
 class CriticalPoints(NamedTuple):

@@ -3,15 +3,15 @@ became runs of the task core (``redundant_avoid_env.evaluation``). Pass them an 
 
 from __future__ import annotations
 
-
 import numpy as np
 from numpy.typing import NDArray
 
-from redundant_avoid_env.arm import FloatArray, PlanarArm, clearances_batch, joint_positions_batch
+from redundant_avoid_env.arm import FloatArray, PlanarArm, joint_positions_batch
 from redundant_avoid_env.evaluation import EpisodeResults
 from redundant_avoid_env.scenarios import REPORT_COLLISION_DISTANCE, Instance
 
 from .controller import NullSpaceController, _checked_points_table
+from .geometry import clearances_batch
 from .obstacles import advance_obstacles
 
 WORKSPACE_HALF_WIDTH = 15.0

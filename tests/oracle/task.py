@@ -15,7 +15,6 @@ from redundant_avoid_env.arm import (
     PlanarArm,
     joint_positions_batch,
     point_jacobian_from_positions,
-    segment_closest_points,
 )
 from redundant_avoid_env.scenarios import Instance
 from redundant_avoid_env.task import (  # noqa: F401  (the layout and settings are the package's)
@@ -30,6 +29,7 @@ from redundant_avoid_env.task import (  # noqa: F401  (the layout and settings a
 )
 
 from .controller import ControllerOutput, NullSpaceController, critical_points_every_link, smooth_lambda
+from .geometry import segment_closest_points
 from .obstacles import advance_obstacles, keepout_radii
 
 
