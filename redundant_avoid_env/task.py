@@ -120,6 +120,7 @@ def wrap_angle(q: FloatArray) -> FloatArray:
 _NO_ROWS = np.zeros(0, dtype=np.int64)
 _NO_2D = np.zeros((0, 0))
 _NO_3D = np.zeros((0, 0, 2))
+_NO_STARTS = kernels.TaskStarts(_NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D, _NO_ROWS)  # a step without starts
 
 
 class BatchedTask:
@@ -240,20 +241,21 @@ class BatchedTask:
         self._loaded = False
 
     # -- the state, as views of the packs the kernel writes -------------------------------------------------
-    def _empty_packs(self) -> tuple[np.ndarray, ...]:
+    def _empty_packs(self) -> kernels.TaskState:
         n, k, joints = self.n_envs, self.n_obstacles, self.arm.n_joints
-        return (np.empty((n, joints + 1, 2)), np.empty((4, n, joints)), np.empty((kernels.N_FLOAT_ROWS, n)),
-                np.empty((4, n), dtype=np.int64), np.empty((2, n, 2)), np.empty((n, joints, k)),
-                np.empty((2, n, k, 2)), np.empty((5, n), dtype=np.bool_),
-                np.empty((n, self.obs_low.shape[0]), dtype=np.float32))
+        return kernels.TaskState(np.empty((n, joints + 1, 2)), np.empty((4, n, joints)),
+                                 np.empty((kernels.N_FLOAT_ROWS, n)), np.empty((4, n), dtype=np.int64),
+                                 np.empty((2, n, 2)), np.empty((n, joints, k)), np.empty((2, n, k, 2)),
+                                 np.empty((5, n), dtype=np.bool_),
+                                 np.empty((n, self.obs_low.shape[0]), dtype=np.float32))
 
     @property
-    def _packs(self) -> tuple[np.ndarray, ...]:
-        return (self.positions, self._joints, self._floats, self._ints, self._points, self._lclr, self._moved,
-                self._bools, self._obs)
+    def _packs(self) -> kernels.TaskState:
+        return kernels.TaskState(self.positions, self._joints, self._floats, self._ints, self._points, self._lclr,
+                                 self._moved, self._bools, self._obs)
 
     @_packs.setter
-    def _packs(self, packs: tuple[np.ndarray, ...]) -> None:
+    def _packs(self, packs: kernels.TaskState) -> None:
         (self.positions, self._joints, self._floats, self._ints, self._points, self._lclr, self._moved,
          self._bools, self._obs) = packs
 
@@ -291,11 +293,16 @@ class BatchedTask:
         """The controller's command for the present state, normalized to ``[-1, 1]``."""
         return np.clip(self._joints[kernels.J_JOINT_VELOCITY] / self.max_joint_speed, -1.0, 1.0)
 
-    def _controller_params(self) -> FloatArray:
+    def _settings(self) -> kernels.TaskSettings:
+        """The kernel's fixed arrays, the controller's settings those of its present config."""
         config = self.controller.config
         if config is not self._config:
             self._config, self._p = config, kernels.controller_params(config)
-        return self._p
+            self._fixed = kernels.TaskSettings(self._lengths, self._p, self._t, self._w, self.obs_low, self.obs_high)
+        return self._fixed
+
+    def _scene(self) -> kernels.TaskScene:
+        return kernels.TaskScene(self.goal, self.radii, self.active, self.keepout)
 
     # ------------------------------------------------------------------------------------------------------
     def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:
@@ -329,15 +336,12 @@ class BatchedTask:
         ``radii (R, K)`` (``K`` the task's slots) and ``counts (R,)`` obstacles in use per row."""
         rows = np.array(rows, dtype=np.int64)
         # Copies, written in place by the kernel: arrays handed out before stay as they were.
-        packs = tuple(pack.copy() for pack in self._packs)
+        packs = kernels.TaskState(*(pack.copy() for pack in self._packs))
         self.goal, self.radii, self.active, self.keepout = (self.goal.copy(), self.radii.copy(), self.active.copy(),
                                                             self.keepout.copy())
-        pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
-        kernels.task_update(True, rows, _f64(q0), _f64(goal), _f64(centers), _f64(velocities), _f64(radii),
-                            np.array(counts, dtype=np.int64), _NO_2D, self.goal, self.radii,
-                            self.active, self.keepout, self._lengths, self._controller_params(), self._t, self._w,
-                            self.obs_low, self.obs_high, pos, joints, floats, ints, moved, bools,
-                            pos, joints, floats, ints, points, lclr, moved, bools, obs)
+        starts = kernels.TaskStarts(rows, _f64(q0), _f64(goal), _f64(centers), _f64(velocities), _f64(radii),
+                                    np.array(counts, dtype=np.int64))
+        kernels.task_update(True, starts, _NO_2D, self._scene(), self._settings(), packs, packs)
         self._packs = packs
         self._loaded = True
 
@@ -349,13 +353,12 @@ class BatchedTask:
         ``reload``: ``(rows, q0, goal, centers, velocities, radii, counts)`` as :meth:`load_arrays` takes them; those
         rows start their new episodes in this same pass instead of stepping (the vector env's ``NEXT_STEP``
         autoreset): their action is ignored and their reward, reward terms, cost and step flags are 0."""
-        old_pos, old_joints, old_floats, old_ints, _, _, old_moved, old_bools, _ = self._packs
+        old = self._packs
         action = _f64(action)
-        if action.shape != old_joints.shape[1:]:
-            raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
+        if action.shape != old.joints.shape[1:]:
+            raise ValueError(f"action must have shape {old.joints.shape[1:]}, got {action.shape}")
         if reload is None:
-            rows, q0, goal, centers, velocities, radii, counts = (_NO_ROWS, _NO_2D, _NO_2D, _NO_3D, _NO_3D, _NO_2D,
-                                                                  _NO_ROWS)
+            starts = _NO_STARTS
         else:
             rows, q0, goal, centers, velocities, radii, counts = reload
             rows, counts = np.array(rows, dtype=np.int64), np.array(counts, dtype=np.int64)
@@ -363,13 +366,12 @@ class BatchedTask:
             # Copies, written in place by the kernel: arrays handed out before stay as they were.
             self.goal, self.radii, self.active, self.keepout = (self.goal.copy(), self.radii.copy(),
                                                                 self.active.copy(), self.keepout.copy())
+            starts = kernels.TaskStarts(rows, q0, goal, centers, velocities, radii, counts)
         packs = self._empty_packs()
-        pos, joints, floats, ints, points, lclr, moved, bools, obs = packs
-        kernels.task_update(False, rows, q0, goal, centers, velocities, radii, counts, action, self.goal,
-                            self.radii, self.active, self.keepout, self._lengths, self._controller_params(), self._t,
-                            self._w, self.obs_low, self.obs_high, old_pos, old_joints, old_floats, old_ints,
-                            old_moved, old_bools, pos, joints, floats, ints, points, lclr, moved, bools, obs)
+        kernels.task_update(False, starts, action, self._scene(), self._settings(), old, packs)
         self._packs = packs
+        floats, ints, bools, joints = packs.floats, packs.ints, packs.bools, packs.joints
+        old_floats, old_ints = old.floats, old.ints
         k = kernels
         info = {
             "is_success": bools[k.B_SUCCESS],

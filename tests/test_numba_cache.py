@@ -135,7 +135,7 @@ def test_every_cached_function_of_the_package_gets_the_locator() -> None:
     # No list: kernels' @njit(cache=True) and planning's plain @numba.njit(cache=True) alike.
     from redundant_avoid_env import _jit, kernels, planning
 
-    for dispatcher in (kernels.task_update, kernels.wrap_angle, planning._ik):
+    for dispatcher in (kernels.task_rows, kernels.wrap_angle, planning._ik):
         assert isinstance(dispatcher._cache._impl.locator, _jit.PackageCacheLocator), dispatcher
 
     def outside(x):  # defined in tests/, not in the package: numba's own locators as before

@@ -37,7 +37,7 @@ obs, _ = env.reset(seed=0)
 obs, reward, *_ = env.step(env.action_space.sample())
 assert np.all(np.isfinite(obs)) and np.isfinite(reward)
 from redundant_avoid_env import kernels
-stats = kernels.task_update.stats  # the shipped cache was used: loaded, not compiled
+stats = kernels.task_rows.stats  # the shipped cache was used: loaded, not compiled
 assert sum(stats.cache_hits.values()) >= 1 and not sum(stats.cache_misses.values()), stats
 assert Path(stats.cache_path).resolve().is_relative_to(here / "venv"), stats.cache_path
 key, entry = load_hyperparams(action_mode="residual")
@@ -71,7 +71,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     (wheel,) = wheels.glob("redundant_avoid-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         shipped = archive.namelist()
-    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels/task.task_update-") for name in shipped)
+    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels/task.task_rows-") for name in shipped)
     assert "redundant_avoid_env/_numba_cache/manifest.json" in shipped
 
     venv = tmp_path / "venv"

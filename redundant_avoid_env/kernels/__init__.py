@@ -94,4 +94,13 @@ from .sampler import (
 )
 from .settings import *  # noqa: F403 - the settings indices, option codes, reward terms and pack rows
 from .settings import CODES, REWARD_TERMS, controller_params
-from .task import link_features_batch, look_ahead_batch, task_update
+from .task import (
+    TaskScene,
+    TaskSettings,
+    TaskStarts,
+    TaskState,
+    link_features_batch,
+    look_ahead_batch,
+    task_rows,
+    task_update,
+)

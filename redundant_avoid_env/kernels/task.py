@@ -1,27 +1,129 @@
-"""The task's one pass over the rows: load or step, reward and observation (:func:`task_update`), and the batch
-entry points of the look-ahead clearance and the link features."""
+"""The task's one pass over the rows: load or step, reward and observation (:func:`task_update`, its arrays grouped
+in :class:`TaskStarts`, :class:`TaskScene`, :class:`TaskSettings` and :class:`TaskState`), and the batch entry
+points of the look-ahead clearance and the link features."""
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._compile import _jit, borrowed, keep_alive
 from .controller import controller_rows, smooth_lambda
 from .geometry import joint_positions_at, wrap_angle
-from .obstacles import advance_obstacle, look_ahead_clearance, report_points_clearance
 from .observation import link_features_row, observe_rows
+from .obstacles import advance_obstacle, look_ahead_clearance, report_points_clearance
 from .reward import reward_terms
-from .settings import *  # noqa: F403  (the pack rows and settings indices)
+from .settings import (
+    ACTION_CONTROLLER,
+    ACTION_RESIDUAL,
+    B_COLLIDED,
+    B_COLLISION,
+    B_REACHED,
+    B_SUCCESS,
+    B_TERMINATED,
+    F_COST,
+    F_EPISODE_MIN,
+    F_GOAL_DISTANCE,
+    F_LAMBDA,
+    F_MIN_CLEARANCE,
+    F_PATH_LENGTH,
+    F_REWARD,
+    F_TERMS,
+    I_CRITICAL_LINK,
+    I_CRITICAL_OBSTACLE,
+    I_ELAPSED,
+    I_N_COLLISIONS,
+    J_COMMAND,
+    J_CONTROLLER_ACTION,
+    J_JOINT_VELOCITY,
+    J_Q,
+    REWARD_TERMS,
+    T_ACTION_MODE,
+    T_BASE_KEEPOUT,
+    T_COLLISION_RULE,
+    T_GATE,
+    T_GATE_HIGH,
+    T_GATE_LOW,
+    T_HALF_WIDTH,
+    T_MAX_JOINT_SPEED,
+    T_PROXIMITY_MARGIN,
+    T_REPORT_DISTANCE,
+    T_RESIDUAL_SCALE,
+    T_TERMINATE,
+    T_TOLERANCE,
+    T_WRAP,
+)
+
+
+class TaskStarts(NamedTuple):
+    """The instances rows start: on a load, or the vector env's autoreset rows within a step (then empty arrays)."""
+
+    rows: NDArray[np.int64]  # (R,) the rows that start
+    q0: NDArray[np.float64]  # (R, n)
+    goal: NDArray[np.float64]  # (R, 2)
+    centers: NDArray[np.float64]  # (R, K, 2)
+    velocities: NDArray[np.float64]  # (R, K, 2)
+    radii: NDArray[np.float64]  # (R, K)
+    counts: NDArray[np.int64]  # (R,) obstacles in use
+
+
+class TaskScene(NamedTuple):
+    """What each row's start sets and its steps read (written in place by a start): ``(N, ...)``."""
+
+    goal: NDArray[np.float64]  # (N, 2)
+    radii: NDArray[np.float64]  # (N, K)
+    active: NDArray[np.bool_]  # (N, K) the slot holds an obstacle
+    keepout: NDArray[np.float64]  # (N, K) base keep-out radius of its bounce (0: none)
+
+
+class TaskSettings(NamedTuple):
+    """The task's fixed arrays."""
+
+    lengths: NDArray[np.float64]  # (n,) link lengths
+    controller: NDArray[np.float64]  # (N_CONTROLLER_PARAMS,) settings.controller_params
+    task: NDArray[np.float64]  # (N_TASK_PARAMS,) indexed by the T_* constants
+    weights: NDArray[np.float64]  # (len(REWARD_TERMS),) reward weights
+    obs_low: NDArray[np.float32]  # (D,) observation bounds
+    obs_high: NDArray[np.float32]  # (D,)
+
+
+class TaskState(NamedTuple):
+    """The state packs a pass reads (``old``) and writes (``new``); rows named by the ``J_*``, ``F_*``, ``I_*``,
+    ``B_*`` constants. (The old state's ``points``, ``link_clearances`` and ``obs`` are not read.)"""
+
+    positions: NDArray[np.float64]  # (N, n + 1, 2)
+    joints: NDArray[np.float64]  # (4, N, n)
+    floats: NDArray[np.float64]  # (N_FLOAT_ROWS, N)
+    ints: NDArray[np.int64]  # (4, N)
+    points: NDArray[np.float64]  # (2, N, 2) critical point, avoiding direction
+    link_clearances: NDArray[np.float64]  # (N, n, K)
+    moved: NDArray[np.float64]  # (2, N, K, 2) obstacle centres, velocities
+    bools: NDArray[np.bool_]  # (5, N)
+    obs: NDArray[np.float32]  # (N, D)
+
+
+def task_update(load: bool, starts: TaskStarts, action: NDArray[np.float64], scene: TaskScene,
+                settings: TaskSettings, old: TaskState, new: TaskState) -> None:
+    """``BatchedTask``'s load (``load=True``: ``old`` is ``new``, ``action`` unused) or step, observation included:
+    :func:`task_rows` over the grouped arrays."""
+    # The compiled pass takes its arrays flat, here, its one call site: numba types a NamedTuple argument in Python
+    # on every call, which doubles the dispatch time of as many plain arrays (measured 28 vs 13 us for 18 arrays),
+    # and this runs once per env step.
+    task_rows(load, *starts, action, *scene, *settings, old.positions, old.joints, old.floats, old.ints, old.moved,
+              old.bools, *new)
 
 
 @_jit
-def task_update(load, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
+def task_rows(load, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
                 goal, radii, active, keepout, lengths, p, t, w, low, high,
                 old_pos, old_joints, old_floats, old_ints, old_moved, old_bools,
                 pos, joints, floats, ints, points, lclr, moved, bools, obs):  # pragma: no cover - compiled
-    """``BatchedTask``'s load or step, observation included, over the state packs.
+    """:func:`task_update`'s compiled pass, its arguments flat in its groups' order: :class:`TaskStarts`, ``action``,
+    :class:`TaskScene`, :class:`TaskSettings`, the old :class:`TaskState` (without ``points``, ``link_clearances``,
+    ``obs``) and the new one.
 
     ``load=True``: rows ``rows`` start the instances ``q0 (R, n)``, ``goal0 (R, 2)``, ``centers0/velocities0
     (R, K, 2)``, ``radii0 (R, K)`` with ``counts (R,)`` obstacles each, written in place (the ``old_*`` packs are
