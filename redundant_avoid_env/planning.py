@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import validation
 from .arm import BASE_ANGLE, clearances_batch, joint_positions_batch
-from .kernels import closest_fraction, joint_jacobian_column, link_point_gap
+from .kernels import closest_fraction, damped_two_rows, joint_jacobian_column, joint_positions, link_point_gap
 from .obstacles import advance_obstacles, keepout_radii
 from .scenarios import Instance
 from .task import wrap_angle
@@ -165,19 +165,11 @@ class Plan:
 # ----------------------------------------------------------------------------------------------------------
 
 
-# The jacobian's columns and the link–obstacle gap are the kernels' (kernels.geometry). The planner keeps its own
-# forward kinematics and 2 x 2 pseudo-inverse, which differ from the kernels' only in the order of their sums
-# (angles summed one by one, not pi/2 + cumsum(q); mu^2 added first): with the kernels' ones the planner's plans
-# change in the last bits (the level-1 leaderboard cell's mean clearance moved by 6e-10), and its numbers must not.
+# Kinematics, the jacobian, the pseudo-inverse and the link–obstacle gap are the kernels' (kernels.geometry).
 @numba.njit(cache=True)
 def _positions(q: FloatArray, lengths: FloatArray) -> FloatArray:
-    n = q.shape[0]
-    out = np.zeros((n + 1, 2))
-    angle = BASE_ANGLE
-    for i in range(n):
-        angle += q[i]
-        out[i + 1, 0] = out[i, 0] + lengths[i] * math.cos(angle)
-        out[i + 1, 1] = out[i, 1] + lengths[i] * math.sin(angle)
+    out = np.empty((q.shape[0] + 1, 2))
+    joint_positions(q, lengths, out)
     return out
 
 
@@ -250,20 +242,8 @@ def _ik(seed: FloatArray, goal: FloatArray, lengths: FloatArray, centers: FloatA
     q = seed.copy()
     for _ in range(iterations):
         err, jac = _goal_error(q, lengths, goal)
-        # J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ written out for the 2 × 2 case (see _positions for why not kernels.damped_two_rows).
-        a = damping * damping
-        b = 0.0
-        d = damping * damping
-        for j in range(n):
-            a += jac[0, j] * jac[0, j]
-            b += jac[0, j] * jac[1, j]
-            d += jac[1, j] * jac[1, j]
-        det = a * d - b * b
-        i00, i01, i11 = d / det, -b / det, a / det
         pinv = np.empty((n, 2))
-        for j in range(n):
-            pinv[j, 0] = jac[0, j] * i00 + jac[1, j] * i01
-            pinv[j, 1] = jac[0, j] * i01 + jac[1, j] * i11
+        damped_two_rows(jac, n, damping, pinv)  # J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹
         dq = np.empty(n)
         for j in range(n):
             dq[j] = -(pinv[j, 0] * err[0] + pinv[j, 1] * err[1])
