@@ -30,20 +30,7 @@ from . import validation
 from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .observation import ObservationLayout
-from .scenarios import (
-    CROWDED_MIN_OBSTACLES,
-    ENV_SCENARIO_NAMES,
-    NAMED_SCENARIOS,
-    REPORT_COLLISION_DISTANCE,
-    Instance,
-    StrictSampling,
-    TrapSampling,
-    crowded_sampling,
-    sample_crowded_instance,
-    sample_report_instance,
-    sample_strict_instance,
-    sample_trap_instance,
-)
+from .scenarios import NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, Instance, Scenario, StrictSampling, get_scenario
 from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
@@ -69,13 +56,6 @@ def make_controller_config(controller: ControllerConfig | dict[str, Any] | None,
     else:
         raise ValueError(f"controller must be a ControllerConfig, a dict of its fields or None, got {controller!r}")
     return config.with_(max_joint_speed=min(config.max_joint_speed, max_joint_speed))
-
-
-def named_scenario_arm_message(scenario: str, n_joints: int) -> str:
-    """Why a named scenario (the report's start of its own arm) cannot start an arm of ``n_joints``."""
-    return (f"scenario {scenario!r} starts the report's {NAMED_SCENARIOS[scenario].q0.size}-joint arm, but "
-            f"link_lengths has {n_joints} links: use scenario 'random' or 'random_report', or pin "
-            f"options['q0'] at reset")
 
 
 @dataclass(frozen=True)
@@ -123,15 +103,15 @@ class EnvConfig:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
         put("link_features", validation.check_bool("link_features", self.link_features))
         put("obstacle_side_features", validation.check_bool("obstacle_side_features", self.obstacle_side_features))
-        if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
-            raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
+        scenario = get_scenario(self.scenario)
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         n_obstacles = validation.integer_in_range("n_obstacles", self.n_obstacles, 0, 8)
-        if self.scenario != "random" and n_obstacles < 1:
+        if n_obstacles < 1 <= scenario.min_obstacles:
             raise ValueError(f"n_obstacles must be >= 1 for the named scenario {self.scenario!r}, got {n_obstacles}")
-        if self.scenario == "crowded" and n_obstacles < 3:  # level 2: 3 or more obstacles, all in the way
-            raise ValueError(f"n_obstacles must be >= 3 for scenario 'crowded', got {n_obstacles}")
+        if n_obstacles < scenario.min_obstacles:  # e.g. level 2: 3 or more obstacles, all in the way
+            raise ValueError(f"n_obstacles must be >= {scenario.min_obstacles} for scenario {self.scenario!r}, "
+                             f"got {n_obstacles}")
         put("n_obstacles", n_obstacles)
         speed_lo, speed_hi = validation.ordered_pair("obstacle_speed_range", self.obstacle_speed_range, 0.0, 1.0)
         put("obstacle_speed_range", (speed_lo, speed_hi))
@@ -143,12 +123,7 @@ class EnvConfig:
         ):
             put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
-        if self.scenario in NAMED_SCENARIOS and NAMED_SCENARIOS[self.scenario].q0.size != arm.n_joints:
-            raise ValueError(named_scenario_arm_message(self.scenario, arm.n_joints))
-        # Link lengths in range (D13), the scenario defined for this arm (named: its reach; random: enough
-        # reachable goals, D7), moving obstacles starting inside the box they bounce in (D8).
-        validation.check_env_geometry(arm.link_lengths, arm.n_joints, arm.reach, arm.inner_reach, self.scenario,
-                                      NAMED_SCENARIOS, self.obstacle_radius, speed_hi, self.workspace_half_width)
+        validation.check_link_lengths(arm.link_lengths)  # in range (D13)
         put("link_lengths", tuple(float(v) for v in arm.link_lengths))
         put("arm", arm)
         put("controller", make_controller_config(self.controller, self.max_joint_speed))
@@ -160,6 +135,9 @@ class EnvConfig:
             put(name, float(value))
         put("sampling", StrictSampling(n_obstacles=self.n_obstacles, radius=self.obstacle_radius,
                                        speed_range=self.obstacle_speed_range))
+        # The scenario defined for this arm (named: its reach; random: enough reachable goals, D7), moving
+        # obstacles starting inside the box they bounce in (D8).
+        scenario.check(self)
         named_radius = max((float(np.max(i.radii)) for i in NAMED_SCENARIOS.values()), default=0.0)
         put("max_radius", max(self.obstacle_radius, named_radius, REPORT_COLLISION_DISTANCE))
 
@@ -169,6 +147,11 @@ class EnvConfig:
         """``controller`` (always a :class:`ControllerConfig` once validated)."""
         assert isinstance(self.controller, ControllerConfig)
         return self.controller
+
+    @property
+    def scenario_object(self) -> Scenario:
+        """The registered :class:`~.scenarios.Scenario` named by ``scenario``."""
+        return get_scenario(self.scenario)
 
     @property
     def n_joints(self) -> int:
@@ -312,21 +295,7 @@ def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pin
                  ) -> tuple[Instance, int]:
     """:func:`draw_instance` for options already checked: ``(scenario, pins)`` from :func:`check_options` (the
     envs check every row's options first, then draw, so each reset checks them once)."""
-    if scenario == "random" and {"q0", "goal", "centers"} <= set(pins):
-        instance, rejected = Instance(**pins, name="random"), 0  # all pinned: nothing to sample
-    elif scenario == "random":
-        instance, rejected = sample_strict_instance(rng, config.arm, config.sampling)
-    elif scenario in ("trap", "trap_moving"):
-        instance, rejected = sample_trap_instance(rng, config.arm, TrapSampling(
-            n_obstacles=config.n_obstacles, other_radius=config.obstacle_radius,
-            speed_range=config.obstacle_speed_range if scenario == "trap_moving" else (0.0, 0.0)))
-    elif scenario == "crowded":  # level 2: every obstacle in the way, all moving
-        instance, rejected = sample_crowded_instance(rng, config.arm, crowded_sampling(
-            config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
-    elif scenario == "random_report":
-        instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
-    else:
-        instance, rejected = NAMED_SCENARIOS[scenario], 0
+    instance, rejected = get_scenario(scenario).sample(rng, config, pins)
     fields = {
         "q0": instance.q0, "goal": instance.goal, "centers": instance.centers,
         "velocities": instance.velocities, "radii": instance.radii, **pins,
@@ -343,32 +312,21 @@ def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[st
     unknown = set(options) - set(RESET_OPTION_KEYS)
     if unknown:
         raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: {RESET_OPTION_KEYS}")
-    scenario = options.get("scenario", config.scenario)
-    if scenario not in ENV_SCENARIO_NAMES:
-        raise ValueError(f"options['scenario'] must be one of {ENV_SCENARIO_NAMES}, got {scenario!r}")
-    if scenario != "random" and config.n_obstacles < 1:
-        raise ValueError(f"options['scenario']={scenario!r} needs n_obstacles >= 1")
-    if scenario == "crowded" and config.n_obstacles < CROWDED_MIN_OBSTACLES:
-        raise ValueError(f"options['scenario']='crowded' needs n_obstacles >= {CROWDED_MIN_OBSTACLES}, "
+    scenario_name = options.get("scenario", config.scenario)
+    scenario = get_scenario(scenario_name, "options['scenario']")
+    if config.n_obstacles < 1 <= scenario.min_obstacles:
+        raise ValueError(f"options['scenario']={scenario_name!r} needs n_obstacles >= 1")
+    if config.n_obstacles < scenario.min_obstacles:
+        raise ValueError(f"options['scenario']={scenario_name!r} needs n_obstacles >= {scenario.min_obstacles}, "
                          f"got n_obstacles={config.n_obstacles}")
     if "scenario" in options:  # (the constructed scenario was checked at construction)
-        if (scenario in NAMED_SCENARIOS and "q0" not in options
-                and NAMED_SCENARIOS[scenario].q0.shape != (config.arm.n_joints,)):
-            raise ValueError(f"options['scenario']={scenario!r}: "
-                             f"{named_scenario_arm_message(scenario, config.arm.n_joints)}")
-        # A pinned start may put a named scenario on another arm; its goal must still be within reach.
-        problem = validation.scenario_problem(scenario, config.arm.n_joints, config.arm.reach,
-                                              config.arm.inner_reach, tuple(NAMED_SCENARIOS),
-                                              start_pinned="q0" in options)
-        if problem is not None:
-            raise ValueError(f"options['scenario']={scenario!r}: {problem}")
-    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded") else 1
-    pins = _parse_pins(config, options, sampled_obstacles)
+        scenario.check_reset(config, {}, start_pinned="q0" in options)
+    pins = _parse_pins(config, options, scenario.obstacle_slots(config.n_obstacles))
     if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
         # A moving obstacle outside its bounce box would jump at its first reflection.
-        validation.check_reset_motion(str(scenario), pins, NAMED_SCENARIOS, config.workspace_half_width,
+        validation.check_reset_motion(scenario.name, pins, scenario.fixed, config.workspace_half_width,
                                       config.obstacle_radius)
-    return str(scenario), pins
+    return scenario.name, pins
 
 
 def _parse_pins(config: EnvConfig, options: dict[str, Any], sampled_obstacles: int) -> dict[str, np.ndarray]:

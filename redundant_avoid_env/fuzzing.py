@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from .scenarios import CROWDED_MIN_OBSTACLES, ENV_SCENARIO_NAMES
+from .scenarios import ENV_SCENARIO_NAMES, get_scenario
 from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = ["AUTORESET_MODES", "CONTROLLERS", "FuzzReport", "check_step", "configurations", "fuzz_single",
@@ -46,7 +46,7 @@ def configurations() -> list[dict[str, Any]]:
         ENV_SCENARIO_NAMES, ("joint_velocity", "residual"), (0, 1, 3, 8), ("none", "lambda", "look_ahead"),
         (False, True), (False, True),
     ):
-        if k == 0 and scenario != "random":
+        if k == 0 and get_scenario(scenario).min_obstacles > 0:
             continue
         out.append({"scenario": scenario, "action_mode": mode, "n_obstacles": k, "residual_gate": gate,
                     "link_features": features, "terminate_on_collision": terminate})
@@ -90,8 +90,8 @@ def valid_options(rng: np.random.Generator, k: int) -> dict[str, Any]:
     """Random valid ``reset`` options for an env of ``k`` obstacles."""
     options: dict[str, Any] = {}
     if rng.random() < 0.3:
-        # crowded (level 2) needs CROWDED_MIN_OBSTACLES slots: with fewer, the env refuses it (an invalid option)
-        names = [n for n in ENV_SCENARIO_NAMES if n != "crowded" or k >= CROWDED_MIN_OBSTACLES] if k else ["random"]
+        # e.g. crowded (level 2) needs 3 slots: with fewer, the env refuses it (an invalid option)
+        names = [n for n in ENV_SCENARIO_NAMES if get_scenario(n).min_obstacles <= k]
         options["scenario"] = str(rng.choice(names))
     if rng.random() < 0.3:
         options["q0"] = rng.uniform(-10, 10, 6)

@@ -201,33 +201,12 @@ def check_link_lengths(link_lengths: NDArray[np.float64]) -> None:
 
 
 @functools.lru_cache(maxsize=64)
-def _goal_share(reach: float, inner_reach: float, margin: float, half: float) -> float:
+def goal_share(reach: float, inner_reach: float, margin: float, half: float) -> float:
     """Share of the square ``[-half, half]²`` in the annulus ``inner + margin <= |g| <= reach - margin``, on a
     fixed grid (deterministic)."""
     axis = (np.arange(400) + 0.5) / 400 * 2 * half - half
     norm = np.hypot(axis[:, None], axis[None, :])
     return float(np.mean((norm >= inner_reach + margin) & (norm <= reach - margin)))
-
-
-def scenario_problem(scenario: str, n_joints: int, reach: float, inner_reach: float, named: Sequence[str],
-                     goal_margin: float = 0.5, coordinate_range: float = 10.0, start_pinned: bool = False
-                     ) -> str | None:
-    """Why ``scenario`` cannot run on this arm (``None`` if it can). ``start_pinned``: the reset pins ``q0``, so a
-    named scenario may run on an arm of another joint count (its goals must still be within reach)."""
-    if scenario in named:
-        wrong_joints = n_joints != NAMED_SCENARIO_JOINTS and not start_pinned
-        if wrong_joints or reach < NAMED_SCENARIO_MIN_REACH:
-            return (f"the named scenario {scenario!r} is the report's six-link arm: it needs link_lengths of "
-                    f"{NAMED_SCENARIO_JOINTS} entries with a reach >= {NAMED_SCENARIO_MIN_REACH}, got {n_joints} "
-                    f"links with reach {reach:g}")
-    elif scenario == "random":
-        share = _goal_share(float(reach), float(inner_reach), float(goal_margin), float(coordinate_range))
-        if share < MIN_GOAL_SHARE:
-            return (f"the random scenario draws goals in [-{coordinate_range:g}, {coordinate_range:g}]² and keeps "
-                    f"those within reach - {goal_margin:g}; with link_lengths of reach {reach:g} only "
-                    f"{100 * share:.2f} % of draws could be kept (need >= {100 * MIN_GOAL_SHARE:g} %): lengthen the "
-                    f"links or use scenario='random_report' with pinned reset options")
-    return None
 
 
 def check_moving_obstacles_in_box(centers: NDArray[np.float64], velocities: NDArray[np.float64],
@@ -276,41 +255,19 @@ def dumps_json(value: Any, **kwargs: Any) -> str:
     return json.dumps(json_safe(value), allow_nan=False, **kwargs)
 
 
-def check_env_geometry(link_lengths: NDArray[np.float64], n_joints: int, reach: float, inner_reach: float,
-                       scenario: str, named: dict[str, Any], obstacle_radius: float, speed_high: float,
-                       workspace_half_width: float, coordinate_range: float = 10.0) -> None:
-    """Construction-time checks of an env's geometry, each naming the argument to change: link lengths in range,
-    the scenario defined for the arm, moving obstacles (named or random) starting inside their bounce box."""
-    check_link_lengths(link_lengths)
-    problem = scenario_problem(scenario, n_joints, reach, inner_reach, tuple(named))
-    if problem is not None:
-        raise ValueError(f"scenario={scenario!r} with link_lengths={np.asarray(link_lengths).tolist()}: {problem}")
-    if scenario in named:
-        instance = named[scenario]
-        check_moving_obstacles_in_box(instance.centers, instance.velocities, instance.radii, workspace_half_width,
-                                      f"scenario={scenario!r}")
-    if scenario == "random" and speed_high > 0 and workspace_half_width < coordinate_range + obstacle_radius:
-        raise ValueError(
-            f"workspace_half_width must be >= {coordinate_range:g} + obstacle_radius = "
-            f"{coordinate_range + obstacle_radius:g} for the random scenario's moving obstacles (centres drawn in "
-            f"[-{coordinate_range:g}, {coordinate_range:g}]² must start inside the box they bounce in), got "
-            f"{workspace_half_width:g}"
-        )
-
-
-def check_reset_motion(scenario: str, pins: dict[str, NDArray[np.float64]], named: dict[str, Any],
+def check_reset_motion(scenario: str, pins: dict[str, NDArray[np.float64]], fixed: Any,
                        half_width: float, random_radius: float, coordinate_range: float = 10.0) -> None:
     """Before a reset draws anything: the episode's moving obstacles start inside their bounce box, whether their
-    centres are pinned (``options['centers']``), named, or drawn in ``[-c, c]²`` with pinned velocities."""
+    centres are pinned (``options['centers']``), the scenario's ``fixed`` instance's (an ``Instance``; ``None`` if
+    it samples), or drawn in ``[-c, c]²`` with pinned velocities."""
     if "centers" in pins:
         check_moving_obstacles_in_box(pins["centers"], pins["velocities"], pins["radii"], half_width,
                                       "options['centers']")
-    elif scenario in named:
-        instance = named[scenario]
-        velocities = pins.get("velocities", instance.velocities)
-        radii = pins.get("radii", instance.radii)
+    elif fixed is not None:
+        velocities = pins.get("velocities", fixed.velocities)
+        radii = pins.get("radii", fixed.radii)
         label = "options['velocities']" if "velocities" in pins else f"options['scenario']={scenario!r}"
-        check_moving_obstacles_in_box(instance.centers, velocities, radii, half_width, label)
+        check_moving_obstacles_in_box(fixed.centers, velocities, radii, half_width, label)
     elif "velocities" in pins and np.any(pins["velocities"] != 0.0):
         radius = float(np.max(pins["radii"])) if "radii" in pins and pins["radii"].size else random_radius
         if half_width - radius < coordinate_range:
