@@ -28,11 +28,10 @@ from numpy.typing import NDArray
 from . import validation
 from .config import EnvConfig, build_config
 from .env import check_options, draw_checked, scene_frame, validate_action
+from .levels import MAX_EPISODE_STEPS  # the registrations' episode length
 from .rendering import TRAIL_POINTS
-from .scenarios import bit_generator_addresses, sample_strict_arrays
+from .scenarios import bit_generator_addresses, get_scenario
 
-#: Same as the registration's ``max_episode_steps``.
-MAX_EPISODE_STEPS = 200
 
 
 def autoreset_mode_of(value: AutoresetMode | str) -> AutoresetMode:
@@ -162,9 +161,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
         reload, reload_rejected = None, None
-        if restart is not None and self.config.scenario == "random" and np.any(restart):
-            # The default scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
-            *reload, reload_rejected = self._draw_strict(np.flatnonzero(restart))
+        if restart is not None and self._compiled(self.config.scenario) and np.any(restart):
+            # A compiled scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
+            *reload, reload_rejected = self._draw_compiled(self.config.scenario, np.flatnonzero(restart))
         reward, terminated, step_info = self.task.step(action_array, reload)
         # As Gymnasium's TimeLimit (so as the single env): truncated at the limit even when also terminated.
         truncated = self.task.elapsed >= self.max_episode_steps
@@ -209,8 +208,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
     def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> NDArray[np.int64]:
         """New episodes in ``rows`` from their own generators, under the checked ``(scenario, pins)`` of each
         sub-env (indexed by sub-env); returns their rejected draws."""
-        if all(checked[i] == ("random", {}) for i in rows):  # the default scenario's draws are compiled
-            *arrays, rejected = self._draw_strict(rows)
+        name = checked[rows[0]][0] if len(rows) else self.config.scenario
+        if self._compiled(name) and all(checked[i] == (name, {}) for i in rows):  # e.g. the default scenario's
+            *arrays, rejected = self._draw_compiled(name, rows)
             self.task.load_arrays(*arrays)
             return rejected
         draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
@@ -233,10 +233,15 @@ class RedundantAvoidVectorEnv(VectorEnv):
             if started[i]:
                 self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
 
-    def _draw_strict(self, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
-        """The default scenario's next instances of ``rows``, compiled: each row's strict instance drawn from its own
-        generator (the same numbers as ``draw_instance``), as ``(rows, q0, goal, centers, velocities, radii,
-        counts)`` for ``BatchedTask.load_arrays``, and the rejected draws per row."""
+    @staticmethod
+    def _compiled(scenario: str) -> bool:
+        """Whether ``scenario`` draws its instances compiled (:meth:`~.scenarios.Scenario.sample_rows`)."""
+        return get_scenario(scenario).compiled
+
+    def _draw_compiled(self, scenario: str, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
+        """A compiled scenario's next instances of ``rows``: each row's instance drawn from its own generator (the
+        same numbers as ``draw_instance``), as ``(rows, q0, goal, centers, velocities, radii, counts)`` for
+        ``BatchedTask.load_arrays``, and the rejected draws per row."""
         generators = self._generators
         owners = self._address_owners
         stale = [i for i in rows.tolist() if owners[i] is not generators[i]]
@@ -244,9 +249,10 @@ class RedundantAvoidVectorEnv(VectorEnv):
             self._addresses[stale] = bit_generator_addresses([generators[i] for i in stale])
             for i in stale:
                 owners[i] = generators[i]
-        q0, goal, centers, velocities, radii, rejected = sample_strict_arrays(self._addresses[rows], self.config.arm,
-                                                                              self.config.sampling)
-        counts = np.full(len(rows), self.config.sampling.n_obstacles, dtype=np.int64)
+        drawn = get_scenario(scenario).sample_rows(self._addresses[rows], self.config)
+        assert drawn is not None
+        q0, goal, centers, velocities, radii, rejected = drawn
+        counts = np.full(len(rows), centers.shape[1], dtype=np.int64)
         return rows, q0, goal, centers, velocities, radii, counts, rejected
 
     def _forget_addresses(self) -> None:

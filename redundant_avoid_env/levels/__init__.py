@@ -1,0 +1,16 @@
+"""The difficulty levels, one short file each (``levelN.py`` derives its :class:`Level` from the one before).
+
+Thresholds: the baseline's mean return over 1000 seeded episodes of the level (seed 123, 50 sub-envs), rounded
+down. Adding a level: a ``levelN.py`` and its entry in :data:`LEVELS` below.
+"""
+
+from __future__ import annotations
+
+from . import level0, level1, level2
+from .base import MAX_EPISODE_STEPS, REGISTRY_HEADING, Level, register_levels
+
+__all__ = ["LEVELS", "LEVEL_IDS", "MAX_EPISODE_STEPS", "REGISTRY_HEADING", "Level", "register_levels"]
+
+#: The levels by id, registered with Gymnasium on import.
+LEVELS: dict[str, Level] = register_levels(level0.LEVEL, level1.LEVEL, level2.LEVEL)
+LEVEL_IDS = tuple(LEVELS)
