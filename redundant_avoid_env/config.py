@@ -31,16 +31,13 @@ from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .observation import ObservationLayout
 from .scenarios import NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, Instance, Scenario, StrictSampling, get_scenario
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
+from .rewards import REWARD_ARGUMENTS, RewardWeights, check_weight, reward_arguments
+from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
            "draw_instance", "make_controller_config"]
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
-#: The reward arguments and the :class:`RewardWeights` field each sets.
-REWARD_ARGUMENTS = {"progress_weight": "progress", "success_reward": "success", "collision_penalty": "collision",
-                    "action_penalty": "action", "smoothness_penalty": "smoothness",
-                    "proximity_penalty": "proximity"}
 
 
 def make_controller_config(controller: ControllerConfig | dict[str, Any] | None, max_joint_speed: float
@@ -59,6 +56,7 @@ def make_controller_config(controller: ControllerConfig | dict[str, Any] | None,
 
 
 @dataclass(frozen=True)
+@reward_arguments(after="workspace_half_width")
 class EnvConfig:
     """The settings of ``RedundantAvoid-v0`` (the table of arguments is in :class:`~.env.RedundantAvoidEnv`).
 
@@ -80,13 +78,8 @@ class EnvConfig:
     link_lengths: tuple[float, ...] = (2.0,) * 6
     base_keepout: float = 1.0
     workspace_half_width: float = 15.0
-    progress_weight: float = 1.0
-    success_reward: float = 10.0
-    collision_penalty: float = 2.0
-    action_penalty: float = 0.01
-    smoothness_penalty: float = 0.05
+    # (here: one float field per reward term, rewards.REWARD_TABLE, e.g. progress_weight: float = 1.0)
     residual_gate: str = "none"
-    proximity_penalty: float = 0.0
     link_features: bool = False
     obstacle_side_features: bool = False
 

@@ -21,6 +21,7 @@ from .config import (
     make_controller_config,
 )
 from .rendering import TRAIL_POINTS
+from .rewards import REWARD_TABLE, reward_argument_rows, reward_formula
 from .task import BatchedTask
 
 __all__ = ["DEFAULT_SPEED_RANGE", "EnvConfig", "RedundantAvoidEnv", "check_options", "draw_checked",
@@ -76,11 +77,10 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     ## Rewards
 
-    ``progress · Δ(goal distance) + success · [reached] − collision · [in collision] − action · mean(a²)
-    − smoothness · mean(Δc²) − proximity · Σ_links max(0, 1 − d_link / 0.2)``, with ``c`` the normalized
-    joint-velocity command and ``d_link`` each link's clearance (the last term, off by default, is a dense cost of
-    near misses). Each term is in ``info`` as ``reward_progress``, ``reward_success``, ``reward_collision``,
-    ``reward_action``, ``reward_smoothness``, ``reward_proximity``.
+    ``<reward formula>``, with ``c`` the normalized joint-velocity command and ``d_link`` each link's clearance
+    (``proximity``, off by default, is a dense cost of near misses). Each term ``<term>`` is in ``info`` as
+    ``reward_<term>``; the weights are the arguments ``<reward argument names>`` (one table,
+    :data:`redundant_avoid_env.rewards.REWARD_TABLE`).
 
     ## Starting state
 
@@ -144,14 +144,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``link_lengths`` | the arm's links | (2.0,) × 6 |
     | ``base_keepout`` | margin of the base keep-out disc for moving obstacles, in [0, 10] | 1.0 |
     | ``workspace_half_width`` | obstacles bounce inside ``[-w, w]²`` | 15.0 |
-    | ``progress_weight`` | reward per unit of goal-distance progress | 1.0 |
-    | ``success_reward`` | bonus when the goal is reached | 10.0 |
-    | ``collision_penalty`` | penalty per step in collision | 2.0 |
-    | ``action_penalty`` | weight of ``mean(a²)`` | 0.01 |
-    | ``smoothness_penalty`` | weight of ``mean(Δc²)`` | 0.05 |
+    <reward arguments>
     | ``render_mode`` | ``None``, ``"human"`` or ``"rgb_array"`` | ``None`` |
     | ``residual_gate`` | ``"lambda"``: the residual is scaled by the controller's ``λ`` (0 far away); ``"look_ahead"``: by a gate open only where the controller's next step would bring a link within 0.2–0.6 of an obstacle | ``"none"`` |
-    | ``proximity_penalty`` | weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0 | 0.0 |
     | ``link_features`` | append the per-link clearance gradients and look-ahead to the observation | ``False`` |
     | ``obstacle_side_features`` | append which way round each obstacle (bearings and signed offsets, see the observation table) | ``False`` |
     | ``config`` | an :class:`~.config.EnvConfig` instead of the arguments above (not with them) | ``None`` |
@@ -275,6 +270,16 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+
+
+def _with_reward_table(doc: str) -> str:
+    """The docstring with the reward table's formula, argument names and argument rows filled in."""
+    names = ", ".join(f"``{row.argument}``" for row in REWARD_TABLE)
+    return (doc.replace("    <reward arguments>", reward_argument_rows()).replace("<reward formula>", reward_formula())
+            .replace("``<reward argument names>``", names))
+
+
+RedundantAvoidEnv.__doc__ = _with_reward_table(RedundantAvoidEnv.__doc__ or "")
 
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

@@ -8,8 +8,6 @@ nothing either (instances are handed to it), so all randomness stays with the en
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -17,6 +15,7 @@ from . import kernels
 from .arm import FloatArray, PlanarArm
 from .controller import ControllerOutput, NullSpaceController, _f64
 from .observation import CLEARANCE_CLIP  # the observation's clip, defined with its layout
+from .rewards import RewardWeights  # the task's reward weights (also imported from here)
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
 ACTION_MODES = ("joint_velocity", "residual")
@@ -35,34 +34,6 @@ LOOK_AHEAD_GATE = (0.2, 0.6)
 #: Clearance (world units) below which the ``proximity`` reward term starts to penalize a link: half the
 #: controller's default safety distance, i.e. closer than the controller itself lets a link come.
 PROXIMITY_MARGIN = 0.2
-
-
-@dataclass(frozen=True)
-class RewardWeights:
-    """Weights ``w`` of the reward terms (each reported in ``info`` as ``reward_<term>``). The terms are
-    :data:`.kernels.REWARD_TERMS`, their formulas the table of :func:`.kernels.reward_terms` (``proximity``'s margin
-    is :data:`PROXIMITY_MARGIN`): a new term is a field here, an entry there and its formula."""
-
-    progress: float = 1.0
-    success: float = 10.0
-    collision: float = 2.0
-    action: float = 0.01
-    smoothness: float = 0.05
-    proximity: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in kernels.REWARD_TERMS:
-            check_weight(f"reward weight {name!r}", getattr(self, name))
-
-    def as_array(self) -> FloatArray:
-        """The weights in the kernels' order (:data:`.kernels.REWARD_TERMS`)."""
-        return np.array([getattr(self, name) for name in kernels.REWARD_TERMS], dtype=np.float64)
-
-
-def check_weight(label: str, value: object) -> None:
-    """``ValueError`` naming ``label`` unless ``value`` is a finite number >= 0."""
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value >= 0):
-        raise ValueError(f"{label} must be a finite number >= 0, got {value!r}")
 
 
 def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_features: bool = False) -> int:
