@@ -14,13 +14,10 @@ policies that read an observation (:mod:`agents.baseline`, :mod:`agents.look_ahe
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-if TYPE_CHECKING:
-    from .config import EnvConfig
 
 __all__ = ["BLOCK_NAMES", "OBSTACLE_FIELDS", "OBSTACLE_SLOT_SIZE", "ObservationLayout", "ObstacleSlots", "SIDE_FIELDS"]
 
@@ -41,6 +38,33 @@ CLEARANCE_CLIP = 5.0
 RELATIVE_POSITION_BOUND = 4.0
 #: Bound of obstacle velocity components (world units per step) in the observation.
 VELOCITY_BOUND = 1.0
+
+
+class _Arm(Protocol):
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def reach(self) -> float: ...
+
+
+class LayoutSettings(Protocol):
+    """The env settings the layout is read from (an :class:`~redundant_avoid_env.config.EnvConfig` is one; a
+    protocol, so that this module, below the config, imports nothing of it)."""
+
+    @property
+    def arm(self) -> _Arm: ...
+    @property
+    def n_obstacles(self) -> int: ...
+    @property
+    def action_mode(self) -> str: ...
+    @property
+    def link_features(self) -> bool: ...
+    @property
+    def obstacle_side_features(self) -> bool: ...
+    @property
+    def max_radius(self) -> float: ...
+    @property
+    def max_joint_speed(self) -> float: ...
 
 
 class ObstacleSlots(NamedTuple):
@@ -88,7 +112,7 @@ class ObservationLayout:
         object.__setattr__(self, "slices", slices)
 
     @classmethod
-    def of(cls, config: EnvConfig) -> ObservationLayout:
+    def of(cls, config: LayoutSettings) -> ObservationLayout:
         """The layout of the env built with ``config``."""
         return cls(n_joints=config.arm.n_joints, n_obstacles=config.n_obstacles,
                    residual=config.action_mode == "residual", link_features=config.link_features,

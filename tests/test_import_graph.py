@@ -35,12 +35,13 @@ def _is_type_checking(node: ast.If) -> bool:
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def _import_nodes(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
+def _import_nodes(tree: ast.AST, type_checking: bool = False) -> list[ast.Import | ast.ImportFrom]:
+    """The import statements of ``tree``; those under ``if TYPE_CHECKING:`` only if ``type_checking``."""
     found: list[ast.Import | ast.ImportFrom] = []
     stack = [tree]
     while stack:
         node = stack.pop()
-        if isinstance(node, ast.If) and _is_type_checking(node):
+        if isinstance(node, ast.If) and _is_type_checking(node) and not type_checking:
             stack.extend(node.orelse)
             continue
         if isinstance(node, (ast.Import, ast.ImportFrom)):
@@ -49,11 +50,12 @@ def _import_nodes(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
     return found
 
 
-def imported_modules(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
-    """The package modules that module ``name`` (its source at ``path``) imports anywhere in its body."""
+def imported_modules(name: str, path: Path, modules: dict[str, Path], type_checking: bool = False) -> set[str]:
+    """The package modules that module ``name`` (its source at ``path``) imports anywhere in its body (also under
+    ``if TYPE_CHECKING:`` if ``type_checking``)."""
     package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
     out: set[str] = set()
-    for node in _import_nodes(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in _import_nodes(ast.parse(path.read_text(encoding="utf-8")), type_checking):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 target = alias.name
@@ -76,9 +78,9 @@ def imported_modules(name: str, path: Path, modules: dict[str, Path]) -> set[str
     return out
 
 
-def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+def import_graph(root: Path = ROOT, type_checking: bool = False) -> dict[str, set[str]]:
     modules = module_files(root)
-    return {name: imported_modules(name, path, modules) for name, path in modules.items()}
+    return {name: imported_modules(name, path, modules, type_checking) for name, path in modules.items()}
 
 
 def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -124,6 +126,16 @@ def test_no_import_cycle_among_the_package_modules() -> None:
     assert not cycles, "import cycles (lazy imports count):\n" + "\n".join(described)
 
 
+def test_the_env_package_has_no_cycle_even_counting_type_checking_imports() -> None:
+    """Annotations too follow the layers (config -> observation, task; never back): a module below names what it
+    reads from above by a Protocol (e.g. ``observation.LayoutSettings``), not by importing it."""
+    graph = {m: {t for t in targets if t.startswith("redundant_avoid_env")}
+             for m, targets in import_graph(type_checking=True).items() if m.startswith("redundant_avoid_env")}
+    assert "redundant_avoid_env.config" not in graph["redundant_avoid_env.observation"]
+    cycles = import_cycles(graph)
+    assert not cycles, "import cycles (TYPE_CHECKING counted):\n" + "\n".join("; ".join(c) for c in cycles)
+
+
 def test_the_env_package_imports_nothing_of_agents() -> None:
     """``redundant_avoid_env`` is the layer below ``agents``: an env user needs no policy, training or CLI code."""
     graph = import_graph()
@@ -145,6 +157,7 @@ def test_the_cycle_finder_sees_lazy_and_relative_imports(tmp_path: Path) -> None
     graph = import_graph(tmp_path)
     assert import_cycles(graph) == [["agents.a", "agents.b"]]
     assert graph["agents.c"] == set() and graph["agents.d"] == {"agents.c"}
+    assert import_graph(tmp_path, type_checking=True)["agents.c"] == {"agents.a"}
 
 
 @pytest.mark.parametrize("script", sorted((ROOT / "scripts").glob("*.py")), ids=lambda p: p.name)
