@@ -12,8 +12,9 @@ from redundant_avoid_env.scenarios import get_scenario
 
 
 def test_the_registered_levels_are_the_level_files() -> None:
-    assert tuple(LEVELS) == ("RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0")
-    assert [LEVELS[i] for i in LEVELS] == [level0.LEVEL, level1.LEVEL, level2.LEVEL]
+    # The existing levels keep their ids and order (a new level file adds to the end).
+    assert tuple(LEVELS)[:3] == ("RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0")
+    assert [LEVELS[i] for i in LEVELS][:3] == [level0.LEVEL, level1.LEVEL, level2.LEVEL]
     assert redundant_avoid_env.LEVELS is LEVELS
     # Level 2 derives from level 1, which derives from level 0: each changes only what it names.
     assert level1.LEVEL.kwargs == {"scenario": "trap"}

@@ -48,7 +48,8 @@ def toy() -> Iterator[str]:
 
 def test_the_package_registers_its_scenarios_in_order() -> None:
     assert scenario_names() == ENV_SCENARIO_NAMES
-    assert ENV_SCENARIO_NAMES == (*NAMED_SCENARIOS, "random", "random_report", "trap", "trap_moving", "crowded")
+    # The package's scenarios, in the order the error messages list them (a new one adds to the end).
+    assert ENV_SCENARIO_NAMES[:11] == (*NAMED_SCENARIOS, "random", "random_report", "trap", "trap_moving", "crowded")
     for name in ENV_SCENARIO_NAMES:
         scenario = get_scenario(name)
         assert isinstance(scenario, Scenario) and scenario.name == name
@@ -61,7 +62,7 @@ def test_the_package_registers_its_scenarios_in_order() -> None:
 
 @pytest.mark.parametrize("name", ["nope", "", None, 3, ["random"]])
 def test_an_unknown_name_is_a_value_error_naming_the_allowed_ones(name: object) -> None:
-    with pytest.raises(ValueError, match=r"scenario must be one of \('free', .*'crowded'\), got") as error:
+    with pytest.raises(ValueError, match=r"scenario must be one of \('free', .*'crowded'.*\), got") as error:
         get_scenario(name)
     assert all(n in str(error.value) for n in ENV_SCENARIO_NAMES)
     with pytest.raises(ValueError, match="scenario must be one of"):
