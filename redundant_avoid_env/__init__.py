@@ -21,6 +21,8 @@ __all__ = [
     "LEVELS",
     "LEVEL_IDS",
     "Level",
+    "MAX_EPISODE_STEPS",
+    "REGISTRY_HEADING",
     "Instance",
     "NAMED_SCENARIOS",
     "NullSpaceController",

@@ -30,8 +30,8 @@ from . import validation
 from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .observation import ObservationLayout
-from .scenarios import NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, Instance, Scenario, StrictSampling, get_scenario
 from .rewards import REWARD_ARGUMENTS, RewardWeights, check_weight, reward_arguments
+from .scenarios import NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, Instance, Scenario, StrictSampling, get_scenario
 from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",

@@ -33,7 +33,6 @@ from .rendering import TRAIL_POINTS
 from .scenarios import bit_generator_addresses, get_scenario
 
 
-
 def autoreset_mode_of(value: AutoresetMode | str) -> AutoresetMode:
     """``value`` as an :class:`AutoresetMode` (its value ``"next_step"`` etc. or its name ``"NEXT_STEP"`` too)."""
     if isinstance(value, AutoresetMode):

@@ -95,7 +95,8 @@ class NamedScenario(SampledScenario):
 
     def check_reset(self, settings: ScenarioSettings, pins: Pins, start_pinned: bool) -> None:
         if not start_pinned and self._instance.q0.shape != (settings.arm.n_joints,):
-            raise ValueError(f"options['scenario']={self.name!r}: {named_arm_message(self.name, settings.arm.n_joints)}")
+            message = named_arm_message(self.name, settings.arm.n_joints)
+            raise ValueError(f"options['scenario']={self.name!r}: {message}")
         # A pinned start may put a named scenario on another arm; its goal must still be within reach.
         problem = self._arm_problem(settings.arm, start_pinned)
         if problem is not None:
