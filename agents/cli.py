@@ -1,7 +1,7 @@
 """The command line: ``redundant-avoid evaluate|compare|ablation|demo|record-video|train|bench|convert ...``.
 
-Each command is ``<name>_main(argv) -> int`` over the library (:func:`agents.evaluation.evaluate`,
-:func:`agents.policies.resolve_policy`, :mod:`agents.video`, :mod:`agents.train`); the files under ``scripts/``
+Each command is ``<name>_main(argv) -> int`` over the library (:func:`agents.evaluation.harness.evaluate`,
+:func:`agents.policies.registry.resolve_policy`, :mod:`agents.evaluation.video`, :mod:`agents.training.ppo`); the files under ``scripts/``
 call them, so ``python scripts/evaluate.py ...`` and ``redundant-avoid evaluate ...`` are the same program.
 Every option a command takes is in its ``--help``.
 """
@@ -62,7 +62,7 @@ def parse_assignments(items: Sequence[str], option: str) -> dict[str, Any]:
 
 
 def _policy_names() -> str:
-    from agents.policies import registered_policies
+    from agents.policies.registry import registered_policies
 
     return ", ".join(registered_policies())
 
@@ -79,8 +79,8 @@ def _level_ids() -> tuple[str, ...]:
 
 
 def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool = True) -> None:
-    """The options of :func:`agents.evaluation.evaluate` (shared by ``evaluate`` and ``compare``)."""
-    from agents.evaluation import CONTROLLERS, ENGINES, PROTOCOLS, SCENARIO_CHOICES
+    """The options of :func:`agents.evaluation.harness.evaluate` (shared by ``evaluate`` and ``compare``)."""
+    from agents.evaluation.harness import CONTROLLERS, ENGINES, PROTOCOLS, SCENARIO_CHOICES
 
     if single_policy:
         parser.add_argument("--policy", default="baseline", help=POLICY_HELP.format(names=_policy_names()))
@@ -127,8 +127,8 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
 
 
 def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
-    """:func:`~agents.evaluation.evaluate` keywords from parsed options; bad combinations are parser errors."""
-    from agents.evaluation import EvaluationSettings
+    """:func:`~agents.evaluation.harness.evaluate` keywords from parsed options; bad combinations are parser errors."""
+    from agents.evaluation.harness import EvaluationSettings
 
     try:
         options = parse_assignments(args.controller_option, "--controller-option")
@@ -158,14 +158,14 @@ def evaluate_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="redundant-avoid evaluate",
         description="Evaluate a policy on the redundant-arm obstacle-avoidance task (the report's Table 1). See "
-                    "agents.evaluation for what runs.",
+                    "agents.evaluation.harness for what runs.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     add_evaluation_options(parser)
     return parser
 
 
 def _check_policy(parser: argparse.ArgumentParser, policy: str) -> None:
-    from agents.policies import registered_policies
+    from agents.policies.registry import registered_policies
 
     if policy not in registered_policies() and not Path(policy).exists():
         parser.error(f"--policy must be one of {registered_policies()} or the path of a saved model; {policy!r} "
@@ -173,7 +173,7 @@ def _check_policy(parser: argparse.ArgumentParser, policy: str) -> None:
 
 
 def evaluate_main(argv: Sequence[str] | None = None) -> int:
-    from agents.evaluation import evaluate
+    from agents.evaluation.harness import evaluate
 
     parser = evaluate_parser()
     args = parser.parse_args(argv)
@@ -206,79 +206,15 @@ def compare_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
-    """Success and collisions in separate panels, one bar per policy (a colour each, all in the legend) with its
-    Wilson 95 % interval as error bar and its value printed beside it, on linear axes. Where the leading policies
-    are within a few points of each other while others are far below (the default env: 99.2 vs 99.7 %), a third
-    panel zooms on the leaders' success and collisions, so the differences that matter stay visible."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from agents.reports import rate_intervals
-
-    # Records written before the intervals were stored: computed from their counts.
-    rows = {name: ({**rate_intervals(r), **r} if "table" in r else r) for name, r in rows.items()}
-    names = list(rows)
-    labels = [Path(name).name or name for name in names]
-    # One distinct colour per policy: tab10 up to 10 policies, tab20 up to 20 (beyond that colours repeat).
-    palette = plt.get_cmap("tab10" if len(names) <= 10 else "tab20")
-    colours = palette(np.arange(len(names)) % palette.N)
-
-    def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        values = np.array([100 * rows[name][key] for name in names])
-        intervals = [rows[name].get(f"{key}_ci95") for name in names]
-        lo = np.array([100 * c[0] if c else v for c, v in zip(intervals, values, strict=True)])
-        hi = np.array([100 * c[1] if c else v for c, v in zip(intervals, values, strict=True)])
-        return values, lo, hi
-
-    success = column("success_rate")
-    leaders = success[0] >= success[0].max() - 5
-    zoom = bool(leaders.sum() >= 2 and (~leaders).any() and success[0].max() - success[0].min() > 20)
-    panels = [("success_rate", "success", np.ones(len(names), bool), None),
-              ("collision_rate", "collisions", np.ones(len(names), bool), None)]
-    if zoom:
-        panels.append(("success_rate", "success, leaders zoomed", leaders, None))
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 1.6 + 0.45 * len(names)))
-    y = np.arange(len(names))[::-1]
-    for ax, (key, label, shown, _) in zip(axes, panels, strict=True):
-        values, lo, hi = column(key)
-        v, lo_s, hi_s = values[shown], lo[shown], hi[shown]
-        ax.barh(y[shown], v, color=colours[shown], xerr=np.vstack((v - lo_s, hi_s - v)), capsize=3,
-                error_kw={"elinewidth": 1})
-        if key == "success_rate":
-            left = max(0.0, float(np.floor(lo_s.min())) - 1.0) if label.endswith("zoomed") else 0.0
-            right = 100.0 + 0.12 * (100.0 - left)
-        else:
-            left, right = 0.0, float(hi_s.max()) * 1.25 + 0.5
-        ax.set_xlim(left, right)
-        for yi, value, h in zip(y[shown], v, hi_s, strict=True):
-            ax.text(h + 0.01 * (right - left), yi, f"{value:.1f} %" if right - left > 5 else f"{value:.2f} %",
-                    va="center", fontsize=8)
-        ax.set_yticks(y[shown], [lab for lab, s in zip(labels, shown, strict=True) if s], fontsize=9)
-        ax.set_ylim(-0.6, len(names) - 0.4)
-        ax.set_xlabel(f"{label.split(',')[0]}, % of episodes (bars: Wilson 95 % interval)", fontsize=9)
-        ax.set_title(label, fontsize=10)
-        ax.grid(axis="x", alpha=0.3)
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours]
-    fig.legend(handles, labels, loc="lower center", ncols=min(len(names), 6), fontsize=8, frameon=False)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 def compare(policies: Sequence[Any], **kwargs: Any) -> dict[str, dict[str, Any]]:
     """``{policy: JSON record}``, every policy on the env engine with the same ``evaluate`` keywords."""
-    from agents.evaluation import evaluate
+    from agents.evaluation.harness import evaluate
 
     return {str(policy): evaluate(policy, engine="env", **kwargs).record for policy in policies}
 
 
 def compare_main(argv: Sequence[str] | None = None) -> int:
-    from agents.reports import markdown_comparison, to_json, write_text
+    from agents.evaluation.reports import bar_chart, markdown_comparison, to_json, write_text
 
     parser = compare_parser()
     args = parser.parse_args(argv)
@@ -320,8 +256,8 @@ ABLATION_VARIANTS: dict[str, dict[str, Any]] = {
 
 
 def ablation_main(argv: Sequence[str] | None = None) -> int:
-    from agents.evaluation import evaluate
-    from agents.reports import rate_intervals, to_json, write_text
+    from agents.evaluation.harness import evaluate
+    from agents.evaluation.reports import rate_intervals, to_json, write_text
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid ablation",
@@ -369,7 +305,7 @@ def ablation_main(argv: Sequence[str] | None = None) -> int:
 
 
 def record_video_parser() -> argparse.ArgumentParser:
-    from agents.video import DEFAULT_NAME
+    from agents.evaluation.video import DEFAULT_NAME
     from redundant_avoid_env.scenarios import SCENARIO_NAMES
     from redundant_avoid_env.task import ACTION_MODES
 
@@ -403,8 +339,8 @@ def record_video_parser() -> argparse.ArgumentParser:
 
 
 def record_video_main(argv: Sequence[str] | None = None) -> int:
-    from agents.policies import resolve_policy
-    from agents.video import output_stem, record
+    from agents.evaluation.video import output_stem, record
+    from agents.policies.registry import resolve_policy
     from redundant_avoid_env import LEVEL_IDS
     from redundant_avoid_env.scenarios import NAMED_SCENARIOS, SCENARIO_NAMES
 
@@ -445,7 +381,7 @@ REPORT_NAMES = {
 
 
 def demo_table(results: Sequence[Any]) -> str:
-    """Markdown table of the demo's episode outcomes (:class:`agents.video.EpisodeRecord`)."""
+    """Markdown table of the demo's episode outcomes (:class:`agents.evaluation.video.EpisodeRecord`)."""
     lines = [
         "| scenario | report | success | collided | steps to goal | min clearance | path length |",
         "|---|---|---|---|---|---|---|",
@@ -460,8 +396,8 @@ def demo_table(results: Sequence[Any]) -> str:
 
 
 def demo_main(argv: Sequence[str] | None = None) -> int:
-    from agents.policies import resolve_policy
-    from agents.video import make_env, record, run_episode, single_act
+    from agents.evaluation.video import make_env, record, run_episode, single_act
+    from agents.policies.registry import resolve_policy
     from redundant_avoid_env.scenarios import NAMED_SCENARIOS
     from redundant_avoid_env.task import ACTION_MODES
 
@@ -507,14 +443,14 @@ def demo_main(argv: Sequence[str] | None = None) -> int:
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:
-    from agents.train import main as train
+    from agents.training.ppo import main as train
 
     train(argv)
     return 0
 
 
 def convert_main(argv: Sequence[str] | None = None) -> int:
-    from agents.training import convert_sb3
+    from agents.training.sb3 import convert_sb3
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid convert",
@@ -533,7 +469,7 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
 
 
 def plot_learning_curves_main(argv: Sequence[str] | None = None) -> int:
-    from agents.training import read_learning_curve
+    from agents.training.sb3 import read_learning_curve
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid plot-learning-curves",
@@ -573,7 +509,7 @@ def plot_learning_curves_main(argv: Sequence[str] | None = None) -> int:
 
 
 def bench_main(argv: Sequence[str] | None = None) -> int:
-    from agents.benchmarks import bench_env_main
+    from agents.evaluation.benchmarks import bench_env_main
 
     return bench_env_main(argv, prog="redundant-avoid bench")
 

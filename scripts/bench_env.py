@@ -2,7 +2,7 @@
 
     python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
 
-What is measured and how: ``--help``, or :mod:`agents.benchmarks` (``bench_env_main`` is this command line, the
+What is measured and how: ``--help``, or :mod:`agents.evaluation.benchmarks` (``bench_env_main`` is this command line, the
 same as ``redundant-avoid bench``; ``env_cases``, ``measure``, ``env_table`` and ``cold_start_times`` the library).
 """
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.benchmarks import bench_env_main  # noqa: E402
+from agents.evaluation.benchmarks import bench_env_main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(bench_env_main())

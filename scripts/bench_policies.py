@@ -1,4 +1,4 @@
-"""Per-step cost of policies against the planner, measured in the same run (agents/policy_bench.py).
+"""Per-step cost of policies against the planner, measured in the same run (agents/evaluation/policy_cost.py).
 
     python scripts/bench_policies.py --policies baseline look_ahead_filter models/residual_ppo \
         --env-id RedundantAvoidLevel2-v0 --n-envs 50 --batched-steps 100 --single-steps 200
@@ -15,7 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.policy_bench import as_records, bench_policies, cost_table  # noqa: E402
+from agents.evaluation.policy_cost import as_records, bench_policies, cost_table  # noqa: E402
 from redundant_avoid_env import LEVEL_IDS  # noqa: E402
 
 

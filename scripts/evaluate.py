@@ -9,7 +9,7 @@ Examples::
     python scripts/evaluate.py --policy models/residual_ppo --protocol strict --moving --episodes 2000 --seed 123
     python scripts/evaluate.py --scenario all
 
-What runs, and how the episodes are seeded: see ``agents.evaluation`` (``evaluate()`` is the library call).
+What runs, and how the episodes are seeded: see ``agents.evaluation.harness`` (``evaluate()`` is the library call).
 
 A front end of ``agents.cli.evaluate_main`` (the same as ``redundant-avoid evaluate ...``);
 ``--help`` lists every option.

@@ -1,6 +1,6 @@
 """Held-out measurements on a level: a policy's success and collisions (Wilson 95 %), split over processes by
 contiguous sub-env groups (the same episodes as one run), or the oracle's certified share (the logic is
-``agents.heldout``).
+``agents.evaluation.heldout``).
 
     python scripts/heldout_levels.py --policy planner --env-id RedundantAvoidLevel2-v0 --episodes 2000 \
         --seed 31337 --n-envs 50 --workers 2 --same-as 10000 --json docs/figures/heldout_level2_planner.json
@@ -13,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.heldout import heldout_main  # noqa: E402
+from agents.evaluation.heldout import heldout_main  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,5 @@
 """The leaderboard: every policy on every difficulty level, on the same seeded held-out episodes (the logic is
-``agents.leaderboard``; success and collisions with Wilson 95 % intervals, steps to goal, policy µs / step).
+``agents.evaluation.leaderboard``; success and collisions with Wilson 95 % intervals, steps to goal, policy µs / step).
 
     python scripts/leaderboard.py --episodes 500 --seed 31337 --n-envs 50 --workers 2 \
         --json docs/figures/leaderboard.json --png docs/figures/leaderboard.png
@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.leaderboard import leaderboard_main  # noqa: E402
+from agents.evaluation.leaderboard import leaderboard_main  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import redundant_avoid_env  # noqa: E402,F401
-from agents.planner import ENV_KWARGS, make_planner_policy  # noqa: E402
+from agents.policies.planner import ENV_KWARGS, make_planner_policy  # noqa: E402
 from redundant_avoid_env.arm import joint_positions_batch  # noqa: E402
 from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES  # noqa: E402
 
@@ -53,7 +53,7 @@ def caption(frame: np.ndarray, text: str) -> np.ndarray:
 
 
 def write_side_by_side(path: Path) -> None:
-    from agents.video import write_gif
+    from agents.evaluation.video import write_gif
 
     left, _, _, left_info = run("failure", planner=True)
     right, _, _, right_info = run("failure", planner=False)

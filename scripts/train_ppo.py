@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Train PPO (Stable-Baselines3) on ``RedundantAvoid-v0`` into a run folder (``agents.runs.RunFolder``).
+"""Train PPO (Stable-Baselines3) on ``RedundantAvoid-v0`` into a run folder (``agents.policies.run_folder.RunFolder``).
 
 Examples::
 
@@ -7,11 +7,11 @@ Examples::
     python scripts/train_ppo.py --action-mode residual --total-timesteps 4000000 --out runs/ppo_residual \\
         --resume runs/ppo_residual/checkpoints/rl_model_2000000_steps.zip
 
-A front end of ``agents.train.main`` (the same as ``redundant-avoid train ...``); ``--help`` lists every option
-and ``agents.train`` documents the run folder it writes.
+A front end of ``agents.training.ppo.main`` (the same as ``redundant-avoid train ...``); ``--help`` lists every option
+and ``agents.training.ppo`` documents the run folder it writes.
 """
 
-from agents.train import main
+from agents.training.ppo import main
 
 if __name__ == "__main__":
     main()

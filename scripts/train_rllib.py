@@ -18,7 +18,7 @@ from pathlib import Path
 
 import ray
 
-from agents.rllib import EPISODE_METRICS, export_mlp_v1, ppo_config, train
+from agents.training.rllib import EPISODE_METRICS, export_mlp_v1, ppo_config, train
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -19,7 +19,7 @@ import ray
 import yaml
 from ray import tune
 
-from agents.rllib import sb3_ppo_trial
+from agents.training.rllib import sb3_ppo_trial
 
 #: The sampled hyperparameters (everything else comes from hyperparams/ppo.yml).
 SEARCH_SPACE = {

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.baseline import NullSpacePolicy
+from agents.policies.baseline import NullSpacePolicy
 
 
 class HalfSpeedPolicy:

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.utils.env_checker import data_equivalence
+from oracle.task import task_link_features
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
@@ -28,7 +29,6 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from redundant_avoid_env import NAMED_SCENARIOS, EnvConfig, RedundantAvoidEnv
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
-from oracle.task import task_link_features
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.scenarios import Instance
 

@@ -25,6 +25,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from oracle import controller as oracle_controller
+from oracle import task as oracle_task
+from oracle.envs import with_oracle_task
 
 import redundant_avoid_env  # noqa: F401  (registers the env)
 from redundant_avoid_env import kernels
@@ -34,10 +37,6 @@ from redundant_avoid_env.evaluation import WORKSPACE_HALF_WIDTH
 from redundant_avoid_env.obstacles import advance_obstacles
 from redundant_avoid_env.scenarios import sample_report_instances
 from redundant_avoid_env.task import BatchedTask, RewardWeights
-
-from oracle import controller as oracle_controller
-from oracle import task as oracle_task
-from oracle.envs import with_oracle_task
 
 ATOL = 1e-9
 ARM = PlanarArm()

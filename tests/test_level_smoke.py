@@ -31,9 +31,9 @@ def test_models_are_found() -> None:
 @pytest.mark.parametrize("config_path", MODEL_CONFIGS, ids=[p.parent.name for p in MODEL_CONFIGS])
 def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    from agents.model_files import FORMAT, gaussian_sampler, load_mlp_policy
-    from agents.policies import resolve_policy
-    from agents.shield import ShieldConfig, ShieldedPolicy
+    from agents.policies.model_files import FORMAT, gaussian_sampler, load_mlp_policy
+    from agents.policies.registry import resolve_policy
+    from agents.policies.shield import ShieldConfig, ShieldedPolicy
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
     folder = config_path.parent
@@ -85,7 +85,7 @@ def test_each_level_trains_a_few_thousand_steps(env_id: str) -> None:
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from agents.training import DEFAULT_HYPERPARAMS, load_hyperparams, make_train_env, resolve_hyperparams
+    from agents.training.sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, make_train_env, resolve_hyperparams
 
     # The level's own entry of the hyperparameter file (the zoo's: one per env id), tiny rollouts.
     key, raw = load_hyperparams(DEFAULT_HYPERPARAMS, env_id, None, ["n_steps=256", "batch_size=256", "n_epochs=1"])

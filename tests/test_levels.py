@@ -8,7 +8,7 @@ import pytest
 
 import redundant_avoid_env
 from agents.cli import evaluate_main
-from agents.evaluation import evaluate
+from agents.evaluation.harness import evaluate
 from redundant_avoid_env import LEVEL_IDS, LEVELS, PlanarArm
 from redundant_avoid_env.arm import joint_positions_batch
 from redundant_avoid_env.config import EnvConfig
@@ -179,8 +179,7 @@ def test_cli_env_id(tmp_path, capsys) -> None:
 def test_comparison_figure_panels(tmp_path) -> None:
     import matplotlib.image as mpimg
 
-    from agents.cli import bar_chart
-    from agents.reports import rate_intervals
+    from agents.evaluation.reports import bar_chart, rate_intervals
 
     def record(success: int, collided: int, n: int = 1000) -> dict:
         table = {"success": success, "collision_and_not_reached": collided, "collision_and_reached": 0}
@@ -215,7 +214,7 @@ def test_leaderboard_script_cells(tmp_path) -> None:
         ("RedundantAvoidLevel2-v0", "baseline"), ("RedundantAvoidLevel2-v0", "models/residual_ppo")]
     assert cells[0]["record"]["episodes"] == 4 and cells[1]["policy_seconds_per_step"] > 0
     assert "error" in cells[3]  # a level-0 model cannot read level 2's four obstacle slots
-    from agents.leaderboard import table
+    from agents.evaluation.leaderboard import table
 
     text = table(cells)
     assert "| 1 | baseline |" in text and "n/a" in text

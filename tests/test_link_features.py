@@ -8,15 +8,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from oracle.task import link_geometry_features as oracle_link_geometry_features
+from oracle.task import proximity_cost
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
-from agents.baseline import NullSpacePolicy
+from agents.policies.baseline import NullSpacePolicy
 from redundant_avoid_env.arm import clearances_batch, joint_positions_batch
 from redundant_avoid_env.scenarios import Instance
 from redundant_avoid_env.task import CLEARANCE_CLIP, PROXIMITY_MARGIN, link_geometry_features, observation_size
-
-from oracle.task import link_geometry_features as oracle_link_geometry_features
-from oracle.task import proximity_cost
 
 N = 6
 LINKS = np.full(N, 2.0)

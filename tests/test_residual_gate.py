@@ -5,10 +5,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from oracle.envs import with_oracle_task
 
 import redundant_avoid_env  # noqa: F401
-
-from oracle.envs import with_oracle_task
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])

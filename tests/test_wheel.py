@@ -27,8 +27,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import redundant_avoid_env, agents
-from agents.training import load_hyperparams
-from agents.evaluation import evaluate
+from agents.training.sb3 import load_hyperparams
+from agents.evaluation.harness import evaluate
 here = Path(sys.argv[1]).resolve()
 for module in (redundant_avoid_env, agents):
     assert Path(module.__file__).resolve().is_relative_to(here / "venv"), module.__file__

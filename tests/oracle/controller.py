@@ -11,7 +11,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from redundant_avoid_env.controller import ControllerConfig
 from redundant_avoid_env.arm import (
     FloatArray,
     PlanarArm,
@@ -20,7 +19,7 @@ from redundant_avoid_env.arm import (
     point_jacobian_from_positions,
     segment_closest_points,
 )
-
+from redundant_avoid_env.controller import ControllerConfig
 
 
 class CriticalPoints(NamedTuple):

@@ -3,7 +3,6 @@ became runs of the task core (``redundant_avoid_env.evaluation``). Pass them an 
 
 from __future__ import annotations
 
-
 import numpy as np
 from numpy.typing import NDArray
 

@@ -20,7 +20,7 @@ safetensors_numpy = pytest.importorskip("safetensors.numpy")
 import gymnasium as gym  # noqa: E402
 
 import redundant_avoid_env  # noqa: E402,F401
-from agents import rllib  # noqa: E402
+from agents.training import rllib  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

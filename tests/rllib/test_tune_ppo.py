@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("ray.tune")
 pytest.importorskip("stable_baselines3")
 
-from agents.rllib import wilson_interval  # noqa: E402
+from agents.training.rllib import wilson_interval  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,0 +1,185 @@
+"""Any residual-mode policy under the predictive safety shield of :mod:`redundant_avoid_env.safety`.
+
+The inner policy (the controller, a learned network) proposes a command; the shield predicts the obstacles a few
+steps ahead by the env's own motion rule and replaces a proposal that would come within ``margin`` of one by the
+closest command that does not. The shield needs the authority to apply any command, so the env runs at
+``residual_scale = 2`` (:data:`ENV_KWARGS`), while the inner policy's action is read at its own scale
+(``inner_residual_scale``, the one it was trained with).
+
+* ``resolve_policy("shield")``: the null-space controller under the shield;
+* a model trained with ``train_ppo.py --shield`` records its shield settings in ``config.json`` and is always
+  deployed under the shield (:func:`agents.policies.registry.resolve_policy` wraps it);
+* :class:`ShieldedVecEnv` puts the shield into a Stable-Baselines3 VecEnv, so PPO learns the residual with the shield
+  in the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redundant_avoid_env import validation
+from redundant_avoid_env.config import config_of
+from redundant_avoid_env.safety import candidate_spread, shield_commands
+
+__all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "ShieldedVecEnv"]
+
+#: The env arguments the shield acts under: full authority over the controller's command.
+ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
+#: What the inner policy's action means (see :class:`ShieldConfig`).
+INNER_OUTPUTS = ("residual", "command")
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """Settings of the shield (see :mod:`redundant_avoid_env.safety`).
+
+    Attributes:
+        horizon: env steps the obstacles are predicted ahead, 1–50.
+        margin: clearance a command must keep over the horizon (world units), >= 0.
+        slope: clearance allowance per step of look-ahead (far steps count less), >= 0.
+        n_commands: size of the fixed spread of candidate commands, 8–1024.
+        seed: seed of that spread.
+        inner_residual_scale: scale of the inner policy's residual action (the one it was trained with), > 0.
+        inner_output: ``"residual"`` (the inner policy's action is a residual on the controller's command, at
+            ``inner_residual_scale``) or ``"command"`` (its action is the normalized joint command itself, a
+            direct policy that reads the residual-mode observation).
+    """
+
+    horizon: int = 8
+    margin: float = 0.3
+    slope: float = 0.05
+    n_commands: int = 48
+    seed: int = 0
+    inner_residual_scale: float = 0.5
+    inner_output: str = "residual"
+
+    def __post_init__(self) -> None:
+        if self.inner_output not in INNER_OUTPUTS:
+            raise ValueError(f"inner_output must be one of {INNER_OUTPUTS}, got {self.inner_output!r}")
+        # Stored as plain ints and floats (numpy scalars in, JSON-able settings out), as EnvConfig does.
+        for name, low, high in (("horizon", 1, 50), ("n_commands", 8, 1024), ("seed", 0, 2**32 - 1)):
+            object.__setattr__(self, name, validation.integer_in_range(name, getattr(self, name), low, high))
+        for name, zero_allowed in (("margin", True), ("slope", True), ("inner_residual_scale", False)):
+            object.__setattr__(self, name, validation.number_in_range(name, getattr(self, name), 0.0,
+                                                                      low_inclusive=zero_allowed))
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ShieldConfig:
+        """From a ``config.json``'s ``"shield"`` entry; unknown keys are a ``ValueError``."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown shield settings {unknown}; known: {sorted(known)}")
+        return cls(**dict(values))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class ShieldedPolicy:
+    """``predict(observations (N, obs_dim)) -> actions (N, n)`` of ``inner`` under the shield.
+
+    Args:
+        env: the (vector) env or :class:`~redundant_avoid_env.config.EnvConfig` the observations come from; it
+            must be in residual mode (:data:`ENV_KWARGS` gives the shield full authority).
+        inner: the proposing policy (observations -> residual actions at ``config.inner_residual_scale``);
+            ``None``: the controller's own command.
+        config: the shield's settings.
+    """
+
+    def __init__(self, env: Any, inner: Callable[[NDArray[np.float32]], NDArray[np.float32]] | None = None,
+                 config: ShieldConfig | None = None) -> None:
+        env_config = config_of(env)
+        if env_config.action_mode != "residual":
+            raise ValueError(f"the shield acts in action_mode='residual', got {env_config.action_mode!r}")
+        self.config = config or ShieldConfig()
+        self.env_config = env_config
+        self.layout = env_config.observation_layout
+        self.inner = inner
+        self.spread = candidate_spread(self.layout.n_joints, self.config.n_commands, self.config.seed)
+        self.steps = 0
+        self.replaced = 0
+
+    def proposal(self, observation: NDArray[np.floating]) -> NDArray[np.float64]:
+        """The inner policy's normalized command ``(N, n)``."""
+        command = self.layout.controller_command(observation)
+        if self.inner is None:
+            return command
+        action = np.asarray(self.inner(observation), dtype=np.float64)
+        if action.shape != command.shape:
+            raise ValueError(f"the inner policy gave actions of shape {action.shape}, expected {command.shape}")
+        if self.config.inner_output == "command":
+            return np.clip(action, -1.0, 1.0)
+        return np.clip(command + self.config.inner_residual_scale * np.clip(action, -1.0, 1.0), -1.0, 1.0)
+
+    def shielded_action(self, observation: NDArray[np.floating], proposal: NDArray[np.floating]
+                        ) -> NDArray[np.float32]:
+        """The env's residual action that applies the shielded ``proposal`` (normalized commands ``(N, n)``)."""
+        obs = self._checked(observation)
+        layout, cfg, env = self.layout, self.config, self.env_config
+        command = layout.controller_command(obs)
+        slots = layout.obstacles(obs)
+        radii = np.where(slots.active, slots.radii, 0.0)
+        # The env bounces an obstacle off a disc min(r + base_keepout, start distance) around the base; from the
+        # present state the start distance is unknown, so the present distance stands in for it.
+        keepout = np.where(slots.active, np.minimum(radii + env.base_keepout, np.linalg.norm(slots.centers, axis=-1)),
+                           0.0) if env.base_keepout > 0 else np.zeros_like(radii)
+        applied, replaced = shield_commands(layout.joint_angles(obs), proposal, command, slots.centers,
+                                            slots.velocities, radii, slots.active, keepout,
+                                            np.asarray(env.link_lengths), env.max_joint_speed,
+                                            env.workspace_half_width, self.spread, cfg.horizon, cfg.margin, cfg.slope)
+        self.steps += obs.shape[0]
+        self.replaced += int(replaced.sum())
+        return np.clip((applied - command) / env.residual_scale, -1.0, 1.0).astype(np.float32)
+
+    def _checked(self, observation: NDArray[np.floating]) -> NDArray[np.float64]:
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
+            raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
+        return obs
+
+    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        obs = self._checked(observation)
+        return self.shielded_action(obs, self.proposal(obs))
+
+
+try:  # the training wrapper needs Stable-Baselines3 (the [train] extra)
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+except ImportError:  # pragma: no cover - without the extra only the policy is available
+    VecEnvWrapper = object  # type: ignore[misc,assignment]
+
+
+class ShieldedVecEnv(VecEnvWrapper):  # type: ignore[misc,valid-type]
+    """A Stable-Baselines3 VecEnv whose actions (residuals at ``config.inner_residual_scale``) pass the shield before
+    they reach ``venv`` (a residual-mode env at ``residual_scale = 2``): PPO trains the proposing policy."""
+
+    def __init__(self, venv: Any, config: ShieldConfig | None = None) -> None:
+        super().__init__(venv)
+        self.shield = ShieldedPolicy(config_of(venv), None, config)
+        self.shield.inner = self._stored_action
+        self._obs: NDArray[np.float32] | None = None
+        self._action: NDArray[np.float32] | None = None
+
+    def _stored_action(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        assert self._action is not None
+        return self._action
+
+    def reset(self) -> NDArray[np.float32]:
+        self._obs = self.venv.reset()
+        return self._obs
+
+    def step_async(self, actions: NDArray[np.float32]) -> None:
+        if self._obs is None:
+            raise RuntimeError("reset the env before stepping it")
+        self._action = np.asarray(actions, dtype=np.float32)
+        self.venv.step_async(self.shield(self._obs))
+
+    def step_wait(self) -> Any:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        return obs, rewards, dones, infos

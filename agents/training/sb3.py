@@ -1,0 +1,411 @@
+"""Reusable pieces of PPO training on ``RedundantAvoid-v0``: hyperparameters, envs, saved policies, learning curves.
+
+:func:`load_hyperparams` / :func:`resolve_hyperparams` read an rl-baselines3-zoo style YAML entry;
+:func:`make_train_env` / :func:`make_eval_env` build ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, optionally in a
+``VecNormalize`` (the eval one frozen); :func:`load_policy` loads a saved SB3 model with its statistics and the
+run's ``config.json``. SB3's files are pickles, so the SB3 loaders need ``trust_pickle=True``; to evaluate, use the
+pickle-free run folder with :func:`agents.policies.registry.resolve_policy`. :func:`read_learning_curve` /
+:func:`plot_learning_curve` read and draw ``learning_curve.csv``. Needs the ``train`` extra (stable-baselines3,
+torch, pyyaml); the figure needs matplotlib.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import inspect
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
+from agents.policies.run_folder import RunFolder
+from agents.policies.sb3_files import load_policy, load_sb3
+from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
+from redundant_avoid_env.task import ACTION_MODES
+
+__all__ = [
+    "CONFIG_FILE",
+    "DEFAULT_HYPERPARAMS",
+    "ENV_ID",
+    "LEARNING_CURVE_COLUMNS",
+    "MONITOR_INFO_KEYWORDS",
+    "apply_overrides",
+    "convert_sb3",
+    "hyperparams_key",
+    "load_hyperparams",
+    "load_policy",
+    "load_sb3",
+    "make_eval_env",
+    "make_train_env",
+    "make_vec_env",
+    "parse_normalize",
+    "parse_policy_kwargs",
+    "parse_schedule",
+    "plot_learning_curve",
+    "read_learning_curve",
+    "resolve_hyperparams",
+]
+
+ENV_ID = "RedundantAvoid-v0"
+#: Shipped as package data (agents/hyperparams/, also reachable as the checkout's hyperparams/ link).
+DEFAULT_HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
+CONFIG_FILE = RunFolder.CONFIG
+VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
+#: Episode-level info entries VecMonitor copies into ``info["episode"]`` (and so into ``model.ep_info_buffer``).
+MONITOR_INFO_KEYWORDS = ("is_success", "collided", "n_collisions", "episode_min_clearance")
+#: Columns of ``learning_curve.csv``, one row per evaluation.
+LEARNING_CURVE_COLUMNS = (
+    "timesteps", "success_rate", "collision_rate", "mean_reward", "std_reward", "mean_ep_length",
+    "mean_min_clearance", "n_episodes", "eval_time_s", "wall_time_s",
+)
+#: Keys of a zoo entry that are not PPO() arguments.
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs")
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+#: PPO() arguments set by the training script, not by the hyperparameter file.
+RESERVED_PPO_ARGS = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model")
+FLOAT_KEYS = ("gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm", "target_kl", "learning_rate",
+              "clip_range", "clip_range_vf")
+INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs", "sde_sample_freq", "stats_window_size")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Hyperparameters
+# ----------------------------------------------------------------------------------------------------------
+
+
+def hyperparams_key(action_mode: str, env_id: str = ENV_ID) -> str:
+    """The YAML entry for ``action_mode``: ``"RedundantAvoid-v0-residual"`` etc."""
+    return f"{env_id}-{action_mode}"
+
+
+def env_id_of_key(key: str) -> str:
+    """The env id of a hyperparameter entry: the key without a ``-<action_mode>`` suffix."""
+    for mode in ACTION_MODES:
+        if key.endswith("-" + mode):
+            return key[: -len(mode) - 1]
+    return key
+
+
+def ppo_arg_names() -> tuple[str, ...]:
+    """PPO() keyword arguments a hyperparameter file may set."""
+    return tuple(name for name in inspect.signature(PPO.__init__).parameters if name not in RESERVED_PPO_ARGS)
+
+
+def load_hyperparams(
+    path: str | Path = DEFAULT_HYPERPARAMS,
+    key: str | None = None,
+    action_mode: str | None = None,
+    overrides: Iterable[str] = (),
+) -> tuple[str, dict[str, Any]]:
+    """``(key, entry)``: the raw entry of the YAML file (values as written), with ``--hp`` overrides applied.
+
+    ``key`` defaults to ``RedundantAvoid-v0-<action_mode>``, falling back to ``RedundantAvoid-v0``.
+    """
+    path = Path(path)
+    with path.open() as file:
+        document = yaml.safe_load(file) or {}
+    if not isinstance(document, dict):
+        raise ValueError(f"{path}: expected a mapping of entries (env ids) at top level")
+    if key is None:
+        candidates = [hyperparams_key(action_mode)] if action_mode else []
+        candidates.append(ENV_ID)
+        key = next((c for c in candidates if c in document), None)
+        if key is None:
+            raise ValueError(f"{path} has no entry {' or '.join(map(repr, candidates))}; entries: {sorted(document)}")
+    elif key not in document:
+        raise ValueError(f"{path} has no entry {key!r}; entries: {sorted(document)}")
+    from redundant_avoid_env import LEVEL_IDS
+
+    if env_id_of_key(key) not in LEVEL_IDS:
+        raise ValueError(f"entry {key!r} is for env {env_id_of_key(key)!r}, not one of this package's levels "
+                         f"{LEVEL_IDS}")
+    entry = document[key]
+    if not isinstance(entry, dict):
+        raise ValueError(f"{path}: entry {key!r} must be a mapping, got {type(entry).__name__}")
+    return key, apply_overrides(entry, overrides)
+
+
+def apply_overrides(entry: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """A copy of ``entry`` with ``KEY=VALUE`` overrides (``VALUE`` parsed as YAML; ``a.b=VALUE`` sets a nested key)."""
+    result = copy.deepcopy(dict(entry))
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"--hp expects KEY=VALUE, got {item!r}")
+        name, text = item.split("=", 1)
+        name = name.strip()
+        if not name:
+            raise ValueError(f"--hp expects KEY=VALUE, got {item!r}")
+        value = yaml.safe_load(text) if text.strip() else None
+        *parents, leaf = name.split(".")
+        target = result
+        for parent in parents:
+            child = target.get(parent)
+            if child is None:
+                child = target[parent] = {}
+            if not isinstance(child, dict):
+                raise ValueError(f"--hp {item!r}: {parent!r} is not a mapping")
+            target = child
+        target[leaf] = value
+    return result
+
+
+def _number(key: str, value: Any, kind: type) -> Any:
+    """YAML 1.1 reads ``3e-4`` as a string: numbers given as strings become numbers."""
+    if isinstance(value, bool):
+        raise ValueError(f"{key} must be a number, got {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ValueError(f"{key} must be a number, got {value!r}") from None
+    if kind is int:
+        if float(value) != int(float(value)):
+            raise ValueError(f"{key} must be an integer, got {value!r}")
+        return int(float(value))
+    return float(value)
+
+
+def parse_schedule(key: str, value: Any) -> Any:
+    """A zoo schedule: ``"lin_3e-4"`` decays linearly from 3e-4 (progress 1) to 0 (progress 0); a number stays
+    constant. Returns SB3 schedule objects (picklable, importable from SB3 when the model is loaded)."""
+    if callable(value) or value is None:
+        return value
+    if isinstance(value, str) and value.startswith("lin_"):
+        initial = _number(key, value[4:], float)
+        return LinearSchedule(start=initial, end=0.0, end_fraction=1.0)
+    if isinstance(value, str) and value.startswith("const_"):
+        return ConstantSchedule(_number(key, value[6:], float))
+    number = _number(key, value, float)
+    # A negative clip_range_vf disables it in the zoo; SB3 wants None for that.
+    if key == "clip_range_vf" and number < 0:
+        return None
+    return number
+
+
+def parse_policy_kwargs(value: Any) -> dict[str, Any]:
+    """``policy_kwargs`` as in the zoo: a dict or a string such as ``"dict(log_std_init=-2, net_arch=[64, 64],
+    activation_fn=nn.ReLU)"`` evaluated with ``dict``, ``nn`` (``torch.nn``) and ``th``/``torch`` in scope."""
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        namespace = {"__builtins__": {}, "dict": dict, "list": list, "tuple": tuple, "nn": th.nn, "th": th,
+                     "torch": th, "True": True, "False": False, "None": None}
+        try:
+            value = eval(value, namespace)  # noqa: S307 - trusted config text, as in rl-baselines3-zoo
+        except Exception as error:
+            raise ValueError(f"policy_kwargs {value!r} could not be evaluated: {error}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs must be a dict or a string evaluating to one, got {value!r}")
+    return dict(value)
+
+
+def parse_normalize(value: Any, gamma: float | None = None) -> dict[str, Any] | None:
+    """``normalize`` as in the zoo: ``False``/``None`` (no VecNormalize), ``True`` (VecNormalize defaults: obs and
+    reward) or a dict / string dict of VecNormalize kwargs. Returns the kwargs or ``None``. ``gamma`` (the PPO
+    discount) is passed to VecNormalize as the zoo does, unless given."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        kwargs: dict[str, Any] = {}
+    elif isinstance(value, str):
+        if value.strip().lower() in ("true", "false"):
+            return parse_normalize(value.strip().lower() == "true", gamma)
+        try:
+            kwargs = eval(value, {"__builtins__": {}, "dict": dict, "True": True, "False": False})  # noqa: S307
+        except Exception as error:
+            raise ValueError(f"normalize {value!r} could not be evaluated: {error}") from None
+    elif isinstance(value, dict):
+        kwargs = dict(value)
+    else:
+        raise ValueError(f"normalize must be a bool, a dict or a string dict, got {value!r}")
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"normalize must evaluate to a dict, got {kwargs!r}")
+    allowed = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"}
+    unknown = set(kwargs) - allowed
+    if unknown:
+        raise ValueError(f"normalize has unknown VecNormalize arguments {sorted(unknown)}; allowed: {sorted(allowed)}")
+    if gamma is not None:
+        kwargs.setdefault("gamma", gamma)
+    return kwargs
+
+
+def resolve_hyperparams(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """A raw entry to ``{"n_envs", "n_timesteps", "policy", "normalize" (VecNormalize kwargs or None),
+    "env_kwargs", "ppo_kwargs"}`` with schedules and ``policy_kwargs`` parsed. Unknown keys raise."""
+    entry = dict(entry)
+    allowed = set(ZOO_KEYS) | set(ppo_arg_names())
+    unknown = sorted(set(entry) - allowed)
+    if unknown:
+        raise ValueError(f"unknown hyperparameters {unknown}; allowed: {sorted(allowed)}")
+    ppo_kwargs: dict[str, Any] = {}
+    for key, value in entry.items():
+        if key in ZOO_KEYS:
+            continue
+        if key in SCHEDULE_KEYS:
+            value = parse_schedule(key, value)
+        elif key == "policy_kwargs":
+            value = parse_policy_kwargs(value)
+        elif key in FLOAT_KEYS and value is not None:
+            value = _number(key, value, float)
+        elif key in INT_KEYS and value is not None:
+            value = _number(key, value, int)
+        ppo_kwargs[key] = value
+    env_kwargs = entry.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"env_kwargs must be a mapping, got {env_kwargs!r}")
+    gamma = ppo_kwargs.get("gamma")
+    return {
+        "n_envs": _number("n_envs", entry.get("n_envs", 1), int),
+        "n_timesteps": _number("n_timesteps", entry["n_timesteps"], int) if "n_timesteps" in entry else None,
+        "policy": entry.get("policy", "MlpPolicy"),
+        "normalize": parse_normalize(entry.get("normalize", False), gamma),
+        "env_kwargs": dict(env_kwargs),
+        "ppo_kwargs": ppo_kwargs,
+    }
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Envs
+# ----------------------------------------------------------------------------------------------------------
+
+
+def make_vec_env(
+    env_kwargs: Mapping[str, Any],
+    n_envs: int,
+    seed: int | None,
+    info_keys: Sequence[str] | None = DEFAULT_INFO_KEYS,
+    shield: Any = None,
+) -> VecMonitor:
+    """``VecMonitor(RedundantAvoidSB3VecEnv(n_envs, **env_kwargs))`` seeded with ``seed`` (sub-env ``i``:
+    ``seed + i``) at its next reset, with :data:`MONITOR_INFO_KEYWORDS` in the episode infos; with ``shield`` (an
+    :class:`agents.policies.shield.ShieldConfig`) the actions pass the safety shield first (:class:`agents.policies.shield.ShieldedVecEnv`)."""
+    keys = None if info_keys is None else tuple(dict.fromkeys((*info_keys, *MONITOR_INFO_KEYWORDS)))
+    venv: VecEnv = RedundantAvoidSB3VecEnv(num_envs=n_envs, info_keys=keys, **dict(env_kwargs))
+    if seed is not None:
+        venv.seed(int(seed))
+    if shield is not None:
+        from agents.policies.shield import ShieldedVecEnv
+
+        venv = ShieldedVecEnv(venv, shield)
+    return VecMonitor(venv, info_keywords=MONITOR_INFO_KEYWORDS)
+
+
+def make_train_env(
+    env_kwargs: Mapping[str, Any],
+    n_envs: int,
+    seed: int | None,
+    normalize: Mapping[str, Any] | None = None,
+    normalize_stats: str | Path | None = None,
+    shield: Any = None,
+) -> VecEnv:
+    """The training env: :func:`make_vec_env`, in ``VecNormalize(**normalize)`` if ``normalize`` is not ``None``
+    (statistics loaded from ``normalize_stats`` if given, e.g. to resume)."""
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
+    if normalize_stats is not None:
+        normalizer = VecNormalize.load(str(normalize_stats), venv)
+        normalizer.training = True
+        if normalize is not None and "norm_reward" in normalize:
+            normalizer.norm_reward = bool(normalize["norm_reward"])
+        return normalizer
+    if normalize is not None:
+        return VecNormalize(venv, training=True, **dict(normalize))
+    return venv
+
+
+def make_eval_env(
+    env_kwargs: Mapping[str, Any],
+    n_envs: int,
+    seed: int | None,
+    normalize: Mapping[str, Any] | None = None,
+    shield: Any = None,
+) -> VecEnv:
+    """An evaluation env like the training one: if ``normalize`` is not ``None`` it is wrapped in a frozen
+    ``VecNormalize`` (``training=False``, ``norm_reward=False``) whose statistics EvalCallback syncs from the
+    training env before each evaluation (``sync_envs_normalization``)."""
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
+    if normalize is not None:
+        kwargs = {**dict(normalize), "norm_reward": False}
+        venv = VecNormalize(venv, training=False, **kwargs)
+    return venv
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Saved policies
+# ----------------------------------------------------------------------------------------------------------
+
+
+def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: bool = False) -> Path:
+    """Convert an SB3 model (a ``.zip`` or run folder, with its ``vecnormalize.pkl`` and ``config.json``) into an
+    ``mlp-v1`` folder ``out`` (default: the model's folder, next to the SB3 files). Unpickles the SB3 files once,
+    so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added."""
+    model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
+    model_path = RunFolder.model_file(path)
+    policy = sb3_to_mlp(model, normalizer)
+    expected = int(np.prod(model.observation_space.shape))
+    if policy.observation_dim != expected:
+        raise ValueError(f"{model_path}: the converted policy takes {policy.observation_dim} inputs, the model's "
+                         f"observation space {expected}")
+    env_kwargs = dict(config.get("env_kwargs") or {})
+    if "action_mode" not in env_kwargs and "action_mode" in config:
+        env_kwargs["action_mode"] = config["action_mode"]
+    target = Path(out) if out is not None else model_path.parent
+    source = f"converted from the Stable-Baselines3 {type(model).__name__} {model_path.name}"
+    if normalizer is not None:
+        source += " and its VecNormalize statistics"
+    return save_mlp_policy(target, policy, env_kwargs, trained_by="sb3", source=source,
+                           env_id=str(config.get("env_id", "RedundantAvoid-v0")), extra_config=config)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Learning curve
+# ----------------------------------------------------------------------------------------------------------
+
+
+def read_learning_curve(path: str | Path) -> dict[str, np.ndarray]:
+    """``learning_curve.csv`` (a file or a run folder) as columns of floats."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "learning_curve.csv"
+    with path.open(newline="") as file:
+        rows = list(csv.DictReader(file))
+    columns = rows[0].keys() if rows else LEARNING_CURVE_COLUMNS
+    return {c: np.array([float(r[c]) if r[c] not in ("", None) else np.nan for r in rows]) for c in columns}
+
+
+def plot_learning_curve(run_dir: str | Path, out: str | Path | None = None, title: str | None = None) -> Path:
+    """Draw ``learning_curve.png`` (eval success and collision rate vs timesteps) of a run; returns its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    curve = read_learning_curve(run_dir)
+    if not len(curve.get("timesteps", [])):
+        raise ValueError(f"{run_dir}/learning_curve.csv has no evaluations yet")
+    if title is None:
+        mode = RunFolder(run_dir).read_config().get("action_mode", "")
+        title = f"PPO on {ENV_ID}" + (f" ({mode})" if mode else "")
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    ax.plot(curve["timesteps"], 100 * curve["success_rate"], marker="o", ms=3, label="success rate")
+    if "collision_rate" in curve:
+        ax.plot(curve["timesteps"], 100 * curve["collision_rate"], marker="s", ms=3, label="collision rate")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("% of evaluation episodes")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center right")
+    ax.set_title(title)
+    fig.tight_layout()
+    target = Path(out) if out is not None else run_dir / "learning_curve.png"
+    fig.savefig(target)
+    plt.close(fig)
+    return target

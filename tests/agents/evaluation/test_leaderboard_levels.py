@@ -1,0 +1,68 @@
+"""scripts/leaderboard.py with level-specific model folders: a model whose config names level 2 runs there only."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+
+from agents.policies.model_files import MlpPolicy, save_mlp_policy
+from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _leaderboard():
+    spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _level2_model(folder: Path) -> Path:
+    from redundant_avoid_env import LEVELS
+
+    kwargs = {"action_mode": "residual", **LEVELS["RedundantAvoidLevel2-v0"].kwargs}
+    venv = RedundantAvoidVectorEnv(num_envs=1, **kwargs)
+    obs_dim = venv.single_observation_space.shape[0]
+    venv.close()
+    rng = np.random.default_rng(0)
+    # A tiny network with a zero output layer: the residual is 0, so it acts as the baseline controller.
+    policy = MlpPolicy(weights=[rng.normal(size=(8, obs_dim)).astype(np.float32), np.zeros((6, 8), np.float32)],
+                       biases=[np.zeros(8, np.float32), np.zeros(6, np.float32)])
+    return save_mlp_policy(folder, policy, {"action_mode": "residual", "n_obstacles": kwargs["n_obstacles"]},
+                           trained_by="test", source="test", env_id="RedundantAvoidLevel2-v0")
+
+
+def test_level_model_runs_on_its_level_only(tmp_path: Path) -> None:
+    module = _leaderboard()
+    from agents.evaluation import leaderboard
+
+    model = str(_level2_model(tmp_path / "level2_model"))
+    assert leaderboard.model_level(model) == "RedundantAvoidLevel2-v0" and leaderboard.model_level("baseline") is None
+    out = tmp_path / "lb.json"
+    assert module.main(["--episodes", "4", "--n-envs", "2", "--workers", "1", "--levels", "RedundantAvoidLevel1-v0",
+                        "RedundantAvoidLevel2-v0", "--policies", "baseline", model, "--json", str(out)]) == 0
+    cells = {(c["env_id"], Path(c["policy"]).name): c for c in json.loads(out.read_text())}
+    skipped = cells[("RedundantAvoidLevel1-v0", "level2_model")]
+    assert "record" not in skipped and "trained for level 2" in skipped["error"]
+    ran = cells[("RedundantAvoidLevel2-v0", "level2_model")]
+    assert ran["record"]["episodes"] == 4 and ran["policy_seconds_per_step"] > 0
+    # A zero residual is the controller: the same episodes end as the baseline's.
+    baseline = cells[("RedundantAvoidLevel2-v0", "baseline")]
+    assert ran["record"]["success_rate"] == baseline["record"]["success_rate"]
+    text = leaderboard.table(list(cells.values()))
+    assert "| 1 | level2_model | n/a |" in text and "trained for level 2" in text
+
+
+def test_default_policies_add_every_level_model() -> None:
+    from agents.evaluation import leaderboard
+
+    defaults = leaderboard.default_policies()
+    assert defaults[:len(leaderboard.BASE_POLICIES)] == list(leaderboard.BASE_POLICIES)
+    for config in (ROOT / "models").glob("*/config.json"):
+        env_id = json.loads(config.read_text()).get("env_id")
+        if env_id not in (None, "RedundantAvoid-v0"):
+            assert f"models/{config.parent.name}" in defaults
