@@ -17,7 +17,7 @@ from .controller import ControllerConfig, NullSpaceController
 from .env import RedundantAvoidEnv
 from .observation import ObservationLayout
 from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling
-from .vector_env import RedundantAvoidVectorEnv
+from .vector_env import MAX_EPISODE_STEPS, RedundantAvoidVectorEnv
 
 __all__ = [
     "ControllerConfig",
@@ -36,7 +36,8 @@ __all__ = [
     "StrictSampling",
 ]
 
-MAX_EPISODE_STEPS = 200
+#: The default env's id (its levels: :data:`LEVEL_IDS`).
+ENV_ID = "RedundantAvoid-v0"
 #: ``spec.reward_threshold``: the analytic controller's mean return on the default env (18.2 over 10 000 seeded
 #: episodes, seed 123; 18.1 over 5000, seed 0), so a policy above it does as well as the baseline.
 REWARD_THRESHOLD = 18.0

@@ -29,12 +29,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from redundant_avoid_env.arm import PlanarArm  # noqa: E402
+from redundant_avoid_env.config import EnvConfig  # noqa: E402
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController  # noqa: E402
 from redundant_avoid_env.evaluation import protocol_task  # noqa: E402
 from redundant_avoid_env.obstacles import keepout_radii  # noqa: E402
 from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES, Instance  # noqa: E402
 
-BASE_KEEPOUT = 1.0  # the env's rule: keep-out radius min(radius + 1.0, start distance), moving obstacles only
+BASE_KEEPOUT = EnvConfig.base_keepout  # the env's rule: keep-out radius min(radius + 1.0, start distance), moving obstacles only
 GOAL_TOLERANCE = 0.1
 
 

@@ -45,6 +45,7 @@ from agents.evaluation.reports import (
 )
 from redundant_avoid_env import validation
 from redundant_avoid_env.arm import PlanarArm
+from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
 from redundant_avoid_env.evaluation import EpisodeResults, episode_quota, rollout_report, rollout_strict
@@ -88,7 +89,7 @@ SCENARIO_CHOICES = ("random", "trap", "all", *NAMED_SCENARIOS)
 RANDOM_SCENARIOS = ("random", "trap")
 MOVING_SPEED_RANGE = DEFAULT_SPEED_RANGE  # the env's default (the report's moving obstacles: 0.134, 0.17)
 ENGINES = ("auto", "rollout", "env")
-BASE_KEEPOUT = 1.0  # as the env's default: keep-out radius = min(radius + 1.0, start distance)
+BASE_KEEPOUT = EnvConfig.base_keepout  # the env's default: keep-out radius = min(radius + 1.0, start distance)
 RANDOM_ALPHA = 1.5  # Table 1
 NAMED_ALPHA = 1.0  # in every figure of the report
 PARALLEL_MIN_EPISODES = 1000

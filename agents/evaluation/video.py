@@ -19,12 +19,11 @@ from numpy.typing import NDArray
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from agents.policies.registry import ResolvedPolicy
-from redundant_avoid_env import LEVELS
+from redundant_avoid_env import ENV_ID, LEVELS
 
 __all__ = ["DEFAULT_NAME", "EpisodeRecord", "make_env", "output_stem", "record", "run_episode", "write_gif",
            "write_mp4"]
 
-ENV_ID = "RedundantAvoid-v0"
 DEFAULT_NAME = "{scenario}_{policy}_ep{episode}"
 GIF_LAST_FRAME_MS = 1500
 

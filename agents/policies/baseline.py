@@ -23,6 +23,10 @@ from numpy.typing import ArrayLike, NDArray
 from redundant_avoid_env.config import EnvConfig, config_of
 from redundant_avoid_env.controller import NullSpaceController
 
+#: The env arguments of a policy that acts through the controller at full authority (``residual_scale = 2``: the
+#: residual can replace the controller's command): the planner, the shield and the planner's demonstrations.
+FULL_AUTHORITY_ENV_KWARGS: dict[str, object] = {"action_mode": "residual", "residual_scale": 2.0}
+
 __all__ = ["NullSpacePolicy", "settings_of"]
 
 

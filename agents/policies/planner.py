@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS as ENV_KWARGS
 from redundant_avoid_env.evaluation import episode_quota
 from redundant_avoid_env.observation import ObservationLayout
 from redundant_avoid_env.obstacles import advance_obstacles, keepout_radii
@@ -59,7 +60,6 @@ __all__ = ["ENV_KWARGS", "PlannerPolicy", "make_planner_policy", "episode_instan
            "CLOSED_LOOP_VARIANTS"]
 
 #: The env arguments the policy acts under: the residual's full authority over the controller.
-ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:

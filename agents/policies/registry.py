@@ -31,7 +31,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS
 from agents.policies.look_ahead_filter import ENV_KWARGS as LOOK_AHEAD_ENV_KWARGS
+from redundant_avoid_env.task import ACTION_MODES
 
 __all__ = [
     "POLICY_ENV_KEYS",
@@ -49,7 +51,6 @@ PredictFn = Callable[[NDArray[np.float32]], NDArray[np.float32]]
 #: Env arguments that belong to the policy (a model only works with the ones it was trained with).
 POLICY_ENV_KEYS = ("action_mode", "residual_scale", "residual_gate", "controller", "max_joint_speed", "link_lengths",
                    "n_obstacles", "link_features", "obstacle_side_features")
-ACTION_MODES = ("residual", "joint_velocity")
 
 
 @dataclass(frozen=True)
@@ -317,7 +318,6 @@ register_policy("baseline", _baseline, {"action_mode": "residual"}, ("residual",
 register_policy("look_ahead_filter", _look_ahead_filter, LOOK_AHEAD_ENV_KWARGS,
                 description="the controller plus the hand-written one-step safety filter")
 #: ``agents.policies.planner.ENV_KWARGS``, written out so that importing the registry does not load gtsam and the planner.
-PLANNER_ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
 
 
 def _planner(env: Any, seed: int = 0) -> Any:
@@ -333,7 +333,7 @@ def _planner(env: Any, seed: int = 0) -> Any:
 
 register_policy("random", _random, {"action_mode": "joint_velocity"}, ("joint_velocity", "residual"),
                 "uniform joint velocities, seeded")
-register_policy("planner", _planner, PLANNER_ENV_KWARGS, description="the GTSAM factor-graph planner, tracked through the "
+register_policy("planner", _planner, FULL_AUTHORITY_ENV_KWARGS, description="the GTSAM factor-graph planner, tracked through the "
                 "residual action with the controller as the safety layer (agents/policies/planner.py)")
 
 
@@ -343,7 +343,7 @@ def _shield(env: Any) -> Any:
     return ShieldedPolicy(env)
 
 
-register_policy("shield", _shield, PLANNER_ENV_KWARGS, description="the controller under the predictive safety "
+register_policy("shield", _shield, FULL_AUTHORITY_ENV_KWARGS, description="the controller under the predictive safety "
                 "shield (agents/policies/shield.py)")
 
 
@@ -357,5 +357,5 @@ def _shield_noise(env: Any, seed: int = 0) -> Any:
     return ShieldedPolicy(env, gaussian_sampler(_baseline(env), np.full(_spaces(env)[1], 0.5), seed))
 
 
-register_policy("shield_noise", _shield_noise, PLANNER_ENV_KWARGS, description="the controller plus seeded "
+register_policy("shield_noise", _shield_noise, FULL_AUTHORITY_ENV_KWARGS, description="the controller plus seeded "
                 "Gaussian residuals (std 0.5) under the shield: what noise alone does under it")

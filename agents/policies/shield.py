@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS as ENV_KWARGS
 from redundant_avoid_env import validation
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.safety import candidate_spread, shield_commands
@@ -29,7 +30,6 @@ from redundant_avoid_env.safety import candidate_spread, shield_commands
 __all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "ShieldedVecEnv"]
 
 #: The env arguments the shield acts under: full authority over the controller's command.
-ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
 #: What the inner policy's action means (see :class:`ShieldConfig`).
 INNER_OUTPUTS = ("residual", "command")
 

@@ -51,11 +51,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
+from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS
+
 __all__ = ["COLLECTION_ENV_KWARGS", "DEMO_ARRAYS", "Demonstrations", "collect_demonstrations",
            "collection_env_kwargs", "direct_observations", "level_policy_env_kwargs"]
 
 #: The collection env's action settings: the planner's (full authority of the residual over the controller).
-COLLECTION_ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0, "residual_gate": "none"}
+COLLECTION_ENV_KWARGS = {**FULL_AUTHORITY_ENV_KWARGS, "residual_gate": "none"}
 #: Env arguments of a learner that shape the observation (kept from ``env_kwargs``); the rest is the level's.
 OBSERVATION_OPTIONS = ("link_features", "obstacle_side_features")
 DEMO_ARRAYS = ("observations", "actions", "commands", "executed", "rewards", "returns", "dones", "teacher_acted",

@@ -28,6 +28,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
 from agents.policies.run_folder import RunFolder
 from agents.policies.sb3_files import load_policy, load_sb3
+from redundant_avoid_env import ENV_ID
 from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
 from redundant_avoid_env.task import ACTION_MODES
 
@@ -54,7 +55,6 @@ __all__ = [
     "resolve_hyperparams",
 ]
 
-ENV_ID = "RedundantAvoid-v0"
 #: Shipped as package data (agents/hyperparams/, also reachable as the checkout's hyperparams/ link).
 DEFAULT_HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
 CONFIG_FILE = RunFolder.CONFIG

@@ -128,8 +128,8 @@ def test_builtin_policies_work_on_a_four_link_arm():
 
 def test_a_policy_registered_in_one_line_is_everywhere(tmp_path):
     """register_policy once: evaluate, compare, record-video and the imitation warm start all take it."""
-    from agents.policies import registry as policies
     from agents.cli import compare_main, evaluate_main, record_video_main
+    from agents.policies import registry as policies
 
     policies.register_policy("half_speed_test", "helpers_policies:HalfSpeedPolicy",
                              {"action_mode": "joint_velocity"})

@@ -11,14 +11,14 @@ import pytest
 
 from agents.evaluation.harness import evaluate
 from agents.policies.planner import ENV_KWARGS
-from agents.policies.registry import PLANNER_ENV_KWARGS, registered_policies, resolve_policy
+from agents.policies.registry import FULL_AUTHORITY_ENV_KWARGS, registered_policies, resolve_policy
 
 ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_planner_is_registered_with_its_env_arguments() -> None:
     assert "planner" in registered_policies()
-    assert PLANNER_ENV_KWARGS == ENV_KWARGS
+    assert FULL_AUTHORITY_ENV_KWARGS is ENV_KWARGS
     assert resolve_policy("planner").env_kwargs["residual_scale"] == ENV_KWARGS["residual_scale"]
 
 
