@@ -65,8 +65,8 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
         expected: Any = mlp
         if config.get("deterministic") is False:
             expected = gaussian_sampler(mlp, mlp.action_std, 0)
-        if config.get("shield"):
-            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(config["shield"]))
+        if config.get("env_wrapper"):
+            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(config["env_wrapper"]["shield"]))
         observation, _ = venv.reset(seed=0)
         assert observation.shape == (3, mlp.observation_dim)
         for _ in range(5):

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS
+from agents.policies.env_wrappers import env_wrapper_of, wrap_policy, wrapper_env_kwargs
 from agents.policies.look_ahead_filter import ENV_KWARGS as LOOK_AHEAD_ENV_KWARGS
 from redundant_avoid_env.task import ACTION_MODES
 
@@ -243,11 +244,9 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
     if "obstacle_speed_range" in env_kwargs:
         env_kwargs["obstacle_speed_range"] = tuple(env_kwargs["obstacle_speed_range"])
 
-    shield_settings = config.get("shield")
-    if shield_settings:  # trained through the shield: deployed under it, at the shield's full authority
-        from agents.policies.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
-
-        env_kwargs.update(SHIELD_ENV_KWARGS)
+    # Trained under env wrappers (the shield): deployed under them, with the env arguments they need.
+    env_wrapper = env_wrapper_of(config)
+    env_kwargs.update(wrapper_env_kwargs(env_wrapper))
 
     if deterministic is None:
         deterministic = config.get("deterministic", True)
@@ -263,11 +262,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
             from agents.policies.model_files import gaussian_sampler
 
             predict = gaussian_sampler(predict, action_std, seed)
-        if not shield_settings:
-            return predict
-        from agents.policies.shield import ShieldConfig, ShieldedPolicy
-
-        return ShieldedPolicy(env, predict, ShieldConfig.from_dict(shield_settings))
+        return wrap_policy(env, predict, env_wrapper)
 
     def _model_builder(env: Any) -> PredictFn:
         env_obs, env_act = _spaces(env)

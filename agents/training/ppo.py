@@ -16,8 +16,9 @@ Hyperparameters come from ``hyperparams/ppo.yml`` (rl-baselines3-zoo format, ent
 ``--total-timesteps`` is the run's total: a resumed run trains the difference (at least one full rollout; PPO
 always finishes its rollout, so the final count is rounded up to a multiple of ``n_envs * n_steps``).
 
-Writes the run folder of :class:`agents.policies.run_folder.RunFolder` into ``--out``: ``config.json`` (command line, resolved
-hyperparameters, ``action_mode``, ``env_kwargs``, seeds, versions, wall time, timesteps and, at the end, the
+The library call is :func:`train` on a :class:`agents.training.config.TrainConfig` (its fields are the options);
+:func:`main` is the command line. Writes the run folder of :class:`agents.policies.run_folder.RunFolder` into
+``--out``: ``config.json`` (command line, the ``train_config``, resolved hyperparameters, ``action_mode``, ``env_kwargs``, seeds, versions, wall time, timesteps and, at the end, the
 ``redundant-avoid/mlp-v1`` keys) with ``weights.safetensors`` — the final policy, pickle-free: ``--out`` is a
 policy folder for ``evaluate --policy`` —, ``best/`` (the best model by eval mean reward, likewise pickle-free),
 SB3's own ``model.zip`` / ``vecnormalize.pkl`` and ``checkpoints/`` (pickles: they exist to ``--resume``, which
@@ -27,12 +28,14 @@ unpickles them — resume only runs you made), ``learning_curve.csv`` / ``.png``
 
 from __future__ import annotations
 
-import argparse
+import os
 import platform
 import shlex
+import signal
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -40,128 +43,39 @@ from typing import Any
 
 import numpy as np
 
+from agents.policies.env_wrappers import wrapper_env_kwargs
 from agents.policies.run_folder import RunFolder
-from redundant_avoid_env.scenarios import SCENARIO_NAMES
-from redundant_avoid_env.task import ACTION_MODES
+from agents.training.config import EVAL_SEED_OFFSET, TrainConfig, build_parser, config_from_args, given_options
+from redundant_avoid_env import ENV_ID
+
+__all__ = ["TrainConfig", "build_parser", "main", "train"]
 
 #: Keys of config.json that describe the exported policy, not the training run.
 MLP_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
             "observation_var", "observation_clip", "epsilon", "trained_by", "source")
-DEFAULT_EVAL_FREQ = 50_000
-DEFAULT_CHECKPOINT_FREQ = 200_000
-DEFAULT_EVAL_EPISODES = 100
-EVAL_SEED_OFFSET = 1000
 TB_LOG_NAME = "PPO"
+#: The shipped hyperparameter file as a config.json records it (relative to the checkout, no machine path).
+DEFAULT_HYPERPARAMS_NAME = "agents/hyperparams/ppo.yml"
 
 
-#: Options a resumed run takes from its first run's command line unless given again.
-RESUMED_SETTINGS = ("env_id", "scenario", "hyperparams", "hyperparams_key", "shield", "shield_inner_output",
-                    "shield_inner_scale", "stochastic", "eval_freq", "eval_episodes", "eval_envs", "eval_seed",
-                    "checkpoint_freq")
+@dataclass(frozen=True)
+class Setup:
+    """What a config resolves to: the hyperparameter entry, the env arguments and the evaluation."""
+
+    action_mode: str
+    hyperparams_path: Path
+    key: str
+    raw: dict[str, Any]
+    hp: dict[str, Any]
+    n_envs: int
+    total_timesteps: int
+    env_kwargs: dict[str, Any]
+    eval_env_kwargs: dict[str, Any]
+    eval_seed: int
+    eval_envs: int
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-        prog="redundant-avoid train",
-        epilog="See the docstring of agents.training.ppo for examples and the run folder it writes.",
-    )
-    parser.add_argument("--action-mode", choices=ACTION_MODES, default=None,
-                        help="env action mode (required, except with --plot or when --resume finds a config.json)")
-    parser.add_argument("--total-timesteps", type=float, default=None,
-                        help="total env steps of the run (default: n_timesteps of the hyperparameter entry)")
-    parser.add_argument("--n-envs", type=int, default=None, help="parallel sub-envs (default: n_envs of the entry)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of PPO and of the training env (sub-env i: seed+i)")
-    parser.add_argument("--scenario", choices=SCENARIO_NAMES, default="random", help="env scenario (default random)")
-    parser.add_argument("--env-id", default=None, metavar="LEVEL",
-                        help="train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0): its "
-                             "env arguments win over --scenario and env_kwargs; hyperparameter entry "
-                             "LEVEL-<action-mode>, else LEVEL")
-    parser.add_argument("--hyperparams", type=Path, default=None, help="YAML file (default hyperparams/ppo.yml)")
-    parser.add_argument("--hyperparams-key", default=None,
-                        help="entry of the YAML file (default RedundantAvoid-v0-<action-mode>)")
-    parser.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a hyperparameter (YAML value; env_kwargs.NAME=VALUE for env arguments)")
-    parser.add_argument("--out", type=Path, default=None, help="run folder, e.g. runs/NAME (required to train)")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="allow training into an --out that already holds a run (without --resume)")
-    parser.add_argument("--resume", type=Path, default=None, metavar="MODEL.zip",
-                        help="continue training this model (a checkpoint or model.zip), with its VecNormalize stats "
-                             "and the first run's --hp / --eval-env, level, shield, sampling and evaluation settings "
-                             "(given ones override them). These are SB3 pickles, unpickled here: resume only runs "
-                             "you made")
-    parser.add_argument("--imitate", default=None, metavar="POLICY",
-                        help="warm start: clone this teacher policy (any policy of agents.policies.registry, e.g. "
-                             "look_ahead_filter, or a policy folder) into the actor and value before PPO fine-tunes "
-                             "it (agents/training/imitation.py); the training env must have the teacher's env arguments "
-                             "(look_ahead_filter: env_kwargs link_features=true and residual_gate=look_ahead)")
-    parser.add_argument("--imitate-steps", type=int, default=200_000,
-                        help="env steps of teacher rollouts for --imitate")
-    parser.add_argument("--imitate-epochs", type=int, default=100, help="regression epochs for --imitate")
-    parser.add_argument("--imitate-batch-size", type=int, default=256, help="regression minibatch for --imitate")
-    parser.add_argument("--imitate-envs", type=int, default=0,
-                        help="run the teacher in an env of this many sub-envs (faster for many steps; 0: the "
-                             "training env)")
-    parser.add_argument("--dagger", type=int, default=0, metavar="N",
-                        help="with --imitate planner: N DAgger rounds after behaviour cloning (the clone acts, the "
-                             "planner labels the states it visits; agents/training/imitation.py:clone_teacher)")
-    parser.add_argument("--demo-episodes", type=int, default=200,
-                        help="with --imitate planner: episodes of planner demonstrations (default 200)")
-    parser.add_argument("--dagger-episodes", type=int, default=100, help="episodes per DAgger round (default 100)")
-    parser.add_argument("--dagger-epochs", type=int, default=None,
-                        help="regression epochs after each DAgger round (default --imitate-epochs)")
-    parser.add_argument("--demo-workers", type=int, default=2, help="processes collecting demonstrations")
-    parser.add_argument("--demo-envs", type=int, default=16, help="sub-envs per collecting process")
-    parser.add_argument("--demos", type=Path, default=None, metavar="FILE.npz",
-                        help="with --imitate planner: start from these recorded demonstrations (agents."
-                             "demonstrations) instead of collecting them")
-    parser.add_argument("--teacher-fraction", type=float, default=0.0,
-                        help="DAgger's beta: share of DAgger episodes the planner acts in (default 0)")
-    parser.add_argument("--imitate-lr", type=float, default=1e-3, help="Adam learning rate of the regression")
-    parser.add_argument("--dagger-replan-steps", type=int, default=4,
-                        help="DAgger labels: at least this many steps between the planner's replans when the learner "
-                             "leaves its plan (default 4; more is cheaper)")
-    parser.add_argument("--demo-noise", type=float, default=0.0,
-                        help="DART: Gaussian noise (std) added to the planner's executed actions in the "
-                             "demonstrations (default 0)")
-    parser.add_argument("--shield", action="store_true",
-                        help="train the residual through the predictive safety shield (agents/policies/shield.py): the env "
-                             "runs at residual_scale 2, the policy's action is read at --shield-inner-scale, and the "
-                             "saved policy is always deployed under the shield")
-    parser.add_argument("--stochastic", action="store_true",
-                        help="deploy the policy as PPO trains it, sampling its Gaussian (seeded by the evaluation's "
-                             "seed) instead of its mean action: config.json records deterministic=false, which "
-                             "evaluation, the leaderboard and the periodic evaluation follow")
-    parser.add_argument("--shield-inner-output", choices=("residual", "command"), default="residual",
-                        help="with --shield: the policy's action is a residual on the controller's command "
-                             "(default) or the normalized joint-velocity command itself (a direct policy)")
-    parser.add_argument("--shield-inner-scale", type=float, default=0.5,
-                        help="with --shield: the scale of the policy's residual action (default 0.5)")
-    parser.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ,
-                        help=f"evaluate every N env steps (0: never; default {DEFAULT_EVAL_FREQ})")
-    parser.add_argument("--eval-episodes", type=int, default=DEFAULT_EVAL_EPISODES,
-                        help=f"episodes per evaluation (default {DEFAULT_EVAL_EPISODES})")
-    parser.add_argument("--eval-envs", type=int, default=None,
-                        help="sub-envs of the eval env (default min(10, eval episodes)); fixes the eval episode set")
-    parser.add_argument("--eval-env", action="append", default=[], metavar="NAME=VALUE",
-                        help="evaluate on other episodes than the training ones: an env argument of the eval env "
-                             "(YAML value), e.g. obstacle_speed_range=[0.05,0.2]; not one the policy depends on")
-    parser.add_argument("--eval-seed", type=int, default=None,
-                        help=f"seed of the eval env, re-applied at each evaluation (default seed+{EVAL_SEED_OFFSET})")
-    parser.add_argument("--no-eval-at-start", dest="eval_at_start", action="store_false",
-                        help="skip the evaluation before the first update")
-    parser.add_argument("--checkpoint-freq", type=int, default=DEFAULT_CHECKPOINT_FREQ,
-                        help=f"save a checkpoint every N env steps (0: never; default {DEFAULT_CHECKPOINT_FREQ})")
-    parser.add_argument("--torch-threads", type=int, default=1, help="torch.set_num_threads (default 1)")
-    parser.add_argument("--no-progress-bar", dest="progress_bar", action="store_false",
-                        help="no tqdm/rich progress bar")
-    parser.add_argument("--verbose", type=int, default=1, choices=(0, 1, 2), help="SB3 verbosity (default 1)")
-    parser.add_argument("--plot", type=Path, default=None, metavar="RUN_DIR",
-                        help="only draw RUN_DIR/learning_curve.png from its learning_curve.csv, then exit")
-    return parser
-
-
-def parse_eval_env(parser: argparse.ArgumentParser, items: Sequence[str]) -> dict[str, Any]:
+def parse_eval_env(items: Sequence[str]) -> dict[str, Any]:
     """``--eval-env NAME=VALUE`` items as env arguments; the policy's own arguments (observation and action
     layout) cannot differ between training and evaluation."""
     import yaml
@@ -172,74 +86,118 @@ def parse_eval_env(parser: argparse.ArgumentParser, items: Sequence[str]) -> dic
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name:
-            parser.error(f"--eval-env takes NAME=VALUE, got {item!r}")
+            raise ValueError(f"--eval-env takes NAME=VALUE, got {item!r}")
         if name in POLICY_ENV_KEYS or name == "scenario":
-            parser.error(f"--eval-env {name}: the eval env must keep the policy's {name} (choose another argument)")
+            raise ValueError(f"--eval-env {name}: the eval env must keep the policy's {name} (choose another argument)")
         changes[name] = yaml.safe_load(value)
     return changes
 
 
-def warm_start(parser: argparse.ArgumentParser, args: argparse.Namespace, model: Any, train_env: Any,
-               env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``--imitate``: clone the teacher into ``model`` (see agents/training/imitation.py); the statistics for config.json."""
+def resolve_setup(config: TrainConfig, previous: dict[str, Any]) -> Setup:
+    """The hyperparameters, env arguments and evaluation of ``config`` (``previous``: the resumed run's record)."""
+    from agents.training.sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, resolve_hyperparams
+
+    action_mode = config.action_mode or previous.get("action_mode")
+    if action_mode is None:
+        raise ValueError("--action-mode is required")
+    if previous.get("action_mode") not in (None, action_mode):
+        raise ValueError(f"--action-mode {action_mode} but {config.resume} was trained with "
+                         f"{previous['action_mode']}")
+    hyperparams_path = config.hyperparams or DEFAULT_HYPERPARAMS
+    level = None
+    if config.env_id is not None:
+        from agents.evaluation.harness import level_of
+
+        try:
+            level = level_of(config.env_id)
+        except ValueError as error:
+            raise ValueError(f"--env-id: {error}") from error
+    hyperparams_key = config.hyperparams_key or (
+        level_hyperparams_key(hyperparams_path, config.env_id, action_mode) if level is not None else None)
+    key, raw = load_hyperparams(hyperparams_path, hyperparams_key, action_mode, config.hp)
+    hp = resolve_hyperparams(raw)
+    n_envs = config.n_envs if config.n_envs is not None else hp["n_envs"]
+    total_timesteps = config.total_timesteps if config.total_timesteps is not None else hp["n_timesteps"]
+    if total_timesteps is None or total_timesteps <= 0:
+        raise ValueError("--total-timesteps must be > 0 (or set n_timesteps in the hyperparameter entry)")
+    if n_envs < 1:
+        raise ValueError("--n-envs must be >= 1")
+    env_kwargs = dict(hp["env_kwargs"])
+    for name, value in (("action_mode", action_mode), ("scenario", config.scenario)):
+        if name in env_kwargs and env_kwargs[name] != value and not (name == "scenario" and config.env_id):
+            raise ValueError(f"env_kwargs.{name}={env_kwargs[name]!r} conflicts with --{name.replace('_', '-')} "
+                             f"{value}")
+    env_kwargs = {"action_mode": action_mode, "scenario": config.scenario, **env_kwargs}
+    if level is not None:
+        env_kwargs.update(level.kwargs)
+    env_kwargs.update(wrapper_env_kwargs(config.env_wrapper, action_mode))
+    eval_env_kwargs = {**env_kwargs, **parse_eval_env(config.eval_env)}
+    eval_seed = config.eval_seed if config.eval_seed is not None else config.seed + EVAL_SEED_OFFSET
+    eval_envs = config.eval_envs if config.eval_envs is not None else max(1, min(10, config.eval_episodes))
+    return Setup(action_mode, Path(hyperparams_path), key, raw, hp, int(n_envs), int(total_timesteps), env_kwargs,
+                 eval_env_kwargs, eval_seed, eval_envs)
+
+
+def warm_start(config: TrainConfig, model: Any, train_env: Any, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``--imitate``: clone the teacher into ``model`` (see agents/training/imitation.py); the statistics for
+    config.json."""
     from agents.policies.registry import resolve_policy
     from agents.training.imitation import imitate
 
     try:
-        policy = resolve_policy(args.imitate, args.seed)
+        policy = resolve_policy(config.imitate, config.seed)
     except ValueError as error:
-        parser.error(f"--imitate: {error}")
+        raise ValueError(f"--imitate: {error}") from error
     defaults = {"link_features": False, "residual_gate": "none"}
     wrong = {k: v for k, v in policy.env_kwargs.items()
              if k != "controller" and env_kwargs.get(k, defaults.get(k)) != v}
     if wrong:
-        parser.error(f"--imitate {args.imitate} needs env_kwargs {policy.env_kwargs}; set {wrong} with "
+        raise ValueError(f"--imitate {config.imitate} needs env_kwargs {policy.env_kwargs}; set {wrong} with "
                      "--hp env_kwargs.NAME=VALUE")
     try:
         teacher = policy.build(train_env)
     except ValueError as error:
-        parser.error(f"--imitate: {error}")
+        raise ValueError(f"--imitate: {error}") from error
     started = time.time()
     collect_env = None
-    if args.imitate_envs > 0:
+    if config.imitate_envs > 0:
         from agents.training.sb3 import make_vec_env
 
-        collect_env = make_vec_env(env_kwargs, args.imitate_envs, args.seed + 20_000)
-    stats = imitate(model, train_env, teacher, n_steps=args.imitate_steps, epochs=args.imitate_epochs,
-                    batch_size=args.imitate_batch_size, seed=args.seed, collect_env=collect_env)
+        collect_env = make_vec_env(env_kwargs, config.imitate_envs, config.seed + 20_000)
+    stats = imitate(model, train_env, teacher, n_steps=config.imitate_steps, epochs=config.imitate_epochs,
+                    batch_size=config.imitate_batch_size, seed=config.seed, collect_env=collect_env)
     if collect_env is not None:
         collect_env.close()
-    stats.update(teacher=args.imitate, wall_time_s=round(time.time() - started, 1))
-    print(f"warm start from {args.imitate}: {stats}", file=sys.stderr)
+    stats.update(teacher=config.imitate, wall_time_s=round(time.time() - started, 1))
+    print(f"warm start from {config.imitate}: {stats}", file=sys.stderr)
     return stats
 
 
-def clone_planner(parser: argparse.ArgumentParser, args: argparse.Namespace, model: Any, train_env: Any,
-                  env_kwargs: dict[str, Any], out: Path) -> dict[str, Any]:
+def clone_planner(config: TrainConfig, model: Any, train_env: Any, env_kwargs: dict[str, Any], out: Path) -> dict[str, Any]:
     """``--imitate planner``: behaviour cloning on planner demonstrations collected across processes, then
     ``--dagger`` rounds (agents/training/imitation.py:clone_teacher); the statistics for config.json."""
     from agents.training.demonstrations import Demonstrations
     from agents.training.imitation import clone_teacher
 
-    if args.env_id is None:
-        parser.error("--imitate planner needs --env-id (the level whose episodes the planner demonstrates)")
+    if config.env_id is None:
+        raise ValueError("--imitate planner needs --env-id (the level whose episodes the planner demonstrates)")
     demos = None
-    if args.demos is not None:
+    if config.demos is not None:
         try:
-            demos = Demonstrations.load(args.demos)
+            demos = Demonstrations.load(config.demos)
         except (OSError, ValueError) as error:
-            parser.error(f"--demos: {error}")
+            raise ValueError(f"--demos: {error}") from error
     try:
-        stats = clone_teacher(model, train_env, args.env_id, env_kwargs, teacher=args.imitate,
-                              episodes=args.demo_episodes, dagger_rounds=args.dagger,
-                              dagger_episodes=args.dagger_episodes, seed=args.seed, workers=args.demo_workers,
-                              n_envs=args.demo_envs, epochs=args.imitate_epochs, dagger_epochs=args.dagger_epochs,
-                              batch_size=args.imitate_batch_size, learning_rate=args.imitate_lr,
-                              teacher_fraction=args.teacher_fraction, min_replan_steps=args.dagger_replan_steps,
-                              action_noise=args.demo_noise, save_dir=out / "imitation", demos=demos,
+        stats = clone_teacher(model, train_env, config.env_id, env_kwargs, teacher=config.imitate,
+                              episodes=config.demo_episodes, dagger_rounds=config.dagger,
+                              dagger_episodes=config.dagger_episodes, seed=config.seed, workers=config.demo_workers,
+                              n_envs=config.demo_envs, epochs=config.imitate_epochs, dagger_epochs=config.dagger_epochs,
+                              batch_size=config.imitate_batch_size, learning_rate=config.imitate_lr,
+                              teacher_fraction=config.teacher_fraction, min_replan_steps=config.dagger_replan_steps,
+                              action_noise=config.demo_noise, save_dir=out / "imitation", demos=demos,
                               log=lambda message: print(message, file=sys.stderr))
     except ValueError as error:
-        parser.error(f"--imitate {args.imitate}: {error}")
+        raise ValueError(f"--imitate {config.imitate}: {error}") from error
     return stats
 
 
@@ -274,13 +232,6 @@ def level_hyperparams_key(path: Path, env_id: str, action_mode: str) -> str | No
     return None
 
 
-def resume_config(resume: Path) -> dict[str, Any]:
-    """The training record of the run a checkpoint belongs to (the mlp-v1 keys of its last policy dropped)."""
-    config_path = RunFolder.find_config(resume)
-    config = RunFolder(config_path.parent).read_config() if config_path is not None else {}
-    return {k: v for k, v in config.items() if k not in MLP_KEYS}
-
-
 def export_policy(run: RunFolder, folder: Path, model: Any, normalizer: Any, config: dict[str, Any]) -> None:
     """Write the policy of ``model`` (and its frozen normaliser) into ``folder`` as mlp-v1, under ``config``."""
     from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
@@ -294,270 +245,282 @@ def export_policy(run: RunFolder, folder: Path, model: Any, normalizer: Any, con
                     source=f"train_ppo run {run.path.name}", env_id=config["env_id"], extra_config=config)
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
-    """Run the command line; returns the final ``config.json`` content (or ``{}`` for ``--plot``)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
 
-    if args.plot is not None:
-        from agents.training.sb3 import plot_learning_curve
 
-        print(f"wrote {plot_learning_curve(args.plot)}")
-        return {}
-    if args.out is None:
-        parser.error("--out is required to train")
+def resume_config(resume: Path) -> dict[str, Any]:
+    """The training record of the run a checkpoint belongs to (the mlp-v1 keys of its last policy dropped)."""
+    config_path = RunFolder.find_config(resume)
+    config = RunFolder(config_path.parent).read_config() if config_path is not None else {}
+    return {k: v for k, v in config.items() if k not in MLP_KEYS}
 
-    import torch
 
-    torch.set_num_threads(max(1, args.torch_threads))
+def command_line(argv: Sequence[str] | None) -> list[str]:
+    """The command line of this training as config.json records it: runnable from the checkout's root, with no
+    path of this machine (the interpreter is ``python``, the script relative)."""
+    if argv is not None:
+        return ["scripts/train_ppo.py", *argv]
+    prog = sys.argv[0]
+    if os.path.isabs(prog):
+        relative = os.path.relpath(prog)
+        prog = relative if not relative.startswith("..") else Path(prog).name
+    return [prog, *sys.argv[1:]]
 
+
+def hyperparams_name(path: Path) -> str:
+    from agents.training.sb3 import DEFAULT_HYPERPARAMS
+
+    return DEFAULT_HYPERPARAMS_NAME if Path(path).resolve() == DEFAULT_HYPERPARAMS.resolve() else str(path)
+
+
+def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any, Any, int, dict[str, Any] | None]:
+    """``(model, train_env, train_seed, imitation statistics)``: a new PPO (warm-started if asked) or the resumed one."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-    from stable_baselines3.common.logger import CSVOutputFormat
-    from stable_baselines3.common.utils import configure_logger
 
-    from agents.training.callbacks import EpisodeSafetyCallback, SafetyEvalCallback
-    from agents.training.sb3 import (
-        DEFAULT_HYPERPARAMS,
-        ENV_ID,
-        load_hyperparams,
-        make_eval_env,
-        make_train_env,
-        plot_learning_curve,
-        resolve_hyperparams,
-    )
+    from agents.training.sb3 import make_train_env
 
-    started = time.time()
-    previous: dict[str, Any] = {}
-    if args.resume is not None:
-        if not args.resume.is_file():
-            parser.error(f"--resume: no model file at {args.resume}")
-        previous = resume_config(args.resume)
-        if previous.get("argv"):
-            # The resumed run keeps the first run's overrides; those given now come later and win.
-            first = parser.parse_args(list(previous["argv"][1:]))
-            args.hp = [*first.hp, *args.hp]
-            args.eval_env = args.eval_env or first.eval_env
-            # What the model's spaces and deployment depend on comes from the first run unless given now
-            # (resuming a level or shielded run without them built the wrong env).
-            for name in RESUMED_SETTINGS:
-                if getattr(args, name) == parser.get_default(name):
-                    setattr(args, name, getattr(first, name))
-    action_mode = args.action_mode or previous.get("action_mode")
-    if action_mode is None:
-        parser.error("--action-mode is required")
-    if previous.get("action_mode") not in (None, action_mode):
-        parser.error(f"--action-mode {action_mode} but {args.resume} was trained with {previous['action_mode']}")
-
-    hyperparams_path = args.hyperparams or DEFAULT_HYPERPARAMS
-    level = None
-    if args.env_id is not None:
-        from agents.evaluation.harness import level_of
-
-        try:
-            level = level_of(args.env_id)
-        except ValueError as error:
-            parser.error(f"--env-id: {error}")
-    hyperparams_key = args.hyperparams_key or (level_hyperparams_key(hyperparams_path, args.env_id, action_mode)
-                                               if level is not None else None)
-    key, raw = load_hyperparams(hyperparams_path, hyperparams_key, action_mode, args.hp)
-    hp = resolve_hyperparams(raw)
-    n_envs = args.n_envs if args.n_envs is not None else hp["n_envs"]
-    total_timesteps = int(args.total_timesteps) if args.total_timesteps is not None else hp["n_timesteps"]
-    if total_timesteps is None or total_timesteps <= 0:
-        parser.error("--total-timesteps must be > 0 (or set n_timesteps in the hyperparameter entry)")
-    if n_envs < 1:
-        parser.error("--n-envs must be >= 1")
-    env_kwargs = dict(hp["env_kwargs"])
-    for name, value in (("action_mode", action_mode), ("scenario", args.scenario)):
-        if name in env_kwargs and env_kwargs[name] != value and not (name == "scenario" and args.env_id):
-            parser.error(f"env_kwargs.{name}={env_kwargs[name]!r} conflicts with --{name.replace('_', '-')} {value}")
-    env_kwargs = {"action_mode": action_mode, "scenario": args.scenario, **env_kwargs}
-    if args.env_id is not None:
-        env_kwargs.update(level.kwargs)
-    shield = None
-    if args.shield:
-        from agents.policies.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
-        from agents.policies.shield import ShieldConfig
-
-        if action_mode != "residual":
-            parser.error("--shield goes with --action-mode residual")
-        try:
-            shield = ShieldConfig(inner_residual_scale=args.shield_inner_scale, inner_output=args.shield_inner_output)
-        except ValueError as error:
-            parser.error(f"--shield-inner-scale / --shield-inner-output: {error}")
-        env_kwargs.update(SHIELD_ENV_KWARGS)
-    normalize = hp["normalize"]
-    eval_env_kwargs = {**env_kwargs, **parse_eval_env(parser, args.eval_env)}
-    eval_seed = args.eval_seed if args.eval_seed is not None else args.seed + EVAL_SEED_OFFSET
-    eval_envs = args.eval_envs if args.eval_envs is not None else max(1, min(10, args.eval_episodes))
-
-    out: Path = args.out
-    run = RunFolder(out)
-    if args.resume is None and run.holds_run() and not args.overwrite:
-        parser.error(f"{out} already holds a run ({run.CONFIG}); pass --resume CHECKPOINT, --overwrite or "
-                     "another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    checkpoints, best = run.checkpoints, run.best
-
-    # -- envs and model ------------------------------------------------------------------------------------
-    stats_path = None
-    if args.resume is not None:
-        stats_path = RunFolder.find_vecnormalize(args.resume)
-        if normalize is not None and stats_path is None:
-            parser.error(f"--resume: {args.resume} was trained with VecNormalize but its statistics are missing "
-                         f"(expected a matching *_vecnormalize_*_steps.pkl or {run.VECNORMALIZE} next to it)")
-    imitation: dict[str, Any] | None = None
-    if args.imitate is not None and args.resume is not None:
-        parser.error("--imitate warm-starts a new run; a resumed one already has its policy")
-    # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps).
+    hp, normalize = setup.hp, setup.hp["normalize"]
     ppo_kwargs = dict(hp["ppo_kwargs"])
-    if args.resume is None:
-        train_seed = args.seed
-        train_env = make_train_env(env_kwargs, n_envs, train_seed, normalize, shield=shield)
-        model = PPO(hp["policy"], train_env, seed=args.seed, device="cpu", verbose=args.verbose, **ppo_kwargs)
-        if args.imitate == "planner" or args.dagger > 0 or args.demos is not None:
-            if args.imitate != "planner":
-                parser.error("--dagger and --demos go with --imitate planner")
-            imitation = clone_planner(parser, args, model, train_env, env_kwargs, out)
-        elif args.imitate is not None:
-            imitation = warm_start(parser, args, model, train_env, env_kwargs)
-    else:
-        train_env = make_train_env(env_kwargs, n_envs, None, normalize, normalize_stats=stats_path, shield=shield)
-        load_kwargs = {k: v for k, v in ppo_kwargs.items() if k != "policy_kwargs"}
-        model = PPO.load(str(args.resume), env=train_env, device="cpu", verbose=args.verbose, **load_kwargs)
-        # Seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
-        train_seed = args.seed + int(model.num_timesteps)
-        model.set_random_seed(train_seed)
-        wanted = ppo_kwargs.get("policy_kwargs", {})
-        if wanted != model.policy_kwargs:
-            print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
-                  file=sys.stderr)
-    eval_env = make_eval_env(eval_env_kwargs, eval_envs, eval_seed, normalize, shield=shield)
-    start_timesteps = int(model.num_timesteps)
-    remaining = total_timesteps - start_timesteps
-    if remaining <= 0:
-        parser.error(f"the model already has {start_timesteps} timesteps >= --total-timesteps {total_timesteps}")
+    imitation: dict[str, Any] | None = None
+    if config.resume is None:
+        train_env = make_train_env(setup.env_kwargs, setup.n_envs, config.seed, normalize,
+                                   env_wrapper=config.env_wrapper)
+        model = PPO(hp["policy"], train_env, seed=config.seed, device="cpu", verbose=config.verbose, **ppo_kwargs)
+        if config.imitate == "planner" or config.dagger > 0 or config.demos is not None:
+            if config.imitate != "planner":
+                raise ValueError("--dagger and --demos go with --imitate planner")
+            imitation = clone_planner(config, model, train_env, setup.env_kwargs, run.path)
+        elif config.imitate is not None:
+            imitation = warm_start(config, model, train_env, setup.env_kwargs)
+        return model, train_env, config.seed, imitation
+    stats_path = RunFolder.find_vecnormalize(config.resume)
+    if normalize is not None and stats_path is None:
+        raise ValueError(f"--resume: {config.resume} was trained with VecNormalize but its statistics are missing "
+                         f"(expected a matching *_vecnormalize_*_steps.pkl or {run.VECNORMALIZE} next to it)")
+    train_env = make_train_env(setup.env_kwargs, setup.n_envs, None, normalize, normalize_stats=stats_path,
+                               env_wrapper=config.env_wrapper)
+    load_kwargs = {k: v for k, v in ppo_kwargs.items() if k != "policy_kwargs"}
+    model = PPO.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
+    # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
+    # this seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
+    train_seed = config.seed + int(model.num_timesteps)
+    model.set_random_seed(train_seed)
+    wanted = ppo_kwargs.get("policy_kwargs", {})
+    if wanted != model.policy_kwargs:
+        print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
+              file=sys.stderr)
+    return model, train_env, train_seed, None
 
-    logger = configure_logger(args.verbose, str(out / "tb"), TB_LOG_NAME, reset_num_timesteps=args.resume is None)
-    csv_name = "progress.csv" if args.resume is None else f"progress_from_{start_timesteps}.csv"
-    logger.output_formats.append(CSVOutputFormat(str(out / csv_name)))
-    model.set_logger(logger)
 
-    # -- config.json ---------------------------------------------------------------------------------------
-    segment = {
-        "command": shlex.join([sys.executable, *sys.argv]) if argv is None else shlex.join(["train_ppo.py", *argv]),
-        "resumed_from": str(args.resume) if args.resume is not None else None,
-        "start_timesteps": start_timesteps,
-        "train_seed": train_seed,
-        "started_at": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds"),
-    }
-    earlier = previous.get("segments", []) if args.resume is not None else []
+def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segment: dict[str, Any],
+               argv: list[str], imitation: dict[str, Any] | None) -> dict[str, Any]:
+    """The run's ``config.json`` at its start (``status`` running; :func:`train` sets the final one)."""
+    start_timesteps = segment["start_timesteps"]
+    earlier = previous.get("segments", []) if config.resume is not None else []
     earlier = [s for s in earlier if s.get("end_timesteps", 0) <= start_timesteps]
-    config: dict[str, Any] = {
+    ppo_kwargs = setup.hp["ppo_kwargs"]
+    record: dict[str, Any] = {
         "algo": "PPO",
-        "env_id": args.env_id or ENV_ID,
+        "env_id": config.env_id or ENV_ID,
         "status": "running",
         "command": segment["command"],
-        "argv": list(sys.argv if argv is None else ["train_ppo.py", *argv]),
-        "cwd": str(Path.cwd()),
-        "action_mode": action_mode,
-        "scenario": args.scenario,
-        "env_kwargs": env_kwargs,
-        "normalize": normalize,
-        "shield": shield.to_dict() if shield is not None else None,
-        "deterministic": not args.stochastic,
-        "seed": args.seed,
-        "eval_seed": eval_seed,
-        "n_envs": n_envs,
-        "eval": {"freq": args.eval_freq, "episodes": args.eval_episodes, "n_envs": eval_envs,
-                 "env_kwargs": eval_env_kwargs,
-                 "deterministic": not args.stochastic, "at_start": args.eval_at_start},
-        "checkpoint_freq": args.checkpoint_freq,
-        "torch_threads": max(1, args.torch_threads),
-        "hyperparams_file": str(hyperparams_path),
-        "hyperparams_key": key,
-        "hyperparams": {**raw, "n_envs": n_envs, "n_timesteps": total_timesteps},
+        "argv": argv,
+        "train_config": config.to_dict(),
+        "action_mode": setup.action_mode,
+        "scenario": config.scenario,
+        "env_kwargs": setup.env_kwargs,
+        "normalize": setup.hp["normalize"],
+        "env_wrapper": config.env_wrapper,
+        "deterministic": not config.stochastic,
+        "seed": config.seed,
+        "eval_seed": setup.eval_seed,
+        "n_envs": setup.n_envs,
+        "eval": {"freq": config.eval_freq, "episodes": config.eval_episodes, "n_envs": setup.eval_envs,
+                 "env_kwargs": setup.eval_env_kwargs,
+                 "deterministic": not config.stochastic, "at_start": config.eval_at_start},
+        "checkpoint_freq": config.checkpoint_freq,
+        "torch_threads": max(1, config.torch_threads),
+        "hyperparams_file": hyperparams_name(setup.hyperparams_path),
+        "hyperparams_key": setup.key,
+        "hyperparams": {**setup.raw, "n_envs": setup.n_envs, "n_timesteps": setup.total_timesteps},
         "ppo_kwargs": {k: (v if isinstance(v, (int, float, str, bool, dict, list, type(None))) else repr(v))
                        for k, v in ppo_kwargs.items()},
-        "policy": hp["policy"],
-        "requested_total_timesteps": total_timesteps,
+        "policy": setup.hp["policy"],
+        "requested_total_timesteps": setup.total_timesteps,
         "total_timesteps": start_timesteps,
         "wall_time_s": 0.0,
         "versions": versions(),
         "segments": [*earlier, segment],
     }
     if imitation is not None:
-        config["imitation"] = imitation
+        record["imitation"] = imitation
     elif previous.get("imitation") is not None:
-        config["imitation"] = previous["imitation"]
-    if args.resume is not None:
-        config["resumed_from"] = str(args.resume)
-        config["wall_time_s"] = float(sum(s.get("wall_time_s", 0.0) for s in earlier))
-    config_path = run.write_config(config)
+        record["imitation"] = previous["imitation"]
+    if config.resume is not None:
+        record["resumed_from"] = str(config.resume)
+        record["wall_time_s"] = float(sum(s.get("wall_time_s", 0.0) for s in earlier))
+    return record
 
-    # -- callbacks -----------------------------------------------------------------------------------------
+
+def make_callbacks(config: TrainConfig, setup: Setup, run: RunFolder, eval_env: Any) -> tuple[list[Any], Any]:
+    """``(callbacks, the evaluation callback or None)``: episode safety logging, evaluation, checkpoints."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from agents.training.callbacks import EpisodeSafetyCallback, SafetyEvalCallback
+
     callbacks: list[Any] = [EpisodeSafetyCallback()]
     eval_callback = None
-    if args.eval_freq > 0:
+    if config.eval_freq > 0:
         eval_callback = SafetyEvalCallback(
             eval_env,
-            n_eval_episodes=args.eval_episodes,
-            eval_freq=max(args.eval_freq // n_envs, 1),
-            log_path=str(out),
-            best_model_save_path=str(best),
-            deterministic=not args.stochastic,
-            verbose=args.verbose,
-            eval_seed=eval_seed,
-            learning_curve_path=out / "learning_curve.csv",
-            eval_at_start=args.eval_at_start,
-            resume=args.resume is not None,
-            config_path=config_path,
+            n_eval_episodes=config.eval_episodes,
+            eval_freq=max(config.eval_freq // setup.n_envs, 1),
+            log_path=str(run.path),
+            best_model_save_path=str(run.best),
+            deterministic=not config.stochastic,
+            verbose=config.verbose,
+            eval_seed=setup.eval_seed,
+            learning_curve_path=run.learning_curve_path,
+            eval_at_start=config.eval_at_start,
+            resume=config.resume is not None,
+            config_path=run.path / run.CONFIG,
         )
         callbacks.append(eval_callback)
-    if args.checkpoint_freq > 0:
-        callbacks.append(CheckpointCallback(max(args.checkpoint_freq // n_envs, 1), str(checkpoints),
-                                            save_vecnormalize=True, verbose=min(args.verbose, 1)))
+    if config.checkpoint_freq > 0:
+        callbacks.append(CheckpointCallback(max(config.checkpoint_freq // setup.n_envs, 1), str(run.checkpoints),
+                                            save_vecnormalize=True, verbose=min(config.verbose, 1)))
+    return callbacks, eval_callback
 
-    # -- train ---------------------------------------------------------------------------------------------
-    status = "finished"
-    learn_started = time.time()
-    try:
-        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), tb_log_name=TB_LOG_NAME,
-                    reset_num_timesteps=args.resume is None, progress_bar=args.progress_bar)
-    except KeyboardInterrupt:
-        status = "interrupted"
-        print("interrupted: saving the model as it is", file=sys.stderr)
-    learn_time = time.time() - learn_started
+
+def save_outputs(run: RunFolder, model: Any, record: dict[str, Any]) -> None:
+    """SB3's files, the pickle-free policies (the run folder and ``best/`` are mlp-v1 folders) and the figure."""
+    from agents.training.sb3 import plot_learning_curve
 
     model.save(run.model_path)
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
         normalizer.save(str(run.vecnormalize_path))
-    segment.update(end_timesteps=int(model.num_timesteps), wall_time_s=round(time.time() - started, 2),
-                   learn_time_s=round(learn_time, 2),
-                   fps=round((model.num_timesteps - start_timesteps) / max(learn_time, 1e-9), 1))
-    config.update(status=status, total_timesteps=int(model.num_timesteps),
-                  wall_time_s=round(float(sum(s.get("wall_time_s", 0.0) for s in config["segments"])), 2),
-                  finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
-    if eval_callback is not None and eval_callback.last_metrics:
-        config["last_eval"] = eval_callback.last_metrics
-        config["best_mean_reward"] = eval_callback.best_mean_reward
-    # The policies, pickle-free: the run folder and best/ are mlp-v1 policy folders (agents.policies.model_files).
-    export_policy(run, run.path, model, normalizer, config)
+    export_policy(run, run.path, model, normalizer, record)
     if run.best_model_path.is_file():
-        from agents.training.sb3 import load_policy
+        from agents.policies.sb3_files import load_policy
 
         # best/ was written by this process's EvalCallback a moment ago: our own file, safe to unpickle.
         best_model, best_normalizer, _ = load_policy(run.best_model_path, trust_pickle=True)
-        export_policy(run, run.best, best_model, best_normalizer, config)
+        export_policy(run, run.best, best_model, best_normalizer, record)
     if run.learning_curve_path.is_file():
         try:
-            plot_learning_curve(out)
+            plot_learning_curve(run.path)
         except (ImportError, ValueError) as error:
             print(f"no learning_curve.png: {error}", file=sys.stderr)
+
+
+def _interrupt_on_sigterm() -> Any:
+    """A ``kill`` (SIGTERM) ends training like Ctrl-C, so config.json gets a final status, not ``running``;
+    returns the function that restores the previous handler (a no-op outside the main thread)."""
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread (e.g. a Ray Tune trial): signals stay as they are
+        return lambda: None
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+def train(config: TrainConfig, argv: Sequence[str] | None = None) -> RunFolder:
+    """Train PPO as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError`` raised
+    before anything is written. ``argv``: the command line to record (default: this process's)."""
+    if config.out is None:
+        raise ValueError("--out is required to train")
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import CSVOutputFormat
+    from stable_baselines3.common.utils import configure_logger
+
+    from agents.training.sb3 import make_eval_env
+
+    torch.set_num_threads(max(1, config.torch_threads))
+    started = time.time()
+    previous: dict[str, Any] = {}
+    if config.resume is not None:
+        if not config.resume.is_file():
+            raise ValueError(f"--resume: no model file at {config.resume}")
+        if config.imitate is not None:
+            raise ValueError("--imitate warm-starts a new run; a resumed one already has its policy")
+        previous = resume_config(config.resume)
+    setup = resolve_setup(config, previous)
+    run = RunFolder(config.out)
+    if config.resume is None and run.holds_run() and not config.overwrite:
+        raise ValueError(f"{config.out} already holds a run ({run.CONFIG}); pass --resume CHECKPOINT, --overwrite "
+                         "or another --out")
+    run.path.mkdir(parents=True, exist_ok=True)
+    model, train_env, train_seed, imitation = build_model(config, setup, run)
+    eval_env = make_eval_env(setup.eval_env_kwargs, setup.eval_envs, setup.eval_seed, setup.hp["normalize"],
+                             env_wrapper=config.env_wrapper)
+    start_timesteps = int(model.num_timesteps)
+    remaining = setup.total_timesteps - start_timesteps
+    if remaining <= 0:
+        raise ValueError(f"the model already has {start_timesteps} timesteps >= --total-timesteps "
+                         f"{setup.total_timesteps}")
+    fresh = config.resume is None
+    logger = configure_logger(config.verbose, str(run.path / "tb"), TB_LOG_NAME, reset_num_timesteps=fresh)
+    csv_name = "progress.csv" if fresh else f"progress_from_{start_timesteps}.csv"
+    logger.output_formats.append(CSVOutputFormat(str(run.path / csv_name)))
+    model.set_logger(logger)
+
+    words = command_line(argv)
+    segment = {"command": shlex.join(["python", *words]),
+               "resumed_from": str(config.resume) if config.resume is not None else None,
+               "start_timesteps": start_timesteps, "train_seed": train_seed,
+               "started_at": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds")}
+    record = run_record(config, setup, previous, segment, words, imitation)
+    run.write_config(record)
+    callbacks, eval_callback = make_callbacks(config, setup, run, eval_env)
+
+    status = "finished"
+    learn_started = time.time()
+    restore = _interrupt_on_sigterm()
+    try:
+        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), tb_log_name=TB_LOG_NAME,
+                    reset_num_timesteps=fresh, progress_bar=config.progress_bar)
+    except KeyboardInterrupt:
+        status = "interrupted"
+        print("interrupted: saving the model as it is", file=sys.stderr)
+    finally:
+        restore()
+    learn_time = time.time() - learn_started
+    segment.update(end_timesteps=int(model.num_timesteps), wall_time_s=round(time.time() - started, 2),
+                   learn_time_s=round(learn_time, 2),
+                   fps=round((model.num_timesteps - start_timesteps) / max(learn_time, 1e-9), 1))
+    record.update(status=status, total_timesteps=int(model.num_timesteps),
+                  wall_time_s=round(float(sum(s.get("wall_time_s", 0.0) for s in record["segments"])), 2),
+                  finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    if eval_callback is not None and eval_callback.last_metrics:
+        record["last_eval"] = eval_callback.last_metrics
+        record["best_mean_reward"] = eval_callback.best_mean_reward
+    save_outputs(run, model, record)
     train_env.close()
     eval_env.close()
-    print(f"{status}: {model.num_timesteps} timesteps in {learn_time:.0f} s "
-          f"({segment['fps']:.0f} steps/s incl. evaluations); policy in {out} (pickle-free: evaluate --policy {out})")
-    return config
+    print(f"{status}: {model.num_timesteps} timesteps in {learn_time:.0f} s ({segment['fps']:.0f} steps/s incl. "
+          f"evaluations); policy in {run.path} (pickle-free: evaluate --policy {run.path})")
+    return run
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """The command line: parse, build the :class:`TrainConfig` (a resumed run's from its first one), :func:`train`;
+    returns the final ``config.json`` content (``{}`` for ``--plot``)."""
+    parser = build_parser(__doc__.split("\n\n")[0])
+    args = parser.parse_args(argv)
+    if args.plot is not None:
+        from agents.training.sb3 import plot_learning_curve
+
+        print(f"wrote {plot_learning_curve(args.plot)}")
+        return {}
+    try:
+        if args.resume is not None:
+            config = TrainConfig.from_run(args.resume, **given_options(parser, args))
+        else:
+            config = config_from_args(args)
+        run = train(config, argv)
+    except ValueError as error:
+        parser.error(str(error))
+    return run.read_config()

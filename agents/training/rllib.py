@@ -260,42 +260,42 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
     ``config``: ``action_mode`` (the ``hyperparams/ppo.yml`` entry ``RedundantAvoid-v0-<action_mode>``), ``hp`` (values
     written over that entry: the sampled hyperparameters, plus fixed ones such as ``n_timesteps``), ``chunks`` (reports
     per trial, default 1), ``eval_episodes``, ``eval_seed`` (validation episodes, the same for every trial; never the
-    test seeds), ``seed``. Reports ``success_rate``, ``success_low``/``success_high`` (Wilson 95 %), ``collision_rate``,
-    ``timesteps`` after each chunk."""
-    import torch
+    test seeds), ``seed``, ``out`` (the run folder; default a new temporary one). It is one
+    :func:`agents.training.ppo.train` run, resumed after each chunk. Reports ``success_rate``,
+    ``success_low``/``success_high`` (Wilson 95 %), ``collision_rate``, ``timesteps`` after each chunk."""
+    import json
+    import tempfile
+
     from ray import tune
-    from stable_baselines3 import PPO
 
     from agents.evaluation.harness import run_episodes
-    from agents.training.sb3 import load_hyperparams, make_train_env, resolve_hyperparams
+    from agents.policies.registry import resolve_policy
+    from agents.training.config import TrainConfig
+    from agents.training.ppo import train as train_ppo
+    from agents.training.sb3 import load_hyperparams, resolve_hyperparams
 
-    torch.set_num_threads(1)  # one CPU per trial: PPO's small MLPs gain nothing from more threads
     action_mode = str(config.get("action_mode", "residual"))
-    _, entry = load_hyperparams(action_mode=action_mode)
-    entry = {**entry, **dict(config.get("hp") or {})}
-    hp = resolve_hyperparams(entry)
-    env_kwargs = {**hp["env_kwargs"], "action_mode": action_mode}
-    seed = int(config.get("seed", 0))
-    venv = make_train_env(env_kwargs, hp["n_envs"], seed, hp["normalize"])
-    model = PPO(hp["policy"], venv, seed=seed, verbose=0, device="cpu", **hp["ppo_kwargs"])
-    total = int(hp["n_timesteps"] or 0)
+    # The sampled values as --hp items (JSON is YAML): the trial is one `train` run, resumed after each chunk.
+    hp_items = tuple(f"{key}={json.dumps(value)}" for key, value in dict(config.get("hp") or {}).items())
+    _, entry = load_hyperparams(action_mode=action_mode, overrides=hp_items)
+    total = int(resolve_hyperparams(entry)["n_timesteps"] or 0)
     chunks = max(1, int(config.get("chunks", 1)))
-    normalizer = venv if hp["normalize"] is not None else None
-
-    def predict(observation: np.ndarray) -> np.ndarray:
-        obs = normalizer.normalize_obs(observation) if normalizer is not None else observation
-        return model.predict(obs, deterministic=True)[0]
-
+    out = Path(config.get("out") or tempfile.mkdtemp(prefix="sb3_ppo_trial_"))
+    # One CPU per trial (torch_threads 1): PPO's small MLPs gain nothing from more threads.
+    train_config = TrainConfig(action_mode=action_mode, hp=hp_items, seed=int(config.get("seed", 0)), out=out,
+                               overwrite=True, eval_freq=0, checkpoint_freq=0, torch_threads=1,
+                               progress_bar=False, verbose=0)
     for chunk in range(1, chunks + 1):
-        model.learn(total_timesteps=total * chunk // chunks - model.num_timesteps, reset_num_timesteps=False)
-        run = run_episodes(predict, int(config.get("eval_episodes", 200)), int(config.get("eval_seed", 555)),
-                           env_kwargs)
-        n = len(run.results.success)
-        wins = int(np.sum(run.results.success))
+        run = train_ppo(train_config.replace(total_timesteps=total * chunk // chunks), argv=())
+        train_config = train_config.replace(resume=run.model_path, overwrite=False)
+        record = run.read_config()
+        result = run_episodes(resolve_policy(run.path), int(config.get("eval_episodes", 200)),
+                              int(config.get("eval_seed", 555)), record["env_kwargs"])
+        n = len(result.results.success)
+        wins = int(np.sum(result.results.success))
         low, high = wilson_interval(wins, n)
         tune.report({
             "success_rate": wins / n, "success_low": low, "success_high": high,
-            "collision_rate": float(np.mean(run.results.collided)), "eval_episodes": n,
-            "timesteps": int(model.num_timesteps),
+            "collision_rate": float(np.mean(result.results.collided)), "eval_episodes": n,
+            "timesteps": int(record["total_timesteps"]),
         })
-    venv.close()

@@ -25,6 +25,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
+from agents.policies.env_wrappers import wrap_vec_env
 from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
 from agents.policies.run_folder import RunFolder
 from agents.policies.sb3_files import load_policy, load_sb3
@@ -282,19 +283,16 @@ def make_vec_env(
     n_envs: int,
     seed: int | None,
     info_keys: Sequence[str] | None = DEFAULT_INFO_KEYS,
-    shield: Any = None,
+    env_wrapper: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> VecMonitor:
     """``VecMonitor(RedundantAvoidSB3VecEnv(n_envs, **env_kwargs))`` seeded with ``seed`` (sub-env ``i``:
-    ``seed + i``) at its next reset, with :data:`MONITOR_INFO_KEYWORDS` in the episode infos; with ``shield`` (an
-    :class:`agents.policies.shield.ShieldConfig`) the actions pass the safety shield first (:class:`agents.policies.shield.ShieldedVecEnv`)."""
+    ``seed + i``) at its next reset, with :data:`MONITOR_INFO_KEYWORDS` in the episode infos; with ``env_wrapper``
+    (``{name: settings}``, e.g. ``{"shield": {...}}``) inside the monitor (:mod:`agents.policies.env_wrappers`)."""
     keys = None if info_keys is None else tuple(dict.fromkeys((*info_keys, *MONITOR_INFO_KEYWORDS)))
     venv: VecEnv = RedundantAvoidSB3VecEnv(num_envs=n_envs, info_keys=keys, **dict(env_kwargs))
     if seed is not None:
         venv.seed(int(seed))
-    if shield is not None:
-        from agents.policies.shield import ShieldedVecEnv
-
-        venv = ShieldedVecEnv(venv, shield)
+    venv = wrap_vec_env(venv, env_wrapper)
     return VecMonitor(venv, info_keywords=MONITOR_INFO_KEYWORDS)
 
 
@@ -304,11 +302,11 @@ def make_train_env(
     seed: int | None,
     normalize: Mapping[str, Any] | None = None,
     normalize_stats: str | Path | None = None,
-    shield: Any = None,
+    env_wrapper: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> VecEnv:
     """The training env: :func:`make_vec_env`, in ``VecNormalize(**normalize)`` if ``normalize`` is not ``None``
     (statistics loaded from ``normalize_stats`` if given, e.g. to resume)."""
-    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, env_wrapper=env_wrapper)
     if normalize_stats is not None:
         normalizer = VecNormalize.load(str(normalize_stats), venv)
         normalizer.training = True
@@ -325,12 +323,12 @@ def make_eval_env(
     n_envs: int,
     seed: int | None,
     normalize: Mapping[str, Any] | None = None,
-    shield: Any = None,
+    env_wrapper: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> VecEnv:
     """An evaluation env like the training one: if ``normalize`` is not ``None`` it is wrapped in a frozen
     ``VecNormalize`` (``training=False``, ``norm_reward=False``) whose statistics EvalCallback syncs from the
     training env before each evaluation (``sync_envs_normalization``)."""
-    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, shield=shield)
+    venv: VecEnv = make_vec_env(env_kwargs, n_envs, seed, env_wrapper=env_wrapper)
     if normalize is not None:
         kwargs = {**dict(normalize), "norm_reward": False}
         venv = VecNormalize(venv, training=False, **kwargs)
@@ -347,6 +345,8 @@ def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: b
     ``mlp-v1`` folder ``out`` (default: the model's folder, next to the SB3 files). Unpickles the SB3 files once,
     so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added."""
     model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
+    if config.get("status") == "running":  # a snapshot of an unfinished run: the policy file's status is final
+        config = {**config, "status": "stopped"}
     model_path = RunFolder.model_file(path)
     policy = sb3_to_mlp(model, normalizer)
     expected = int(np.prod(model.observation_space.shape))

@@ -50,9 +50,9 @@ def test_every_help_lists_every_option(command: str, capsys: pytest.CaptureFixtu
     if command == "compare":  # compare runs every policy on the env engine
         expected -= {"--policy", "--engine"}
     if command == "train":
-        from agents.training import ppo as train
+        from agents.training import config
 
-        expected |= _options_used(train.build_parser)
+        expected |= _options_used(config.build_parser) | set(config.option_names())
     if command == "bench":
         expected = {"--json"}  # the env benchmark's own parser
     missing = sorted(option for option in expected if option not in text)

@@ -41,7 +41,7 @@ SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_re
 def test_shielded_model_runs_under_the_shield_sampling_reproducibly(name: str) -> None:
     env_id = SHIELD_MODELS[name]
     config = json.loads((MODELS / name / "config.json").read_text())
-    assert config["env_id"] == env_id and config["shield"]["inner_residual_scale"] == 0.5
+    assert config["env_id"] == env_id and config["env_wrapper"]["shield"]["inner_residual_scale"] == 0.5
     assert config["deterministic"] is False and len(config["action_std"]) == 6
     policy = resolve_policy(str(MODELS / name))
     assert policy.env_kwargs == {"action_mode": "residual", "residual_scale": 2.0}  # the shield's full authority

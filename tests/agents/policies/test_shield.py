@@ -196,7 +196,7 @@ def test_a_model_trained_through_the_shield_is_deployed_under_it(tmp_path):
                 "--n-envs", "4", "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress-bar", "--verbose", "0",
                 "--hp", "n_steps=64", "--hp", "batch_size=64", "--out", str(out)])
     config = json.loads((out / "config.json").read_text())
-    assert config["shield"] == ShieldConfig().to_dict()
+    assert config["env_wrapper"] == {"shield": ShieldConfig().to_dict()} and "shield" not in config
     resolved = resolve_policy(out)
     assert resolved.env_kwargs["residual_scale"] == 2.0
     env = gym.make_vec(LEVEL2, num_envs=2, vectorization_mode="vector_entry_point", **resolved.env_kwargs)
@@ -219,7 +219,7 @@ def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampl
                 "--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress-bar", "--verbose", "0",
                 "--hp", "n_steps=64", "--hp", "batch_size=64", "--out", str(out)])
     config = json.loads((out / "config.json").read_text())
-    assert config["shield"]["inner_output"] == "command" and config["deterministic"] is False
+    assert config["env_wrapper"]["shield"]["inner_output"] == "command" and config["deterministic"] is False
     assert len(config["action_std"]) == 6  # the Gaussian the final policy samples
     env = RedundantAvoidVectorEnv(num_envs=4, **resolve_policy(out).env_kwargs, scenario="trap")
     obs, _ = env.reset(seed=2)
@@ -233,4 +233,4 @@ def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampl
                 "--no-progress-bar", "--verbose", "0"])
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["total_timesteps"] >= 1024 and resumed["env_id"] == "RedundantAvoidLevel1-v0"
-    assert resumed["shield"] == config["shield"] and resumed["deterministic"] is False
+    assert resumed["env_wrapper"] == config["env_wrapper"] and resumed["deterministic"] is False

@@ -1,0 +1,98 @@
+"""Env wrappers a policy is trained and deployed under, by name (rl-baselines3-zoo's ``env_wrapper`` entry).
+
+A run's ``config.json`` names its wrappers as ``"env_wrapper": {NAME: SETTINGS}``; training wraps the SB3 VecEnv
+(:func:`wrap_vec_env`), and :func:`agents.policies.registry.resolve_policy` deploys the saved policy under the same
+wrapper (:func:`wrap_policy`), with the env arguments the wrapper needs (:func:`wrapper_env_kwargs`). The one
+wrapper today is the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`).
+Run folders written before this entry existed hold ``"shield": SETTINGS``; :func:`env_wrapper_of` reads both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from agents.policies.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
+from agents.policies.shield import ShieldConfig, ShieldedPolicy
+
+__all__ = ["ENV_WRAPPERS", "EnvWrapper", "check_env_wrapper", "env_wrapper_of", "register_env_wrapper",
+           "wrap_policy", "wrap_vec_env", "wrapper_env_kwargs"]
+
+
+@dataclass(frozen=True)
+class EnvWrapper:
+    """One wrapper: the env arguments it sets, the action modes it goes with, how its settings are read, and how
+    it wraps a training VecEnv and a deployed policy."""
+
+    env_kwargs: Mapping[str, Any]
+    action_modes: tuple[str, ...]
+    settings: Callable[[Mapping[str, Any]], Any]  # the checked settings object, with .to_dict()
+    vec_env: Callable[[Any, Any], Any]  # (SB3 VecEnv, settings) -> wrapped VecEnv
+    policy: Callable[[Any, Any, Any], Any]  # (env, predict, settings) -> the policy deployed under the wrapper
+
+
+ENV_WRAPPERS: dict[str, EnvWrapper] = {}
+
+
+def register_env_wrapper(name: str, wrapper: EnvWrapper) -> None:
+    if name in ENV_WRAPPERS:
+        raise ValueError(f"env wrapper {name!r} is already registered")
+    ENV_WRAPPERS[name] = wrapper
+
+
+def check_env_wrapper(spec: Mapping[str, Mapping[str, Any] | None] | None) -> dict[str, dict[str, Any]] | None:
+    """``{name: settings}`` with every name registered and its settings complete and checked (``None``: none)."""
+    if not spec:
+        return None
+    unknown = sorted(set(spec) - set(ENV_WRAPPERS))
+    if unknown:
+        raise ValueError(f"env_wrapper: unknown wrappers {unknown}; known: {sorted(ENV_WRAPPERS)}")
+    return {name: ENV_WRAPPERS[name].settings(settings or {}).to_dict() for name, settings in spec.items()}
+
+
+def env_wrapper_of(config: Mapping[str, Any]) -> dict[str, dict[str, Any]] | None:
+    """The checked wrappers of a run's ``config.json`` (``env_wrapper``, or a legacy ``shield`` entry)."""
+    spec = config.get("env_wrapper")
+    if spec is None and config.get("shield"):
+        spec = {"shield": config["shield"]}
+    if spec is not None and not isinstance(spec, Mapping):
+        raise ValueError(f"config.json's env_wrapper must be an object {{name: settings}}, got {spec!r}")
+    return check_env_wrapper(spec)
+
+
+def wrapper_env_kwargs(spec: Mapping[str, Any] | None, action_mode: str | None = None) -> dict[str, Any]:
+    """The env arguments the wrappers set; ``action_mode`` (if given) must be one each wrapper goes with."""
+    kwargs: dict[str, Any] = {}
+    for name in spec or {}:
+        wrapper = ENV_WRAPPERS[name]
+        if action_mode is not None and action_mode not in wrapper.action_modes:
+            raise ValueError(f"env_wrapper {name} goes with action_mode {' or '.join(wrapper.action_modes)}, "
+                             f"not {action_mode!r}")
+        kwargs.update(wrapper.env_kwargs)
+    return kwargs
+
+
+def wrap_vec_env(venv: Any, spec: Mapping[str, Mapping[str, Any]] | None) -> Any:
+    for name, settings in (spec or {}).items():
+        wrapper = ENV_WRAPPERS[name]
+        venv = wrapper.vec_env(venv, wrapper.settings(settings))
+    return venv
+
+
+def wrap_policy(env: Any, predict: Any, spec: Mapping[str, Mapping[str, Any]] | None) -> Any:
+    for name, settings in (spec or {}).items():
+        wrapper = ENV_WRAPPERS[name]
+        predict = wrapper.policy(env, predict, wrapper.settings(settings))
+    return predict
+
+
+def _shielded_vec_env(venv: Any, settings: ShieldConfig) -> Any:
+    from agents.policies.shield import ShieldedVecEnv  # needs Stable-Baselines3
+
+    return ShieldedVecEnv(venv, settings)
+
+
+register_env_wrapper("shield", EnvWrapper(env_kwargs=SHIELD_ENV_KWARGS, action_modes=("residual",),
+                                          settings=ShieldConfig.from_dict, vec_env=_shielded_vec_env,
+                                          policy=ShieldedPolicy))
