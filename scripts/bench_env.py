@@ -7,11 +7,8 @@ same as ``redundant-avoid bench``; ``env_cases``, ``measure``, ``env_table`` and
 """
 
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation.benchmarks import bench_env_main  # noqa: E402
+from agents.evaluation.benchmarks import bench_env_main
 
 if __name__ == "__main__":
     sys.exit(bench_env_main())

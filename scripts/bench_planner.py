@@ -18,12 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation.benchmarks import (  # noqa: E402
+from agents.evaluation.benchmarks import (
     PLANNER_POLICIES,
     PLANNER_PROTOCOLS,
     certify_lines,

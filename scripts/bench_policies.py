@@ -10,13 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation.policy_cost import as_records, bench_policies, cost_table  # noqa: E402
-from redundant_avoid_env import LEVEL_IDS  # noqa: E402
+from agents.evaluation.policy_cost import as_records, bench_policies, cost_table
+from redundant_avoid_env import LEVEL_IDS
 
 
 def main(argv: list[str] | None = None) -> int:

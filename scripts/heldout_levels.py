@@ -8,12 +8,7 @@ contiguous sub-env groups (the same episodes as one run), or the oracle's certif
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation.heldout import heldout_main  # noqa: E402
+from agents.evaluation.heldout import heldout_main
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,12 +7,7 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation.leaderboard import leaderboard_main  # noqa: E402
+from agents.evaluation.leaderboard import leaderboard_main
 
 
 def main(argv: list[str] | None = None) -> int:

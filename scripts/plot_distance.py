@@ -35,7 +35,8 @@ from redundant_avoid_env.evaluation import protocol_task  # noqa: E402
 from redundant_avoid_env.obstacles import keepout_radii  # noqa: E402
 from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES, Instance  # noqa: E402
 
-BASE_KEEPOUT = EnvConfig.base_keepout  # the env's rule: keep-out radius min(radius + 1.0, start distance), moving obstacles only
+# The env's rule: keep-out radius min(radius + base_keepout, start distance), moving obstacles only.
+BASE_KEEPOUT = EnvConfig.base_keepout
 GOAL_TOLERANCE = 0.1
 
 

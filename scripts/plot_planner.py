@@ -11,18 +11,15 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import redundant_avoid_env  # noqa: E402,F401
-from agents.policies.planner import ENV_KWARGS, make_planner_policy  # noqa: E402
-from redundant_avoid_env.arm import joint_positions_batch  # noqa: E402
-from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES  # noqa: E402
+import redundant_avoid_env  # noqa: F401
+from agents.policies.planner import ENV_KWARGS, make_planner_policy
+from redundant_avoid_env.arm import joint_positions_batch
+from redundant_avoid_env.scenarios import NAMED_SCENARIOS, REPORT_FRAMES
 
 
 def run(scenario: str, planner: bool, frames: int = REPORT_FRAMES, render: bool = True):

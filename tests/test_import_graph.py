@@ -132,6 +132,52 @@ def test_the_env_package_imports_nothing_of_agents() -> None:
     assert not {m: t for m, t in upward.items() if t}
 
 
+#: The layers of ``agents``, top first: a module imports only from its own layer and the ones below it (then
+#: ``redundant_avoid_env``, below them all). ``agents/__init__.py`` re-exports from the layers and sits above.
+AGENT_LAYERS = ("agents.cli", "agents.training", "agents.evaluation", "agents.policies")
+
+
+def layer_of(module: str) -> int | None:
+    """The index of ``module``'s layer in :data:`AGENT_LAYERS` (``len`` for the env package, None for others)."""
+    if module.split(".")[0] == "redundant_avoid_env":
+        return len(AGENT_LAYERS)
+    for index, layer in enumerate(AGENT_LAYERS):
+        if module == layer or module.startswith(layer + "."):
+            return index
+    return None
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """``importer -> imported`` arrows that run from a lower layer to a higher one."""
+    arrows = []
+    for module, targets in sorted(graph.items()):
+        low = layer_of(module)
+        if low is None:
+            continue
+        arrows += [f"{module} -> {t}" for t in sorted(targets) if (high := layer_of(t)) is not None and high < low]
+    return arrows
+
+
+def test_every_agents_module_is_in_a_layer() -> None:
+    graph = import_graph()
+    loose = [m for m in graph if m.split(".")[0] == "agents" and m != "agents" and layer_of(m) is None]
+    assert not loose, f"agents modules outside {AGENT_LAYERS}: {loose}"
+    assert all(any(m.startswith(layer) for m in graph) for layer in AGENT_LAYERS)
+
+
+def test_the_agents_layers_import_downward_only() -> None:
+    """cli -> training -> evaluation -> policies -> redundant_avoid_env: no arrow runs back up (lazy imports count)."""
+    arrows = upward_imports(import_graph())
+    assert not arrows, "imports against the layer order:\n" + "\n".join(arrows)
+
+
+def test_the_layer_check_sees_an_upward_import() -> None:
+    graph = {"agents.policies.x": {"agents.evaluation.harness"}, "agents.evaluation.harness": {"agents.policies.x"},
+             "redundant_avoid_env.env": {"agents.cli"}}
+    assert upward_imports(graph) == ["agents.policies.x -> agents.evaluation.harness",
+                                     "redundant_avoid_env.env -> agents.cli"]
+
+
 def test_the_cycle_finder_sees_lazy_and_relative_imports(tmp_path: Path) -> None:
     """A cycle closed by a function-level relative import is found; one closed under TYPE_CHECKING is not."""
     package = tmp_path / "agents"
@@ -156,7 +202,7 @@ def test_a_script_imports_no_other_script(script: Path) -> None:
     names |= {(node.module or "").split(".")[0] for node in _import_nodes(tree)
               if isinstance(node, ast.ImportFrom) and not node.level}
     assert not names & others, f"{script.name} imports the scripts {sorted(names & others)}"
-    assert "sys.path.insert(0, str(Path(__file__).resolve().parent))" not in script.read_text(encoding="utf-8")
+    assert "sys.path" not in script.read_text(encoding="utf-8"), f"{script.name} edits sys.path (the package is installed)"
 
 
 def test_every_script_is_a_short_front_end() -> None:
