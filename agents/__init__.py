@@ -1,10 +1,13 @@
-"""Policies for ``RedundantAvoid-v0`` and the library under the command line.
+"""Policies for ``RedundantAvoid-v0`` and the library under the command line, in layers (each imports only the ones
+below it, then ``redundant_avoid_env``; ``tests/test_import_graph.py`` holds the order):
 
-* :class:`NullSpacePolicy`: the analytic baseline with SB3's ``predict``;
-* :func:`evaluate` (:mod:`agents.evaluation.harness`): any policy on seeded episodes, a report with Markdown and JSON;
-* :func:`resolve_policy` / :func:`register_policy` (:mod:`agents.policies.registry`): the one policy registry;
-* :mod:`agents.policies.model_files` (pickle-free policy files), :mod:`agents.policies.run_folder` (training run folders),
-  :mod:`agents.cli` (the ``redundant-avoid`` command).
+* :mod:`agents.cli`: the ``redundant-avoid`` command;
+* :mod:`agents.training`: :func:`agents.training.ppo.train` on a :class:`agents.training.config.TrainConfig`,
+  imitation, demonstrations, RLlib;
+* :mod:`agents.evaluation`: :func:`evaluate` (:mod:`agents.evaluation.harness`), reports, leaderboard, benchmarks;
+* :mod:`agents.policies`: :class:`NullSpacePolicy` (the analytic baseline with SB3's ``predict``), the shield, the
+  planner, :func:`resolve_policy` / :func:`register_policy` (:mod:`agents.policies.registry`), pickle-free policy
+  files (:mod:`agents.policies.model_files`) and run folders (:mod:`agents.policies.run_folder`).
 """
 
 from typing import Any

@@ -1,7 +1,8 @@
 """The command line: ``redundant-avoid evaluate|compare|ablation|demo|record-video|train|bench|convert ...``.
 
 Each command is ``<name>_main(argv) -> int`` over the library (:func:`agents.evaluation.harness.evaluate`,
-:func:`agents.policies.registry.resolve_policy`, :mod:`agents.evaluation.video`, :mod:`agents.training.ppo`); the files under ``scripts/``
+:func:`agents.policies.registry.resolve_policy`, :mod:`agents.evaluation.video`, :mod:`agents.training.ppo`); the
+files under ``scripts/``
 call them, so ``python scripts/evaluate.py ...`` and ``redundant-avoid evaluate ...`` are the same program.
 Every option a command takes is in its ``--help``.
 """

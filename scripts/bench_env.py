@@ -2,7 +2,8 @@
 
     python scripts/bench_env.py [--json out.json] [--repeats 5] [--steps 2000] [--cold-start]
 
-What is measured and how: ``--help``, or :mod:`agents.evaluation.benchmarks` (``bench_env_main`` is this command line, the
+What is measured and how: ``--help``, or :mod:`agents.evaluation.benchmarks` (``bench_env_main`` is this command line,
+the
 same as ``redundant-avoid bench``; ``env_cases``, ``measure``, ``env_table`` and ``cold_start_times`` the library).
 """
 

@@ -8,7 +8,8 @@
 prints the median and 95th percentile of the wall time per plan for each horizon, with the same planner run on
 plain-Python callbacks (the numba functions' ``py_func``) as the reference measured in the same run.
 ``table`` runs every policy on the same seeded held-out episodes of ``trap``, ``trap_moving`` and the default
-``random`` protocol through :func:`agents.evaluation.harness.run_episodes`, and prints success and collisions with Wilson
+``random`` protocol through :func:`agents.evaluation.harness.run_episodes`, and prints success and collisions with
+Wilson
 95 % intervals (Markdown; ``--json`` writes the counts).
 
 A front end of :mod:`agents.evaluation.benchmarks` (``planner_timing_lines``, ``planner_table``, ``certify_lines``).

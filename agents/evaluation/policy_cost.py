@@ -1,6 +1,7 @@
 """Per-step cost of policies: the wall time of a policy's own ``predict`` per sub-env step, batched and single.
 
-Each policy acts in its own closed-loop episodes on a vector env of the level (as :func:`agents.evaluation.harness.evaluate`
+Each policy acts in its own closed-loop episodes on a vector env of the level (as
+:func:`agents.evaluation.harness.evaluate`
 builds it: stateful policies such as the planner replan as they go, so their cost averages whole episodes):
 **batched**, ``n_envs`` sub-envs answered by one ``predict`` call per step, and **single**, a batch of one. Only
 the ``predict`` calls are timed, after a warm-up; every cost is also given as a ratio to the planner's, measured

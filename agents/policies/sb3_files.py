@@ -72,5 +72,6 @@ def load_policy(
 def load_sb3(path: str | Path, trust_pickle: bool = False, vecnormalize_path: str | Path | None = None,
              device: str = "cpu") -> tuple[PPO, VecNormalize | None, dict[str, Any]]:
     """``(model, vecnormalize or None, run config)`` of an SB3 PPO ``.zip``: :func:`load_policy` (which checks the
-    archive first and refuses unless ``trust_pickle=True``) with the argument order of :mod:`agents.policies.model_files`."""
+    archive first and refuses unless ``trust_pickle=True``) with the argument order of
+    :mod:`agents.policies.model_files`."""
     return load_policy(path, device=device, vecnormalize_path=vecnormalize_path, trust_pickle=trust_pickle)

@@ -18,7 +18,8 @@ always finishes its rollout, so the final count is rounded up to a multiple of `
 
 The library call is :func:`train` on a :class:`agents.training.config.TrainConfig` (its fields are the options);
 :func:`main` is the command line. Writes the run folder of :class:`agents.policies.run_folder.RunFolder` into
-``--out``: ``config.json`` (command line, the ``train_config``, resolved hyperparameters, ``action_mode``, ``env_kwargs``, seeds, versions, wall time, timesteps and, at the end, the
+``--out``: ``config.json`` (command line, the ``train_config``, resolved hyperparameters, ``action_mode``,
+``env_kwargs``, seeds, versions, wall time, timesteps and, at the end, the
 ``redundant-avoid/mlp-v1`` keys) with ``weights.safetensors`` — the final policy, pickle-free: ``--out`` is a
 policy folder for ``evaluate --policy`` —, ``best/`` (the best model by eval mean reward, likewise pickle-free),
 SB3's own ``model.zip`` / ``vecnormalize.pkl`` and ``checkpoints/`` (pickles: they exist to ``--resume``, which
@@ -173,7 +174,8 @@ def warm_start(config: TrainConfig, model: Any, train_env: Any, env_kwargs: dict
     return stats
 
 
-def clone_planner(config: TrainConfig, model: Any, train_env: Any, env_kwargs: dict[str, Any], out: Path) -> dict[str, Any]:
+def clone_planner(config: TrainConfig, model: Any, train_env: Any, env_kwargs: dict[str, Any],
+                  out: Path) -> dict[str, Any]:
     """``--imitate planner``: behaviour cloning on planner demonstrations collected across processes, then
     ``--dagger`` rounds (agents/training/imitation.py:clone_teacher); the statistics for config.json."""
     from agents.training.demonstrations import Demonstrations
@@ -273,7 +275,8 @@ def hyperparams_name(path: Path) -> str:
 
 
 def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any, Any, int, dict[str, Any] | None]:
-    """``(model, train_env, train_seed, imitation statistics)``: a new PPO (warm-started if asked) or the resumed one."""
+    """``(model, train_env, train_seed, imitation statistics)``: a new PPO (warm-started if asked) or the resumed
+    one."""
     from stable_baselines3 import PPO
 
     from agents.training.sb3 import make_train_env

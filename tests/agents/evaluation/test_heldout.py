@@ -1,4 +1,5 @@
-"""agents.evaluation.heldout (scripts/heldout_levels.py): held-out runs split over sub-env groups are the one run's episodes."""
+"""agents.evaluation.heldout (scripts/heldout_levels.py): held-out runs split over sub-env groups are the one run's
+episodes."""
 
 from __future__ import annotations
 

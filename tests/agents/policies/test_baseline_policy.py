@@ -1,4 +1,5 @@
-"""Tests of ``agents.policies.baseline.NullSpacePolicy``: it reproduces the env's controller from the observation alone."""
+"""Tests of ``agents.policies.baseline.NullSpacePolicy``: it reproduces the env's controller from the observation
+alone."""
 
 from __future__ import annotations
 

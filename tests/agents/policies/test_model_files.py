@@ -1,4 +1,5 @@
-"""Pickle-free policy files (``agents.policies.model_files``): the shared ``redundant-avoid/mlp-v1`` format, the conversion
+"""Pickle-free policy files (``agents.policies.model_files``): the shared ``redundant-avoid/mlp-v1`` format, the
+conversion
 from SB3 (same actions as SB3's own loader), and the clear refusals of everything else before any step."""
 
 from __future__ import annotations

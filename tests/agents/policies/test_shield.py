@@ -1,4 +1,5 @@
-"""The predictive safety shield (redundant_avoid_env/safety.py, agents/policies/shield.py): its checks, its choices against an
+"""The predictive safety shield (redundant_avoid_env/safety.py, agents/policies/shield.py): its checks, its choices
+against an
 independent clearance reference (PlanarArm), its closed-loop effect, the training wrapper and shielded models."""
 
 from __future__ import annotations

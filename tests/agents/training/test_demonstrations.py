@@ -1,4 +1,5 @@
-"""Planner demonstrations across processes (agents/training/demonstrations.py), DAgger labels, the direct policy's view of
+"""Planner demonstrations across processes (agents/training/demonstrations.py), DAgger labels, the direct policy's
+view of
 them, the .npz files, and the whole imitation pipeline of the training front end on a tiny budget."""
 
 from __future__ import annotations

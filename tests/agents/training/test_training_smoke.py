@@ -1,4 +1,5 @@
-"""Smoke tests of PPO training (scripts/train_ppo.py, agents.training.sb3, agents.training.callbacks): a few hundred steps in
+"""Smoke tests of PPO training (scripts/train_ppo.py, agents.training.sb3, agents.training.callbacks): a few hundred
+steps in
 both action modes, the saved files, loading a policy back, and resuming from a checkpoint. ~20 s on 2 cores."""
 
 from __future__ import annotations
