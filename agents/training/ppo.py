@@ -49,7 +49,7 @@ from agents.policies.run_folder import RunFolder
 from agents.training.config import EVAL_SEED_OFFSET, TrainConfig, build_parser, config_from_args, given_options
 from redundant_avoid_env import ENV_ID
 
-__all__ = ["TrainConfig", "build_parser", "main", "train"]
+__all__ = ["TrainConfig", "build_parser", "main", "train", "train_run"]
 
 #: Keys of config.json that describe the exported policy, not the training run.
 MLP_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
@@ -432,6 +432,12 @@ def _interrupt_on_sigterm() -> Any:
 def train(config: TrainConfig, argv: Sequence[str] | None = None) -> RunFolder:
     """Train PPO as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError`` raised
     before anything is written. ``argv``: the command line to record (default: this process's)."""
+    return train_run(config, argv)[0]
+
+
+def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[RunFolder, dict[str, Any]]:
+    """:func:`train`, with the run's final training record (config.json's content before the policy export
+    replaced its ``env_kwargs`` by the policy's own)."""
     if config.out is None:
         raise ValueError("--out is required to train")
     import torch
@@ -505,7 +511,7 @@ def train(config: TrainConfig, argv: Sequence[str] | None = None) -> RunFolder:
     eval_env.close()
     print(f"{status}: {model.num_timesteps} timesteps in {learn_time:.0f} s ({segment['fps']:.0f} steps/s incl. "
           f"evaluations); policy in {run.path} (pickle-free: evaluate --policy {run.path})")
-    return run
+    return run, record
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -523,7 +529,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             config = TrainConfig.from_run(args.resume, **given_options(parser, args))
         else:
             config = config_from_args(args)
-        run = train(config, argv)
+        _, record = train_run(config, argv)
     except ValueError as error:
         parser.error(str(error))
-    return run.read_config()
+    return record

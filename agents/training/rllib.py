@@ -271,7 +271,7 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
     from agents.evaluation.harness import run_episodes
     from agents.policies.registry import resolve_policy
     from agents.training.config import TrainConfig
-    from agents.training.ppo import train as train_ppo
+    from agents.training.ppo import train_run
     from agents.training.sb3 import load_hyperparams, resolve_hyperparams
 
     action_mode = str(config.get("action_mode", "residual"))
@@ -286,9 +286,8 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
                                overwrite=True, eval_freq=0, checkpoint_freq=0, torch_threads=1,
                                progress_bar=False, verbose=0)
     for chunk in range(1, chunks + 1):
-        run = train_ppo(train_config.replace(total_timesteps=total * chunk // chunks), argv=())
+        run, record = train_run(train_config.replace(total_timesteps=total * chunk // chunks), argv=())
         train_config = train_config.replace(resume=run.model_path, overwrite=False)
-        record = run.read_config()
         result = run_episodes(resolve_policy(run.path), int(config.get("eval_episodes", 200)),
                               int(config.get("eval_seed", 555)), record["env_kwargs"])
         n = len(result.results.success)
