@@ -17,6 +17,7 @@ from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = [
     "ControllerConfig",
+    "ENV_ID",
     "EnvConfig",
     "LEVELS",
     "LEVEL_IDS",
@@ -34,6 +35,8 @@ __all__ = [
     "StrictSampling",
 ]
 
+#: The default env's id (its levels: :data:`LEVEL_IDS`).
+ENV_ID = level0.LEVEL.env_id
 #: ``spec.reward_threshold`` of ``RedundantAvoid-v0``, level 1 and level 2 (each defined in its level file).
 REWARD_THRESHOLD = level0.REWARD_THRESHOLD
 LEVEL1_REWARD_THRESHOLD = level1.REWARD_THRESHOLD

@@ -3,7 +3,7 @@
 The observation itself is computed on the hot path (:func:`~redundant_avoid_env.kernels.observe_rows`); this
 module is the one description of what is where (the blocks :data:`BLOCK_NAMES`, their content and bounds as in the
 observation table of :class:`~redundant_avoid_env.env.RedundantAvoidEnv`), used by the spaces' bounds and by the
-policies that read an observation (:mod:`agents.baseline`, :mod:`agents.look_ahead_filter`)::
+policies that read an observation (:mod:`agents.policies.baseline`, :mod:`agents.policies.look_ahead_filter`)::
 
     layout = ObservationLayout.of(env.unwrapped.config)
     q = layout.joint_angles(obs)              # (N, n) from atan2(sin, cos)

@@ -14,7 +14,7 @@ controller's own command, standing still, half the proposal, a fixed spread of c
 proposal), the one closest to ``d`` whose score reaches the margin, or the best-scoring one if none does.
 
 It is deterministic (the candidate set is fixed by a seed at construction) and Markov: it reads only the present
-state, which the observation carries. Used by :class:`agents.shield.ShieldedPolicy`.
+state, which the observation carries. Used by :class:`agents.policies.shield.ShieldedPolicy`.
 """
 
 from __future__ import annotations
