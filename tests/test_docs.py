@@ -41,7 +41,7 @@ def test_site_builds_without_warnings(built: Path) -> None:
 def test_one_generated_page_per_registered_level(built: Path) -> None:
     import env_pages
 
-    for env_id, level in redundant_avoid_env.LEVELS.items():
+    for env_id in redundant_avoid_env.LEVELS:
         html = (built / "generated" / "envs" / f"{env_pages.slug(env_id)}.html").read_text()
         assert f"gymnasium.make(&quot;{env_id}&quot;)" in html or f'gymnasium.make("{env_id}")' in html
         for heading in ("Action space", "Observation space", "Rewards", "Info keys", "Scenarios", "Episode end",

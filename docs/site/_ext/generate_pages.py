@@ -41,7 +41,8 @@ def generate_all(out: Path = GENERATED) -> list[Path]:
 
     pages: dict[Path, str] = {}
     pages.update(env_pages.pages(out / "envs", ROOT))
-    pages[out / "include" / "leaderboard_tables.md"] = leaderboard_page.page(ROOT / "docs" / "figures" / "leaderboard.json", ROOT)
+    leaderboard = ROOT / "docs" / "figures" / "leaderboard.json"
+    pages[out / "include" / "leaderboard_tables.md"] = leaderboard_page.page(leaderboard, ROOT)
     pages.update(cli_pages.pages(out / "cli", ROOT))
     pages.update(api_pages.pages(out / "api"))
     expected = set(pages)

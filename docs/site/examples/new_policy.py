@@ -38,7 +38,7 @@ register_policy("cautious", CautiousController, env_kwargs={"action_mode": "resi
 def main() -> None:
     report = evaluate("cautious", episodes=20, seed=5000, env_id="RedundantAvoidLevel1-v0", n_envs=10)
     print(report.to_markdown())
-    assert report.config["policy"] == "cautious" and 0.0 <= report.success_rate <= 1.0
+    assert report.record["config"]["policy"] == "cautious" and report.record["episodes"] == 20
     baseline = evaluate("baseline", episodes=20, seed=5000, env_id="RedundantAvoidLevel1-v0", n_envs=10)
     print(f"cautious {report.success_rate:.2f} vs baseline {baseline.success_rate:.2f} on the same 20 episodes")
     # The registry builds it for any env it is given, like every other policy.
