@@ -69,7 +69,7 @@ nitpick_ignore_regex = [
     (r"py:.*", r".*[\[\] (),].*"),
     # private names, and module constants without a doc comment (autodoc lists only documented members)
     (r"py:.*", r"(.*\.)?_\w+"),
-    (r"py:data", r"[A-Z][A-Z0-9_]*"),
+    (r"py:data", r"(.*\.)?[A-Z][A-Z0-9_]*"),
     # instance attributes named in docstrings (env.config, env.render_mode, ...): not autodoc objects
     (r"py:attr", r"_?\w+"),
     (r"py:class", r"\w+_space"),

@@ -112,6 +112,11 @@ def guard_section_remarks(app: Any, what: str, name: str, obj: Any, options: Any
             lines[i : i + 1] = [f"{indent}({remark})", "", f"{indent}{head}:"]
 
 
+def _in_order(needles: list[str], haystack: list[str]) -> bool:
+    remaining = iter(haystack)
+    return all(any(part == other for other in remaining) for part in needles)
+
+
 def resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
     """A short name (``ControllerConfig``, ``kernels.controller_batch``) with exactly one documented object whose
     full name ends with it resolves to that object; anything else stays unresolved (and -n reports it)."""
@@ -122,12 +127,41 @@ def resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
         return None
     objects = env.get_domain("py").objects
     matches = [full for full in objects if full == target or full.endswith("." + target)]
-    if not matches and "." in target:  # re-exported: agents.NullSpacePolicy is agents.baseline.NullSpacePolicy
-        head, _, tail = target.rpartition(".")
-        matches = [full for full in objects if full.startswith(head + ".") and full.endswith("." + tail)]
+    if not matches and "." in target:
+        # Re-exported: kernels.link_obstacle_gap is redundant_avoid_env.kernels.geometry.link_obstacle_gap, the
+        # target's parts in order within the full name's, the last one equal.
+        parts = target.split(".")
+        matches = [full for full in objects if full.split(".")[-1] == parts[-1]
+                   and _in_order(parts[:-1], full.split(".")[:-1])]
+    if len(matches) > 1 and node.get("py:module"):  # ambiguous: the one in the referring module's package
+        here = node["py:module"] + "."
+        matches = [full for full in matches if full.startswith(here)]
     if len(matches) != 1:
         return None
     from sphinx.util.nodes import make_refnode
 
     entry = objects[matches[0]]
     return make_refnode(app.builder, node["refdoc"], entry.docname, entry.node_id, contnode, matches[0])
+
+
+def numba_documenter() -> type:
+    """An autodoc documenter for numba-compiled functions (``CPUDispatcher``): documented as the Python function
+    they compile (its signature and docstring), so ``:func:`kernels.critical_points``` resolves."""
+    from sphinx.ext.autodoc import FunctionDocumenter, ModuleDocumenter
+
+    class NumbaFunctionDocumenter(FunctionDocumenter):
+        objtype = "numbafunction"
+        directivetype = "function"
+        priority = FunctionDocumenter.priority + 10
+
+        @classmethod
+        def can_document_member(cls, member: Any, membername: str, isattr: bool, parent: Any) -> bool:
+            return isinstance(parent, ModuleDocumenter) and callable(getattr(member, "py_func", None))
+
+        def import_object(self, raiseerror: bool = False) -> bool:
+            imported = super().import_object(raiseerror)
+            if imported and callable(getattr(self.object, "py_func", None)):
+                self.object = self.object.py_func
+            return imported
+
+    return NumbaFunctionDocumenter

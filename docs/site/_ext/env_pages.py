@@ -98,6 +98,24 @@ def _scenarios(level_kwargs: dict[str, Any]) -> str:
     return head + "\n\n" + "\n".join(lines)
 
 
+def _level_file(env_id: str) -> tuple[str, str]:
+    """The level's own file (``redundant_avoid_env/levels/levelN.py``) and its docstring, if levels are files."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    try:
+        levels = importlib.import_module("redundant_avoid_env.levels")
+    except ImportError:
+        return "", ""
+    for info in pkgutil.iter_modules(levels.__path__, prefix="redundant_avoid_env.levels."):
+        module = importlib.import_module(info.name)
+        level = getattr(module, "LEVEL", None)
+        if level is not None and getattr(level, "env_id", None) == env_id:
+            return info.name.replace(".", "/") + ".py", inspect.getdoc(module) or ""
+    return "", ""
+
+
 def page(env_id: str, root: Path, site_page: Path) -> str:
     import gymnasium as gym
 
@@ -136,8 +154,12 @@ def page(env_id: str, root: Path, site_page: Path) -> str:
         f"| `max_episode_steps` | {spec.max_episode_steps} |",
         f"| `reward_threshold` | {spec.reward_threshold} (the analytic controller's mean return, rounded down) |",
         f"| Import | `gymnasium.make(\"{env_id}\")` (after `import redundant_avoid_env`) |",
-        "```", "", "## Description", "", convert(intro), "",
+        "```", "", "## Description", "",
     ]
+    level_file, level_doc = _level_file(env_id)
+    if level_file:
+        out += [f"{convert(level_doc)} The level's file: `{level_file}`.", ""]
+    out += [convert(intro), ""]
     results = _results(env_id, root / "docs" / "figures" / "leaderboard.json")
     if results:
         out += ["## Results on this level", "", results, ""]

@@ -63,6 +63,8 @@ def setup(app: Sphinx) -> dict[str, object]:
 
     app.connect("builder-inited", _on_builder_inited)
     api_pages.keep_napoleon_off_attributes(app)
+    app.setup_extension("sphinx.ext.autodoc")
+    app.add_autodocumenter(api_pages.numba_documenter())
     app.connect("autodoc-process-docstring", api_pages.guard_section_remarks, priority=400)
     app.connect("autodoc-process-docstring", api_pages.process_docstring, priority=600)
     app.connect("missing-reference", api_pages.resolve_short_name)
