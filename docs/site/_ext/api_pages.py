@@ -133,9 +133,13 @@ def resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
         parts = target.split(".")
         matches = [full for full in objects if full.split(".")[-1] == parts[-1]
                    and _in_order(parts[:-1], full.split(".")[:-1])]
-    if len(matches) > 1 and node.get("py:module"):  # ambiguous: the one in the referring module's package
-        here = node["py:module"] + "."
-        matches = [full for full in matches if full.startswith(here)]
+    module = node.get("py:module") or ""
+    while len(matches) > 1 and module:  # ambiguous: the nearest to the referring module (its package, then up)
+        nearer = [full for full in matches if full.startswith(module + ".")]
+        if nearer:
+            matches = nearer
+            break
+        module = module.rpartition(".")[0]
     if len(matches) != 1:
         return None
     from sphinx.util.nodes import make_refnode
