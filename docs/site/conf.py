@@ -32,6 +32,9 @@ myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 4
 suppress_warnings = ["myst.header"]
 
+# "--option" in prose stays two hyphens (no en dash), quotes stay straight.
+smartquotes = False
+
 html_theme = "furo"
 html_title = "redundant-avoid"
 html_static_path = ["_static"]

@@ -92,8 +92,13 @@ def parser_section(parser: argparse.ArgumentParser, heading: str, level: int = 2
         out += [_escape(parser.description).replace("\\|", "|"), ""]
     rows = [a for a in parser._actions if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction))]
     if rows:
-        out += ["| argument | default | meaning |", "|---|---|---|"]
-        out += [f"| {_flags(a)} | {_default(parser, a)} | {_help(parser, a)} |" for a in rows]
+        defaults = [_default(parser, a) for a in rows]
+        if any(defaults):
+            out += ["| argument | default | meaning |", "|---|---|---|"]
+            out += [f"| {_flags(a)} | {d} | {_help(parser, a)} |" for a, d in zip(rows, defaults, strict=True)]
+        else:  # the help texts give the defaults (ArgumentDefaultsHelpFormatter) or there are none
+            out += ["| argument | meaning |", "|---|---|"]
+            out += [f"| {_flags(a)} | {_help(parser, a)} |" for a in rows]
         out.append("")
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
