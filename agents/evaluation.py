@@ -168,7 +168,11 @@ def run_episodes(
         env_steps += n_envs
         clipped = np.clip(action, -1.0, 1.0)
         if settings.action_mode == "residual":
-            command = np.clip(info["controller_action"] + settings.residual_scale * clipped, -1.0, 1.0)
+            controller_action = info["controller_action"]
+            if "final_info" in info:  # an ended sub-env's step is in final_info (the top level: its reset info)
+                controller_action = np.where(info["_final_info"][:, None], info["final_info"]["controller_action"],
+                                             controller_action)
+            command = np.clip(controller_action + settings.residual_scale * clipped, -1.0, 1.0)
         else:
             command = clipped
         velocity = settings.max_joint_speed * command

@@ -46,8 +46,8 @@ from .scenarios import (
 )
 from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
 
-__all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
-           "draw_instance", "make_controller_config"]
+__all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "SCENARIO_CODES", "EnvConfig", "check_options", "config_of",
+           "draw_checked", "draw_instance", "make_controller_config", "scenario_code", "scenario_name"]
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 #: The reward arguments and the :class:`RewardWeights` field each sets.
@@ -290,8 +290,34 @@ def build_config(config: EnvConfig | None, settings: dict[str, Any]) -> EnvConfi
     names = {f.name for f in dataclasses.fields(EnvConfig) if f.init}
     unknown = sorted(set(settings) - names)
     if unknown:
-        raise TypeError(f"unexpected keyword argument(s) {unknown}; the env's arguments are {sorted(names)}")
+        # Python's own wording for the first one: clients that retry without an argument the env does not take
+        # (TorchRL's GymEnv drops ``frameskip`` so) parse "got an unexpected keyword argument 'NAME'".
+        raise TypeError(f"__init__() got an unexpected keyword argument {unknown[0]!r}"
+                        + (f" (and {unknown[1:]})" if len(unknown) > 1 else "")
+                        + f"; the env's arguments are {sorted(names)}")
     return EnvConfig(**settings)
+
+
+# -- the scenario in ``info``: an integer code ------------------------------------------------------------------
+#: The scenario names in code order: ``info["scenario"]`` is an index into this tuple (also the envs'
+#: ``metadata["scenarios"]``), so that every info value is a number (clients that batch ``info`` into tensors,
+#: such as TorchRL's info reader, take no strings).
+SCENARIO_CODES: tuple[str, ...] = tuple(ENV_SCENARIO_NAMES)
+
+
+def scenario_code(name: str) -> int:
+    """The integer code of the scenario ``name`` (its index in :data:`SCENARIO_CODES`)."""
+    if name not in SCENARIO_CODES:
+        raise ValueError(f"scenario must be one of {SCENARIO_CODES}, got {name!r}")
+    return SCENARIO_CODES.index(name)
+
+
+def scenario_name(code: Any) -> str:
+    """The scenario name of ``info["scenario"]`` (an integer code, a numpy scalar or an array of one element)."""
+    value = np.asarray(code)
+    if value.size != 1 or not np.issubdtype(value.dtype, np.integer) or not 0 <= int(value) < len(SCENARIO_CODES):
+        raise ValueError(f"code must be an integer scenario code in [0, {len(SCENARIO_CODES) - 1}], got {code!r}")
+    return SCENARIO_CODES[int(value)]
 
 
 # -- reset options and the episode's instance ---------------------------------------------------------------

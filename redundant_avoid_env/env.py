@@ -13,13 +13,16 @@ from numpy.typing import NDArray
 from . import validation
 from .config import (
     DEFAULT_SPEED_RANGE,
+    SCENARIO_CODES,
     EnvConfig,
     build_config,
     check_options,
     draw_checked,
     draw_instance,
     make_controller_config,
+    scenario_code,
 )
+from .info import single_info
 from .rendering import TRAIL_POINTS
 from .task import BatchedTask
 
@@ -126,6 +129,13 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``critical_link``, ``lambda`` | link of the controller's critical point (-1: none), its priority ``λ`` |
     | ``controller_action`` | the controller's normalized command for the state the action was applied in |
     | ``reward_*`` | the reward terms above |
+    | ``scenario`` | the episode's scenario, an integer code: its name is ``metadata["scenarios"][code]`` (:func:`~redundant_avoid_env.config.scenario_name`) |
+    | ``infeasible_draws`` | infeasible draws the sampler rejected before the episode's instance |
+
+    Every value is a NumPy number (``np.float64``, ``np.int64``; a flag a 0-d ``bool`` array) or array, none a
+    string, so clients that batch ``info`` into tensors take it. ``reset`` returns ``scenario``,
+    ``infeasible_draws``, ``goal_distance`` and ``min_clearance`` (a subset of every step's keys,
+    :data:`~redundant_avoid_env.info.RESET_INFO_KEYS`).
 
     ## Arguments
 
@@ -179,9 +189,13 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
     * v0: ``obstacle_side_features`` (off by default, so the observation is unchanged unless it is asked for); the
       ``random`` scenario's resets are compiled, with the same draws from each sub-env's ``np_random``.
+    * v0: ``info`` holds NumPy numbers only (``scenario`` an integer code, names in ``metadata["scenarios"]``;
+      it was the name), every step also reports ``scenario`` and ``infeasible_draws``; an unknown argument is
+      Python's ``TypeError`` wording; ``crowded`` resets compiled with the same draws. Dynamics, rewards,
+      observations and episodes unchanged (bit-identical).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": SCENARIO_CODES}
 
     def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, **settings: Any) -> None:
         """``settings``: the arguments above (the fields of :class:`~redundant_avoid_env.config.EnvConfig`), or
@@ -199,6 +213,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         self._renderer: Any = None
         self._trail: deque[NDArray[np.float64]] = deque(maxlen=TRAIL_POINTS)  # bounded: render time stays flat
         self._has_reset = False
+        self._episode = _episode_arrays(0, 0)
 
     @property
     def settings(self) -> EnvConfig:
@@ -224,12 +239,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         self._trail = deque([self.task.positions[0, -1].copy()], maxlen=TRAIL_POINTS)
         if self.render_mode == "human":
             self.render()
-        info = {
-            "scenario": instance.name,
-            "infeasible_draws": rejected,
-            "goal_distance": float(self.task.goal_distance[0]),
-            "min_clearance": float(self.task.min_clearance[0]),
-        }
+        self._episode = _episode_arrays(scenario_code(instance.name), rejected)
+        info = single_info({**self._episode, "goal_distance": self.task.goal_distance,
+                            "min_clearance": self.task.min_clearance}, 0)
         return self.task.observe()[0], info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -241,8 +253,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             self._trail.append(self.task.positions[0, -1].copy())
         if self.render_mode == "human":
             self.render()
-        # Python scalars (``.item()``), arrays copied: the info dict owns its values.
-        info = {key: value.item() if value.ndim == 1 else value[0].copy() for key, value in step_info.items()}
+        # NumPy numbers, arrays copied (the info dict owns its values); the reset info's keys again.
+        info = single_info({**step_info, **self._episode}, 0)
         return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
 
     # ------------------------------------------------------------------------------------------------------
@@ -275,6 +287,11 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+
+
+def _episode_arrays(code: int, rejected: int) -> dict[str, NDArray[np.int64]]:
+    """The episode's entries of every info (batch of one): its scenario code and the draws rejected before it."""
+    return {"scenario": np.array([code], dtype=np.int64), "infeasible_draws": np.array([rejected], dtype=np.int64)}
 
 
 def validate_action(action: Any, shape: tuple[int, ...] | None) -> NDArray[np.float64]:

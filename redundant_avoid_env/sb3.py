@@ -113,11 +113,18 @@ class RedundantAvoidSB3VecEnv(VecEnv):
         observation, reward, terminated, truncated, infos = self.venv.step(self._actions)
         self._actions = None
         done = terminated | truncated
-        keys = [k for k in infos if not k.startswith("_") and k not in ("final_obs", "final_info")]
+        # SB3's info of an ended sub-env is its last step's (DummyVecEnv's), Gymnasium's is in final_info.
+        final = infos.get("final_info", {})
+        keys = [k for k in dict.fromkeys([*infos, *final]) if not k.startswith("_") and k not in ("final_obs",
+                                                                                                   "final_info")]
         if self.info_keys is not None:
             keys = [k for k in keys if k in self.info_keys]
-        columns = {k: infos[k].tolist() for k in keys}
-        info_list: list[dict[str, Any]] = [{k: columns[k][i] for k in keys} for i in range(self.num_envs)]
+        columns = {k: infos[k].tolist() for k in keys if k in infos}
+        final_columns = {k: final[k].tolist() for k in keys if k in final}
+        info_list: list[dict[str, Any]] = [
+            {k: source[k][i] for k in keys if k in source}
+            for i, source in enumerate(final_columns if ended else columns for ended in done.tolist())
+        ]
         for i in np.flatnonzero(done):
             info_list[i]["terminal_observation"] = infos["final_obs"][i]
             info_list[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])

@@ -6,11 +6,17 @@ is the same episode stream as a single ``RedundantAvoid-v0`` seeded with ``seed 
 
 Autoreset (``autoreset_mode``, also as a string such as ``"SameStep"``; Gymnasium's conventions, the README's
 table): ``NEXT_STEP`` (default) returns a finished sub-env's last observation and restarts it on the next
-``step``, which ignores its action, returns reward 0 and masks it out of that step's info (except
-``infeasible_draws``); ``SAME_STEP`` returns the next episode's first observation at once, with the last one and
-its info in ``infos["final_obs"]`` and ``infos["final_info"]`` (the top-level info arrays still hold that step's
-values, which SB3's adapter reads); ``DISABLED`` restarts nothing: ``reset(options={"reset_mask": ...})``, and
-stepping a finished sub-env raises ``gymnasium.error.ResetNeeded`` (changing nothing).
+``step``, which ignores its action and returns reward 0; ``SAME_STEP`` returns the next episode's first observation
+at once, with the last one and its info in ``infos["final_obs"]`` and ``infos["final_info"]``; ``DISABLED``
+restarts nothing: ``reset(options={"reset_mask": ...})``, and stepping a finished sub-env raises
+``gymnasium.error.ResetNeeded`` (changing nothing).
+
+``infos`` is, key for key, what Gymnasium's ``SyncVectorEnv`` gives over single ``RedundantAvoid-v0`` envs in the
+same mode (:mod:`~redundant_avoid_env.info`): ``(N, ...)`` arrays of the single env's dtypes with ``_key`` masks,
+zeros where a mask is False. A sub-env that restarts in a step (``NEXT_STEP``: the one that ended in the last step;
+``SAME_STEP``: the one that ends now) reports its reset info there (``scenario``, ``infeasible_draws``,
+``goal_distance``, ``min_clearance``), the step's other keys masked out; ``SAME_STEP``'s ended episode's last info
+is in ``final_info`` (masks ``_final_info``, ``_final_obs``).
 """
 
 from __future__ import annotations
@@ -26,8 +32,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
 from . import validation
-from .config import EnvConfig, build_config
-from .env import check_options, draw_checked, scene_frame, validate_action
+from .config import EnvConfig, build_config, scenario_code
+from .env import RedundantAvoidEnv, check_options, draw_checked, scene_frame, validate_action
+from .info import batch_info, final_entries
 from .rendering import TRAIL_POINTS
 from .scenarios import bit_generator_addresses, sample_strict_arrays
 
@@ -64,7 +71,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
     sub-env; ``"reset_mask"`` (bool ``(N,)``) resets only some sub-envs.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP,
+                "scenarios": RedundantAvoidEnv.metadata["scenarios"]}
 
     def __init__(
         self,
@@ -101,6 +109,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         #: Sub-envs whose episode ended in the last step (NEXT_STEP: restarted by the next step; DISABLED: must
         #: be reset before they are stepped again).
         self._ended = np.zeros(self.num_envs, dtype=bool)
+        #: Each sub-env's episode: its scenario code and the draws rejected before its instance (in every info).
+        self._episode_scenario = np.zeros(self.num_envs, dtype=np.int64)
+        self._episode_rejected = np.zeros(self.num_envs, dtype=np.int64)
         self._trails: dict[int, deque[NDArray[np.float64]]] = {i: deque(maxlen=TRAIL_POINTS) for i in indices}
         self._renderers: dict[int, Any] = {}
         self.closed = False
@@ -136,15 +147,14 @@ class RedundantAvoidVectorEnv(VectorEnv):
             if s is not None:
                 self._generators[i] = seeding.np_random(int(s))[0]
         rows = np.flatnonzero(mask)
-        rejected = np.zeros(self.num_envs, dtype=np.int64)
-        rejected[rows] = self._load(rows, checked)
+        self._load(rows, checked)
         self._has_reset = True
         self._ended[rows] = False
         for i in self._trails:
             if mask[i]:
                 self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
-        info = {"infeasible_draws": rejected, "_infeasible_draws": mask.copy()}
-        return self.task.observe(), info
+        # As SyncVectorEnv: the reset sub-envs' reset infos.
+        return self.task.observe(), batch_info([(self._reset_arrays(), mask)], self.num_envs)
 
     def step(
         self, actions: Any
@@ -166,72 +176,79 @@ class RedundantAvoidVectorEnv(VectorEnv):
             # The default scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
             *reload, reload_rejected = self._draw_strict(np.flatnonzero(restart))
         reward, terminated, step_info = self.task.step(action_array, reload)
+        # The stepped episodes' info (before any restart changes the episode entries).
+        step_arrays = {**step_info, "scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected}
         # As Gymnasium's TimeLimit (so as the single env): truncated at the limit even when also terminated.
         truncated = self.task.elapsed >= self.max_episode_steps
         done = terminated | truncated
-        for i in self._trails:  # (a restarted row's trail starts again in _restart)
+        for i in self._trails:  # (a restarted row's trail starts again in _started)
             self._trails[i].append(self.task.positions[i, -1].copy())
-        # Gymnasium's masks: a step's info is valid where the sub-env was stepped and is not restarting now
-        # (the values under a False mask are still that step's numbers: SB3's adapter reads them).
-        if restart is not None:
-            valid = ~restart
-        elif mode == AutoresetMode.SAME_STEP:
-            valid = ~done
-        else:
-            valid = np.ones(self.num_envs, dtype=bool)
-        infos: dict[str, Any] = {}
-        for key, value in step_info.items():
-            infos[key] = value
-            infos["_" + key] = valid
+        # The info is SyncVectorEnv's over single envs (info.batch_info): a sub-env restarting in this step
+        # reports its reset info, the others their step's.
         if mode == AutoresetMode.SAME_STEP:
             observation = self.task.observe()
+            final: dict[str, Any] = {}
             if np.any(done):
-                infos["final_obs"] = observation.copy()
-                infos["_final_obs"] = done.copy()
-                infos["final_info"] = {**{k: v.copy() for k, v in step_info.items()},
-                                       **{"_" + k: done.copy() for k in step_info}}
-                self._restart(np.flatnonzero(done), infos)
+                final = final_entries(observation, step_arrays, done)
+                self._restart(np.flatnonzero(done))
                 observation[done] = self.task.observe()[done]
+            infos = {**final, **batch_info([(step_arrays, ~done), (self._reset_arrays(), done)], self.num_envs)}
         else:
+            started = np.zeros(self.num_envs, dtype=bool)
             if restart is not None and np.any(restart):
                 reward[restart] = 0.0
                 terminated[restart] = False
                 truncated[restart] = False
                 done[restart] = False
                 if reload is None:
-                    self._restart(np.flatnonzero(restart), infos)
+                    self._restart(np.flatnonzero(restart))
                 else:
-                    self._started(reload[0], reload_rejected, infos)
+                    self._started(reload[0], reload_rejected)
+                started = restart
             observation = self.task.observe()
             self._ended = done
+            infos = batch_info([(step_arrays, ~started), (self._reset_arrays(), started)], self.num_envs)
         return observation, reward, terminated, truncated, infos
 
-    def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> NDArray[np.int64]:
+    def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> None:
         """New episodes in ``rows`` from their own generators, under the checked ``(scenario, pins)`` of each
-        sub-env (indexed by sub-env); returns their rejected draws."""
+        sub-env (indexed by sub-env); their scenario codes and rejected draws into the episode entries."""
         if all(checked[i] == ("random", {}) for i in rows):  # the default scenario's draws are compiled
             *arrays, rejected = self._draw_strict(rows)
             self.task.load_arrays(*arrays)
-            return rejected
-        draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
-        self.task.load(rows, [instance for instance, _ in draws])
-        return np.array([r for _, r in draws], dtype=np.int64)
+        else:
+            draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
+            self.task.load(rows, [instance for instance, _ in draws])
+            rejected = np.array([r for _, r in draws], dtype=np.int64)
+        self._episode_scenario = self._episode_scenario.copy()  # (replaced, never written into: infos hold them)
+        self._episode_scenario[rows] = [scenario_code(checked[i][0]) for i in rows]
+        self._set_rejected(rows, rejected)
 
-    def _restart(self, rows: NDArray[np.int64], infos: dict[str, Any]) -> None:
-        """New episodes in ``rows`` (the env's own scenario); ``infeasible_draws`` of them into ``infos``."""
-        self._started(rows, self._load(rows, [(self.config.scenario, {})] * self.num_envs), infos)
+    def _restart(self, rows: NDArray[np.int64]) -> None:
+        """New episodes in ``rows`` (the env's own scenario); their render trails."""
+        self._load(rows, [(self.config.scenario, {})] * self.num_envs)
+        self._restart_trails(rows)
 
-    def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64], infos: dict[str, Any]) -> None:
-        """``infeasible_draws`` of the episodes just started in ``rows`` into ``infos``; their render trails."""
-        rejected = np.zeros(self.num_envs, dtype=np.int64)
-        rejected[rows] = rows_rejected
-        started = np.zeros(self.num_envs, dtype=bool)
-        started[rows] = True
-        infos["infeasible_draws"] = rejected  # of the episodes just started by the autoreset
-        infos["_infeasible_draws"] = started
-        for i in self._trails:
-            if started[i]:
-                self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
+    def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64]) -> None:
+        """The episode entries and render trails of the default scenario's episodes just started in ``rows`` by
+        the step itself."""
+        self._episode_scenario = self._episode_scenario.copy()
+        self._episode_scenario[rows] = scenario_code(self.config.scenario)
+        self._set_rejected(rows, rows_rejected)
+        self._restart_trails(rows)
+
+    def _set_rejected(self, rows: NDArray[np.int64], rejected: NDArray[np.int64]) -> None:
+        self._episode_rejected = self._episode_rejected.copy()
+        self._episode_rejected[rows] = rejected
+
+    def _restart_trails(self, rows: NDArray[np.int64]) -> None:
+        for i in set(self._trails).intersection(rows.tolist()):
+            self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
+
+    def _reset_arrays(self) -> dict[str, NDArray[Any]]:
+        """Every sub-env's reset info as of now (:data:`~.info.RESET_INFO_KEYS`), batched."""
+        return {"scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected,
+                "goal_distance": self.task.goal_distance, "min_clearance": self.task.min_clearance}
 
     def _draw_strict(self, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
         """The default scenario's next instances of ``rows``, compiled: each row's strict instance drawn from its own

@@ -1,0 +1,82 @@
+"""The envs' ``info`` dicts: numbers only, and batched exactly as Gymnasium's vector envs batch them.
+
+Single env (``RedundantAvoid-v0``):
+
+- every value is a NumPy number: a float is ``np.float64``, a count or code ``np.int64``, a flag a 0-d ``bool``
+  array (``np.array(True)``), an array (``controller_action``) its own copy. No strings: the scenario is an
+  integer code, ``info["scenario"]``, naming ``metadata["scenarios"][code]`` (:func:`~.config.scenario_name`).
+  Clients that turn ``info`` into tensors (TorchRL's info reader reads ``value.dtype``) take every value, and
+  Gymnasium's ``SyncVectorEnv`` batches each into an array of its dtype. (A flag is not an ``np.bool_`` scalar:
+  Gymnasium's vector envs batch those into ``object`` arrays, not being ``np.number``.)
+- the reset info's keys, :data:`RESET_INFO_KEYS`, are a subset of every step's: a step also reports the
+  episode's ``scenario`` and ``infeasible_draws``, so clients that preallocate from the reset info (TorchRL's
+  vector path) find every key again at each step.
+
+Batched env (:class:`~.vector_env.RedundantAvoidVectorEnv`): :func:`batch_info` builds what Gymnasium's
+``VectorEnv._add_info`` gives over the same single envs, key for key: each key an ``(N, ...)`` array of the single
+env's dtype with its ``_key`` mask, zeros where the mask is False.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: The keys of the reset info (all also in every step's info): the episode's scenario code, the infeasible draws
+#: rejected before its instance, and the start's goal distance and clearance.
+RESET_INFO_KEYS = ("scenario", "infeasible_draws", "goal_distance", "min_clearance")
+
+InfoArrays = Mapping[str, NDArray[Any]]
+
+
+def single_info(arrays: InfoArrays, row: int) -> dict[str, Any]:
+    """Row ``row`` of batched info ``arrays`` as a single env's info (see the module docstring for the types)."""
+    info: dict[str, Any] = {}
+    for key, value in arrays.items():
+        if value.ndim > 1:
+            info[key] = value[row].copy()
+        elif value.dtype == np.bool_:
+            info[key] = np.array(value[row])  # 0-d: batched as bool, where an np.bool_ scalar is an object
+        else:
+            info[key] = value[row]  # np.float64 / np.int64 scalar
+    return info
+
+
+def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_]]], num_envs: int) -> dict[str, Any]:
+    """Gymnasium's batched info over ``num_envs`` sub-envs where sub-env ``i`` reported, for each part
+    ``(arrays, mask)`` with ``mask[i]``, row ``i`` of ``arrays`` (later parts over earlier ones, as successive
+    ``_add_info`` calls). A key appears iff some sub-env reported it; its value is zeros except where reported, its
+    ``_key`` mask says where. The arrays are the caller's only when one part covers every sub-env (they must not
+    be written into afterwards; the task's arrays never are)."""
+    present = [(arrays, mask) for arrays, mask in parts if np.any(mask)]
+    if len(present) == 1 and np.all(present[0][1]):  # the common step: every sub-env reported every key
+        arrays = present[0][0]
+        out: dict[str, Any] = {}
+        for key, value in arrays.items():
+            out[key] = value
+            out["_" + key] = np.ones(num_envs, dtype=bool)
+        return out
+    out = {}
+    for arrays, mask in present:
+        for key, value in arrays.items():
+            if key not in out:
+                out[key] = np.zeros_like(value)
+                out["_" + key] = np.zeros(num_envs, dtype=bool)
+            out[key][mask] = value[mask]
+            out["_" + key][mask] = True
+    return out
+
+
+def final_entries(observation: NDArray[np.float32], step_arrays: InfoArrays, done: NDArray[np.bool_]
+                  ) -> dict[str, Any]:
+    """``SAME_STEP``'s ``final_obs`` (an ``object`` array of the ended sub-envs' last observations, ``None``
+    elsewhere), ``final_info`` (their last step's info, batched) and the masks ``_final_obs``, ``_final_info``."""
+    num_envs = len(done)
+    final_obs = np.full(num_envs, None, dtype=object)
+    for i in np.flatnonzero(done):
+        final_obs[i] = observation[i].copy()
+    return {"final_obs": final_obs, "_final_obs": done.copy(),
+            "final_info": batch_info([(step_arrays, done)], num_envs), "_final_info": done.copy()}

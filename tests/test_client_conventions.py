@@ -1,0 +1,154 @@
+"""What third-party clients rely on, beyond Gymnasium's checkers: Python's ``TypeError`` for an unknown argument,
+numbers-only ``info`` whose reset keys reappear at every step, and a batched env whose ``info`` is Gymnasium's
+``SyncVectorEnv``'s over the same single envs, key for key, in every autoreset mode."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import redundant_avoid_env  # noqa: F401  (registers the ids)
+from redundant_avoid_env.config import SCENARIO_CODES, scenario_name
+from redundant_avoid_env.info import RESET_INFO_KEYS
+from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+
+# -- 1. unknown arguments -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("make", [lambda **kw: gym.make("RedundantAvoid-v0", **kw),
+                                  lambda **kw: RedundantAvoidVectorEnv(num_envs=2, **kw)], ids=["single", "vector"])
+def test_unknown_argument_is_pythons_type_error(make: Any) -> None:
+    with pytest.raises(TypeError) as raised:
+        make(frameskip=4)
+    message = str(raised.value)
+    # The standard wording, which TorchRL's GymEnv parses to retry without the argument...
+    assert message.startswith("__init__() got an unexpected keyword argument 'frameskip'")
+    # ... and still the list of what the env takes.
+    assert "the env's arguments are" in message and "'scenario'" in message
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'bogus' \(and \['frameskip'\]\)"):
+        make(frameskip=4, bogus=1)
+
+
+# -- 2. numbers only; the reset keys at every step ------------------------------------------------------------
+def _assert_numbers_only(info: dict[str, Any]) -> None:
+    for key, value in info.items():
+        assert isinstance(value, (np.number, np.ndarray)), (key, type(value))
+        assert np.asarray(value).dtype.kind in "biuf", (key, np.asarray(value).dtype)
+
+
+@pytest.mark.parametrize("env_id", ["RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0"])
+def test_single_info_is_numbers_and_reset_keys_are_step_keys(env_id: str) -> None:
+    env = gym.make(env_id)
+    _, reset_info = env.reset(seed=3)
+    assert set(reset_info) == set(RESET_INFO_KEYS)
+    _assert_numbers_only(reset_info)
+    name = gym.spec(env_id).kwargs.get("scenario", "random")
+    assert scenario_name(reset_info["scenario"]) == name
+    assert env.unwrapped.metadata["scenarios"] == SCENARIO_CODES
+    for _ in range(5):
+        *_, step_info = env.step(env.action_space.sample())
+        assert set(reset_info) <= set(step_info)
+        _assert_numbers_only(step_info)
+        # The episode's entries stay the reset's; the dtypes stay the same from step to step.
+        assert step_info["scenario"] == reset_info["scenario"]
+        assert step_info["infeasible_draws"] == reset_info["infeasible_draws"]
+    assert isinstance(step_info["goal_distance"], np.float64) and isinstance(step_info["n_collisions"], np.int64)
+    assert step_info["is_success"].shape == () and step_info["is_success"].dtype == np.bool_
+    assert json.dumps(float(step_info["goal_distance"]))  # plain conversions work
+    env.close()
+
+
+def test_scenario_name_rejects_what_is_not_a_code() -> None:
+    for bad in ("random", 1.0, -1, len(SCENARIO_CODES), np.array([1, 2])):
+        with pytest.raises(ValueError, match="code must be an integer scenario code"):
+            scenario_name(bad)
+    assert scenario_name(np.int64(SCENARIO_CODES.index("crowded"))) == "crowded"
+
+
+# -- 3. the batched env's info is SyncVectorEnv's ------------------------------------------------------------
+def _assert_same_info(ours: dict[str, Any], theirs: dict[str, Any], where: str) -> None:
+    assert set(ours) == set(theirs), f"{where}: keys {sorted(set(ours) ^ set(theirs))}"
+    for key, expected in theirs.items():
+        value = ours[key]
+        label = f"{where}: {key}"
+        if isinstance(expected, dict):
+            _assert_same_info(value, expected, label)
+        elif expected.dtype == object:  # final_obs: the ended sub-envs' observations, None elsewhere
+            assert value.dtype == object and value.shape == expected.shape, label
+            for a, b in zip(value, expected, strict=True):
+                assert (a is None) == (b is None), label
+                if b is not None:
+                    np.testing.assert_array_equal(a, b, err_msg=label)
+        else:
+            assert value.dtype == expected.dtype and value.shape == expected.shape, label
+            np.testing.assert_array_equal(value, expected, err_msg=label)
+
+
+CASES = [
+    ("random", {}),  # the compiled strict sampler, restarts in the step's own pass
+    ("trap", {"scenario": "trap", "n_obstacles": 2}),  # restarts by loading after the step
+    ("crowded", {"scenario": "crowded", "n_obstacles": 5, "obstacle_speed_range": (0.05, 0.3),
+                 "base_keepout": 2.0, "terminate_on_collision": True}),
+]
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode), ids=lambda m: m.name)
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_batched_info_equals_sync_vector_env(mode: AutoresetMode, case: tuple[str, dict[str, Any]]) -> None:
+    _, kwargs = case
+    n, limit = 4, 25  # short episodes: many autoresets in a few hundred steps
+    ours = RedundantAvoidVectorEnv(num_envs=n, max_episode_steps=limit, autoreset_mode=mode, **kwargs)
+    theirs = SyncVectorEnv([lambda: gym.make("RedundantAvoid-v0", max_episode_steps=limit, **kwargs)
+                            for _ in range(n)], autoreset_mode=mode)
+    obs_a, info_a = ours.reset(seed=11)
+    obs_b, info_b = theirs.reset(seed=11)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    _assert_same_info(info_a, info_b, "reset")
+    rng = np.random.default_rng(0)
+    ended = np.zeros(n, dtype=bool)
+    seen = {"final_info": 0, "restarted": 0, "masked_resets": 0}
+    for t in range(300):
+        if mode == AutoresetMode.DISABLED and np.any(ended):
+            obs_a, info_a = ours.reset(options={"reset_mask": ended.copy()})
+            obs_b, info_b = theirs.reset(options={"reset_mask": ended.copy()})
+            _assert_same_info(info_a, info_b, f"masked reset before step {t}")
+            np.testing.assert_array_equal(obs_a, obs_b)
+            seen["masked_resets"] += 1
+        action = rng.uniform(-1, 1, (n, 6)).astype(np.float32)
+        a, b = ours.step(action), theirs.step(action)
+        for x, y, name in zip(a[:4], b[:4], ("obs", "reward", "terminated", "truncated"), strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {t}: {name}")
+        _assert_same_info(a[4], b[4], f"step {t}")
+        seen["final_info"] += int("final_info" in b[4])
+        seen["restarted"] += int(mode == AutoresetMode.NEXT_STEP and np.any(ended))
+        ended = a[2] | a[3]
+    ours.close()
+    theirs.close()
+    # Every path of the comparison was exercised.
+    if mode == AutoresetMode.SAME_STEP:
+        assert seen["final_info"] >= 5
+    elif mode == AutoresetMode.NEXT_STEP:
+        assert seen["restarted"] >= 5
+    else:
+        assert seen["masked_resets"] >= 5
+
+
+def test_full_reset_info_and_per_env_scenarios_equal_sync_vector_env() -> None:
+    """Per-sub-env options (a scenario each) report each sub-env's scenario code, as SyncVectorEnv's sub-envs do."""
+    options = [{"scenario": "on_path"}, None, {"scenario": "failure"}]
+    ours = RedundantAvoidVectorEnv(num_envs=3, scenario="trap")
+    _, info = ours.reset(seed=5, options={"env_options": options})
+    expected = []
+    for i, row in enumerate(options):
+        env = gym.make("RedundantAvoid-v0", scenario="trap")
+        expected.append(env.reset(seed=5 + i, options=row)[1])
+    for key in RESET_INFO_KEYS:
+        np.testing.assert_array_equal(info[key], [e[key] for e in expected], err_msg=key)
+        assert info["_" + key].all()
+    assert [scenario_name(c) for c in info["scenario"]] == ["on_path", "trap", "failure"]
+    *_, step_info = ours.step(np.zeros((3, 6), np.float32))
+    np.testing.assert_array_equal(step_info["scenario"], info["scenario"])
