@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from . import kernels, validation
 from .arm import BASE_ANGLE, FloatArray, PlanarArm, clearances_batch, joint_positions_batch
+from .crowded_sampling import sample_crowded_arrays
 
 REPORT_Q0_DEGREES = (60.0, 0.0, 0.0, -30.0, 0.0, -30.0)
 REPORT_GOAL = (2.5, -7.5)
@@ -402,24 +403,6 @@ def _check_crowded(sampling: TrapSampling) -> None:
                          f"{sampling.speed_range!r}")
 
 
-def _crowded_candidate(rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling) -> Instance:
-    """One unfiltered ``crowded`` candidate (batch of one): each obstacle placed by a trap rule of its own (the
-    first with a radius from ``radius_range``, the others ``other_radius``), each moving in a random direction at
-    a speed from ``speed_range``."""
-    single = dataclasses.replace(sampling, n_obstacles=1)
-    first, _ = _trap_candidate(rng, arm, single)
-    q0, goal = first.q0[0], first.goal[0]
-    centers, velocities, radii = [first.centers[0, 0]], [first.velocities[0, 0]], [first.radii[0, 0]]
-    for _ in range(sampling.n_obstacles - 1):
-        # The same start and goal: only the obstacle is drawn again (its placement, position, speed, heading).
-        other, _ = _trap_candidate(rng, arm, single, q0=q0, goal=goal)
-        centers.append(other.centers[0, 0])
-        velocities.append(other.velocities[0, 0])
-        radii.append(sampling.other_radius)
-    return Instance(q0[None], goal[None], np.array(centers)[None], np.array(velocities)[None],
-                    np.array(radii)[None], name="crowded")
-
-
 def sample_crowded_instance(
     rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling | None = None
 ) -> tuple[Instance, int]:
@@ -427,13 +410,12 @@ def sample_crowded_instance(
 
     ``sampling`` defaults to :data:`CROWDED_MIN_OBSTACLES` obstacles at :data:`CROWDED_SPEED_RANGE`; it must
     have ``n_obstacles >= 3`` and moving obstacles (``ValueError`` before ``rng`` is touched). Filtered like
-    ``trap``.
+    ``trap``. Per candidate, obstacle by obstacle, each placed by a trap rule of its own around the same start and
+    goal (the first with a radius from ``radius_range``, the others ``other_radius``), each moving in a random
+    direction at a speed from ``speed_range``; compiled (:mod:`~redundant_avoid_env.crowded_sampling`), the same
+    draws as the Python reading kept in the tests' oracle.
     """
     sampling = sampling or crowded_sampling()
     _check_crowded(sampling)
-    for rejected in range(sampling.max_attempts):
-        candidate = _crowded_candidate(rng, arm, sampling)
-        if _is_feasible_one(arm, candidate, sampling.filter):
-            return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
-                            candidate.radii[0], name="crowded"), rejected
-    raise RuntimeError(f"no feasible crowded instance in {sampling.max_attempts} draws ({sampling!r})")
+    q0, goal, centers, velocities, radii, rejected = sample_crowded_arrays([rng], arm, sampling)
+    return Instance(q0[0], goal[0], centers[0], velocities[0], radii[0], name="crowded"), int(rejected[0])
