@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from agents.policies import ResolvedPolicy
 from redundant_avoid_env import LEVELS
+from redundant_avoid_env.config import scenario_name
 
 __all__ = ["DEFAULT_NAME", "EpisodeRecord", "make_env", "output_stem", "record", "run_episode", "write_gif",
            "write_mp4"]
@@ -85,7 +86,7 @@ def run_episode(env: gym.Env, act: Act, seed: int, render: bool = True) -> Episo
     obs, info = env.reset(seed=seed)
     if hasattr(act, "episode_start"):
         act.episode_start(np.ones(1, dtype=bool))
-    scenario = str(info["scenario"])
+    scenario = scenario_name(info["scenario"])  # (info holds its integer code)
     frames = [env.render()] if render else []
     steps, total_reward = 0, 0.0
     while True:

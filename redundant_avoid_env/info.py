@@ -54,10 +54,11 @@ def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_]]], num_envs: 
     present = [(arrays, mask) for arrays, mask in parts if np.any(mask)]
     if len(present) == 1 and np.all(present[0][1]):  # the common step: every sub-env reported every key
         arrays = present[0][0]
+        masks = np.ones((len(arrays), num_envs), dtype=bool)  # one allocation, a row (its own mask) per key
         out: dict[str, Any] = {}
-        for key, value in arrays.items():
+        for row, (key, value) in enumerate(arrays.items()):
             out[key] = value
-            out["_" + key] = np.ones(num_envs, dtype=bool)
+            out["_" + key] = masks[row]
         return out
     out = {}
     for arrays, mask in present:

@@ -13,6 +13,8 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import redundant_avoid_env  # noqa: F401  (registers the ids)
+from helpers_info import assert_same_info
+
 from redundant_avoid_env.config import SCENARIO_CODES, scenario_name
 from redundant_avoid_env.info import RESET_INFO_KEYS
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
@@ -70,24 +72,6 @@ def test_scenario_name_rejects_what_is_not_a_code() -> None:
 
 
 # -- 3. the batched env's info is SyncVectorEnv's ------------------------------------------------------------
-def _assert_same_info(ours: dict[str, Any], theirs: dict[str, Any], where: str) -> None:
-    assert set(ours) == set(theirs), f"{where}: keys {sorted(set(ours) ^ set(theirs))}"
-    for key, expected in theirs.items():
-        value = ours[key]
-        label = f"{where}: {key}"
-        if isinstance(expected, dict):
-            _assert_same_info(value, expected, label)
-        elif expected.dtype == object:  # final_obs: the ended sub-envs' observations, None elsewhere
-            assert value.dtype == object and value.shape == expected.shape, label
-            for a, b in zip(value, expected, strict=True):
-                assert (a is None) == (b is None), label
-                if b is not None:
-                    np.testing.assert_array_equal(a, b, err_msg=label)
-        else:
-            assert value.dtype == expected.dtype and value.shape == expected.shape, label
-            np.testing.assert_array_equal(value, expected, err_msg=label)
-
-
 CASES = [
     ("random", {}),  # the compiled strict sampler, restarts in the step's own pass
     ("trap", {"scenario": "trap", "n_obstacles": 2}),  # restarts by loading after the step
@@ -107,7 +91,7 @@ def test_batched_info_equals_sync_vector_env(mode: AutoresetMode, case: tuple[st
     obs_a, info_a = ours.reset(seed=11)
     obs_b, info_b = theirs.reset(seed=11)
     np.testing.assert_array_equal(obs_a, obs_b)
-    _assert_same_info(info_a, info_b, "reset")
+    assert_same_info(info_a, info_b, "reset")
     rng = np.random.default_rng(0)
     ended = np.zeros(n, dtype=bool)
     seen = {"final_info": 0, "restarted": 0, "masked_resets": 0}
@@ -115,14 +99,14 @@ def test_batched_info_equals_sync_vector_env(mode: AutoresetMode, case: tuple[st
         if mode == AutoresetMode.DISABLED and np.any(ended):
             obs_a, info_a = ours.reset(options={"reset_mask": ended.copy()})
             obs_b, info_b = theirs.reset(options={"reset_mask": ended.copy()})
-            _assert_same_info(info_a, info_b, f"masked reset before step {t}")
+            assert_same_info(info_a, info_b, f"masked reset before step {t}")
             np.testing.assert_array_equal(obs_a, obs_b)
             seen["masked_resets"] += 1
         action = rng.uniform(-1, 1, (n, 6)).astype(np.float32)
         a, b = ours.step(action), theirs.step(action)
         for x, y, name in zip(a[:4], b[:4], ("obs", "reward", "terminated", "truncated"), strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {t}: {name}")
-        _assert_same_info(a[4], b[4], f"step {t}")
+        assert_same_info(a[4], b[4], f"step {t}")
         seen["final_info"] += int("final_info" in b[4])
         seen["restarted"] += int(mode == AutoresetMode.NEXT_STEP and np.any(ended))
         ended = a[2] | a[3]

@@ -27,6 +27,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import redundant_avoid_env  # noqa: F401  (registers RedundantAvoid-v0)
 from redundant_avoid_env import NAMED_SCENARIOS, EnvConfig, RedundantAvoidEnv
+from redundant_avoid_env.config import scenario_name
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from oracle.task import task_link_features
 from redundant_avoid_env.evaluation import rollout_strict
@@ -47,26 +48,30 @@ ZERO = np.zeros(N_JOINTS, dtype=np.float32)
 IN_THE_WAY = {"q0": np.zeros(N_JOINTS), "goal": [-6.0, -6.0], "centers": [[2.0, 6.0]], "radii": [0.5]}
 SWEEP_RIGHT = np.array([-1.0, 0, 0, 0, 0, 0], np.float32)  # the straight arm turns clockwise, into the obstacle
 COLLIDING_ACTIONS = np.concatenate((np.tile(SWEEP_RIGHT, (8, 1)), ACTIONS[8:]))
+# Every value a NumPy number (flags 0-d bool arrays, listed by their dtype here) or array: clients that batch info
+# into tensors (TorchRL) need a dtype, and Gymnasium's vector envs batch these by their dtype.
 INFO_TYPES: dict[str, type] = {
-    "is_success": bool,
-    "goal_reached": bool,
-    "is_collision": bool,
-    "cost": float,
-    "n_collisions": int,
-    "collided": bool,
-    "min_clearance": float,
-    "episode_min_clearance": float,
-    "goal_distance": float,
-    "path_length": float,
-    "critical_link": int,
-    "lambda": float,
+    "is_success": np.bool_,
+    "goal_reached": np.bool_,
+    "is_collision": np.bool_,
+    "cost": np.float64,
+    "n_collisions": np.int64,
+    "collided": np.bool_,
+    "min_clearance": np.float64,
+    "episode_min_clearance": np.float64,
+    "goal_distance": np.float64,
+    "path_length": np.float64,
+    "critical_link": np.int64,
+    "lambda": np.float64,
     "controller_action": np.ndarray,
-    "reward_progress": float,
-    "reward_success": float,
-    "reward_collision": float,
-    "reward_action": float,
-    "reward_smoothness": float,
-    "reward_proximity": float,
+    "reward_progress": np.float64,
+    "reward_success": np.float64,
+    "reward_collision": np.float64,
+    "reward_action": np.float64,
+    "reward_smoothness": np.float64,
+    "reward_proximity": np.float64,
+    "scenario": np.int64,
+    "infeasible_draws": np.int64,
 }
 REWARD_TERMS = ("reward_progress", "reward_success", "reward_collision", "reward_action", "reward_smoothness",
                 "reward_proximity")
@@ -353,11 +358,11 @@ def test_zero_residual_applies_controller_action(make_env: Any) -> None:
 def test_named_scenarios_succeed_with_zero_residual(make_env: Any, run_episode: Any, name: str) -> None:
     env = make_env(scenario=name, action_mode="residual")
     transitions = run_episode(env, seed=0, actions=np.zeros((MAX_STEPS, N_JOINTS), np.float32))
-    assert transitions[0][1]["scenario"] == name
+    assert scenario_name(transitions[0][1]["scenario"]) == name
     _, _, terminated, truncated, info = transitions[-1]
     assert terminated and not truncated
-    assert info["is_success"] is True and info["goal_reached"] is True
-    assert info["collided"] is False and info["n_collisions"] == 0
+    assert bool(info["is_success"]) is True and bool(info["goal_reached"]) is True
+    assert bool(info["collided"]) is False and info["n_collisions"] == 0
     assert info["episode_min_clearance"] > 0
     assert not any(t[4]["is_collision"] for t in transitions[1:])
 
@@ -614,14 +619,17 @@ def check_info_episode(transitions: list[tuple], goal_tolerance: float = 0.1) ->
     """Assert the documented info contents over an episode; returns its number of collision steps."""
     reset_info = transitions[0][1]
     assert {"scenario", "infeasible_draws", "goal_distance", "min_clearance"} <= set(reset_info)
-    assert isinstance(reset_info["infeasible_draws"], int) and reset_info["infeasible_draws"] >= 0
+    assert isinstance(reset_info["infeasible_draws"], np.int64) and reset_info["infeasible_draws"] >= 0
     previous = {"n_collisions": int(reset_info["min_clearance"] < 0), "collided": reset_info["min_clearance"] < 0,
                 "episode_min_clearance": reset_info["min_clearance"], "path_length": 0.0}
     collisions = 0
     for t, (_, reward, terminated, truncated, info) in enumerate(transitions[1:], start=1):
         assert set(INFO_TYPES) <= set(info), set(INFO_TYPES) - set(info)
         for key, kind in INFO_TYPES.items():
-            assert type(info[key]) is kind, (key, type(info[key]))
+            if kind is np.bool_:
+                assert type(info[key]) is np.ndarray and info[key].shape == () and info[key].dtype == kind, key
+            else:
+                assert type(info[key]) is kind, (key, type(info[key]))
         assert isinstance(reward, float)
         assert reward == pytest.approx(sum(info[k] for k in REWARD_TERMS), abs=1e-12)
         assert info["cost"] == float(info["is_collision"])
@@ -680,8 +688,8 @@ def test_terminate_on_collision_when_driving_into_an_obstacle(make_env: Any, ter
         pytest.fail("the arm never reached the obstacle")
     assert t > 1
     assert terminated is terminate and truncated is False
-    assert info["n_collisions"] == 1 and info["collided"] is True and info["cost"] == 1.0
-    assert info["is_success"] is False
+    assert info["n_collisions"] == 1 and bool(info["collided"]) is True and info["cost"] == 1.0
+    assert bool(info["is_success"]) is False
     if not terminate:
         assert env.step(SWEEP_RIGHT)[2] is False  # the episode goes on
 
@@ -693,7 +701,7 @@ def test_terminate_on_collision_with_an_obstacle_pinned_on_a_link(make_env: Any)
     assert info["min_clearance"] < 0  # a pinned start may be in collision
     _, _, terminated, truncated, info = env.step(ZERO)
     assert terminated is True and truncated is False
-    assert info["is_collision"] is True and info["collided"] is True
+    assert bool(info["is_collision"]) is True and bool(info["collided"]) is True
     assert info["n_collisions"] >= 1
     # without the flag the same start just keeps colliding
     env = make_env(terminate_on_collision=False)
@@ -778,7 +786,7 @@ def test_monitor_records_info_keywords(make_env: Any, run_episode: Any, tmp_path
     assert episode["r"] == pytest.approx(sum(t[1] for t in transitions[1:]), abs=1e-5)
     for key in KEYWORDS:
         assert episode[key] == last_info[key]
-    assert episode["is_success"] is zero and episode["collided"] is not zero
+    assert bool(episode["is_success"]) is zero and bool(episode["collided"]) is not zero
     assert (episode["n_collisions"] > 0) is not zero
     env.close()
     with open(tmp_path / "run.monitor.csv") as handle:
@@ -988,4 +996,4 @@ def test_named_scenarios_need_the_reports_arm(make_env: Any) -> None:
     with pytest.raises(ValueError, match="link_lengths has 4 links"):
         env.reset(seed=0, options={"scenario": "on_path"})
     obs, info = env.reset(seed=0, options={"scenario": "on_path", "q0": np.zeros(4)})  # a pinned start is fine
-    assert info["scenario"] == "on_path" and obs.shape == env.observation_space.shape
+    assert scenario_name(info["scenario"]) == "on_path" and obs.shape == env.observation_space.shape

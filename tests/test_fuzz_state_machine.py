@@ -153,7 +153,7 @@ def assert_same(a: list[np.ndarray], b: list[np.ndarray]) -> None:
 
 def check_info(info: dict[str, Any]) -> None:
     for key, value in info.items():
-        if key.startswith("_") or key in ("final_info", "scenario"):
+        if key.startswith("_") or key in ("final_info", "final_obs"):  # (final_obs: observations, None elsewhere)
             continue
         array = np.asarray(value, dtype=np.float64)
         if "min_clearance" in key:  # +inf without obstacles (documented)

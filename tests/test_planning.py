@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import redundant_avoid_env  # noqa: F401  (registers the env)
+from redundant_avoid_env.config import scenario_name
 from redundant_avoid_env.arm import PlanarArm, clearances_batch, joint_positions_batch
 from redundant_avoid_env.planning import (
     Plan,
@@ -259,7 +260,7 @@ def test_trap_instances_are_seeded_feasible_and_in_the_way():
 def test_env_trap_scenarios():
     env = gym.make("RedundantAvoid-v0", scenario="trap")
     _, info = env.reset(seed=3)
-    assert info["scenario"] == "trap" and info["infeasible_draws"] >= 0
+    assert scenario_name(info["scenario"]) == "trap" and info["infeasible_draws"] >= 0
     assert not env.unwrapped.task.velocities.any()
     _, info = env.reset(seed=3, options={"scenario": "trap_moving"})
     speed = np.linalg.norm(env.unwrapped.task.velocities[0], axis=-1)

@@ -100,7 +100,8 @@ def test_vector_env_resets_and_autoresets_draw_the_reference_episodes(n_obstacle
     restarts = 0
     for _ in range(60):
         _, _, _, _, info = env.step(rng.uniform(-1, 1, (6, 6)))
-        for i in np.flatnonzero(info.get("_infeasible_draws", np.zeros(6, bool))):
+        # The rows restarted by this step (NEXT_STEP) report their reset info only: the step's keys masked out.
+        for i in np.flatnonzero(~info.get("_is_success", np.zeros(6, bool))):
             _assert_loaded(env, i, *streams[i](), int(info["infeasible_draws"][i]))
             restarts += 1
     assert restarts >= 6 * 3

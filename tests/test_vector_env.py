@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 from gymnasium.wrappers import vector as vector_wrappers
+from helpers_info import assert_same_info
 
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.sb3 import RedundantAvoidSB3VecEnv
@@ -68,26 +69,15 @@ def test_each_autoreset_mode_matches_sync_vector_env(roll_vector_env: Any, mode:
         np.testing.assert_allclose(reward, y[1], atol=1e-9, err_msg=f"step {t}")
         np.testing.assert_allclose(obs, y[0], atol=1e-9, err_msg=f"step {t}")
         their_info = y[4]
-        for key in INFO_KEYS:
-            # Ours masks out the sub-envs a NEXT_STEP autoreset restarted (SyncVectorEnv puts the single env's
-            # reset info there: goal_distance and min_clearance of the new episode).
-            mask = info["_" + key]
-            assert np.all(their_info.get("_" + key, np.zeros(N_ENVS, bool))[mask]), key
-            if not mask.any():
-                continue
-            np.testing.assert_allclose(info[key][mask], their_info[key][mask], atol=1e-9, err_msg=f"{key} {t}")
+        # Key for key, masks and zeros under them included (a sub-env restarting reports its reset info).
+        assert_same_info(info, their_info, f"step {t}")
+        stepped = info.get("_is_success", np.zeros(N_ENVS, bool))  # absent where every sub-env restarted
         if mode == AutoresetMode.NEXT_STEP and t > 0:
-            np.testing.assert_array_equal(info["_is_success"], ~(a[t][2] | a[t][3]))  # restarted now
+            np.testing.assert_array_equal(stepped, ~(a[t][2] | a[t][3]))  # restarted now
         if mode == AutoresetMode.SAME_STEP:
-            np.testing.assert_array_equal(info["_is_success"], ~(terminated | truncated))
+            np.testing.assert_array_equal(stepped, ~(terminated | truncated))
         done = terminated | truncated
         episodes += int(done.sum())
-        if mode == AutoresetMode.SAME_STEP and np.any(done):
-            np.testing.assert_array_equal(info["_final_obs"], their_info["_final_obs"])
-            np.testing.assert_allclose(info["final_obs"][done], np.stack(their_info["final_obs"][done]), atol=1e-9)
-            for key in ("is_success", "collided", "goal_distance", "episode_min_clearance"):
-                theirs_final = np.array([their_info["final_info"][key][i] for i in np.flatnonzero(done)])
-                np.testing.assert_allclose(info["final_info"][key][done], theirs_final, atol=1e-9)
         if mode == AutoresetMode.DISABLED and np.any(done):
             (mask, reset_obs), (_, their_reset_obs) = x[5], y[5]
             np.testing.assert_allclose(reset_obs[mask], their_reset_obs[mask], atol=1e-9)
@@ -129,7 +119,8 @@ def test_next_step_restarts_on_the_following_step() -> None:
     np.testing.assert_array_equal(last_obs, venv.task.observe())  # still the last state
     first_obs, reward, terminated, truncated, info = venv.step(np.ones((2, 6), np.float32))  # action ignored
     assert np.all(reward == 0) and not terminated.any() and not truncated.any()
-    assert not info["_is_success"].any() and info["_infeasible_draws"].all()
+    # Every sub-env restarted: only the reset info's keys, as SyncVectorEnv gives them.
+    assert "_is_success" not in info and info["_infeasible_draws"].all() and info["_goal_distance"].all()
     assert np.all(venv.task.elapsed == 0)
     twin = RedundantAvoidVectorEnv(num_envs=2, max_episode_steps=3, action_mode="residual")
     twin.reset(seed=0)
