@@ -48,6 +48,7 @@ from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.env import DEFAULT_SPEED_RANGE
 from redundant_avoid_env.evaluation import EpisodeResults, episode_quota, rollout_report, rollout_strict
+from redundant_avoid_env.info import step_values
 from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import (
     NAMED_SCENARIOS,
@@ -168,10 +169,7 @@ def run_episodes(
         env_steps += n_envs
         clipped = np.clip(action, -1.0, 1.0)
         if settings.action_mode == "residual":
-            controller_action = info["controller_action"]
-            if "final_info" in info:  # an ended sub-env's step is in final_info (the top level: its reset info)
-                controller_action = np.where(info["_final_info"][:, None], info["final_info"]["controller_action"],
-                                             controller_action)
+            controller_action = step_values(info, "controller_action")  # (an ended sub-env's is in final_info)
             command = np.clip(controller_action + settings.residual_scale * clipped, -1.0, 1.0)
         else:
             command = clipped

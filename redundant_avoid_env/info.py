@@ -81,3 +81,15 @@ def final_entries(observation: NDArray[np.float32], step_arrays: InfoArrays, don
         final_obs[i] = observation[i].copy()
     return {"final_obs": final_obs, "_final_obs": done.copy(),
             "final_info": batch_info([(step_arrays, done)], num_envs), "_final_info": done.copy()}
+
+
+def step_values(infos: Mapping[str, Any], key: str) -> NDArray[Any]:
+    """``SAME_STEP``: every sub-env's ``key`` from the step just taken, the ended sub-envs' from ``final_info``
+    (the top level holds their reset info, without the step's other keys; absent if every sub-env ended)."""
+    final = infos.get("final_info")
+    if final is None or key not in final:
+        return infos[key]
+    if key not in infos:
+        return final[key]
+    ended = infos["_final_info"].reshape((-1,) + (1,) * (final[key].ndim - 1))
+    return np.where(ended, final[key], infos[key])

@@ -16,7 +16,7 @@ import redundant_avoid_env  # noqa: F401  (registers the ids)
 from helpers_info import assert_same_info
 
 from redundant_avoid_env.config import SCENARIO_CODES, scenario_name
-from redundant_avoid_env.info import RESET_INFO_KEYS
+from redundant_avoid_env.info import RESET_INFO_KEYS, step_values
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
 
@@ -136,3 +136,19 @@ def test_full_reset_info_and_per_env_scenarios_equal_sync_vector_env() -> None:
     assert [scenario_name(c) for c in info["scenario"]] == ["on_path", "trap", "failure"]
     *_, step_info = ours.step(np.zeros((3, 6), np.float32))
     np.testing.assert_array_equal(step_info["scenario"], info["scenario"])
+
+
+def test_step_values_read_an_ended_sub_env_from_final_info() -> None:
+    """SAME_STEP: the step's values of every sub-env, also when some or all of them ended (the top level then holds
+    their reset info only)."""
+    venv = RedundantAvoidVectorEnv(num_envs=3, max_episode_steps=4, autoreset_mode=AutoresetMode.SAME_STEP)
+    twin = RedundantAvoidVectorEnv(num_envs=3, max_episode_steps=100, autoreset_mode=AutoresetMode.SAME_STEP)
+    venv.reset(seed=2)
+    twin.reset(seed=2)
+    zeros = np.zeros((3, 6), np.float32)
+    for t in range(4):
+        *_, info = venv.step(zeros)
+        *_, expected = twin.step(zeros)  # the same steps, never ending
+        for key in ("controller_action", "goal_distance", "is_success"):
+            np.testing.assert_array_equal(step_values(info, key), expected[key], err_msg=f"{key} step {t}")
+    assert "controller_action" not in info and info["_final_info"].all()  # every sub-env ended at step 4
