@@ -14,7 +14,7 @@ controller's own command, standing still, half the proposal, a fixed spread of c
 proposal), the one closest to ``d`` whose score reaches the margin, or the best-scoring one if none does.
 
 It is deterministic (the candidate set is fixed by a seed at construction) and Markov: it reads only the present
-state, which the observation carries. Used by :class:`agents.shield.ShieldedPolicy`.
+state, which the observation carries. Used by :class:`agents.policies.shield.ShieldedPolicy`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import njit
-from .kernels import _segment_gap, advance_obstacle, joint_positions
+from .kernels import advance_obstacle, joint_positions, link_gap
 
 __all__ = ["candidate_spread", "shield_commands"]
 
@@ -51,7 +51,7 @@ def _clearance_along(q, u, moving_steps, track, radii, active, lengths, max_join
         for link in range(n):
             for k in range(track.shape[1]):
                 if active[k]:
-                    low = min(low, _segment_gap(pos, link, track[t, k, 0], track[t, k, 1]) - radii[k])
+                    low = min(low, link_gap(pos, link, track[t, k, 0], track[t, k, 1], radii[k]))
         best = min(best, low + slope * t)
     return best
 

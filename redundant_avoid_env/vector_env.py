@@ -32,14 +32,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from numpy.typing import NDArray
 
 from . import validation
-from .config import EnvConfig, build_config, scenario_code
+from .config import EnvConfig, build_config, scenario_code, scenario_codes
 from .env import RedundantAvoidEnv, check_options, draw_checked, scene_frame, validate_action
 from .info import batch_info, final_entries
+from .levels import MAX_EPISODE_STEPS  # the registrations' episode length
 from .rendering import TRAIL_POINTS
-from .scenarios import bit_generator_addresses, sample_strict_arrays
-
-#: Same as the registration's ``max_episode_steps``.
-MAX_EPISODE_STEPS = 200
+from .scenarios import bit_generator_addresses, get_scenario
 
 
 def autoreset_mode_of(value: AutoresetMode | str) -> AutoresetMode:
@@ -93,7 +91,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
             raise ValueError(f"render_env_indices must be non-empty indices in [0, {num_envs - 1}], got {indices}")
         self.autoreset_mode = autoreset_mode_of(autoreset_mode)
         self.config = build_config(config, settings)
-        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode, "scenarios": scenario_codes()}
         self.num_envs = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = render_mode
@@ -172,9 +170,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
         reload, reload_rejected = None, None
-        if restart is not None and self.config.scenario == "random" and np.any(restart):
-            # The default scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
-            *reload, reload_rejected = self._draw_strict(np.flatnonzero(restart))
+        if restart is not None and self._compiled(self.config.scenario) and np.any(restart):
+            # A compiled scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
+            *reload, reload_rejected = self._draw_compiled(self.config.scenario, np.flatnonzero(restart))
         reward, terminated, step_info = self.task.step(action_array, reload)
         # The stepped episodes' info (before any restart changes the episode entries).
         step_arrays = {**step_info, "scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected}
@@ -213,8 +211,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
     def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> None:
         """New episodes in ``rows`` from their own generators, under the checked ``(scenario, pins)`` of each
         sub-env (indexed by sub-env); their scenario codes and rejected draws into the episode entries."""
-        if all(checked[i] == ("random", {}) for i in rows):  # the default scenario's draws are compiled
-            *arrays, rejected = self._draw_strict(rows)
+        name = checked[rows[0]][0] if len(rows) else self.config.scenario
+        if self._compiled(name) and all(checked[i] == (name, {}) for i in rows):  # e.g. the default scenario's
+            *arrays, rejected = self._draw_compiled(name, rows)
             self.task.load_arrays(*arrays)
         else:
             draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
@@ -230,8 +229,8 @@ class RedundantAvoidVectorEnv(VectorEnv):
         self._restart_trails(rows)
 
     def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64]) -> None:
-        """The episode entries and render trails of the default scenario's episodes just started in ``rows`` by
-        the step itself."""
+        """The episode entries and render trails of the env's own scenario's episodes just started in ``rows`` by
+        the step itself (compiled draws, loaded in the step's pass)."""
         self._episode_scenario = self._episode_scenario.copy()
         self._episode_scenario[rows] = scenario_code(self.config.scenario)
         self._set_rejected(rows, rows_rejected)
@@ -250,10 +249,15 @@ class RedundantAvoidVectorEnv(VectorEnv):
         return {"scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected,
                 "goal_distance": self.task.goal_distance, "min_clearance": self.task.min_clearance}
 
-    def _draw_strict(self, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
-        """The default scenario's next instances of ``rows``, compiled: each row's strict instance drawn from its own
-        generator (the same numbers as ``draw_instance``), as ``(rows, q0, goal, centers, velocities, radii,
-        counts)`` for ``BatchedTask.load_arrays``, and the rejected draws per row."""
+    @staticmethod
+    def _compiled(scenario: str) -> bool:
+        """Whether ``scenario`` draws its instances compiled (:meth:`~.scenarios.Scenario.sample_rows`)."""
+        return get_scenario(scenario).compiled
+
+    def _draw_compiled(self, scenario: str, rows: NDArray[np.int64]) -> tuple[np.ndarray, ...]:
+        """A compiled scenario's next instances of ``rows``: each row's instance drawn from its own generator (the
+        same numbers as ``draw_instance``), as ``(rows, q0, goal, centers, velocities, radii, counts)`` for
+        ``BatchedTask.load_arrays``, and the rejected draws per row."""
         generators = self._generators
         owners = self._address_owners
         stale = [i for i in rows.tolist() if owners[i] is not generators[i]]
@@ -261,15 +265,16 @@ class RedundantAvoidVectorEnv(VectorEnv):
             self._addresses[stale] = bit_generator_addresses([generators[i] for i in stale])
             for i in stale:
                 owners[i] = generators[i]
-        q0, goal, centers, velocities, radii, rejected = sample_strict_arrays(self._addresses[rows], self.config.arm,
-                                                                              self.config.sampling)
-        counts = np.full(len(rows), self.config.sampling.n_obstacles, dtype=np.int64)
+        drawn = get_scenario(scenario).sample_rows(self._addresses[rows], self.config)
+        assert drawn is not None
+        q0, goal, centers, velocities, radii, rejected = drawn
+        counts = np.full(len(rows), centers.shape[1], dtype=np.int64)
         return rows, q0, goal, centers, velocities, radii, counts, rejected
 
     def _forget_addresses(self) -> None:
         # The bit generators' C addresses (kernels.sample_strict_rows draws through them), with the generators they
         # belong to: an address is used only while that very generator is the row's (and so alive).
-        self._addresses = np.zeros((self.num_envs, 2), dtype=np.uint64)
+        self._addresses = np.zeros((self.num_envs, 3), dtype=np.uint64)  # (bit_generator_addresses)
         self._address_owners: list[np.random.Generator | None] = [None] * self.num_envs
 
     # ------------------------------------------------------------------------------------------------------

@@ -11,14 +11,11 @@ slows them alike; only the ratios are comparable across machines.
 import argparse
 import statistics
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import gymnasium as gym
+from gymnasium.utils.performance import benchmark_init
 
-import gymnasium as gym  # noqa: E402
-from gymnasium.utils.performance import benchmark_init  # noqa: E402
-
-from redundant_avoid_env import LEVELS  # noqa: E402
+from redundant_avoid_env import LEVELS
 
 
 def main(argv: list[str] | None = None) -> int:

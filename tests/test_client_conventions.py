@@ -15,7 +15,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 import redundant_avoid_env  # noqa: F401  (registers the ids)
 from helpers_info import assert_same_info
 
-from redundant_avoid_env.config import SCENARIO_CODES, scenario_name
+from redundant_avoid_env.config import scenario_code, scenario_codes, scenario_name
 from redundant_avoid_env.info import RESET_INFO_KEYS, step_values
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
@@ -50,7 +50,7 @@ def test_single_info_is_numbers_and_reset_keys_are_step_keys(env_id: str) -> Non
     _assert_numbers_only(reset_info)
     name = gym.spec(env_id).kwargs.get("scenario", "random")
     assert scenario_name(reset_info["scenario"]) == name
-    assert env.unwrapped.metadata["scenarios"] == SCENARIO_CODES
+    assert env.unwrapped.metadata["scenarios"] == scenario_codes()
     for _ in range(5):
         *_, step_info = env.step(env.action_space.sample())
         assert set(reset_info) <= set(step_info)
@@ -65,10 +65,28 @@ def test_single_info_is_numbers_and_reset_keys_are_step_keys(env_id: str) -> Non
 
 
 def test_scenario_name_rejects_what_is_not_a_code() -> None:
-    for bad in ("random", 1.0, -1, len(SCENARIO_CODES), np.array([1, 2])):
+    for bad in ("random", 1.0, -1, len(scenario_codes()), np.array([1, 2])):
         with pytest.raises(ValueError, match="code must be an integer scenario code"):
             scenario_name(bad)
-    assert scenario_name(np.int64(SCENARIO_CODES.index("crowded"))) == "crowded"
+    assert scenario_name(np.int64(scenario_codes().index("crowded"))) == "crowded"
+
+
+def test_a_scenario_registered_later_gets_the_next_code() -> None:
+    """The codes are the registration order: the built-in ones keep theirs, a new scenario is numbered after."""
+    from redundant_avoid_env.scenarios import get_scenario, register_scenario, unregister_scenario
+    from redundant_avoid_env.scenarios.trap import TrapScenario
+
+    before = scenario_codes()
+    register_scenario(TrapScenario("my_trap", "a trap, registered by a user", min_obstacles=1, moving=False))
+    try:
+        assert scenario_codes() == (*before, "my_trap") and scenario_code("my_trap") == len(before)
+        env = gym.make("RedundantAvoid-v0", scenario="my_trap")
+        _, info = env.reset(seed=0)
+        assert scenario_name(info["scenario"]) == "my_trap"
+        assert env.unwrapped.metadata["scenarios"][info["scenario"]] == "my_trap"
+        assert get_scenario("crowded") and scenario_code("crowded") == before.index("crowded")
+    finally:
+        unregister_scenario("my_trap")
 
 
 # -- 3. the batched env's info is SyncVectorEnv's ------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The compiled ``crowded`` sampler (level 2, ``crowded_sampling.sample_crowded_rows``): the very numbers of the
+"""The compiled ``crowded`` sampler (level 2, ``kernels.crowded_sampler.sample_crowded_rows``): the very numbers of the
 numpy/Python reading of the protocol (``tests/oracle/crowded.py``), generator states included, in the sampler, the
 single env and the vector env's resets and autoresets."""
 
@@ -13,8 +13,9 @@ from oracle.crowded import sample_crowded_instance as oracle_sample
 
 from redundant_avoid_env import LEVELS
 from redundant_avoid_env.arm import PlanarArm
-from redundant_avoid_env.crowded_sampling import bounded_integer, sample_crowded_arrays
-from redundant_avoid_env.scenarios import TrapSampling, crowded_sampling, sample_crowded_instance
+from redundant_avoid_env.kernels.crowded_sampler import bounded_integer
+from redundant_avoid_env.scenarios import TrapSampling, bit_generator_addresses, crowded_sampling, sample_crowded_instance
+from redundant_avoid_env.scenarios.crowded import sample_crowded_arrays
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
 FIELDS = ("q0", "goal", "centers", "velocities", "radii")
@@ -50,11 +51,9 @@ def test_compiled_draws_are_bit_identical_to_the_reference(sampling: TrapSamplin
 
 
 def test_bounded_integer_is_numpys_integers() -> None:
-    from redundant_avoid_env.crowded_sampling import bit_generator_functions
-
     for high in (1, 2, 3, 7, 2**31 + 5):
         ours, theirs = np.random.default_rng(high), np.random.default_rng(high)
-        f_double, f_uint32, state = (int(v) for v in bit_generator_functions([ours])[0])
+        f_double, state, f_uint32 = (int(v) for v in bit_generator_addresses([ours])[0])
         drawn = [bounded_integer(f_uint32, state, high) for _ in range(200)]
         assert drawn == [int(theirs.integers(high)) for _ in range(200)]
         assert ours.bit_generator.state == theirs.bit_generator.state
@@ -63,8 +62,9 @@ def test_bounded_integer_is_numpys_integers() -> None:
 def test_each_row_draws_from_its_own_generator() -> None:
     arm, sampling = PlanarArm(), crowded_sampling(4)
     seeds = (3, 4, 5)
-    q0, goal, centers, velocities, radii, rejected = sample_crowded_arrays(
-        [seeding.np_random(s)[0] for s in seeds], arm, sampling)
+    generators = [seeding.np_random(s)[0] for s in seeds]
+    q0, goal, centers, velocities, radii, rejected = sample_crowded_arrays(bit_generator_addresses(generators), arm,
+                                                                           sampling)
     for e, seed in enumerate(seeds):
         expected, n_rejected = oracle_sample(seeding.np_random(seed)[0], arm, sampling)
         assert rejected[e] == n_rejected

@@ -27,8 +27,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import redundant_avoid_env, agents
-from agents.training import load_hyperparams
-from agents.evaluation import evaluate
+from agents.training.sb3 import load_hyperparams
+from agents.evaluation.harness import evaluate
 here = Path(sys.argv[1]).resolve()
 for module in (redundant_avoid_env, agents):
     assert Path(module.__file__).resolve().is_relative_to(here / "venv"), module.__file__
@@ -37,7 +37,7 @@ obs, _ = env.reset(seed=0)
 obs, reward, *_ = env.step(env.action_space.sample())
 assert np.all(np.isfinite(obs)) and np.isfinite(reward)
 from redundant_avoid_env import kernels
-stats = kernels.task_update.stats  # the shipped cache was used: loaded, not compiled
+stats = kernels.task_rows.stats  # the shipped cache was used: loaded, not compiled
 assert sum(stats.cache_hits.values()) >= 1 and not sum(stats.cache_misses.values()), stats
 assert Path(stats.cache_path).resolve().is_relative_to(here / "venv"), stats.cache_path
 key, entry = load_hyperparams(action_mode="residual")
@@ -62,7 +62,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     assert warm.returncode == 0, warm.stderr[-3000:]
     warmed = json.loads(warm.stdout)["functions"]
     assert {Path(f["cache_path"]).resolve() for f in warmed if f["signatures"]} == {
-        (source / "redundant_avoid_env" / "_numba_cache").resolve()}
+        (source / "redundant_avoid_env" / "_numba_cache").resolve(),
+        (source / "redundant_avoid_env" / "_numba_cache" / "kernels").resolve()}
     wheels = tmp_path / "wheels"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(source)], check=True,
@@ -70,7 +71,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     (wheel,) = wheels.glob("redundant_avoid-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         shipped = archive.namelist()
-    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels.task_update-") for name in shipped)
+    assert any(name.startswith("redundant_avoid_env/_numba_cache/kernels/task.task_rows-") for name in shipped)
     assert "redundant_avoid_env/_numba_cache/manifest.json" in shipped
 
     venv = tmp_path / "venv"

@@ -1,5 +1,5 @@
 """The ``crowded`` scenario's sampler (level 2) as it was written in numpy and plain Python (the package draws it
-compiled, ``crowded_sampling.sample_crowded_rows``): the test oracle of bit-identical draws. The trap candidate it
+compiled, ``kernels.crowded_sampler.sample_crowded_rows``): the test oracle of bit-identical draws. The trap candidate it
 builds on is copied too, so that this stays the reference whatever the package does to its trap sampler."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ import dataclasses
 import numpy as np
 
 from redundant_avoid_env.arm import FloatArray, PlanarArm, joint_positions_batch
-from redundant_avoid_env.scenarios import Instance, TrapSampling, _check_crowded, _is_feasible_one, crowded_sampling
+from redundant_avoid_env.scenarios import Instance, TrapSampling, _is_feasible_one, crowded_sampling
+from redundant_avoid_env.scenarios.crowded import _check_crowded
 
 
 def _trap_candidate(rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling,
