@@ -44,7 +44,7 @@ from .scenarios import (
     sample_strict_instance,
     sample_trap_instance,
 )
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
+from .task import ACTION_MODES, DEFAULT_MAX_EE_SPEED, RESIDUAL_GATES, BatchedTask, RewardWeights, check_weight
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
            "draw_instance", "make_controller_config"]
@@ -109,6 +109,8 @@ class EnvConfig:
     proximity_penalty: float = 0.0
     link_features: bool = False
     obstacle_side_features: bool = False
+    max_ee_speed: float = DEFAULT_MAX_EE_SPEED
+    end_effector_null_space: bool = False
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -123,6 +125,8 @@ class EnvConfig:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
         put("link_features", validation.check_bool("link_features", self.link_features))
         put("obstacle_side_features", validation.check_bool("obstacle_side_features", self.obstacle_side_features))
+        put("end_effector_null_space", validation.check_bool("end_effector_null_space",
+                                                             self.end_effector_null_space))
         if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
         if self.action_mode not in ACTION_MODES:
@@ -140,6 +144,7 @@ class EnvConfig:
             ("residual_scale", 0.0, 2.0, False), ("obstacle_radius", 0.0, 3.0, False),
             ("goal_tolerance", 0.0, 2.0, False), ("max_joint_speed", 0.0, np.pi, False),
             ("base_keepout", 0.0, 10.0, True), ("workspace_half_width", 1.0, 1000.0, False),
+            ("max_ee_speed", 0.0, 5.0, False),
         ):
             put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
@@ -175,6 +180,13 @@ class EnvConfig:
         return self.arm.n_joints
 
     @property
+    def action_dim(self) -> int:
+        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (``2 + n`` with the null-space part)."""
+        if self.action_mode == "end_effector":
+            return 2 + (self.n_joints if self.end_effector_null_space else 0)
+        return self.n_joints
+
+    @property
     def reward_weights(self) -> RewardWeights:
         return RewardWeights(**{term: getattr(self, name) for name, term in REWARD_ARGUMENTS.items()})
 
@@ -185,7 +197,7 @@ class EnvConfig:
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
         """The single env's ``(action_space, observation_space)`` (float32; the observation's finite bounds)."""
         low, high = self.observation_layout.bounds()
-        return (gym_spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32),
+        return (gym_spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32),
                 gym_spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))
 
     # -- building ------------------------------------------------------------------------------------------
@@ -222,6 +234,8 @@ class EnvConfig:
             residual_gate=self.residual_gate,
             link_features=self.link_features,
             obstacle_side_features=self.obstacle_side_features,
+            max_ee_speed=self.max_ee_speed,
+            end_effector_null_space=self.end_effector_null_space,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:

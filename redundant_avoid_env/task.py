@@ -19,10 +19,17 @@ from .controller import ControllerOutput, NullSpaceController, _f64
 from .observation import CLEARANCE_CLIP  # the observation's clip, defined with its layout
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
-ACTION_MODES = ("joint_velocity", "residual")
+ACTION_MODES = ("joint_velocity", "residual", "end_effector")
 #: The task also steps ``"controller"``: the controller's raw command (no normalization, no speed clip), which
 #: is what the evaluation protocols run.
 TASK_ACTION_MODES = ACTION_MODES + ("controller",)
+#: The compiled step's mode of each action mode: ``end_effector`` is resolved into a normalized joint command
+#: first (:mod:`.end_effector`), which the kernel then applies as ``joint_velocity``.
+KERNEL_ACTION_MODES = {"joint_velocity": 0.0, "residual": 1.0, "controller": 2.0, "end_effector": 0.0}
+#: ``end_effector`` mode: the default end-effector speed of a unit action (world units per step), the analytic
+#: controller's ``ee_speed``: an 8-unit start distance takes 16 steps, and a unit action still needs at most
+#: ~0.2 rad per step on the stretched arm's base joint (reach 12 × 0.2 = 2.4 per step at full speed).
+DEFAULT_MAX_EE_SPEED = 0.5
 #: Collision rules: exact link-segment clearance below 0, or the report's (Table 1) joints and link midpoints
 #: within ``REPORT_COLLISION_DISTANCE`` of an obstacle centre.
 COLLISION_RULES = ("segments", "report_points")
@@ -175,6 +182,8 @@ class BatchedTask:
         collision_rule: str = "segments",
         wrap_angles: bool = True,
         obstacle_side_features: bool = False,
+        max_ee_speed: float = DEFAULT_MAX_EE_SPEED,
+        end_effector_null_space: bool = False,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
@@ -200,13 +209,15 @@ class BatchedTask:
         self.max_radius = max_radius
         self.collision_rule = collision_rule
         self.wrap_angles = bool(wrap_angles)
+        self.max_ee_speed = float(max_ee_speed)
+        self.end_effector_null_space = bool(end_effector_null_space)
         obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed,
                                                          self.obstacle_side_features)
         self._lengths = _f64(arm.link_lengths)
         t = np.zeros(kernels.N_TASK_PARAMS)
-        t[kernels.T_ACTION_MODE] = TASK_ACTION_MODES.index(action_mode)
+        t[kernels.T_ACTION_MODE] = KERNEL_ACTION_MODES[action_mode]
         t[kernels.T_MAX_JOINT_SPEED] = max_joint_speed
         t[kernels.T_RESIDUAL_SCALE] = residual_scale
         t[kernels.T_TOLERANCE] = goal_tolerance
@@ -351,6 +362,8 @@ class BatchedTask:
         autoreset): their action is ignored and their reward, reward terms, cost and step flags are 0."""
         old_pos, old_joints, old_floats, old_ints, _, _, old_moved, old_bools, _ = self._packs
         action = _f64(action)
+        if self.action_mode == "end_effector":
+            action = self._end_effector_command(action, old_pos)
         if action.shape != old_joints.shape[1:]:
             raise ValueError(f"action must have shape {old_joints.shape[1:]}, got {action.shape}")
         if reload is None:
@@ -389,6 +402,18 @@ class BatchedTask:
         for term, name in enumerate(k.REWARD_TERMS):
             info["reward_" + name] = floats[k.F_TERMS + term]
         return floats[k.F_REWARD], bools[k.B_TERMINATED], info
+
+    def _end_effector_command(self, action: FloatArray, positions: FloatArray) -> FloatArray:
+        """``end_effector`` mode: the normalized joint command of the end-effector action at ``positions``."""
+        from .end_effector import end_effector_action_dim, end_effector_command_batch
+
+        width = end_effector_action_dim(self.arm.n_joints, self.end_effector_null_space)
+        if action.shape != (self.n_envs, width):
+            raise ValueError(f"action must have shape {(self.n_envs, width)} in end_effector mode, got {action.shape}")
+        command = np.empty((self.n_envs, self.arm.n_joints))
+        end_effector_command_batch(positions, np.ascontiguousarray(action), self.max_ee_speed, self.max_joint_speed,
+                                   float(self.controller.config.damping), command)
+        return command
 
     # ------------------------------------------------------------------------------------------------------
     def observe(self) -> NDArray[np.float32]:

@@ -151,7 +151,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._has_reset:
             raise gym.error.ResetNeeded("Call reset() before step().")
-        action_array = validate_action(actions, (self.num_envs, self.config.n_joints))
+        action_array = validate_action(actions, (self.num_envs, self.config.action_dim))
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and np.any(self._ended):
             raise gym.error.ResetNeeded(

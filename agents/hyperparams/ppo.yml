@@ -114,3 +114,24 @@ RedundantAvoidLevel1-v0-joint_velocity: &direct_from_planner
 
 RedundantAvoidLevel2-v0-joint_velocity:
   <<: *direct_from_planner
+
+# Direct PPO in the end_effector action mode (issue: plain RL learns level 0): the action is a Cartesian
+# end-effector velocity (max_ee_speed 0.5 per step), redundancy resolved by the env's damped pseudo-inverse, no
+# obstacle avoidance in the loop. Episodes last ~16-40 steps, so short rollouts (32 x 128 = 4096 steps per
+# update) and gamma 0.98 (horizon ~50 steps); exploration std exp(-1) = 0.37 of the action, i.e. 0.18 per step.
+RedundantAvoid-v0-end_effector: &end_effector
+  n_envs: 32
+  n_timesteps: !!float 3e6
+  policy: 'MlpPolicy'
+  n_steps: 128
+  batch_size: 1024
+  gamma: 0.98
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: lin_3e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  policy_kwargs: "dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
