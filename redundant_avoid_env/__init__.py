@@ -91,3 +91,7 @@ for _level in LEVELS.values():
         # here). A namespaced id ("redundant_avoid_env/RedundantAvoid-v0") would rename the id every user and model
         # config holds, so only the heading is set; lookups go by the id string and are unaffected.
         registry[_level.env_id].namespace = REGISTRY_HEADING
+
+from .goal_env import register_goal_envs  # noqa: E402 (after LEVELS, which it reads)
+
+register_goal_envs(LEVELS, REGISTRY_HEADING)
