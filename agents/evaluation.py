@@ -164,10 +164,14 @@ def run_episodes(
     infeasible_draws = 0
     while np.any(finished < quota):
         action = np.asarray(predict(observation), dtype=np.float32).reshape(n_envs, -1)
+        clipped = np.clip(action, -1.0, 1.0)
+        if settings.action_mode == "end_effector":  # the joint command it resolves to, before the step moves on
+            ee_command = venv.task.end_effector_command(clipped)
         observation, _, terminated, truncated, info = venv.step(action)
         env_steps += n_envs
-        clipped = np.clip(action, -1.0, 1.0)
-        if settings.action_mode == "residual":
+        if settings.action_mode == "end_effector":
+            command = ee_command
+        elif settings.action_mode == "residual":
             command = np.clip(info["controller_action"] + settings.residual_scale * clipped, -1.0, 1.0)
         else:
             command = clipped

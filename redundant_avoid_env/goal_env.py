@@ -280,22 +280,25 @@ class RedundantAvoidGoalVectorEnv(VectorEnv):
         self.env.close()
 
 
-#: The goal-conditioned ids of the levels: ``(goal id, level id)``.
-GOAL_LEVEL_IDS = (("RedundantAvoidGoal-v0", "RedundantAvoid-v0"),
-                  ("RedundantAvoidGoalLevel1-v0", "RedundantAvoidLevel1-v0"),
-                  ("RedundantAvoidGoalLevel2-v0", "RedundantAvoidLevel2-v0"))
+#: The goal-conditioned ids of the levels: ``(goal id, level id, reward_threshold)``. The thresholds are the
+#: analytic controller's mean return under the default reward (sparse, ``collision_cost`` 1) on the level, 1000
+#: episodes (seed 123, 50 sub-envs), rounded down: -18.8, -119.4 and -62.8 (level 1's controller often stalls
+#: in front of the obstacle until the time limit).
+GOAL_LEVEL_IDS = (("RedundantAvoidGoal-v0", "RedundantAvoid-v0", -19.0),
+                  ("RedundantAvoidGoalLevel1-v0", "RedundantAvoidLevel1-v0", -120.0),
+                  ("RedundantAvoidGoalLevel2-v0", "RedundantAvoidLevel2-v0", -63.0))
 
 
 def register_goal_envs(levels: Mapping[str, Any], heading: str) -> None:
-    """Register the goal-conditioned twin of each level of ``levels`` (its arguments and time limit; no
-    ``reward_threshold``: the returns are on another scale)."""
+    """Register the goal-conditioned twin of each level of ``levels`` (its arguments and time limit)."""
     from gymnasium.envs.registration import register, registry
 
-    for goal_id, level_id in GOAL_LEVEL_IDS:
+    for goal_id, level_id, threshold in GOAL_LEVEL_IDS:
         if goal_id in registry or level_id not in levels:
             continue
         level = levels[level_id]
         register(id=goal_id, entry_point="redundant_avoid_env.goal_env:RedundantAvoidGoalEnv",
                  vector_entry_point="redundant_avoid_env.goal_env:RedundantAvoidGoalVectorEnv",
-                 max_episode_steps=level.max_episode_steps, kwargs=dict(level.kwargs), disable_env_checker=True)
+                 max_episode_steps=level.max_episode_steps, reward_threshold=threshold, kwargs=dict(level.kwargs),
+                 disable_env_checker=True)
         registry[goal_id].namespace = heading

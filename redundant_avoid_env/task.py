@@ -403,6 +403,10 @@ class BatchedTask:
             info["reward_" + name] = floats[k.F_TERMS + term]
         return floats[k.F_REWARD], bools[k.B_TERMINATED], info
 
+    def end_effector_command(self, action: FloatArray) -> FloatArray:
+        """``end_effector`` mode: the normalized ``(N, n)`` joint command that ``action`` resolves to now."""
+        return self._end_effector_command(_f64(action), self.positions)
+
     def _end_effector_command(self, action: FloatArray, positions: FloatArray) -> FloatArray:
         """``end_effector`` mode: the normalized joint command of the end-effector action at ``positions``."""
         from .end_effector import end_effector_action_dim, end_effector_command_batch

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import redundant_avoid_env  # noqa: F401
 from redundant_avoid_env.goal_env import GOAL_LEVEL_IDS, RedundantAvoidGoalEnv
 
-GOAL_IDS = [goal_id for goal_id, _ in GOAL_LEVEL_IDS]
+GOAL_IDS = [goal_id for goal_id, _, _ in GOAL_LEVEL_IDS]
 
 
 @pytest.mark.parametrize("goal_id", GOAL_IDS)
