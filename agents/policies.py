@@ -48,8 +48,7 @@ __all__ = [
 PredictFn = Callable[[NDArray[np.float32]], NDArray[np.float32]]
 #: Env arguments that belong to the policy (a model only works with the ones it was trained with).
 POLICY_ENV_KEYS = ("action_mode", "residual_scale", "residual_gate", "controller", "max_joint_speed", "link_lengths",
-                   "n_obstacles", "link_features", "obstacle_side_features", "max_ee_speed",
-                   "end_effector_null_space")
+                   "n_obstacles", "link_features", "obstacle_side_features", "max_ee_speed")
 ACTION_MODES = ("residual", "joint_velocity")
 
 

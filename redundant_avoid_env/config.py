@@ -110,7 +110,6 @@ class EnvConfig:
     link_features: bool = False
     obstacle_side_features: bool = False
     max_ee_speed: float = DEFAULT_MAX_EE_SPEED
-    end_effector_null_space: bool = False
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -125,8 +124,6 @@ class EnvConfig:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {self.residual_gate!r}")
         put("link_features", validation.check_bool("link_features", self.link_features))
         put("obstacle_side_features", validation.check_bool("obstacle_side_features", self.obstacle_side_features))
-        put("end_effector_null_space", validation.check_bool("end_effector_null_space",
-                                                             self.end_effector_null_space))
         if not isinstance(self.scenario, str) or self.scenario not in ENV_SCENARIO_NAMES:
             raise ValueError(f"scenario must be one of {ENV_SCENARIO_NAMES}, got {self.scenario!r}")
         if self.action_mode not in ACTION_MODES:
@@ -181,10 +178,8 @@ class EnvConfig:
 
     @property
     def action_dim(self) -> int:
-        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (``2 + n`` with the null-space part)."""
-        if self.action_mode == "end_effector":
-            return 2 + (self.n_joints if self.end_effector_null_space else 0)
-        return self.n_joints
+        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (a planar end-effector velocity)."""
+        return 2 if self.action_mode == "end_effector" else self.n_joints
 
     @property
     def reward_weights(self) -> RewardWeights:
@@ -235,7 +230,6 @@ class EnvConfig:
             link_features=self.link_features,
             obstacle_side_features=self.obstacle_side_features,
             max_ee_speed=self.max_ee_speed,
-            end_effector_null_space=self.end_effector_null_space,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:

@@ -6,9 +6,11 @@ step). The env resolves the arm's redundancy with the damped pseudo-inverse of t
 scales ``q̇`` as a whole so that no joint exceeds ``max_joint_speed`` (the direction of the end-effector's motion is
 kept). There is no obstacle avoidance in it: the agent must learn that.
 
-With ``end_effector_null_space=True`` the action has ``2 + n`` entries: the last ``n``, times ``max_joint_speed``,
-go through the null-space projector ``N = I − J⁺J``, so a learner can move the links (away from an obstacle)
-without moving the end-effector (to first order), before the same joint-speed scaling.
+No null-space part: an extra ``n`` action entries through ``I − J⁺J`` (moving the links, not the end-effector)
+was tried and dropped. A scripted straight-line reach on level 0 with a hand-written null-space push away from the
+nearest obstacle collided in 3.5 % of 1000 validation episodes against 4.7 % without it (intervals overlap): most
+collisions of a straight line are with the last two links (73 of 110 in 2000 episodes), which only a detour of the
+end-effector avoids.
 
 One compiled function, :func:`end_effector_command_batch`, serves the single env (``N = 1``) and the vector env;
 its output is the normalized joint command in ``[-1, 1]^n`` that the ``joint_velocity`` mode then applies.
@@ -22,23 +24,21 @@ from numpy.typing import NDArray
 from ._jit import njit
 from .kernels import damped_pseudo_inverse
 
-__all__ = ["end_effector_command", "end_effector_command_batch", "end_effector_action_dim"]
+__all__ = ["END_EFFECTOR_ACTION_DIM", "end_effector_command", "end_effector_command_batch"]
 
 _jit = njit(cache=True, error_model="numpy")
 
 
-def end_effector_action_dim(n_joints: int, null_space: bool) -> int:
-    """Length of the ``end_effector`` action: 2, or ``2 + n_joints`` with the null-space part."""
-    return 2 + (n_joints if null_space else 0)
+#: Length of the ``end_effector`` action: a planar velocity.
+END_EFFECTOR_ACTION_DIM = 2
 
 
 @_jit
 def end_effector_command_batch(pos, action, max_ee_speed, max_joint_speed, damping, out):  # pragma: no cover
-    """Normalized joint commands ``out (N, n)`` for the end-effector actions ``action (N, 2)`` or ``(N, 2 + n)``
-    (clipped to ``[-1, 1]``) at the joint positions ``pos (N, n + 1, 2)`` (base first, end-effector last)."""
+    """Normalized joint commands ``out (N, n)`` for the end-effector actions ``action (N, 2)`` (clipped to
+    ``[-1, 1]``) at the joint positions ``pos (N, n + 1, 2)`` (base first, end-effector last)."""
     n_rows = pos.shape[0]
     n = pos.shape[1] - 1
-    null_space = action.shape[1] == 2 + n
     jac = np.empty((2, n))
     jac_pinv = np.empty((n, 2))
     lu = np.empty((2, 2))
@@ -46,7 +46,6 @@ def end_effector_command_batch(pos, action, max_ee_speed, max_joint_speed, dampi
     svd_w = np.empty((2, n + 1))
     svd_q = np.empty((2, 2))
     qdot = np.empty(n)
-    extra = np.empty(n)
     for i in range(n_rows):
         ex = pos[i, n, 0]
         ey = pos[i, n, 1]
@@ -58,17 +57,6 @@ def end_effector_command_batch(pos, action, max_ee_speed, max_joint_speed, dampi
         vy = max_ee_speed * min(max(action[i, 1], -1.0), 1.0)
         for j in range(n):
             qdot[j] = jac_pinv[j, 0] * vx + jac_pinv[j, 1] * vy
-        if null_space:
-            for j in range(n):
-                extra[j] = max_joint_speed * min(max(action[i, 2 + j], -1.0), 1.0)
-            # N z = z − J⁺ (J z): two dot products instead of the n × n projector.
-            jz0 = 0.0
-            jz1 = 0.0
-            for j in range(n):
-                jz0 += jac[0, j] * extra[j]
-                jz1 += jac[1, j] * extra[j]
-            for j in range(n):
-                qdot[j] += extra[j] - (jac_pinv[j, 0] * jz0 + jac_pinv[j, 1] * jz1)
         largest = 0.0
         for j in range(n):
             largest = max(largest, abs(qdot[j]))

@@ -40,14 +40,13 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ## Action space
 
     ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default); ``end_effector`` mode:
-    ``Box(-1, 1, (2,))`` (``(2 + n,)`` with ``end_effector_null_space``). Finite actions outside ``[-1, 1]`` are
-    clipped.
+    ``Box(-1, 1, (2,))``. Finite actions outside ``[-1, 1]`` are clipped.
 
     | mode | joint velocity applied (rad per step) |
     |---|---|
     | ``joint_velocity`` | ``max_joint_speed · a`` |
     | ``residual`` | ``max_joint_speed · clip(c + residual_scale · a, -1, 1)`` |
-    | ``end_effector`` | ``s · J⁺ (max_ee_speed · a)``, plus ``s · (I − J⁺J) (max_joint_speed · a[2:])`` with ``end_effector_null_space`` |
+    | ``end_effector`` | ``s · J⁺ (max_ee_speed · a)`` |
 
     with ``c`` the controller's command divided by ``max_joint_speed``, ``J⁺`` the damped pseudo-inverse of the
     end-effector jacobian (the controller's ``damping``) and ``s ≤ 1`` the one factor that keeps every joint within
@@ -140,7 +139,6 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"``, ``"residual"`` or ``"end_effector"`` | ``"joint_velocity"`` |
     | ``max_ee_speed`` | ``end_effector`` mode: end-effector speed of a unit action, per step, in (0, 5] (the controller's ``ee_speed``) | 0.5 |
-    | ``end_effector_null_space`` | ``end_effector`` mode: ``n`` more action entries through the null-space projector | ``False`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
     | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
@@ -187,7 +185,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
     * v0: ``obstacle_side_features`` (off by default, so the observation is unchanged unless it is asked for); the
       ``random`` scenario's resets are compiled, with the same draws from each sub-env's ``np_random``.
-    * v0: the ``end_effector`` action mode (``max_ee_speed``, ``end_effector_null_space``), and the goal-conditioned
+    * v0: the ``end_effector`` action mode (``max_ee_speed``), and the goal-conditioned
       ids for HER ``RedundantAvoidGoal-v0``, ``RedundantAvoidGoalLevel1-v0``, ``RedundantAvoidGoalLevel2-v0``
       (:mod:`~redundant_avoid_env.goal_env`: ``Dict`` observations, ``compute_reward``). New options only: the
       registered ids' dynamics, rewards and observations are unchanged.

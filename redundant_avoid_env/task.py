@@ -183,7 +183,6 @@ class BatchedTask:
         wrap_angles: bool = True,
         obstacle_side_features: bool = False,
         max_ee_speed: float = DEFAULT_MAX_EE_SPEED,
-        end_effector_null_space: bool = False,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
@@ -210,7 +209,6 @@ class BatchedTask:
         self.collision_rule = collision_rule
         self.wrap_angles = bool(wrap_angles)
         self.max_ee_speed = float(max_ee_speed)
-        self.end_effector_null_space = bool(end_effector_null_space)
         obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed,
@@ -409,11 +407,11 @@ class BatchedTask:
 
     def _end_effector_command(self, action: FloatArray, positions: FloatArray) -> FloatArray:
         """``end_effector`` mode: the normalized joint command of the end-effector action at ``positions``."""
-        from .end_effector import end_effector_action_dim, end_effector_command_batch
+        from .end_effector import END_EFFECTOR_ACTION_DIM, end_effector_command_batch
 
-        width = end_effector_action_dim(self.arm.n_joints, self.end_effector_null_space)
-        if action.shape != (self.n_envs, width):
-            raise ValueError(f"action must have shape {(self.n_envs, width)} in end_effector mode, got {action.shape}")
+        if action.shape != (self.n_envs, END_EFFECTOR_ACTION_DIM):
+            raise ValueError(f"action must have shape {(self.n_envs, END_EFFECTOR_ACTION_DIM)} in end_effector mode, "
+                             f"got {action.shape}")
         command = np.empty((self.n_envs, self.arm.n_joints))
         end_effector_command_batch(positions, np.ascontiguousarray(action), self.max_ee_speed, self.max_joint_speed,
                                    float(self.controller.config.damping), command)

@@ -16,8 +16,6 @@ def test_action_space_and_default_speed() -> None:
     env = gym.make("RedundantAvoid-v0", action_mode="end_effector")
     assert env.action_space.shape == (2,)
     assert env.unwrapped.config.max_ee_speed == 0.5
-    with_null = gym.make("RedundantAvoid-v0", action_mode="end_effector", end_effector_null_space=True)
-    assert with_null.action_space.shape == (8,)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.1, 5.5, float("nan"), "0.5", True])
@@ -53,16 +51,6 @@ def test_large_commands_are_scaled_as_a_whole() -> None:
     assert np.allclose(command / np.max(np.abs(command)), small / np.max(np.abs(small)))
 
 
-def test_null_space_part_moves_the_links_not_the_end_effector() -> None:
-    env = gym.make("RedundantAvoid-v0", action_mode="end_effector", end_effector_null_space=True)
-    env.reset(seed=4)
-    task = env.unwrapped.task
-    ee, q = task.positions[0, -1].copy(), task.q[0].copy()
-    env.step(np.array([0, 0, 0.1, -0.1, 0.1, -0.1, 0.1, -0.1]))
-    assert np.max(np.abs(task.q[0] - q)) > 1e-3
-    assert np.linalg.norm(task.positions[0, -1] - ee) < 0.05 * np.max(np.abs(task.q[0] - q)) * 12
-
-
 def test_single_and_vector_env_agree() -> None:
     venv = RedundantAvoidVectorEnv(3, action_mode="end_effector")
     obs_v, _ = venv.reset(seed=10)
@@ -82,7 +70,7 @@ def test_bad_action_shape_is_refused_and_changes_nothing() -> None:
     env = gym.make("RedundantAvoid-v0", action_mode="end_effector")
     env.reset(seed=0)
     q = env.unwrapped.task.q.copy()
-    for bad in (np.zeros(6), np.zeros(3), np.array([np.nan, 0.0])):
+    for bad in (np.zeros(6), np.zeros(3), np.zeros(8), np.array([np.nan, 0.0])):
         with pytest.raises(ValueError, match="action"):
             env.step(bad)
     assert np.array_equal(env.unwrapped.task.q, q)
