@@ -5,14 +5,14 @@
         --metric success_rate --out docs/figures/level0_direct_iqm.png --json docs/figures/level0_direct_iqm.json
 
 Each run folder's ``learning_curve.csv`` holds its periodic evaluations on a fixed episode set (validation seed).
-A front end of :mod:`agents.curves`.
+A front end of :mod:`agents.evaluation.curves`.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from agents.curves import METRICS, iqm_curves, plot_iqm_curves, read_runs, write_summary
+from agents.evaluation.curves import METRICS, iqm_curves, plot_iqm_curves, read_runs, write_summary
 
 
 def main() -> None:
