@@ -30,6 +30,9 @@ SHIPPED = ("residual_ppo", "residual_ppo_scratch", "residual_ppo_lambda", "resid
 LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", "level2_direct_bc",
                 "level1_residual_shield", "level2_residual_shield", "level1_direct_shield",
                 "level2_direct_shield")
+#: Direct learning, no controller in the loop (end_effector mode; tests/agents/training/test_direct_recipes.py runs
+#: every shipped model, these included).
+DIRECT_MODELS = ("level0_ee_ppo",)
 
 
 @contextlib.contextmanager
@@ -51,7 +54,7 @@ def no_unpickling() -> Iterator[None]:
 def test_models_hold_no_pickle() -> None:
     suffixes = {p.suffix for p in MODELS.rglob("*") if p.is_file()}
     assert not suffixes & {".pkl", ".zip", ".pt", ".pth", ".pickle"}, suffixes
-    assert sorted(p.name for p in MODELS.iterdir() if p.is_dir()) == sorted(SHIPPED + LEVEL_MODELS)
+    assert sorted(p.name for p in MODELS.iterdir() if p.is_dir()) == sorted(SHIPPED + LEVEL_MODELS + DIRECT_MODELS)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
