@@ -119,9 +119,15 @@ RedundantAvoidLevel2-v0-joint_velocity:
 # end-effector velocity (max_ee_speed 0.5 per step), redundancy resolved by the env's damped pseudo-inverse, no
 # obstacle avoidance in the loop. Episodes last ~16-40 steps, so short rollouts (32 x 128 = 4096 steps per
 # update) and gamma 0.98 (horizon ~50 steps); exploration std exp(-1) = 0.37 of the action, i.e. 0.18 per step.
+# models/level0_ee_ppo is this entry for 1 M steps, then a resumed 0.5 M with env_kwargs collision_penalty=10,
+# proximity_penalty=1, terminate_on_collision=true (models/README.md). The zoo trains stage 1 as:
+#   python -m rl_zoo3.train --algo ppo --env RedundantAvoid-v0 --gym-packages redundant_avoid_env \
+#       --conf-file agents/hyperparams/ppo.yml --env-kwargs action_mode:"'end_effector'" \
+#       -params n_envs:32 n_steps:128 gamma:0.98 \
+#       policy_kwargs:"dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
 RedundantAvoid-v0-end_effector: &end_effector
   n_envs: 32
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 1e6  # what models/level0_ee_ppo's stage 1 ran (the lin_ schedules decay over it)
   policy: 'MlpPolicy'
   n_steps: 128
   batch_size: 1024
