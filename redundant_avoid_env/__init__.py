@@ -41,3 +41,7 @@ ENV_ID = level0.LEVEL.env_id
 REWARD_THRESHOLD = level0.REWARD_THRESHOLD
 LEVEL1_REWARD_THRESHOLD = level1.REWARD_THRESHOLD
 LEVEL2_REWARD_THRESHOLD = level2.REWARD_THRESHOLD
+
+from .goal_env import register_goal_envs  # noqa: E402 (after the levels, whose twins it registers)
+
+register_goal_envs(LEVELS, REGISTRY_HEADING)

@@ -40,7 +40,7 @@ from .scenarios import (
     get_scenario,
     scenario_names,
 )
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask
+from .task import ACTION_MODES, DEFAULT_MAX_EE_SPEED, RESIDUAL_GATES, BatchedTask
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of",
            "draw_checked", "draw_instance", "make_controller_config", "scenario_code", "scenario_codes",
@@ -91,6 +91,7 @@ class EnvConfig:
     residual_gate: str = "none"
     link_features: bool = False
     obstacle_side_features: bool = False
+    max_ee_speed: float = DEFAULT_MAX_EE_SPEED
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -122,6 +123,7 @@ class EnvConfig:
             ("residual_scale", 0.0, 2.0, False), ("obstacle_radius", 0.0, 3.0, False),
             ("goal_tolerance", 0.0, 2.0, False), ("max_joint_speed", 0.0, np.pi, False),
             ("base_keepout", 0.0, 10.0, True), ("workspace_half_width", 1.0, 1000.0, False),
+            ("max_ee_speed", 0.0, 5.0, False),
         ):
             put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
@@ -160,6 +162,11 @@ class EnvConfig:
         return self.arm.n_joints
 
     @property
+    def action_dim(self) -> int:
+        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (a planar end-effector velocity)."""
+        return 2 if self.action_mode == "end_effector" else self.n_joints
+
+    @property
     def reward_weights(self) -> RewardWeights:
         return RewardWeights(**{term: getattr(self, name) for name, term in REWARD_ARGUMENTS.items()})
 
@@ -170,7 +177,7 @@ class EnvConfig:
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
         """The single env's ``(action_space, observation_space)`` (float32; the observation's finite bounds)."""
         low, high = self.observation_layout.bounds()
-        return (gym_spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32),
+        return (gym_spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32),
                 gym_spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))
 
     # -- building ------------------------------------------------------------------------------------------
@@ -207,6 +214,7 @@ class EnvConfig:
             residual_gate=self.residual_gate,
             link_features=self.link_features,
             obstacle_side_features=self.obstacle_side_features,
+            max_ee_speed=self.max_ee_speed,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:

@@ -14,6 +14,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | joint positions of ``q`` (``π/2 + cumsum(q)``), angle wrap | :func:`joint_positions`, :func:`wrap_angle` |
 | damped least-squares / Moore–Penrose pseudo-inverse | :func:`damped_pseudo_inverse` |
 | end-effector straight-line step and its joint velocity ``J_e⁺ ẋ_e`` | :func:`end_effector_motion` |
+| the ``end_effector`` action mode: ``J_e⁺ v`` scaled to the joint-speed limit | :func:`end_effector_command_batch` |
 | a link and an obstacle: gap, closest point, normal (the one place that knows its shape) | :func:`link_obstacle_gap` |
 | exact link–circle clearances of every link and obstacle | :func:`segment_clearances` |
 | critical points (``segments``, ``joints_and_midpoints``, ``every_link``) | :func:`critical_points` |
@@ -57,6 +58,7 @@ from .controller import (
     report_point,
     smooth_lambda,
 )
+from .end_effector import end_effector_command_batch
 from .geometry import (
     closest_fraction,
     damped_pseudo_inverse,
