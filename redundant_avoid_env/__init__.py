@@ -43,6 +43,7 @@ REWARD_THRESHOLD = 18.0
 #: Level 1's and level 2's thresholds (see :data:`LEVELS`).
 LEVEL1_REWARD_THRESHOLD = 13.0  # 13.07 (baseline success 63.7 %)
 LEVEL2_REWARD_THRESHOLD = 12.0  # 12.68 (baseline success 60.6 %)
+LEVEL3_REWARD_THRESHOLD = -6.0  # -5.37 (baseline success 33.9 %)
 #: The heading ``gymnasium.pprint_registry()`` lists this package's envs under.
 REGISTRY_HEADING = "redundant_avoid_env"
 
@@ -69,6 +70,9 @@ LEVELS: dict[str, Level] = {
         Level("RedundantAvoidLevel2-v0", 2, {"scenario": "crowded", "n_obstacles": 5,
                                              "obstacle_speed_range": (0.05, 0.3), "base_keepout": 2.0},
               MAX_EPISODE_STEPS, LEVEL2_REWARD_THRESHOLD),
+        Level("RedundantAvoidLevel3-v0", 3, {"scenario": "drift", "n_obstacles": 3,
+                                             "obstacle_speed_range": (0.01, 0.03), "base_keepout": 2.0},
+              MAX_EPISODE_STEPS, LEVEL3_REWARD_THRESHOLD),
     )
 }
 LEVEL_IDS = tuple(LEVELS)

@@ -323,6 +323,11 @@ def draw_checked(config: EnvConfig, rng: np.random.Generator, scenario: str, pin
     elif scenario == "crowded":  # level 2: every obstacle in the way, all moving
         instance, rejected = sample_crowded_instance(rng, config.arm, crowded_sampling(
             config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
+    elif scenario == "drift":  # level 3: a trap on the route, slow obstacles drifting across the routes
+        from .drift import drift_sampling, sample_drift_instance
+
+        instance, rejected = sample_drift_instance(rng, config.arm, drift_sampling(
+            config.n_obstacles, config.obstacle_radius, config.obstacle_speed_range))
     elif scenario == "random_report":
         instance, rejected = sample_report_instance(rng, config.arm.n_joints), 0
     else:
@@ -362,7 +367,8 @@ def check_options(config: EnvConfig, options: dict[str, Any] | None) -> tuple[st
                                               start_pinned="q0" in options)
         if problem is not None:
             raise ValueError(f"options['scenario']={scenario!r}: {problem}")
-    sampled_obstacles = config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded") else 1
+    sampled_obstacles = (config.n_obstacles if scenario in ("random", "trap", "trap_moving", "crowded", "drift")
+                         else 1)
     pins = _parse_pins(config, options, sampled_obstacles)
     if pins or "scenario" in options:  # (the constructed scenario's obstacles were checked at construction)
         # A moving obstacle outside its bounce box would jump at its first reflection.

@@ -110,7 +110,7 @@ NAMED_SCENARIOS: dict[str, Instance] = {
 }
 SCENARIO_NAMES = (*NAMED_SCENARIOS, "random")
 #: What the env accepts: also ``random_report``, the Table-1 distribution without the feasibility filter.
-ENV_SCENARIO_NAMES = (*SCENARIO_NAMES, "random_report", "trap", "trap_moving", "crowded")
+ENV_SCENARIO_NAMES = (*SCENARIO_NAMES, "random_report", "trap", "trap_moving", "crowded", "drift")
 
 
 def named_scenario(name: str) -> Instance:

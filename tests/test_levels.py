@@ -22,8 +22,9 @@ from redundant_avoid_env.scenarios import (
 
 
 def test_levels_registered_with_steps_thresholds_and_kwargs() -> None:
-    assert LEVEL_IDS == ("RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0")
-    assert [LEVELS[i].level for i in LEVEL_IDS] == [0, 1, 2]
+    assert LEVEL_IDS == ("RedundantAvoid-v0", "RedundantAvoidLevel1-v0", "RedundantAvoidLevel2-v0",
+                         "RedundantAvoidLevel3-v0")
+    assert [LEVELS[i].level for i in LEVEL_IDS] == [0, 1, 2, 3]
     for env_id, level in LEVELS.items():
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == level.max_episode_steps == 200
@@ -35,6 +36,7 @@ def test_levels_registered_with_steps_thresholds_and_kwargs() -> None:
     # Harder levels: the baseline's mean return (the threshold) is lower than on level 0.
     assert LEVELS["RedundantAvoidLevel1-v0"].reward_threshold < 18.0
     assert LEVELS["RedundantAvoidLevel2-v0"].reward_threshold < 18.0
+    assert LEVELS["RedundantAvoidLevel3-v0"].reward_threshold < LEVELS["RedundantAvoidLevel2-v0"].reward_threshold
     assert LEVELS["RedundantAvoidLevel1-v0"].kwargs == {"scenario": "trap"}
     level2 = LEVELS["RedundantAvoidLevel2-v0"].kwargs
     assert level2["scenario"] == "crowded" and level2["n_obstacles"] >= 3
