@@ -98,6 +98,16 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
             "policy_seconds_per_step": clock["seconds"] / max(clock["rows"], 1)}
 
 
+def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old`` with each cell of the same (level, policy) replaced by ``new``'s; ``new``'s other cells join
+    their level's cells; levels in :data:`LEVEL_IDS` order, each level's cells in their first order."""
+    fresh = {(c["env_id"], c["policy"]): c for c in new}
+    merged = [fresh.pop((c["env_id"], c["policy"]), c) for c in old]
+    merged += [c for c in new if (c["env_id"], c["policy"]) in fresh]
+    rank = {env_id: i for i, env_id in enumerate(LEVEL_IDS)}
+    return sorted(merged, key=lambda c: rank.get(c["env_id"], len(rank)))  # stable: the order within a level stays
+
+
 def table(cells: list[dict]) -> str:
     lines = ["| level | policy | success | 95 % CI | collisions | 95 % CI | mean steps to goal | policy µs / step |",
              "|---|---|---|---|---|---|---|---|"]
@@ -130,6 +140,9 @@ def leaderboard_main(argv: list[str] | None = None, prog: str | None = None) -> 
                         help="policy names or model folders (default: the named policies, models/residual_ppo, "
                              "models/direct_ppo and every models/* folder trained for level 1 or 2)")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--update", action="store_true",
+                        help="with --json: keep the file's other cells, replacing those run here (same level and "
+                             "policy), e.g. to add a level's cells without rerunning the others")
     parser.add_argument("--png", type=Path, default=None, help="one comparison figure per level: <stem>_level<k>.png")
     args = parser.parse_args(argv)
     if args.policies is None:
@@ -144,6 +157,10 @@ def leaderboard_main(argv: list[str] | None = None, prog: str | None = None) -> 
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             done = dict(zip(order, pool.map(run_cell, [jobs[i] for i in order]), strict=True))
     cells = [done[i] for i in range(len(jobs))]
+    if args.update:
+        if args.json is None:
+            parser.error("--update needs --json (the leaderboard file to update)")
+        cells = merge_cells(json.loads(args.json.read_text()) if args.json.is_file() else [], cells)
     print(f"{args.episodes} episodes per cell, seed {args.seed}, {args.n_envs} sub-envs, {args.workers} workers, "
           f"{time.perf_counter() - started:.0f} s\n")
     print(table(cells))

@@ -66,3 +66,20 @@ def test_default_policies_add_every_level_model() -> None:
         env_id = json.loads(config.read_text()).get("env_id")
         if env_id not in (None, "RedundantAvoid-v0"):
             assert f"models/{config.parent.name}" in defaults
+
+
+def test_update_replaces_the_cells_run_and_keeps_the_others(tmp_path: Path) -> None:
+    module = _leaderboard()
+    out = tmp_path / "lb.json"
+    old = [{"env_id": "RedundantAvoid-v0", "policy": "baseline", "error": "old level-0 cell"},
+           {"env_id": "RedundantAvoidLevel3-v0", "policy": "random", "error": "old level-3 cell"},
+           {"env_id": "RedundantAvoidLevel3-v0", "policy": "shield", "error": "kept"}]
+    out.write_text(json.dumps(old))
+    assert module.main(["--episodes", "2", "--n-envs", "2", "--workers", "1", "--levels", "RedundantAvoidLevel3-v0",
+                        "RedundantAvoidLevel1-v0", "--policies", "random", "--json", str(out), "--update"]) == 0
+    cells = json.loads(out.read_text())
+    assert [(c["env_id"], c["policy"]) for c in cells] == [
+        ("RedundantAvoid-v0", "baseline"), ("RedundantAvoidLevel1-v0", "random"), ("RedundantAvoidLevel3-v0", "random"),
+        ("RedundantAvoidLevel3-v0", "shield")]
+    assert cells[0]["error"] == "old level-0 cell" and cells[3]["error"] == "kept"
+    assert cells[2]["record"]["episodes"] == 2 and cells[1]["record"]["config"]["env_id"] == "RedundantAvoidLevel1-v0"
