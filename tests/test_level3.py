@@ -12,7 +12,7 @@ import pytest
 import redundant_avoid_env
 from redundant_avoid_env import LEVELS, PlanarArm
 from redundant_avoid_env.arm import clearances_batch, joint_positions_batch
-from redundant_avoid_env.drift import DRIFT_SPEED_RANGE, DriftSampling, sample_drift_instance
+from redundant_avoid_env.scenarios.drift import DRIFT_SPEED_RANGE, DriftSampling, sample_drift_instance
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
 LEVEL3 = "RedundantAvoidLevel3-v0"
