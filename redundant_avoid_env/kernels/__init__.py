@@ -3,7 +3,7 @@
 A package along the kernels' concerns (each module says what it holds): :mod:`.settings` (the settings arrays' indices
 and the packed outputs' rows), :mod:`.geometry` (kinematics, pseudo-inverse, link–obstacle gaps), :mod:`.controller`,
 :mod:`.obstacles` (motion, the report's collision rule, look-ahead), :mod:`.reward`, :mod:`.observation`, :mod:`.task`
-(:func:`task_update`) and :mod:`.sampler` (the strict protocol); :mod:`._compile` holds the compile options. Every
+(:func:`task_update`), :mod:`.sampler` (the strict protocol) and :mod:`.drift` (level 3's); :mod:`._compile` holds the compile options. Every
 public name is re-exported here, so ``from redundant_avoid_env import kernels; kernels.task_update`` keeps working.
 
 Every quantity is a small compiled *row function* named after the concept it computes (numba ``njit``; run
@@ -30,6 +30,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
 | observation, link features, obstacle sides | :func:`observe_rows`, :func:`link_features_row`, :func:`obstacle_sides_row` |
 | the ``strict`` protocol's rejection sampler (draws and feasibility) | :func:`sample_strict_rows` |
+| the ``drift`` protocol's (level 3) rejection sampler | :func:`sample_drift_rows` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
@@ -58,6 +59,7 @@ from .controller import (
     report_point,
     smooth_lambda,
 )
+from .drift import N_DRIFT_PARAMS, sample_drift_rows
 from .end_effector import end_effector_command_batch
 from .geometry import (
     closest_fraction,
