@@ -85,6 +85,7 @@ class _Job:
     max_seconds: float
     save_every: int
     out: str
+    label_every: int = 1
 
 
 def _collect(job: _Job) -> dict[str, Any]:
@@ -123,8 +124,14 @@ def _collect(job: _Job) -> dict[str, Any]:
         return data
 
     steps = 0
+    rows = np.arange(job.n_envs)
     while True:
-        labels, planned = labeler(obs)
+        # The planner labels the rows it drives (it needs the label to act) and, of the learner's rows, every
+        # ``label_every``-th step of each (staggered): neighbouring states of one episode are nearly the same.
+        wanted = planner_rows | ((steps + rows) % job.label_every == 0)
+        labels = np.zeros((job.n_envs, layout.n_joints), dtype=np.float32)
+        planned = np.zeros(job.n_envs, dtype=bool)
+        labels[wanted], planned[wanted] = labeler(obs[wanted])
         source = labels.astype(np.float64)
         if job.learner is not None:
             learned = np.asarray(job.learner(obs), dtype=np.float64)
@@ -132,10 +139,10 @@ def _collect(job: _Job) -> dict[str, Any]:
         proposal = np.clip(job.settings.gain * source, -1.0, 1.0)
         if job.noise > 0:
             proposal = np.clip(proposal + noisy_rows[:, None] * rng.normal(0.0, job.noise, proposal.shape), -1.0, 1.0)
-        record["observations"].append(obs.copy())
-        record["labels"].append(labels)
-        record["planned"].append(planned)
-        record["planner_acted"].append(planner_rows.copy())
+        record["observations"].append(obs[wanted].copy())
+        record["labels"].append(labels[wanted])
+        record["planned"].append(planned[wanted])
+        record["planner_acted"].append(planner_rows[wanted].copy())
         obs, _, terminated, truncated, info = venv.step(shield.shielded_action(obs, proposal))
         done = terminated | truncated
         for i in np.flatnonzero(done):
@@ -144,7 +151,7 @@ def _collect(job: _Job) -> dict[str, Any]:
                 planner_rows[i] = rng.random() < job.beta
             noisy_rows[i] = rng.random() < 0.5
         steps += 1
-        n_states = steps * job.n_envs
+        n_states = sum(len(part) for part in record["planned"])
         if steps % job.save_every == 0 or n_states >= job.max_states or time.perf_counter() - started > job.max_seconds:
             data = dump()
             if n_states >= job.max_states or time.perf_counter() - started > job.max_seconds:
@@ -158,11 +165,13 @@ def _collect(job: _Job) -> dict[str, Any]:
 def collect_route_labels(out: str | Path, env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0, workers: int = 2,
                          n_envs: int = 8, settings: RouteSettings | None = None, learner: Any = None,
                          beta: float = 0.0, noise: float = 0.0, max_states: int = 10_000,
-                         max_seconds: float = 3600.0, save_every: int = 10) -> list[dict[str, Any]]:
+                         max_seconds: float = 3600.0, save_every: int = 10, label_every: int = 1
+                         ) -> list[dict[str, Any]]:
     """Label states across ``workers`` processes (see the module docstring); worker ``w`` seeds its env with
-    ``seed + 1000 · w``; ``max_states`` and ``max_seconds`` are per worker. Returns each worker's summary."""
+    ``seed + 1000 · w``; ``max_states`` and ``max_seconds`` are per worker; ``label_every``: a learner's row is
+    labelled every this many steps. Returns each worker's summary."""
     for name, value in (("workers", workers), ("n_envs", n_envs), ("max_states", max_states),
-                        ("save_every", save_every)):
+                        ("save_every", save_every), ("label_every", label_every)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     if not 0.0 <= beta <= 1.0:
@@ -171,7 +180,8 @@ def collect_route_labels(out: str | Path, env_id: str = "RedundantAvoidLevel1-v0
         raise ValueError(f"noise must be a finite number >= 0, got {noise!r}")
     settings = settings or RouteSettings()
     jobs = [_Job(env_id, w, int(seed + 1000 * w), int(n_envs), settings, learner, float(beta), float(noise),
-                 int(max_states), float(max_seconds), int(save_every), str(out)) for w in range(workers)]
+                 int(max_states), float(max_seconds), int(save_every), str(out), int(label_every))
+            for w in range(workers)]
     if workers == 1:
         return [_collect(jobs[0])]
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
