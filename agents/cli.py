@@ -117,8 +117,11 @@ def add_evaluation_options(parser: argparse.ArgumentParser, single_policy: bool 
     parser.add_argument("--frames", type=_positive_int, default=None,
                         help="frames per episode (default 200 random, 100 named as the report)")
     parser.add_argument("--workers", type=_positive_int, default=None,
-                        help="worker processes of the rollout engine (default: CPUs, at most 8; 1 below 1000 "
-                             "episodes)")
+                        help="worker processes (rollout engine: default CPUs, at most 8, 1 below 1000 episodes; env "
+                             "engine: default 1, the sub-envs split into blocks, each episode as in the serial run)")
+    parser.add_argument("--deterministic", action=argparse.BooleanOptionalAction, default=None,
+                        help="a model acts by its mean action (--deterministic) or samples its Gaussian from the "
+                             "seed (--no-deterministic); default: its config.json's choice. Models only")
     parser.add_argument("--env", action="append", default=[], metavar="NAME=VALUE",
                         help="an env argument (JSON value), e.g. link_lengths=[3,3,3,3] or n_obstacles=3 "
                              "(repeatable)")
@@ -140,13 +143,17 @@ def evaluation_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace)
                   controller=args.controller, alpha=args.alpha, constant_lambda=args.constant_lambda,
                   controller_options=options, moving=args.moving, frames=args.frames, workers=args.workers,
                   n_envs=args.n_envs, trust_pickle=args.trust_pickle, certify=args.certify)
+    if args.deterministic is not None:
+        kwargs["deterministic"] = args.deterministic
     if args.env_id is not None:
         kwargs["env_id"] = args.env_id
     if hasattr(args, "engine"):
         kwargs["engine"] = args.engine
     policy = getattr(args, "policy", "baseline")
     try:
-        EvaluationSettings(policy, **{k: v for k, v in kwargs.items()}, env_kwargs=env_kwargs)
+        # compare checks --deterministic per policy (it applies to its model paths only).
+        checked = {k: v for k, v in kwargs.items() if k != "deterministic" or hasattr(args, "policy")}
+        EvaluationSettings(policy, **checked, env_kwargs=env_kwargs)
     except ValueError as error:
         parser.error(str(error))
     if args.alpha is not None and args.controller == "default" and not args.constant_lambda:
@@ -208,10 +215,15 @@ def compare_parser() -> argparse.ArgumentParser:
 
 
 def compare(policies: Sequence[Any], **kwargs: Any) -> dict[str, dict[str, Any]]:
-    """``{policy: JSON record}``, every policy on the env engine with the same ``evaluate`` keywords."""
+    """``{policy: JSON record}``, every policy on the env engine with the same ``evaluate`` keywords
+    (``deterministic`` applies to the model paths; a registered policy acts as it is)."""
     from agents.evaluation.harness import evaluate
+    from agents.policies.registry import registered_policies
 
-    return {str(policy): evaluate(policy, engine="env", **kwargs).record for policy in policies}
+    named = set(registered_policies())
+    return {str(policy): evaluate(policy, engine="env", **({k: v for k, v in kwargs.items() if k != "deterministic"}
+                                                          if str(policy) in named else kwargs)).record
+            for policy in policies}
 
 
 def compare_main(argv: Sequence[str] | None = None) -> int:

@@ -12,8 +12,10 @@ the batched rollouts of :mod:`redundant_avoid_env.evaluation` (Table 1 as the re
 controller, whose unlimited joint speed the env would cap; it honours ``link_lengths`` only), split over
 ``workers`` processes; ``env`` runs any policy on the vector env, where sub-env ``i`` of ``n_envs`` is seeded
 ``seed + i`` and draws its episodes independently of what the policy does, so every policy meets exactly the same
-episodes. ``protocol="report"`` on the env engine is the ``random_report`` scenario (Table 1's distribution,
-unfiltered) under the strict metric. ``alpha`` defaults to 1.5 for random episodes (Table 1) and 1.0 for the named
+episodes; with ``workers`` (default 1 on this engine) its sub-envs are split into blocks run in as many processes,
+each episode's outcome the serial run's (:mod:`agents.evaluation.parallel`). ``protocol="report"`` on the env
+engine is the ``random_report`` scenario (Table 1's distribution, unfiltered) under the strict metric. ``alpha``
+defaults to 1.5 for random episodes (Table 1) and 1.0 for the named
 scenarios. ``wall_seconds`` is the rollout only, ``total_seconds`` all of :func:`evaluate`. Success and collision
 rates carry Wilson 95 % intervals.
 """
@@ -119,9 +121,12 @@ def run_episodes(
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
     n_envs: int = 64,
+    row_window: tuple[int, int] | None = None,
 ) -> EvaluationRun:
     """Run ``n_episodes`` episodes of ``RedundantAvoid-v0`` (built with ``env_kwargs``) under ``predict`` (a batched
     function, or a :class:`~agents.policies.registry.ResolvedPolicy`, built here for the env).
+    ``row_window``: these sub-envs are rows ``(first, of total)`` of a parallel run's batch (told to the policy
+    built here, see :mod:`agents.evaluation.parallel`).
 
     Returns per-episode results ordered by (sub-env, episode), with the strict protocol's metrics: success is
     reaching the goal with no collision before; ``steps_to_goal`` is -1 for episodes that did not reach it;
@@ -132,6 +137,10 @@ def run_episodes(
     n_envs = int(min(n_envs, n_episodes))
     venv = RedundantAvoidVectorEnv(num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **(env_kwargs or {}))  # final_info
     settings = venv.settings
+    if row_window is not None:
+        from agents.policies.registry import ROW_WINDOW_ATTRIBUTE
+
+        setattr(venv, ROW_WINDOW_ATTRIBUTE, tuple(row_window))
     if hasattr(predict, "build"):
         try:
             predict = predict.build(venv)
@@ -329,8 +338,17 @@ class EvaluationSettings:
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     certify: bool = False  # also run the planner's feasibility oracle on every episode
     env_id: str | None = None  # a registered level: its env arguments and episode length
+    deterministic: bool | None = None  # a model's mean action (True), sampled (False), or its config's (None)
 
     def __post_init__(self) -> None:
+        if self.deterministic is not None:
+            if not isinstance(self.deterministic, bool):
+                raise ValueError(f"deterministic must be true, false or None, got {self.deterministic!r}")
+            from agents.policies.registry import ResolvedPolicy, registered_policies
+
+            if isinstance(self.policy, ResolvedPolicy) or str(self.policy) in registered_policies():
+                raise ValueError("deterministic (--deterministic) chooses how a model acts (its mean action or "
+                                 f"samples); {self.policy_label!r} is not a model path")
         if self.env_id is not None:
             level = level_of(self.env_id)
             if (self.scenario, self.protocol, self.moving) != ("random", "report", False):
@@ -502,14 +520,16 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
     ``protocol="report"`` runs the env's ``random_report`` scenario: the Table-1 distribution, unfiltered, scored
     with the strict metric (exact segment clearance, success on first arrival).
     """
+    from agents.evaluation.parallel import run_episodes_parallel
     from agents.policies.registry import ResolvedPolicy, resolve_policy
 
-    policy = s.policy if isinstance(s.policy, ResolvedPolicy) else resolve_policy(s.policy, s.seed,
-                                                                                  trust_pickle=s.trust_pickle)
+    policy = s.policy if isinstance(s.policy, ResolvedPolicy) else resolve_policy(
+        s.policy, s.seed, trust_pickle=s.trust_pickle, deterministic=s.deterministic)
     policy_env_kwargs = dict(policy.env_kwargs)
     if s.is_baseline:
         policy_env_kwargs["controller"] = s.controller_config(scenario_is_random=s.scenario == "random")
-    extra: dict[str, Any] = {"policy_name": policy.name,
+    extra: dict[str, Any] = {"policy_name": policy.name, **({"deterministic": s.deterministic}
+                                                            if s.deterministic is not None else {}),
                              "policy_env_kwargs": {k: v for k, v in policy_env_kwargs.items() if k != "controller"}}
     if s.env_id is not None:
         level = level_of(s.env_id)
@@ -541,9 +561,12 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
     out: dict[str, EpisodeResults] = {}
     wall = 0.0
     infeasible = 0
+    # Split by sub-env blocks; the per-episode outcomes are the serial run's (agents/evaluation/parallel.py).
+    env_workers = int(min(s.workers or 1, s.n_envs, s.episodes))
     for name, (episode_kwargs, n_episodes) in blocks.items():
         env_kwargs = {**policy_env_kwargs, **dict(s.env_kwargs), **episode_kwargs, "max_episode_steps": frames}
-        run = run_episodes(policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs)
+        run = run_episodes_parallel(run_episodes, policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs,
+                                    workers=env_workers)
         out[name] = run.results
         wall += run.wall_seconds
         infeasible += run.infeasible_draws
@@ -573,7 +596,7 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
                              "obstacle_speed_range": list(settings.obstacle_speed_range) if s.moving else [0.0, 0.0]}
     if s.env_kwargs:
         extra["env_kwargs"] = dict(s.env_kwargs)
-    extra.update(frames=frames, workers=1, n_envs=min(s.n_envs, s.episodes), engine="env",
+    extra.update(frames=frames, workers=env_workers, n_envs=min(s.n_envs, s.episodes), engine="env",
                  controller_config=asdict(settings.controller_config))
     return Evaluation(out, wall, extra)
 
@@ -637,7 +660,7 @@ def build_report(s: EvaluationSettings, evaluation: Evaluation) -> EvaluationRep
         "workers": evaluation.extra["workers"],
         "controller_config": evaluation.extra["controller_config"],
     }
-    for key in ("sampling", "engine", "n_envs", "policy_name", "policy_env_kwargs", "env_kwargs"):
+    for key in ("sampling", "engine", "n_envs", "policy_name", "policy_env_kwargs", "env_kwargs", "deterministic"):
         if key in evaluation.extra:
             config[key] = evaluation.extra[key]
     config.setdefault("engine", "rollout")
@@ -720,17 +743,20 @@ def evaluate(
     trust_pickle: bool = False,
     certify: bool = False,
     env_id: str | None = None,
+    deterministic: bool | None = None,
     **env_kwargs: Any,
 ) -> EvaluationReport:
     """Evaluate ``policy`` (a registered name, a policy path, or a :class:`~agents.policies.registry.ResolvedPolicy`) on
     seeded episodes; see the module docstring for what runs. Extra keywords are env arguments (e.g.
     ``link_lengths``, ``n_obstacles`` or a level's settings). ``trust_pickle`` allows loading an SB3 pickle.
     ``env_id``: a registered level (``RedundantAvoidLevel1-v0`` ...): its registered env arguments and
-    ``max_episode_steps`` fix the episodes (scenario, protocol, moving and frames are then not given)."""
+    ``max_episode_steps`` fix the episodes (scenario, protocol, moving and frames are then not given).
+    ``deterministic``: a model path acts by its mean action (``True``) or samples its Gaussian from ``seed``
+    (``False``); ``None`` takes its ``config.json``'s choice. ``workers``: processes of either engine."""
     started = time.perf_counter()
     settings = EvaluationSettings(policy, episodes, seed, scenario, protocol, controller, alpha, constant_lambda,
                                   dict(controller_options or {}), moving, frames, workers, engine, n_envs,
-                                  trust_pickle, dict(env_kwargs), certify, env_id)
+                                  trust_pickle, dict(env_kwargs), certify, env_id, deterministic)
     evaluation = (run_baseline if settings.engine_to_run() == "rollout" else run_policy)(settings)
     report = build_report(settings, evaluation)
     report.record["total_seconds"] = time.perf_counter() - started

@@ -2,8 +2,9 @@
 
 A run's ``config.json`` names its wrappers as ``"env_wrapper": {NAME: SETTINGS}``; training wraps the SB3 VecEnv
 (:func:`wrap_vec_env`), and :func:`agents.policies.registry.resolve_policy` deploys the saved policy under the same
-wrapper (:func:`wrap_policy`), with the env arguments the wrapper needs (:func:`wrapper_env_kwargs`). The one
-wrapper today is the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`).
+wrapper (:func:`wrap_policy`), with the env arguments the wrapper needs (:func:`wrapper_env_kwargs`). The
+wrappers are the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`) and
+``"route"``, a distilled route network executed by the shield (:class:`agents.policies.route.RouteExecutor`).
 Run folders written before this entry existed hold ``"shield": SETTINGS``; :func:`env_wrapper_of` reads both.
 """
 
@@ -96,3 +97,26 @@ def _shielded_vec_env(venv: Any, settings: ShieldConfig) -> Any:
 register_env_wrapper("shield", EnvWrapper(env_kwargs=SHIELD_ENV_KWARGS, action_modes=("residual",),
                                           settings=ShieldConfig.from_dict, vec_env=_shielded_vec_env,
                                           policy=ShieldedPolicy))
+
+
+def _route_vec_env(venv: Any, settings: Any) -> Any:
+    raise ValueError("env_wrapper route deploys a distilled route network; it is trained by supervised "
+                     "distillation (agents/training/route_distillation.py), not through a VecEnv")
+
+
+def _route_settings(values: Mapping[str, Any]) -> Any:
+    from agents.policies.route import RouteExecutor
+
+    return RouteExecutor.from_dict(values)
+
+
+def _route_policy(env: Any, predict: Any, settings: Any) -> Any:
+    from agents.policies.route import executed_route
+
+    return executed_route(env, predict, settings)
+
+
+# A distilled route network: its output (the planner's waypoint command) executed by the shield
+# (agents/policies/route.py); imported lazily, since the route labeller loads the planner.
+register_env_wrapper("route", EnvWrapper(env_kwargs=SHIELD_ENV_KWARGS, action_modes=("residual",),
+                                         settings=_route_settings, vec_env=_route_vec_env, policy=_route_policy))

@@ -373,14 +373,23 @@ def sb3_action_std(policy: Any) -> NDArray[np.float64] | None:
 
 
 def gaussian_sampler(mean_action: Callable[[NDArray[np.float32]], NDArray[np.float32]],
-                     action_std: NDArray[np.floating], seed: int) -> Callable[[NDArray[np.float32]], NDArray[np.float32]]:
+                     action_std: NDArray[np.floating], seed: int, window: tuple[int, int] | None = None
+                     ) -> Callable[[NDArray[np.float32]], NDArray[np.float32]]:
     """``observations -> clip(mean + std * z, -1, 1)``, ``z`` standard normal from ``default_rng(seed)``: the
-    policy acting as PPO trained it (SB3 samples its Gaussian and clips the action to the box), reproducibly."""
+    policy acting as PPO trained it (SB3 samples its Gaussian and clips the action to the box), reproducibly.
+
+    ``window = (first, total)``: the batch is rows ``first, first + 1, …`` of a batch of ``total`` (one worker's
+    block of a parallel evaluation): ``z`` is drawn for all ``total`` rows and this block's rows are kept, so
+    each row meets the numbers it meets in the serial run."""
     rng = np.random.default_rng(seed)
     std = np.asarray(action_std, dtype=np.float64)
 
     def sample(observation: NDArray[np.float32]) -> NDArray[np.float32]:
         mean = np.asarray(mean_action(observation), dtype=np.float64)
-        return np.clip(mean + std * rng.standard_normal(mean.shape), -1.0, 1.0).astype(np.float32)
+        if window is None:
+            z = rng.standard_normal(mean.shape)
+        else:
+            z = rng.standard_normal((window[1], *mean.shape[1:]))[window[0]:window[0] + mean.shape[0]]
+        return np.clip(mean + std * z, -1.0, 1.0).astype(np.float32)
 
     return sample

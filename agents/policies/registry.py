@@ -37,6 +37,8 @@ from agents.policies.look_ahead_filter import ENV_KWARGS as LOOK_AHEAD_ENV_KWARG
 from redundant_avoid_env.task import ACTION_MODES
 
 __all__ = [
+    "ROW_WINDOW_ATTRIBUTE",
+    "row_window",
     "POLICY_ENV_KEYS",
     "PolicyEntry",
     "PredictFn",
@@ -100,6 +102,19 @@ def __getattr__(name: str) -> Any:
     if name == "POLICY_NAMES":  # always the current registry
         return registered_policies()
     raise AttributeError(name)
+
+
+#: The attribute of a vector env that tells a policy built for it which rows of a larger batch it has: ``(first
+#: row, rows of the whole batch)``, set by a parallel evaluation on each worker's env
+#: (:mod:`agents.evaluation.parallel`). A policy that draws random numbers for its whole batch draws them for the
+#: whole batch and keeps its rows, so a worker's rows act as in the serial run.
+ROW_WINDOW_ATTRIBUTE = "policy_row_window"
+
+
+def row_window(env: Any) -> tuple[int, int] | None:
+    """``(first row, whole batch size)`` of a worker's env (:data:`ROW_WINDOW_ATTRIBUTE`), or ``None``."""
+    window = getattr(env, ROW_WINDOW_ATTRIBUTE, None)
+    return None if window is None else (int(window[0]), int(window[1]))
 
 
 def as_predict(policy: Any) -> PredictFn:
@@ -261,7 +276,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         if not deterministic:
             from agents.policies.model_files import gaussian_sampler
 
-            predict = gaussian_sampler(predict, action_std, seed)
+            predict = gaussian_sampler(predict, action_std, seed, row_window(env))
         return wrap_policy(env, predict, env_wrapper)
 
     def _model_builder(env: Any) -> PredictFn:
@@ -301,9 +316,13 @@ def _look_ahead_filter(env: Any) -> Any:
 def _random(env: Any, seed: int = 0) -> PredictFn:
     rng = np.random.default_rng(seed)
     n_joints = _spaces(env)[1]
+    window = row_window(env)
 
     def random_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
-        return rng.uniform(-1.0, 1.0, (np.shape(observation)[0], n_joints)).astype(np.float32)
+        rows = np.shape(observation)[0]
+        if window is None:
+            return rng.uniform(-1.0, 1.0, (rows, n_joints)).astype(np.float32)
+        return rng.uniform(-1.0, 1.0, (window[1], n_joints))[window[0]:window[0] + rows].astype(np.float32)
 
     return random_actions
 
@@ -349,7 +368,8 @@ def _shield_noise(env: Any, seed: int = 0) -> Any:
     from agents.policies.shield import ShieldedPolicy
 
     # _baseline in residual mode is the zero residual: the noise alone is the proposal's deviation.
-    return ShieldedPolicy(env, gaussian_sampler(_baseline(env), np.full(_spaces(env)[1], 0.5), seed))
+    return ShieldedPolicy(env, gaussian_sampler(_baseline(env), np.full(_spaces(env)[1], 0.5), seed,
+                                                row_window(env)))
 
 
 register_policy("shield_noise", _shield_noise, FULL_AUTHORITY_ENV_KWARGS, description="the controller plus seeded "

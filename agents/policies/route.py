@@ -1,6 +1,6 @@
 """The planner as a function of the state: route labels for distillation, and the route-following policy.
 
-The ``planner`` policy (:mod:`agents.planner`) plans once per episode and then *paces* its plan: its action
+The ``planner`` policy (:mod:`agents.policies.planner`) plans once per episode and then *paces* its plan: its action
 depends on where it is in time, which the observation does not carry, so a network cannot learn it from the
 observation. :class:`RouteLabeler` plans **from scratch from the current state** each time it is asked (fixed
 seed, no warm start, no memory), so its label is a function of the observation alone:
@@ -13,9 +13,9 @@ its optimiser, which a network need not copy). Where no collision-free plan is f
 controller's own command (what the ``planner`` policy's safety layer does) and ``planned`` is false.
 
 The executor of a route (the planner's or a network's) is the predictive shield
-(:class:`agents.shield.ShieldedPolicy`, ``inner_output="command"``): the waypoint command, scaled by ``gain``,
+(:class:`agents.policies.shield.ShieldedPolicy`, ``inner_output="command"``): the waypoint command, scaled by ``gain``,
 is the shield's proposal, and the shield keeps it out of the obstacles' way. :func:`route_policy` builds that
-composition for any route chooser (``planner_route`` here, a network in :mod:`agents.route_distillation`).
+composition for any route chooser (``planner_route`` here, a network in :mod:`agents.training.route_distillation`).
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.planner import FALLBACK_INTERVALS, _wrap
+from agents.policies.planner import FALLBACK_INTERVALS, _wrap
 from redundant_avoid_env.observation import ObservationLayout
 from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.planning import PlannerConfig, plan_trajectory
 
-__all__ = ["RouteLabeler", "RouteSettings", "route_policy", "ROUTE_ENV_KWARGS"]
+__all__ = ["ROUTE_ENV_KWARGS", "RouteExecutor", "RouteLabeler", "RouteSettings", "planner_route", "route_policy"]
 
 #: The env arguments a route policy acts under: the shield's full authority over the controller's command.
 ROUTE_ENV_KWARGS = {"action_mode": "residual", "residual_scale": 2.0}
@@ -60,6 +60,37 @@ class RouteSettings:
         object.__setattr__(self, "lookahead", int(self.lookahead))
         object.__setattr__(self, "gain", float(self.gain))
         object.__setattr__(self, "planner_seed", int(self.planner_seed))
+
+
+@dataclass(frozen=True)
+class RouteExecutor:
+    """The ``"route"`` env wrapper's settings (:mod:`agents.policies.env_wrappers`): a network's route deployed as
+    :func:`route_policy` executes it. ``config.json``: ``"env_wrapper": {"route": {"lookahead": 4, "gain": 1.0,
+    "planner_seed": 0, "shield": {...}}}`` (``shield``: :class:`agents.policies.shield.ShieldConfig` settings)."""
+
+    route: RouteSettings
+    shield: Any  # ShieldConfig
+
+    @classmethod
+    def from_dict(cls, values: Any) -> RouteExecutor:
+        from agents.policies.shield import ShieldConfig
+
+        values = dict(values)
+        shield = values.pop("shield", None) or {}
+        known = set(RouteSettings.__dataclass_fields__)
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown route settings {unknown}; known: {sorted(known | {'shield'})}")
+        return cls(RouteSettings(**values), ShieldConfig.from_dict({**dict(shield), "inner_output": "command"}))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**vars(self.route), "shield": self.shield.to_dict()}
+
+
+def executed_route(env: Any, predict: Callable[[NDArray[np.float32]], NDArray[np.float32]],
+                   settings: RouteExecutor) -> Any:
+    """The ``"route"`` wrapper's deployed policy: ``predict`` (the network's route) executed by the shield."""
+    return route_policy(env, predict, settings.route, settings.shield)
 
 
 class RouteLabeler:
@@ -135,10 +166,10 @@ def route_policy(env: Any, chooser: Callable[[NDArray[np.float32]], NDArray[np.f
                  settings: RouteSettings | None = None, shield: Any = None) -> Any:
     """``chooser`` (observations -> waypoint commands, as :class:`RouteLabeler` labels them) executed by the
     shield: the proposal is ``clip(gain · chooser(obs), −1, 1)``. ``shield``: a
-    :class:`agents.shield.ShieldConfig` (its ``inner_output`` is set to ``"command"``)."""
+    :class:`agents.policies.shield.ShieldConfig` (its ``inner_output`` is set to ``"command"``)."""
     from dataclasses import replace
 
-    from agents.shield import ShieldConfig, ShieldedPolicy
+    from agents.policies.shield import ShieldConfig, ShieldedPolicy
 
     settings = settings or RouteSettings()
     config = replace(shield or ShieldConfig(), inner_output="command")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.route_distillation import RouteData, collect_route_labels, fit_route_network, load_route_data
-from agents.route_labels import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings, route_policy
+from agents.policies.route import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings, route_policy
+from agents.training.route_distillation import RouteData, collect_route_labels, fit_route_network, load_route_data
 from redundant_avoid_env import LEVELS
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 

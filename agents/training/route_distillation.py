@@ -1,6 +1,6 @@
 """Distil the planner's route choice into a network: labels across processes, DAgger on the learner's states.
 
-The learning problem (see :mod:`agents.route_labels`): observation -> the planner's waypoint command ``k`` steps
+The learning problem (see :mod:`agents.policies.route`): observation -> the planner's waypoint command ``k`` steps
 ahead, replanned from that state alone. The shield executes whatever proposes the route (the planner in round 0,
 the network in the DAgger rounds), so every visited state is one the deployed composition can reach.
 
@@ -10,7 +10,7 @@ the network in the DAgger rounds), so every visited state is one the deployed co
   visited state with the planner replanned from it. Each worker writes what it has every ``save_every`` steps
   (``worker{w}.npz``, plain arrays) and stops after ``max_states`` states or ``max_seconds``.
 * :func:`fit_route_network` regresses an MLP on the aggregated labels (torch, Adam, MSE) and returns an
-  :class:`agents.model_files.MlpPolicy`.
+  :class:`agents.policies.model_files.MlpPolicy`.
 """
 
 from __future__ import annotations
@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.route_labels import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings
+from agents.policies.route import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings
 
-__all__ = ["RouteData", "collect_route_labels", "fit_route_network", "load_route_data"]
+__all__ = ["RouteData", "collect_route_labels", "fit_route_network", "load_route_data", "repace_labels",
+           "save_route_model"]
 
 ARRAYS = ("observations", "labels", "planned", "planner_acted", "episode_success", "episode_collided")
 
@@ -91,7 +92,7 @@ class _Job:
 def _collect(job: _Job) -> dict[str, Any]:
     from gymnasium.vector import AutoresetMode
 
-    from agents.shield import ShieldConfig, ShieldedPolicy
+    from agents.policies.shield import ShieldConfig, ShieldedPolicy
     from redundant_avoid_env import LEVELS
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
@@ -193,10 +194,10 @@ def fit_route_network(data: RouteData, hidden: tuple[int, ...] = (256, 256), epo
                       batch_size: int = 256, learning_rate: float = 1e-3, seed: int = 0,
                       weight_decay: float = 0.0) -> tuple[Any, dict[str, float]]:
     """An MLP (tanh hidden layers, normalized observations) regressed on ``data.labels``; returns the
-    :class:`agents.model_files.MlpPolicy` and the final training MSE and the labels' variance."""
+    :class:`agents.policies.model_files.MlpPolicy` and the final training MSE and the labels' variance."""
     import torch as th
 
-    from agents.model_files import MlpPolicy
+    from agents.policies.model_files import MlpPolicy
 
     if len(data) == 0:
         raise ValueError("no labelled states to fit")
@@ -233,3 +234,25 @@ def fit_route_network(data: RouteData, hidden: tuple[int, ...] = (256, 256), epo
                        [m.bias.detach().numpy().copy() for m in linear], "tanh", mean, var, 10.0, eps)
     return policy, {"train_mse": mse, "label_var": float(np.var(data.labels.astype(np.float64), axis=0).sum() /
                                                          data.labels.shape[1]), "states": len(data)}
+
+
+def repace_labels(data: RouteData, lookahead: int, max_joint_speed: float = 0.2) -> RouteData:
+    """Labels written as the plan's *paced* command ``clip(Δ / (k · max_joint_speed), −1, 1)`` (the first label
+    definition, round 0 of the shipped model) turned into :class:`~agents.policies.route.RouteLabeler`'s
+    ``Δ / max(‖Δ‖∞, max_joint_speed)``. Exact: a plan moves a joint by at most ``0.9 · max_joint_speed`` per step,
+    so ``|Δ| < k · max_joint_speed`` was never clipped."""
+    delta = data.labels.astype(np.float64) * lookahead * max_joint_speed
+    labels = delta / np.maximum(np.abs(delta).max(axis=1, keepdims=True), max_joint_speed)
+    return RouteData(data.observations, labels.astype(np.float32), data.planned, data.planner_acted,
+                     data.episode_success, data.episode_collided)
+
+
+def save_route_model(folder: str | Path, policy: Any, executor: Any, env_id: str, source: str,
+                     record: dict[str, Any]) -> Path:
+    """Write the network as ``mlp-v1`` with its composition: ``env_wrapper: {"route": executor}`` (the shield
+    executes its route; :func:`agents.policies.registry.resolve_policy` deploys it so), deterministic."""
+    from agents.policies.model_files import save_mlp_policy
+
+    return save_mlp_policy(folder, policy, ROUTE_ENV_KWARGS, "route-distillation", source, env_id=env_id,
+                           extra_config={**record, "env_wrapper": {"route": executor.to_dict()},
+                                         "deterministic": True})
