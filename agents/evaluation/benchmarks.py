@@ -35,6 +35,7 @@ from redundant_avoid_env import planning
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_report
+from redundant_avoid_env.planning import factors as planning_factors
 from redundant_avoid_env.scenarios import Instance, TrapSampling, sample_report_instances, sample_trap_instance
 
 __all__ = ["PLANNER_POLICIES", "PLANNER_PROTOCOLS", "REFERENCE", "bench_env_main", "certify_lines", "cold_start",
@@ -275,11 +276,12 @@ def _time_plans(instances: list[Instance], config: planning.PlannerConfig) -> tu
 
 
 def _python_callbacks() -> dict[str, Any]:
-    """Swap the compiled factor functions for their plain-Python originals; returns what to restore."""
+    """Swap the compiled factor functions for their plain-Python originals where they are looked up (the planner's
+    factors module); returns what to restore."""
     names = ("_positions", "_interval_error", "_goal_error", "_ik")
-    saved = {name: getattr(planning, name) for name in names}
+    saved = {name: getattr(planning_factors, name) for name in names}
     for name in names:
-        setattr(planning, name, saved[name].py_func)
+        setattr(planning_factors, name, saved[name].py_func)
     return saved
 
 
@@ -308,7 +310,7 @@ def planner_timing_lines(instances: int, seed: int, horizons: Sequence[int], ref
         python, _ = _time_plans(batch, config)
     finally:
         for name, value in saved.items():
-            setattr(planning, name, value)
+            setattr(planning_factors, name, value)
     yield (f"\nreference, first {n_ref} static instances, T = {horizons[0] + 1}: plain-Python callbacks median "
            f"{1000 * np.median(python):.1f} ms vs compiled {1000 * np.median(compiled):.1f} ms "
            f"(x{np.median(python) / np.median(compiled):.1f})")
