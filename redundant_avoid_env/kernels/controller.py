@@ -259,6 +259,10 @@ def point_jacobians(pos, i, clink, cs, n_tasks, pj):  # pragma: no cover - compi
                 pj[k, 1, j] = 0.0
 
 
+# Over the ~100-line target (106 lines), kept whole for now: one equation (eq. 6 or 8) whose branches (priority,
+# avoid task, unilateral targets, end-effector null space) share the same work buffers; a split into the
+# avoiding task's rows and targets and the prioritized combination is the natural cut, to be done with a
+# bit-identity fingerprint of every controller mode and an interleaved bench.
 @_row
 def combine(step0, step1, je, jep, eev, pj, cnorm, speed, wts, prio, lam, n_tasks, p, out, i,
             pv, tj, wj, rhs, target, rw, av, rmat, wp, rp, proj, lu, svd_w, svd_q):  # pragma: no cover
