@@ -3,7 +3,7 @@
 A package along the kernels' concerns (each module says what it holds): :mod:`.settings` (the settings arrays' indices
 and the packed outputs' rows), :mod:`.geometry` (kinematics, pseudo-inverse, link–obstacle gaps), :mod:`.controller`,
 :mod:`.obstacles` (motion, the report's collision rule, look-ahead), :mod:`.reward`, :mod:`.observation`, :mod:`.task`
-(:func:`task_update`) and :mod:`.sampler` (the strict protocol); :mod:`._compile` holds the compile options. Every
+(:func:`task_update`), :mod:`.sampler` (the strict protocol) and :mod:`.drift` (level 3's); :mod:`._compile` holds the compile options. Every
 public name is re-exported here, so ``from redundant_avoid_env import kernels; kernels.task_update`` keeps working.
 
 Every quantity is a small compiled *row function* named after the concept it computes (numba ``njit``; run
@@ -14,6 +14,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | joint positions of ``q`` (``π/2 + cumsum(q)``), angle wrap | :func:`joint_positions`, :func:`wrap_angle` |
 | damped least-squares / Moore–Penrose pseudo-inverse | :func:`damped_pseudo_inverse` |
 | end-effector straight-line step and its joint velocity ``J_e⁺ ẋ_e`` | :func:`end_effector_motion` |
+| the ``end_effector`` action mode: ``J_e⁺ v`` scaled to the joint-speed limit | :func:`end_effector_command_batch` |
 | a link and an obstacle: gap, closest point, normal (the one place that knows its shape) | :func:`link_obstacle_gap` |
 | exact link–circle clearances of every link and obstacle | :func:`segment_clearances` |
 | critical points (``segments``, ``joints_and_midpoints``, ``every_link``) | :func:`critical_points` |
@@ -29,6 +30,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
 | observation, link features, obstacle sides | :func:`observe_rows`, :func:`link_features_row`, :func:`obstacle_sides_row` |
 | the ``strict`` protocol's rejection sampler (draws and feasibility) | :func:`sample_strict_rows` |
+| the ``drift`` protocol's (level 3) rejection sampler | :func:`sample_drift_rows` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
@@ -57,6 +59,8 @@ from .controller import (
     report_point,
     smooth_lambda,
 )
+from .drift import N_DRIFT_PARAMS, sample_drift_rows
+from .end_effector import end_effector_command_batch
 from .geometry import (
     closest_fraction,
     damped_pseudo_inverse,

@@ -10,7 +10,8 @@ argument names one (:func:`get_scenario`, :func:`scenario_names`). One module pe
 * :mod:`.strict` — ``random``: the same distributions, continuous, only feasible instances kept
   (:func:`is_feasible`), optionally moving obstacles; the rejected share is counted;
 * :mod:`.trap` — ``trap`` / ``trap_moving``: obstacles *in the way* (difficulty level 1, :class:`TrapSampling`);
-* :mod:`.crowded` — ``crowded``: every obstacle in the way, all moving (level 2).
+* :mod:`.crowded` — ``crowded``: every obstacle in the way, all moving (level 2);
+* :mod:`.drift` — ``drift``: a slow trap on the route and slow drifters across the routes (level 3).
 
 Adding a scenario: a module with a :class:`SampledScenario` subclass and one line in the registration below.
 """
@@ -35,6 +36,7 @@ from .crowded import (
     crowded_sampling,
     sample_crowded_instance,
 )
+from .drift import DRIFT, DRIFT_SPEED_RANGE, DriftSampling, sample_drift_instance
 from .report import (
     NAMED_SCENARIOS,
     RANDOM_REPORT,
@@ -62,12 +64,12 @@ from .strict import (
 from .trap import TRAP, TRAP_MOVING, TRAP_PLACEMENTS, TrapSampling, sample_trap_instance
 
 __all__ = [
-    "CROWDED_MIN_OBSTACLES", "CROWDED_SPEED_RANGE", "CROWDED_START_CLEARANCE", "ENV_SCENARIO_NAMES", "Instance",
+    "CROWDED_MIN_OBSTACLES", "CROWDED_SPEED_RANGE", "CROWDED_START_CLEARANCE", "DRIFT_SPEED_RANGE", "DriftSampling", "ENV_SCENARIO_NAMES", "Instance",
     "NAMED_SCENARIOS", "RANDOM_FRAMES", "REPORT_COLLISION_DISTANCE", "REPORT_FRAMES", "REPORT_GOAL",
     "REPORT_OBSTACLE_RADIUS", "REPORT_Q0_DEGREES", "REPORT_TRIGGER_DISTANCE", "SCENARIO_NAMES", "SampledScenario",
     "Scenario", "ScenarioSettings", "StrictSampling", "TRAP_PLACEMENTS", "TrapSampling", "_is_feasible_one",
     "bit_generator_addresses", "crowded_sampling", "get_scenario", "is_feasible", "named_scenario",
-    "register_scenario", "sample_crowded_instance", "sample_report_instance", "sample_report_instances",
+    "register_scenario", "sample_crowded_instance", "sample_drift_instance", "sample_report_instance", "sample_report_instances",
     "sample_strict_arrays", "sample_strict_instance", "sample_trap_instance", "scenario_names", "strict_params",
     "unregister_scenario",
 ]
@@ -80,6 +82,7 @@ register_scenario(RANDOM_REPORT)
 register_scenario(TRAP)
 register_scenario(TRAP_MOVING)
 register_scenario(CROWDED)
+register_scenario(DRIFT)
 
 #: The report's scenarios and ``random`` (the choices of the evaluation and training command lines).
 SCENARIO_NAMES = (*NAMED_SCENARIOS, RANDOM.name)

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..arm import PlanarArm
+from ..arm import FloatArray, PlanarArm
+from ..kernels import crowded_sampler as k
 from .base import Instance, Pins, SampledScenario, ScenarioSettings
-from .strict import StrictSampling, _is_feasible_one
-from .trap import TrapSampling, _trap_candidate
+from .strict import StrictSampling, bit_generator_addresses
+from .trap import TrapSampling
 
 #: Fewest obstacles of a ``crowded`` instance.
 CROWDED_MIN_OBSTACLES = 3
@@ -38,22 +40,42 @@ def _check_crowded(sampling: TrapSampling) -> None:
                          f"{sampling.speed_range!r}")
 
 
-def _crowded_candidate(rng: np.random.Generator, arm: PlanarArm, sampling: TrapSampling) -> Instance:
-    """One unfiltered ``crowded`` candidate (batch of one): each obstacle placed by a trap rule of its own (the
-    first with a radius from ``radius_range``, the others ``other_radius``), each moving in a random direction at
-    a speed from ``speed_range``."""
-    single = dataclasses.replace(sampling, n_obstacles=1)
-    first, _ = _trap_candidate(rng, arm, single)
-    q0, goal = first.q0[0], first.goal[0]
-    centers, velocities, radii = [first.centers[0, 0]], [first.velocities[0, 0]], [first.radii[0, 0]]
-    for _ in range(sampling.n_obstacles - 1):
-        # The same start and goal: only the obstacle is drawn again (its placement, position, speed, heading).
-        other, _ = _trap_candidate(rng, arm, single, q0=q0, goal=goal)
-        centers.append(other.centers[0, 0])
-        velocities.append(other.velocities[0, 0])
-        radii.append(sampling.other_radius)
-    return Instance(q0[None], goal[None], np.array(centers)[None], np.array(velocities)[None],
-                    np.array(radii)[None], name="crowded")
+def crowded_params(arm: PlanarArm, sampling: TrapSampling) -> FloatArray:
+    """The kernel's ``(N_CROWDED_PARAMS,)`` settings of a ``crowded`` :class:`TrapSampling` on ``arm``."""
+    filter_ = sampling.filter
+    p = np.zeros(k.N_CROWDED_PARAMS)
+    p[k.P_RADIUS_LOW], p[k.P_RADIUS_HIGH] = sampling.radius_range
+    p[k.P_OTHER_RADIUS] = sampling.other_radius
+    p[k.P_DISTANCE_LOW], p[k.P_DISTANCE_HIGH] = sampling.goal_distance_range
+    p[k.P_LATERAL] = sampling.lateral_offset
+    p[k.P_SPEED_LOW], p[k.P_SPEED_HIGH] = sampling.speed_range
+    p[k.P_GOAL_MARGIN] = filter_.goal_margin
+    p[k.P_START_CLEARANCE] = filter_.start_clearance
+    p[k.P_GOAL_CLEARANCE] = filter_.goal_clearance
+    p[k.P_BASE_CLEARANCE] = filter_.base_clearance
+    p[k.P_REACH], p[k.P_INNER_REACH] = arm.reach, arm.inner_reach
+    p[k.P_MAX_ATTEMPTS] = sampling.max_attempts
+    return p
+
+
+def sample_crowded_arrays(
+    bit_generators: NDArray[np.uint64], arm: PlanarArm, sampling: TrapSampling
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """One feasible ``crowded`` instance per row of ``bit_generators`` (:func:`~.strict.bit_generator_addresses`),
+    each drawn from its own generator as :func:`sample_crowded_instance` draws it: ``q0 (R, n)``, ``goal (R, 2)``,
+    ``centers (R, K, 2)``, ``velocities (R, K, 2)``, ``radii (R, K)`` and the rejected draws ``(R,)``;
+    ``RuntimeError`` if a row finds none in ``sampling.max_attempts`` draws."""
+    r, n, n_obstacles = bit_generators.shape[0], arm.n_joints, sampling.n_obstacles
+    q0, goal = np.empty((r, n)), np.empty((r, 2))
+    centers, velocities = np.empty((r, n_obstacles, 2)), np.empty((r, n_obstacles, 2))
+    radii, rejected = np.empty((r, n_obstacles)), np.empty(r, dtype=np.int64)
+    placements = np.array([k.PLACEMENT_CODES[name] for name in sampling.placements], dtype=np.int64)
+    failed = k.sample_crowded_rows(bit_generators, np.ascontiguousarray(arm.link_lengths, dtype=np.float64),
+                                   placements, crowded_params(arm, sampling), q0, goal, centers, velocities, radii,
+                                   rejected)
+    if failed >= 0:
+        raise RuntimeError(f"no feasible crowded instance in {sampling.max_attempts} draws ({sampling!r})")
+    return q0, goal, centers, velocities, radii, rejected
 
 
 def sample_crowded_instance(
@@ -63,25 +85,36 @@ def sample_crowded_instance(
 
     ``sampling`` defaults to :data:`CROWDED_MIN_OBSTACLES` obstacles at :data:`CROWDED_SPEED_RANGE`; it must
     have ``n_obstacles >= 3`` and moving obstacles (``ValueError`` before ``rng`` is touched). Filtered like
-    ``trap``.
+    ``trap``. Per candidate, obstacle by obstacle, each placed by a trap rule of its own around the same start and
+    goal (the first with a radius from ``radius_range``, the others ``other_radius``), each moving in a random
+    direction at a speed from ``speed_range``; compiled (:mod:`~redundant_avoid_env.kernels.crowded_sampler`), the
+    same draws as the Python reading kept in the tests' oracle.
     """
     sampling = sampling or crowded_sampling()
     _check_crowded(sampling)
-    for rejected in range(sampling.max_attempts):
-        candidate = _crowded_candidate(rng, arm, sampling)
-        if _is_feasible_one(arm, candidate, sampling.filter):
-            return Instance(candidate.q0[0], candidate.goal[0], candidate.centers[0], candidate.velocities[0],
-                            candidate.radii[0], name="crowded"), rejected
-    raise RuntimeError(f"no feasible crowded instance in {sampling.max_attempts} draws ({sampling!r})")
+    q0, goal, centers, velocities, radii, rejected = sample_crowded_arrays(bit_generator_addresses([rng]), arm,
+                                                                           sampling)
+    return Instance(q0[0], goal[0], centers[0], velocities[0], radii[0], name="crowded"), int(rejected[0])
 
 
 @dataclass(frozen=True)
 class CrowdedScenario(SampledScenario):
-    """``crowded``: :func:`sample_crowded_instance` with the env's obstacles."""
+    """``crowded``: :func:`sample_crowded_instance` with the env's obstacles; compiled, so the vector env draws
+    its resets and autoresets in batches (:meth:`sample_rows`)."""
+
+    compiled: ClassVar[bool] = True
 
     def sample(self, rng: np.random.Generator, settings: ScenarioSettings, pins: Pins) -> tuple[Instance, int]:
-        return sample_crowded_instance(rng, settings.arm, crowded_sampling(
-            settings.n_obstacles, settings.obstacle_radius, settings.obstacle_speed_range))
+        return sample_crowded_instance(rng, settings.arm, _env_sampling(settings))
+
+    def sample_rows(self, addresses: np.ndarray, settings: ScenarioSettings) -> tuple[np.ndarray, ...]:
+        sampling = _env_sampling(settings)
+        _check_crowded(sampling)
+        return sample_crowded_arrays(addresses, settings.arm, sampling)
+
+
+def _env_sampling(settings: ScenarioSettings) -> TrapSampling:
+    return crowded_sampling(settings.n_obstacles, settings.obstacle_radius, settings.obstacle_speed_range)
 
 
 CROWDED = CrowdedScenario("crowded", "level 2: every obstacle in the way, all moving",

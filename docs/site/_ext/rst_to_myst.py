@@ -8,7 +8,7 @@ import importlib
 import inspect
 import re
 
-_LITERAL = re.compile(r"``(.+?)``")
+_LITERAL = re.compile(r"``(.+?)``", re.S)  # a literal may wrap onto the next line
 _ROLE = re.compile(r":(?:py:)?(class|func|meth|mod|data|attr|exc|obj|const):`([^`]+)`")
 
 
