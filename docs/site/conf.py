@@ -30,7 +30,9 @@ exclude_patterns = ["_build", "generated/include/*"]
 myst_enable_extensions = ["colon_fence", "deflist"]
 # Anchors for every heading down to ####, so [text](page.md#a-heading) links are checked by -n.
 myst_heading_anchors = 4
-suppress_warnings = ["myst.header"]
+# ref.python: "more than one target found" for a short name that two modules share (kernels.end_effector and
+# end_effector); Sphinx still links the first, and a missing target stays an error.
+suppress_warnings = ["myst.header", "ref.python"]
 
 # "--option" in prose stays two hyphens (no en dash), quotes stay straight.
 smartquotes = False
@@ -71,7 +73,7 @@ nitpick_ignore_regex = [
     # a type written in a docstring as prose or with brackets ("tuple[float, float]", "(N, 6) array")
     (r"py:.*", r".*[\[\] (),].*"),
     # private names, and module constants without a doc comment (autodoc lists only documented members)
-    (r"py:.*", r"(.*\.)?_\w+"),
+    (r"py:.*", r"(.*\.)?_\w+(\..*)?"),
     (r"py:data", r"(.*\.)?[A-Z][A-Z0-9_]*"),
     # instance attributes named in docstrings (env.config, env.render_mode, ...): not autodoc objects
     (r"py:attr", r"_?\w+"),
