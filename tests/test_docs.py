@@ -55,7 +55,11 @@ def test_leaderboard_lists_only_policies_that_ran() -> None:
     cells = json.loads((ROOT / "docs" / "figures" / "leaderboard.json").read_text())
     text = leaderboard_page.page(ROOT / "docs" / "figures" / "leaderboard.json", ROOT)
     assert "n/a" not in text
+    ran_levels = {c["env_id"] for c in cells}
     for env_id, level in redundant_avoid_env.LEVELS.items():
+        if env_id not in ran_levels:  # a level the leaderboard has not run: no section
+            assert f"`{env_id}`" not in text.split("## ")[0]
+            continue
         section = text.split(f"## Level {level.level}: `{env_id}`", 1)[1].split("\n## ", 1)[0]
         table = section.split("Not run on this level", 1)[0]
         ran = {c["policy"] for c in cells if c["env_id"] == env_id and "record" in c}

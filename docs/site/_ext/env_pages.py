@@ -55,6 +55,8 @@ def _results(env_id: str, leaderboard: Path) -> str:
     if not leaderboard.exists():
         return ""
     cells = [c for c in json.loads(leaderboard.read_text()) if c["env_id"] == env_id and "record" in c]
+    if not cells:  # a level the leaderboard has not run yet
+        return ""
     cells.sort(key=lambda c: (-c["record"]["success_rate"], c["record"]["collision_rate"]))
     lines = ["| policy | success | 95 % CI | collisions |", "|---|---|---|---|"]
     for c in cells[:4]:
