@@ -12,6 +12,7 @@ import pytest
 import redundant_avoid_env
 from redundant_avoid_env import LEVELS, PlanarArm
 from redundant_avoid_env.arm import clearances_batch, joint_positions_batch
+from redundant_avoid_env.config import scenario_name
 from redundant_avoid_env.scenarios.drift import DRIFT_SPEED_RANGE, DriftSampling, sample_drift_instance
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
@@ -52,7 +53,7 @@ def test_level3_is_registered_with_its_arguments():
     assert spec.reward_threshold == level.reward_threshold == redundant_avoid_env.LEVEL3_REWARD_THRESHOLD
     env = gym.make(LEVEL3)
     _, info = env.reset(seed=0)
-    assert info["scenario"] == "drift"
+    assert scenario_name(info["scenario"]) == "drift"
     assert env.unwrapped.config.n_obstacles == 3 and env.unwrapped.config.base_keepout == 2.0
     env.close()
 
