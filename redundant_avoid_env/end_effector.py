@@ -12,8 +12,9 @@ nearest obstacle collided in 3.5 % of 1000 validation episodes against 4.7 % wit
 collisions of a straight line are with the last two links (73 of 110 in 2000 episodes), which only a detour of the
 end-effector avoids.
 
-One compiled function, :func:`~redundant_avoid_env.kernels.end_effector_command_batch`, serves the single env (``N = 1``) and the vector env;
-its output is the normalized joint command in ``[-1, 1]^n`` that the ``joint_velocity`` mode then applies.
+One compiled function, :func:`~redundant_avoid_env.kernels.end_effector_command_batch`, serves the single env
+(``N = 1``) and the vector env; its output is the normalized joint command in ``[-1, 1]^n`` that the
+``joint_velocity`` mode then applies.
 """
 
 from __future__ import annotations

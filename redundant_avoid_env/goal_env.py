@@ -5,7 +5,7 @@ levels' tasks with a ``Dict`` observation:
 
 | key | content | bounds |
 |---|---|---|
-| ``observation`` | the level's observation without its goal-dependent blocks (``goal`` and ``goal_offset``) | as the level's |
+| ``observation`` | the level's observation without its goal-dependent blocks ``goal`` and ``goal_offset`` | level's |
 | ``achieved_goal`` | end-effector position (world units) | ``[-R, R]²`` |
 | ``desired_goal`` | goal position (world units) | ``[-R, R]²`` |
 

@@ -56,6 +56,7 @@ def test_single_and_vector_env_agree() -> None:
     obs_v, _ = venv.reset(seed=10)
     singles = [gym.make("RedundantAvoid-v0", action_mode="end_effector") for _ in range(3)]
     obs_s = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_allclose(np.array(obs_s), obs_v, atol=1e-6)
     rng = np.random.default_rng(1)
     for _ in range(15):
         actions = rng.uniform(-1, 1, (3, 2))

@@ -47,7 +47,7 @@ def test_compute_reward_batched_equals_per_sample_equals_the_env(reward_type: st
     rewards = np.array([r for _, r, _ in steps])
     assert any(info["cost"] > 0 for info in infos)
     batched = env.unwrapped.compute_reward(achieved, desired, infos)
-    single = [env.unwrapped.compute_reward(a, d, i) for a, d, i in zip(achieved, desired, infos)]
+    single = [env.unwrapped.compute_reward(a, d, i) for a, d, i in zip(achieved, desired, infos, strict=True)]
     np.testing.assert_array_equal(batched, rewards)
     np.testing.assert_array_equal(single, rewards)
     # Relabelled with the achieved goal itself: success reward, less the collision cost.
