@@ -17,8 +17,6 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 
 def collect(args: argparse.Namespace) -> None:
     from agents.policies.model_files import load_mlp_policy
@@ -58,8 +56,13 @@ def fit(args: argparse.Namespace) -> None:
     started = time.time()
     policy, stats = fit_route_network(data, tuple(args.hidden), args.epochs, seed=args.seed)
     executor = RouteExecutor.from_dict({"lookahead": args.lookahead, "gain": args.gain})
-    record = {"command": "python scripts/distil_route.py " + " ".join(sys.argv[1:]), "fit": stats,
-              "fit_seconds": round(time.time() - started, 1), "data": [str(f) for f in files],
+    # Round folders by their own names (the machine's paths stay out of the shipped file).
+    names = [Path(d).name for d in args.data]
+    paced = [Path(d).name for d in args.paced]
+    command = (f"python scripts/distil_route.py fit --data {' '.join(names)} --paced {' '.join(paced)} "
+               f"--out {args.out} --epochs {args.epochs} --seed {args.seed}")
+    record = {"command": command, "fit": stats, "fit_seconds": round(time.time() - started, 1),
+              "data": [f"{Path(f).parent.name}/{Path(f).name}" for f in files],
               "labelled_states": len(data), "seed": args.seed}
     save_route_model(args.out, policy, executor, args.env_id, "route distillation of the planner", record)
     print(json.dumps(record["fit"]), f"{record['fit_seconds']} s ->", args.out)
