@@ -65,8 +65,14 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
         expected: Any = mlp
         if config.get("deterministic") is False:
             expected = gaussian_sampler(mlp, mlp.action_std, 0)
-        if config.get("env_wrapper"):
-            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(config["env_wrapper"]["shield"]))
+        wrapper = config.get("env_wrapper") or {}
+        if "shield" in wrapper:
+            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(wrapper["shield"]))
+        if "route" in wrapper:  # the route network's command, times its gain, is the shield's proposal
+            route = dict(wrapper["route"])
+            gain, shield = route["gain"], ShieldConfig.from_dict(route["shield"])
+            network = expected
+            expected = ShieldedPolicy(venv, lambda o: np.clip(gain * network(o), -1, 1), shield)
         observation, _ = venv.reset(seed=0)
         assert observation.shape == (3, mlp.observation_dim)
         for _ in range(5):
