@@ -7,7 +7,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces, utils
+from gymnasium import utils
 from numpy.typing import NDArray
 
 from . import validation

@@ -11,10 +11,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
-
-import redundant_avoid_env  # noqa: F401  (registers the ids)
 from helpers_info import assert_same_info
 
+import redundant_avoid_env  # noqa: F401  (registers the ids)
 from redundant_avoid_env.config import scenario_code, scenario_codes, scenario_name
 from redundant_avoid_env.info import RESET_INFO_KEYS, step_values
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv

@@ -14,7 +14,12 @@ from oracle.crowded import sample_crowded_instance as oracle_sample
 from redundant_avoid_env import LEVELS
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.kernels.crowded_sampler import bounded_integer
-from redundant_avoid_env.scenarios import TrapSampling, bit_generator_addresses, crowded_sampling, sample_crowded_instance
+from redundant_avoid_env.scenarios import (
+    TrapSampling,
+    bit_generator_addresses,
+    crowded_sampling,
+    sample_crowded_instance,
+)
 from redundant_avoid_env.scenarios.crowded import sample_crowded_arrays
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import redundant_avoid_env  # noqa: F401  (registers the env)
-from redundant_avoid_env.config import scenario_name
 from redundant_avoid_env.arm import PlanarArm, clearances_batch, joint_positions_batch
+from redundant_avoid_env.config import scenario_name
 from redundant_avoid_env.planning import (
     Plan,
     PlannerConfig,

@@ -29,6 +29,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | residual gates (``lambda``, ``look_ahead``) | :func:`look_ahead_clearance`, :func:`smooth_lambda` |
 | observation, link features, obstacle sides | :func:`observe_rows`, :func:`link_features_row`, :func:`obstacle_sides_row` |
 | the ``strict`` protocol's rejection sampler (draws and feasibility) | :func:`sample_strict_rows` |
+| the ``crowded`` protocol's (level 2; not re-exported) | :func:`.crowded_sampler.sample_crowded_rows` |
 
 Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for

@@ -21,7 +21,7 @@ from numba.core import types as nb_types
 from numba.core.extending import intrinsic
 
 from ._compile import _jit, _row
-from .sampler import next_double, uniform
+from .sampler import uniform
 
 # The settings as floats (:func:`crowded_params`).
 (P_RADIUS_LOW, P_RADIUS_HIGH, P_OTHER_RADIUS, P_DISTANCE_LOW, P_DISTANCE_HIGH, P_LATERAL, P_SPEED_LOW,
@@ -136,9 +136,10 @@ def feasible(q0, goal, centers, radii, lengths, p):  # pragma: no cover - compil
 def sample_crowded_rows(bit_generators, lengths, placements, p, q0, goal, centers, velocities, radii,
                         rejected):  # pragma: no cover - compiled
     """For each row ``e``: ``crowded`` candidates drawn from generator ``e`` (``bit_generators (R, 3)``: its
-    ``next_double``, state and ``next_uint32`` addresses, ``scenarios.bit_generator_addresses``) until one is :func:`feasible`, written into ``q0 (R, n)``,
-    ``goal (R, 2)``, ``centers/velocities (R, K, 2)``, ``radii (R, K)``, with the rejected draws in ``rejected``.
-    Returns the first row that found none in ``p[P_MAX_ATTEMPTS]`` draws, or -1."""
+    ``next_double``, state and ``next_uint32`` addresses, ``scenarios.bit_generator_addresses``) until one is
+    :func:`feasible`, written into ``q0 (R, n)``, ``goal (R, 2)``, ``centers/velocities (R, K, 2)``, ``radii (R, K)``,
+    with the rejected draws in ``rejected``. Returns the first row that found none in ``p[P_MAX_ATTEMPTS]`` draws,
+    or -1."""
     n = lengths.shape[0]
     positions = np.zeros((n + 1, 2))
     status = -1

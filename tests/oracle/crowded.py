@@ -1,6 +1,7 @@
 """The ``crowded`` scenario's sampler (level 2) as it was written in numpy and plain Python (the package draws it
-compiled, ``kernels.crowded_sampler.sample_crowded_rows``): the test oracle of bit-identical draws. The trap candidate it
-builds on is copied too, so that this stays the reference whatever the package does to its trap sampler."""
+compiled, ``kernels.crowded_sampler.sample_crowded_rows``): the test oracle of bit-identical draws. The trap
+candidate it builds on is copied too, so that this stays the reference whatever the package does to its trap
+sampler."""
 
 from __future__ import annotations
 
