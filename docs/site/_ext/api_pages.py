@@ -133,6 +133,11 @@ def resolve_short_name(app: Any, env: Any, node: Any, contnode: Any) -> Any:
         parts = target.split(".")
         matches = [full for full in objects if full.split(".")[-1] == parts[-1]
                    and _in_order(parts[:-1], full.split(".")[:-1])]
+        head = parts[:-1]
+        while not matches and len(head) > 1:  # moved within its package: harness.run_episodes -> engines.run_...
+            head = head[:-1]
+            matches = [full for full in objects if full.split(".")[-1] == parts[-1]
+                       and full.startswith(".".join(head) + ".")]
     module = node.get("py:module") or ""
     while len(matches) > 1 and module:  # ambiguous: the nearest to the referring module (its package, then up)
         nearer = [full for full in matches if full.startswith(module + ".")]
