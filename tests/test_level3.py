@@ -166,3 +166,13 @@ def test_bad_env_arguments_and_a_rejected_reset_leave_the_stream():
     np.testing.assert_array_equal(env.unwrapped.task.centers, fresh.unwrapped.task.centers)
     env.close()
     fresh.close()
+
+
+def test_drift_is_a_registered_compiled_scenario_checked_at_construction():
+    from redundant_avoid_env.scenarios import get_scenario
+
+    scenario = get_scenario("drift")
+    assert scenario.compiled and scenario.moving and scenario.info()["name"] == "drift"
+    with pytest.raises(ValueError, match="workspace_half_width"):
+        gym.make(LEVEL3, workspace_half_width=12.0)  # moving centres could start outside the bounce box
+    gym.make(LEVEL3, workspace_half_width=14.5).close()  # reach 12 + offset 1.0 + radius 1.0 fits
