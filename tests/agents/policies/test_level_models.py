@@ -34,7 +34,8 @@ def test_level_model_runs_on_its_level(name: str) -> None:
 
 
 SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0",
-                 "level1_direct_shield": "RedundantAvoidLevel1-v0", "level2_direct_shield": "RedundantAvoidLevel2-v0"}
+                 "level1_direct_shield": "RedundantAvoidLevel1-v0", "level2_direct_shield": "RedundantAvoidLevel2-v0",
+                 "level3_direct_shield": "RedundantAvoidLevel3-v0"}
 
 
 @pytest.mark.parametrize("name", sorted(SHIELD_MODELS))
@@ -50,4 +51,5 @@ def test_shielded_model_runs_under_the_shield_sampling_reproducibly(name: str) -
     np.testing.assert_array_equal(first.success, again.success)  # the same seed, the same draws
     np.testing.assert_array_equal(first.steps_to_goal, again.steps_to_goal)
     # Held out they reach 82-89 % (level 1) and 98.7 % (level 2) with < 1 % collisions; 30 episodes: far above 50 %.
-    assert first.success.sum() >= 18 and first.collided.sum() <= 1
+    # Level 3's reaches 63.7 % (the shield alone 42.4 %): at least 12 of 30.
+    assert first.success.sum() >= (12 if env_id == "RedundantAvoidLevel3-v0" else 18) and first.collided.sum() <= 1
