@@ -98,13 +98,17 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     across the arm's bend), further ones uniform as in ``strict``, filtered like ``strict``; static, or moving with
     ``scenario="trap_moving"``. ``scenario="crowded"`` (level 2, ``n_obstacles >= 3``,
     :func:`~redundant_avoid_env.scenarios.sample_crowded_instance`): *every* obstacle placed in the way, all moving
-    and bouncing, the start clear by 1.0. ``info["infeasible_draws"]`` counts the rejected draws.
+    and bouncing, the start clear by 1.0. ``scenario="drift"`` (level 3,
+    :func:`~redundant_avoid_env.scenarios.sample_drift_instance`): a slow obstacle in the way and slow drifters
+    heading across the arm's routes, every one at ``obstacle_speed_range``, the start clear by 0.5.
+    ``info["infeasible_draws"]`` counts the rejected draws.
 
     ## Difficulty levels
 
-    ``RedundantAvoid-v0`` (level 0), ``RedundantAvoidLevel1-v0`` (``scenario="trap"``) and
-    ``RedundantAvoidLevel2-v0`` (``scenario="crowded"``, five obstacles at 0.05–0.3 per step, ``base_keepout=2.0``),
-    200 steps each; their registered arguments and ``reward_threshold`` (the analytic controller's mean return on
+    ``RedundantAvoid-v0`` (level 0), ``RedundantAvoidLevel1-v0`` (``scenario="trap"``),
+    ``RedundantAvoidLevel2-v0`` (``scenario="crowded"``, five obstacles at 0.05–0.3 per step, ``base_keepout=2.0``)
+    and ``RedundantAvoidLevel3-v0`` (``scenario="drift"``, three obstacles at 0.01–0.03 per step), 200 steps each;
+    their registered arguments and ``reward_threshold`` (the analytic controller's mean return on
     the level, 1000 seeded episodes, rounded down) are :data:`redundant_avoid_env.LEVELS`. Any argument may still be
     given to ``gym.make`` (e.g. ``action_mode="residual"``).
 
@@ -131,7 +135,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     | argument | meaning | default |
     |---|---|---|
-    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"`` or a named scenario | ``"random"`` |
+    | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"``, ``"drift"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
@@ -169,6 +173,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       [1e-3, 1e3], moving obstacles inside their bounce box); ``ResetNeeded`` after a rejected reset; copies that
       continue; bounded render trail; registered with ``disable_env_checker=True`` (see the README) and
       ``reward_threshold=18.0``. The dynamics, rewards and observations are unchanged (bit-identical).
+    * v0, ``RedundantAvoidLevel3-v0`` (new): the ``drift`` scenario, ``reward_threshold`` -6.0.
     * v0, ``RedundantAvoidLevel2-v0`` (unreleased, so the id stays): five obstacles (was four) and a base keep-out
       of 2.0 (was 3.0), ``reward_threshold`` 12.0 (was 15.0): the baseline's success falls to about 60 % (was
       73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
