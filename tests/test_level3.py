@@ -176,3 +176,8 @@ def test_drift_is_a_registered_compiled_scenario_checked_at_construction():
     with pytest.raises(ValueError, match="workspace_half_width"):
         gym.make(LEVEL3, workspace_half_width=12.0)  # moving centres could start outside the bounce box
     gym.make(LEVEL3, workspace_half_width=14.5).close()  # reach 12 + offset 1.0 + radius 1.0 fits
+    env = gym.make("RedundantAvoid-v0", n_obstacles=3, obstacle_speed_range=(0.01, 0.03), workspace_half_width=12.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="options\\['scenario'\\]='drift'.*workspace_half_width"):
+        env.reset(options={"scenario": "drift"})
+    env.close()

@@ -179,6 +179,12 @@ class DriftScenario(SampledScenario):
             raise ValueError(f"workspace_half_width must be >= {extent:g} for the drift scenario's moving obstacles "
                              f"(reach + offset + radius), got {settings.workspace_half_width:g}")
 
+    def check_reset(self, settings: ScenarioSettings, pins: Pins, start_pinned: bool) -> None:
+        try:
+            self.check(settings)
+        except ValueError as error:
+            raise ValueError(f"options['scenario']={self.name!r}: {error}") from None
+
     def sample(self, rng: np.random.Generator, settings: ScenarioSettings, pins: Pins) -> tuple[Instance, int]:
         return sample_drift_instance(rng, settings.arm, drift_sampling(settings))
 
