@@ -31,11 +31,20 @@ from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
 from .observation import ObservationLayout
 from .rewards import REWARD_ARGUMENTS, RewardWeights, check_weight, reward_arguments
-from .scenarios import NAMED_SCENARIOS, REPORT_COLLISION_DISTANCE, Instance, Scenario, StrictSampling, get_scenario
-from .task import ACTION_MODES, RESIDUAL_GATES, BatchedTask
+from .scenarios import (
+    NAMED_SCENARIOS,
+    REPORT_COLLISION_DISTANCE,
+    Instance,
+    Scenario,
+    StrictSampling,
+    get_scenario,
+    scenario_names,
+)
+from .task import ACTION_MODES, DEFAULT_MAX_EE_SPEED, RESIDUAL_GATES, BatchedTask
 
-__all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of", "draw_checked",
-           "draw_instance", "make_controller_config"]
+__all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of",
+           "draw_checked", "draw_instance", "make_controller_config", "scenario_code", "scenario_codes",
+           "scenario_name"]
 
 DEFAULT_SPEED_RANGE = (0.05, 0.2)  # the report's moving obstacles ran at 0.134 and 0.17 per frame
 
@@ -82,6 +91,7 @@ class EnvConfig:
     residual_gate: str = "none"
     link_features: bool = False
     obstacle_side_features: bool = False
+    max_ee_speed: float = DEFAULT_MAX_EE_SPEED
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -113,6 +123,7 @@ class EnvConfig:
             ("residual_scale", 0.0, 2.0, False), ("obstacle_radius", 0.0, 3.0, False),
             ("goal_tolerance", 0.0, 2.0, False), ("max_joint_speed", 0.0, np.pi, False),
             ("base_keepout", 0.0, 10.0, True), ("workspace_half_width", 1.0, 1000.0, False),
+            ("max_ee_speed", 0.0, 5.0, False),
         ):
             put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
@@ -151,6 +162,11 @@ class EnvConfig:
         return self.arm.n_joints
 
     @property
+    def action_dim(self) -> int:
+        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (a planar end-effector velocity)."""
+        return 2 if self.action_mode == "end_effector" else self.n_joints
+
+    @property
     def reward_weights(self) -> RewardWeights:
         return RewardWeights(**{term: getattr(self, name) for name, term in REWARD_ARGUMENTS.items()})
 
@@ -161,7 +177,7 @@ class EnvConfig:
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
         """The single env's ``(action_space, observation_space)`` (float32; the observation's finite bounds)."""
         low, high = self.observation_layout.bounds()
-        return (gym_spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32),
+        return (gym_spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32),
                 gym_spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))
 
     # -- building ------------------------------------------------------------------------------------------
@@ -198,6 +214,7 @@ class EnvConfig:
             residual_gate=self.residual_gate,
             link_features=self.link_features,
             obstacle_side_features=self.obstacle_side_features,
+            max_ee_speed=self.max_ee_speed,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:
@@ -266,8 +283,38 @@ def build_config(config: EnvConfig | None, settings: dict[str, Any]) -> EnvConfi
     names = {f.name for f in dataclasses.fields(EnvConfig) if f.init}
     unknown = sorted(set(settings) - names)
     if unknown:
-        raise TypeError(f"unexpected keyword argument(s) {unknown}; the env's arguments are {sorted(names)}")
+        # Python's own wording for the first one: clients that retry without an argument the env does not take
+        # (TorchRL's GymEnv drops ``frameskip`` so) parse "got an unexpected keyword argument 'NAME'".
+        raise TypeError(f"__init__() got an unexpected keyword argument {unknown[0]!r}"
+                        + (f" (and {unknown[1:]})" if len(unknown) > 1 else "")
+                        + f"; the env's arguments are {sorted(names)}")
     return EnvConfig(**settings)
+
+
+# -- the scenario in ``info``: an integer code ------------------------------------------------------------------
+# ``info["scenario"]`` is the scenario's index among the registered names (registration order: the built-in ones
+# first, always with the same codes; the envs' ``metadata["scenarios"]``), so that every info value is a number
+# (clients that batch ``info`` into tensors, such as TorchRL's info reader, take no strings).
+def scenario_codes() -> tuple[str, ...]:
+    """The scenario names in code order (``scenario_codes()[info["scenario"]]`` is the episode's scenario)."""
+    return scenario_names()
+
+
+def scenario_code(name: str) -> int:
+    """The integer code of the registered scenario ``name``."""
+    names = scenario_names()
+    if name not in names:
+        raise ValueError(f"scenario must be one of {names}, got {name!r}")
+    return names.index(name)
+
+
+def scenario_name(code: Any) -> str:
+    """The scenario name of ``info["scenario"]`` (an integer code, a numpy scalar or an array of one element)."""
+    names = scenario_names()
+    value = np.asarray(code)
+    if value.size != 1 or not np.issubdtype(value.dtype, np.integer) or not 0 <= int(value) < len(names):
+        raise ValueError(f"code must be an integer scenario code in [0, {len(names) - 1}], got {code!r}")
+    return names[int(value)]
 
 
 # -- reset options and the episode's instance ---------------------------------------------------------------

@@ -19,7 +19,10 @@ from .config import (
     draw_checked,
     draw_instance,
     make_controller_config,
+    scenario_code,
+    scenario_codes,
 )
+from .info import single_info
 from .rendering import TRAIL_POINTS
 from .rewards import REWARD_TABLE, reward_argument_rows, reward_formula
 from .task import BatchedTask
@@ -40,15 +43,20 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default). Finite actions outside
-    ``[-1, 1]`` are clipped.
+    ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default); ``end_effector`` mode:
+    ``Box(-1, 1, (2,))``. Finite actions outside ``[-1, 1]`` are clipped.
 
     | mode | joint velocity applied (rad per step) |
     |---|---|
     | ``joint_velocity`` | ``max_joint_speed · a`` |
     | ``residual`` | ``max_joint_speed · clip(c + residual_scale · a, -1, 1)`` |
+    | ``end_effector`` | ``s · J⁺ (max_ee_speed · a)`` |
 
-    with ``c`` the controller's command divided by ``max_joint_speed``.
+    with ``c`` the controller's command divided by ``max_joint_speed``, ``J⁺`` the damped pseudo-inverse of the
+    end-effector jacobian (the controller's ``damping``) and ``s ≤ 1`` the one factor that keeps every joint within
+    ``max_joint_speed`` (:mod:`~redundant_avoid_env.end_effector`). The ``end_effector`` mode commands a Cartesian
+    end-effector velocity and does no obstacle avoidance: the agent must learn that. Its reward's ``action`` term
+    is on the resolved joint command.
 
     A zero action in ``residual`` mode reproduces the analytic controller exactly.
 
@@ -130,13 +138,21 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``critical_link``, ``lambda`` | link of the controller's critical point (-1: none), its priority ``λ`` |
     | ``controller_action`` | the controller's normalized command for the state the action was applied in |
     | ``reward_*`` | the reward terms above |
+    | ``scenario`` | the episode's scenario, an integer code: its name is ``metadata["scenarios"][code]`` (:func:`~redundant_avoid_env.config.scenario_name`) |
+    | ``infeasible_draws`` | infeasible draws the sampler rejected before the episode's instance |
+
+    Every value is a NumPy number (``np.float64``, ``np.int64``; a flag a 0-d ``bool`` array) or array, none a
+    string, so clients that batch ``info`` into tensors take it. ``reset`` returns ``scenario``,
+    ``infeasible_draws``, ``goal_distance`` and ``min_clearance`` (a subset of every step's keys,
+    :data:`~redundant_avoid_env.info.RESET_INFO_KEYS`).
 
     ## Arguments
 
     | argument | meaning | default |
     |---|---|---|
     | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"``, ``"drift"`` or a named scenario | ``"random"`` |
-    | ``action_mode`` | ``"joint_velocity"`` or ``"residual"`` | ``"joint_velocity"`` |
+    | ``action_mode`` | ``"joint_velocity"``, ``"residual"`` or ``"end_effector"`` | ``"joint_velocity"`` |
+    | ``max_ee_speed`` | ``end_effector`` mode: end-effector speed of a unit action, per step, in (0, 5] (the controller's ``ee_speed``) | 0.5 |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
     | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
@@ -179,9 +195,17 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       73–78 %) while the planner oracle still certifies about 98 % of the instances solvable.
     * v0: ``obstacle_side_features`` (off by default, so the observation is unchanged unless it is asked for); the
       ``random`` scenario's resets are compiled, with the same draws from each sub-env's ``np_random``.
+    * v0: ``info`` holds NumPy numbers only (``scenario`` an integer code, names in ``metadata["scenarios"]``;
+      it was the name), every step also reports ``scenario`` and ``infeasible_draws``; an unknown argument is
+      Python's ``TypeError`` wording; ``crowded`` resets compiled with the same draws. Dynamics, rewards,
+      observations and episodes unchanged (bit-identical).
+    * v0: the ``end_effector`` action mode (``max_ee_speed``), and the goal-conditioned
+      ids for HER ``RedundantAvoidGoal-v0``, ``RedundantAvoidGoalLevel1-v0``, ``RedundantAvoidGoalLevel2-v0``
+      (:mod:`~redundant_avoid_env.goal_env`: ``Dict`` observations, ``compute_reward``). New options only: the
+      registered ids' dynamics, rewards and observations are unchanged.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}
 
     def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, **settings: Any) -> None:
         """``settings``: the arguments above (the fields of :class:`~redundant_avoid_env.config.EnvConfig`), or
@@ -193,12 +217,14 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "scenarios": scenario_codes()}  # (with any registered since)
         self.task = self.config.make_task(1)
         self.observation_layout = self.config.observation_layout
         self.action_space, self.observation_space = self.config.spaces()
         self._renderer: Any = None
         self._trail: deque[NDArray[np.float64]] = deque(maxlen=TRAIL_POINTS)  # bounded: render time stays flat
         self._has_reset = False
+        self._episode = _episode_arrays(0, 0)
 
     @property
     def settings(self) -> EnvConfig:
@@ -224,12 +250,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         self._trail = deque([self.task.positions[0, -1].copy()], maxlen=TRAIL_POINTS)
         if self.render_mode == "human":
             self.render()
-        info = {
-            "scenario": instance.name,
-            "infeasible_draws": rejected,
-            "goal_distance": float(self.task.goal_distance[0]),
-            "min_clearance": float(self.task.min_clearance[0]),
-        }
+        self._episode = _episode_arrays(scenario_code(instance.name), rejected)
+        info = single_info({**self._episode, "goal_distance": self.task.goal_distance,
+                            "min_clearance": self.task.min_clearance}, 0)
         return self.task.observe()[0], info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -241,8 +264,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
             self._trail.append(self.task.positions[0, -1].copy())
         if self.render_mode == "human":
             self.render()
-        # Python scalars (``.item()``), arrays copied: the info dict owns its values.
-        info = {key: value.item() if value.ndim == 1 else value[0].copy() for key, value in step_info.items()}
+        # NumPy numbers, arrays copied (the info dict owns its values); the reset info's keys again.
+        info = single_info({**step_info, **self._episode}, 0)
         return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
 
     # ------------------------------------------------------------------------------------------------------
@@ -275,6 +298,11 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+
+
+def _episode_arrays(code: int, rejected: int) -> dict[str, NDArray[np.int64]]:
+    """The episode's entries of every info (batch of one): its scenario code and the draws rejected before it."""
+    return {"scenario": np.array([code], dtype=np.int64), "infeasible_draws": np.array([rejected], dtype=np.int64)}
 
 
 def _with_reward_table(doc: str) -> str:

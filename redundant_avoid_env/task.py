@@ -18,10 +18,17 @@ from .observation import CLEARANCE_CLIP  # the observation's clip, defined with 
 from .rewards import RewardWeights  # the task's reward weights (also imported from here)
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
-ACTION_MODES = ("joint_velocity", "residual")
+ACTION_MODES = ("joint_velocity", "residual", "end_effector")
 #: The task also steps ``"controller"``: the controller's raw command (no normalization, no speed clip), which
 #: is what the evaluation protocols run.
 TASK_ACTION_MODES = ACTION_MODES + ("controller",)
+#: The compiled step's mode of each action mode: ``end_effector`` is resolved into a normalized joint command
+#: first (:mod:`.end_effector`), which the kernel then applies as ``joint_velocity``.
+KERNEL_ACTION_MODES = {"joint_velocity": 0.0, "residual": 1.0, "controller": 2.0, "end_effector": 0.0}
+#: ``end_effector`` mode: the default end-effector speed of a unit action (world units per step), the analytic
+#: controller's ``ee_speed``: an 8-unit start distance takes 16 steps, and a unit action still needs at most
+#: ~0.2 rad per step on the stretched arm's base joint (reach 12 × 0.2 = 2.4 per step at full speed).
+DEFAULT_MAX_EE_SPEED = 0.5
 #: Collision rules: exact link-segment clearance below 0, or the report's (Table 1) joints and link midpoints
 #: within ``REPORT_COLLISION_DISTANCE`` of an obstacle centre.
 COLLISION_RULES = ("segments", "report_points")
@@ -147,6 +154,7 @@ class BatchedTask:
         collision_rule: str = "segments",
         wrap_angles: bool = True,
         obstacle_side_features: bool = False,
+        max_ee_speed: float = DEFAULT_MAX_EE_SPEED,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
@@ -172,13 +180,14 @@ class BatchedTask:
         self.max_radius = max_radius
         self.collision_rule = collision_rule
         self.wrap_angles = bool(wrap_angles)
+        self.max_ee_speed = float(max_ee_speed)
         obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed,
                                                          self.obstacle_side_features)
         self._lengths = _f64(arm.link_lengths)
         t = np.zeros(kernels.N_TASK_PARAMS)
-        t[kernels.T_ACTION_MODE] = TASK_ACTION_MODES.index(action_mode)
+        t[kernels.T_ACTION_MODE] = KERNEL_ACTION_MODES[action_mode]
         t[kernels.T_MAX_JOINT_SPEED] = max_joint_speed
         t[kernels.T_RESIDUAL_SCALE] = residual_scale
         t[kernels.T_TOLERANCE] = goal_tolerance
@@ -326,6 +335,8 @@ class BatchedTask:
         autoreset): their action is ignored and their reward, reward terms, cost and step flags are 0."""
         old = self._packs
         action = _f64(action)
+        if self.action_mode == "end_effector":
+            action = self._end_effector_command(action, old.positions)
         if action.shape != old.joints.shape[1:]:
             raise ValueError(f"action must have shape {old.joints.shape[1:]}, got {action.shape}")
         if reload is None:
@@ -362,6 +373,22 @@ class BatchedTask:
         for term, name in enumerate(k.REWARD_TERMS):
             info["reward_" + name] = floats[k.F_TERMS + term]
         return floats[k.F_REWARD], bools[k.B_TERMINATED], info
+
+    def end_effector_command(self, action: FloatArray) -> FloatArray:
+        """``end_effector`` mode: the normalized ``(N, n)`` joint command that ``action`` resolves to now."""
+        return self._end_effector_command(_f64(action), self.positions)
+
+    def _end_effector_command(self, action: FloatArray, positions: FloatArray) -> FloatArray:
+        """``end_effector`` mode: the normalized joint command of the end-effector action at ``positions``."""
+        from .end_effector import END_EFFECTOR_ACTION_DIM, end_effector_command_batch
+
+        if action.shape != (self.n_envs, END_EFFECTOR_ACTION_DIM):
+            raise ValueError(f"action must have shape {(self.n_envs, END_EFFECTOR_ACTION_DIM)} in end_effector mode, "
+                             f"got {action.shape}")
+        command = np.empty((self.n_envs, self.arm.n_joints))
+        end_effector_command_batch(positions, np.ascontiguousarray(action), self.max_ee_speed, self.max_joint_speed,
+                                   float(self.controller.config.damping), command)
+        return command
 
     # ------------------------------------------------------------------------------------------------------
     def observe(self) -> NDArray[np.float32]:

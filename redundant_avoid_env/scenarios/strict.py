@@ -105,13 +105,16 @@ def _is_feasible_one(arm: PlanarArm, candidate: Instance, sampling: StrictSampli
 
 
 def bit_generator_addresses(generators: Sequence[np.random.Generator]) -> NDArray[np.uint64]:
-    """``(R, 2)`` the ``next_double`` function and state addresses of each generator's bit generator (its
-    ``ctypes`` interface), for :func:`~.kernels.sample_strict_rows`. Valid while the generators live: keep them."""
-    out = np.empty((len(generators), 2), dtype=np.uint64)
+    """``(R, 3)`` the ``next_double`` function, state and ``next_uint32`` function addresses of each generator's
+    bit generator (its ``ctypes`` interface), for the compiled samplers (:func:`~.kernels.sample_strict_rows` reads
+    the first two, :func:`~.kernels.crowded_sampler.sample_crowded_rows` all three). Valid while the generators
+    live: keep them."""
+    out = np.empty((len(generators), 3), dtype=np.uint64)
     for e, generator in enumerate(generators):
         interface = generator.bit_generator.ctypes
         out[e, 0] = ctypes.cast(interface.next_double, ctypes.c_void_p).value
         out[e, 1] = interface.state_address
+        out[e, 2] = ctypes.cast(interface.next_uint32, ctypes.c_void_p).value
     return out
 
 
