@@ -51,8 +51,8 @@ def test_level3_is_registered_with_its_arguments():
     spec = gym.spec(LEVEL3)
     assert spec.reward_threshold == level.reward_threshold == redundant_avoid_env.LEVEL3_REWARD_THRESHOLD
     env = gym.make(LEVEL3)
-    _, info = env.reset(seed=0)
-    assert info["scenario"] == "drift"
+    env.reset(seed=0)
+    assert env.unwrapped.config.scenario == "drift"  # (info holds numbers only: the scenario's code)
     assert env.unwrapped.config.n_obstacles == 3 and env.unwrapped.config.base_keepout == 2.0
     env.close()
 
