@@ -60,14 +60,22 @@ def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_]]], num_envs: 
             out[key] = value
             out["_" + key] = masks[row]
         return out
+    # A step in which some sub-env restarted: the first part that has a key makes its array (its rows, zeros
+    # elsewhere: one np.where) and its mask (rows of one allocation per part); a later part copies its rows over.
     out = {}
     for arrays, mask in present:
+        fresh = [key for key in arrays if key not in out]
+        masks = np.empty((len(fresh), num_envs), dtype=bool)
+        masks[:] = mask
+        fresh_masks = dict(zip(fresh, masks, strict=True))
         for key, value in arrays.items():
-            if key not in out:
-                out[key] = np.zeros_like(value)
-                out["_" + key] = np.zeros(num_envs, dtype=bool)
-            out[key][mask] = value[mask]
-            out["_" + key][mask] = True
+            where = mask.reshape((-1,) + (1,) * (value.ndim - 1))
+            if key in fresh_masks:
+                out[key] = np.where(where, value, np.zeros((), dtype=value.dtype))
+                out["_" + key] = fresh_masks[key]
+            else:
+                np.copyto(out[key], value, where=where)
+                out["_" + key] |= mask
     return out
 
 
