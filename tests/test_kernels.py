@@ -476,6 +476,11 @@ def test_vector_env_episodes_match_numpy() -> None:
                 assert sorted(info_a[key]) == sorted(info_b[key])
                 for sub in info_a[key]:
                     assert_close(info_a[key][sub], info_b[key][sub], ATOL, sub)
+            elif key == "final_obs":  # an object array: the ended sub-envs' last observations, None elsewhere
+                for u, v in zip(info_a[key], info_b[key], strict=True):
+                    assert (u is None) == (v is None)
+                    if u is not None:
+                        np.testing.assert_array_equal(u, v)
             else:
                 assert_close(info_a[key], info_b[key], ATOL, key)
     assert any("final_obs" in r[4] for r in ref[1:])

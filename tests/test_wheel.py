@@ -63,7 +63,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path: Path) -> None:
     warmed = json.loads(warm.stdout)["functions"]
     assert {Path(f["cache_path"]).resolve() for f in warmed if f["signatures"]} == {
         (source / "redundant_avoid_env" / "_numba_cache").resolve(),
-        (source / "redundant_avoid_env" / "_numba_cache" / "kernels").resolve()}
+        (source / "redundant_avoid_env" / "_numba_cache" / "kernels").resolve(),
+        (source / "redundant_avoid_env" / "_numba_cache" / "planning").resolve()}  # the subpackages' own folders
     wheels = tmp_path / "wheels"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels), str(source)], check=True,

@@ -56,6 +56,9 @@ RedundantAvoidLevel1-v0:
 RedundantAvoidLevel2-v0:
   <<: *direct
 
+RedundantAvoidLevel3-v0:
+  <<: *direct
+
 RedundantAvoid-v0-residual:
   n_envs: 16
   n_timesteps: !!float 2e6
