@@ -22,7 +22,7 @@ from .config import (
     scenario_code,
     scenario_codes,
 )
-from .info import single_info
+from .info import EPISODE_INFO, PackedInfo, episode_block, reset_info, single_info
 from .rendering import TRAIL_POINTS
 from .rewards import REWARD_TABLE, reward_argument_rows, reward_formula
 from .task import BatchedTask
@@ -251,8 +251,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if self.render_mode == "human":
             self.render()
         self._episode = _episode_arrays(scenario_code(instance.name), rejected)
-        info = single_info({**self._episode, "goal_distance": self.task.goal_distance,
-                            "min_clearance": self.task.min_clearance}, 0)
+        info = single_info(reset_info(self._episode, self.task.goal_distance, self.task.min_clearance), 0)
         return self.task.observe()[0], info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -265,7 +264,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         if self.render_mode == "human":
             self.render()
         # NumPy numbers, arrays copied (the info dict owns its values); the reset info's keys again.
-        info = single_info({**step_info, **self._episode}, 0)
+        info = single_info(PackedInfo.of(step_info).then(EPISODE_INFO, (self._episode,)), 0)
         return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
 
     # ------------------------------------------------------------------------------------------------------
@@ -300,9 +299,10 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
         self.__dict__.update(state)
 
 
-def _episode_arrays(code: int, rejected: int) -> dict[str, NDArray[np.int64]]:
-    """The episode's entries of every info (batch of one): its scenario code and the draws rejected before it."""
-    return {"scenario": np.array([code], dtype=np.int64), "infeasible_draws": np.array([rejected], dtype=np.int64)}
+def _episode_arrays(code: int, rejected: int) -> NDArray[np.int64]:
+    """The episode's entries of every info (batch of one, :data:`~.info.EPISODE_INFO`): its scenario code and the
+    draws rejected before it."""
+    return episode_block(np.array([code]), np.array([rejected]))
 
 
 def _with_reward_table(doc: str) -> str:

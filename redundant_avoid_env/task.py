@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from . import kernels
 from .arm import FloatArray, PlanarArm
 from .controller import ControllerOutput, NullSpaceController, _f64
+from .info import InfoLayout, PackedInfo
 from .observation import CLEARANCE_CLIP  # the observation's clip, defined with its layout
 from .rewards import RewardWeights  # the task's reward weights (also imported from here)
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
@@ -41,6 +42,27 @@ LOOK_AHEAD_GATE = (0.2, 0.6)
 #: Clearance (world units) below which the ``proximity`` reward term starts to penalize a link: half the
 #: controller's default safety distance, i.e. closer than the controller itself lets a link come.
 PROXIMITY_MARGIN = 0.2
+
+
+#: The step's info (:meth:`BatchedTask.step`), in its key order: ``(key, block, row)`` over the blocks ``(bools,
+#: floats, ints, previous ints, previous floats, joints)`` of the packs the kernel writes (the previous ones: the
+#: state the step started from, whose controller output the step applied).
+TASK_INFO = InfoLayout([
+    ("is_success", 0, kernels.B_SUCCESS),
+    ("goal_reached", 0, kernels.B_REACHED),
+    ("is_collision", 0, kernels.B_COLLISION),
+    ("cost", 1, kernels.F_COST),
+    ("n_collisions", 2, kernels.I_N_COLLISIONS),
+    ("collided", 0, kernels.B_COLLIDED),
+    ("min_clearance", 1, kernels.F_MIN_CLEARANCE),
+    ("episode_min_clearance", 1, kernels.F_EPISODE_MIN),
+    ("goal_distance", 1, kernels.F_GOAL_DISTANCE),
+    ("path_length", 1, kernels.F_PATH_LENGTH),
+    ("critical_link", 3, kernels.I_CRITICAL_LINK),
+    ("lambda", 4, kernels.F_LAMBDA),
+    ("controller_action", 5, kernels.J_CONTROLLER_ACTION),
+    *(("reward_" + name, 1, kernels.F_TERMS + term) for term, name in enumerate(kernels.REWARD_TERMS)),
+])
 
 
 def observation_size(n_joints: int, n_obstacles: int, action_mode: str, link_features: bool = False) -> int:
@@ -327,8 +349,9 @@ class BatchedTask:
 
     # ------------------------------------------------------------------------------------------------------
     def step(self, action: FloatArray, reload: tuple[np.ndarray, ...] | None = None
-             ) -> tuple[FloatArray, NDArray[np.bool_], dict[str, np.ndarray]]:
-        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and per-step arrays.
+             ) -> tuple[FloatArray, NDArray[np.bool_], PackedInfo]:
+        """Apply a validated ``(N, n)`` action: returns ``reward (N,)``, ``terminated (N,)`` and the step's info
+        arrays (a mapping of ``(N, ...)`` arrays, packed as :data:`TASK_INFO`).
 
         ``reload``: ``(rows, q0, goal, centers, velocities, radii, counts)`` as :meth:`load_arrays` takes them; those
         rows start their new episodes in this same pass instead of stepping (the vector env's ``NEXT_STEP``
@@ -352,27 +375,9 @@ class BatchedTask:
         packs = self._empty_packs()
         kernels.task_update(False, starts, action, self._scene(), self._settings(), old, packs)
         self._packs = packs
-        floats, ints, bools, joints = packs.floats, packs.ints, packs.bools, packs.joints
-        old_floats, old_ints = old.floats, old.ints
-        k = kernels
-        info = {
-            "is_success": bools[k.B_SUCCESS],
-            "goal_reached": bools[k.B_REACHED],
-            "is_collision": bools[k.B_COLLISION],
-            "cost": floats[k.F_COST],
-            "n_collisions": ints[k.I_N_COLLISIONS],
-            "collided": bools[k.B_COLLIDED],
-            "min_clearance": floats[k.F_MIN_CLEARANCE],
-            "episode_min_clearance": floats[k.F_EPISODE_MIN],
-            "goal_distance": floats[k.F_GOAL_DISTANCE],
-            "path_length": floats[k.F_PATH_LENGTH],
-            "critical_link": old_ints[k.I_CRITICAL_LINK],
-            "lambda": old_floats[k.F_LAMBDA],
-            "controller_action": joints[k.J_CONTROLLER_ACTION],
-        }
-        for term, name in enumerate(k.REWARD_TERMS):
-            info["reward_" + name] = floats[k.F_TERMS + term]
-        return floats[k.F_REWARD], bools[k.B_TERMINATED], info
+        # The info: rows of the packs the kernel wrote (TASK_INFO), batched per block by info.batch_info.
+        info = PackedInfo(TASK_INFO, (packs.bools, packs.floats, packs.ints, old.ints, old.floats, packs.joints))
+        return packs.floats[kernels.F_REWARD], packs.bools[kernels.B_TERMINATED], info
 
     def end_effector_command(self, action: FloatArray) -> FloatArray:
         """``end_effector`` mode: the normalized ``(N, n)`` joint command that ``action`` resolves to now."""

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from . import validation
 from .config import EnvConfig, build_config, scenario_code, scenario_codes
 from .env import RedundantAvoidEnv, check_options, draw_checked, scene_frame, validate_action
-from .info import batch_info, final_entries
+from .info import EPISODE_INFO, PackedInfo, batch_info, episode_block, final_entries, reset_info
 from .levels import MAX_EPISODE_STEPS  # the registrations' episode length
 from .rendering import TRAIL_POINTS
 from .scenarios import bit_generator_addresses, get_scenario
@@ -107,9 +107,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         #: Sub-envs whose episode ended in the last step (NEXT_STEP: restarted by the next step; DISABLED: must
         #: be reset before they are stepped again).
         self._ended = np.zeros(self.num_envs, dtype=bool)
-        #: Each sub-env's episode: its scenario code and the draws rejected before its instance (in every info).
-        self._episode_scenario = np.zeros(self.num_envs, dtype=np.int64)
-        self._episode_rejected = np.zeros(self.num_envs, dtype=np.int64)
+        #: Each sub-env's episode: its scenario code and the draws rejected before its instance (in every info), as
+        #: one (2, N) block (info.EPISODE_INFO); replaced, never written into: infos hold it.
+        self._episode = episode_block(np.zeros(self.num_envs), np.zeros(self.num_envs))
         self._trails: dict[int, deque[NDArray[np.float64]]] = {i: deque(maxlen=TRAIL_POINTS) for i in indices}
         self._renderers: dict[int, Any] = {}
         self.closed = False
@@ -170,12 +170,12 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
         reload, reload_rejected = None, None
-        if restart is not None and self._compiled(self.config.scenario) and np.any(restart):
+        if restart is not None and self._compiled(self.config.scenario) and restart.any():
             # A compiled scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
             *reload, reload_rejected = self._draw_compiled(self.config.scenario, np.flatnonzero(restart))
         reward, terminated, step_info = self.task.step(action_array, reload)
         # The stepped episodes' info (before any restart changes the episode entries).
-        step_arrays = {**step_info, "scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected}
+        step_arrays = PackedInfo.of(step_info).then(EPISODE_INFO, (self._episode,))
         # As Gymnasium's TimeLimit (so as the single env): truncated at the limit even when also terminated.
         truncated = self.task.elapsed >= self.max_episode_steps
         done = terminated | truncated
@@ -185,15 +185,16 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # reports its reset info, the others their step's.
         if mode == AutoresetMode.SAME_STEP:
             observation = self.task.observe()
-            final: dict[str, Any] = {}
-            if np.any(done):
+            if done.any():
                 final = final_entries(observation, step_arrays, done)
                 self._restart(np.flatnonzero(done))
                 observation[done] = self.task.observe()[done]
-            infos = {**final, **batch_info([(step_arrays, ~done), (self._reset_arrays(), done)], self.num_envs)}
+                infos = {**final, **batch_info([(step_arrays, ~done), (self._reset_arrays(), done)], self.num_envs)}
+            else:  # (mask None: every sub-env reported the step, the info's arrays are the task's)
+                infos = batch_info([(step_arrays, None)], self.num_envs)
         else:
-            started = np.zeros(self.num_envs, dtype=bool)
-            if restart is not None and np.any(restart):
+            started = None
+            if restart is not None and restart.any():
                 reward[restart] = 0.0
                 terminated[restart] = False
                 truncated[restart] = False
@@ -205,7 +206,10 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 started = restart
             observation = self.task.observe()
             self._ended = done
-            infos = batch_info([(step_arrays, ~started), (self._reset_arrays(), started)], self.num_envs)
+            if started is None:
+                infos = batch_info([(step_arrays, None)], self.num_envs)
+            else:
+                infos = batch_info([(step_arrays, ~started), (self._reset_arrays(), started)], self.num_envs)
         return observation, reward, terminated, truncated, infos
 
     def _load(self, rows: NDArray[np.int64], checked: Sequence[tuple[str, dict[str, Any]]]) -> None:
@@ -219,9 +223,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
             draws = [draw_checked(self.config, self._generators[i], *checked[i]) for i in rows]
             self.task.load(rows, [instance for instance, _ in draws])
             rejected = np.array([r for _, r in draws], dtype=np.int64)
-        self._episode_scenario = self._episode_scenario.copy()  # (replaced, never written into: infos hold them)
-        self._episode_scenario[rows] = [scenario_code(checked[i][0]) for i in rows]
-        self._set_rejected(rows, rejected)
+        self._set_episodes(rows, [scenario_code(checked[i][0]) for i in rows], rejected)
 
     def _restart(self, rows: NDArray[np.int64]) -> None:
         """New episodes in ``rows`` (the env's own scenario); their render trails."""
@@ -231,23 +233,23 @@ class RedundantAvoidVectorEnv(VectorEnv):
     def _started(self, rows: NDArray[np.int64], rows_rejected: NDArray[np.int64]) -> None:
         """The episode entries and render trails of the env's own scenario's episodes just started in ``rows`` by
         the step itself (compiled draws, loaded in the step's pass)."""
-        self._episode_scenario = self._episode_scenario.copy()
-        self._episode_scenario[rows] = scenario_code(self.config.scenario)
-        self._set_rejected(rows, rows_rejected)
+        self._set_episodes(rows, scenario_code(self.config.scenario), rows_rejected)
         self._restart_trails(rows)
 
-    def _set_rejected(self, rows: NDArray[np.int64], rejected: NDArray[np.int64]) -> None:
-        self._episode_rejected = self._episode_rejected.copy()
-        self._episode_rejected[rows] = rejected
+    def _set_episodes(self, rows: NDArray[np.int64], codes: Any, rejected: NDArray[np.int64]) -> None:
+        """The episode entries of ``rows``: their scenario codes and rejected draws (in a new block)."""
+        episode = self._episode.copy()
+        episode[0, rows] = codes
+        episode[1, rows] = rejected
+        self._episode = episode
 
     def _restart_trails(self, rows: NDArray[np.int64]) -> None:
         for i in set(self._trails).intersection(rows.tolist()):
             self._trails[i] = deque([self.task.positions[i, -1].copy()], maxlen=TRAIL_POINTS)
 
-    def _reset_arrays(self) -> dict[str, NDArray[Any]]:
+    def _reset_arrays(self) -> PackedInfo:
         """Every sub-env's reset info as of now (:data:`~.info.RESET_INFO_KEYS`), batched."""
-        return {"scenario": self._episode_scenario, "infeasible_draws": self._episode_rejected,
-                "goal_distance": self.task.goal_distance, "min_clearance": self.task.min_clearance}
+        return reset_info(self._episode, self.task.goal_distance, self.task.min_clearance)
 
     @staticmethod
     def _compiled(scenario: str) -> bool:

@@ -111,7 +111,7 @@ def test_batched_info_equals_sync_vector_env(mode: AutoresetMode, case: tuple[st
     assert_same_info(info_a, info_b, "reset")
     rng = np.random.default_rng(0)
     ended = np.zeros(n, dtype=bool)
-    seen = {"final_info": 0, "restarted": 0, "masked_resets": 0}
+    seen = {"final_info": 0, "restarted": 0, "masked_resets": 0, "in_order": 0}
     for t in range(300):
         if mode == AutoresetMode.DISABLED and np.any(ended):
             obs_a, info_a = ours.reset(options={"reset_mask": ended.copy()})
@@ -124,12 +124,16 @@ def test_batched_info_equals_sync_vector_env(mode: AutoresetMode, case: tuple[st
         for x, y, name in zip(a[:4], b[:4], ("obs", "reward", "terminated", "truncated"), strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {t}: {name}")
         assert_same_info(a[4], b[4], f"step {t}")
+        if "final_info" not in b[4] and not (mode == AutoresetMode.NEXT_STEP and np.any(ended)):
+            assert list(a[4]) == list(b[4]), f"step {t}: key order"  # no restart: the single env's, masks after
+            seen["in_order"] += 1
         seen["final_info"] += int("final_info" in b[4])
         seen["restarted"] += int(mode == AutoresetMode.NEXT_STEP and np.any(ended))
         ended = a[2] | a[3]
     ours.close()
     theirs.close()
     # Every path of the comparison was exercised.
+    assert seen["in_order"] >= 100
     if mode == AutoresetMode.SAME_STEP:
         assert seen["final_info"] >= 5
     elif mode == AutoresetMode.NEXT_STEP:
