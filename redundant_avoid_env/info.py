@@ -195,6 +195,7 @@ class _BatchPlan(NamedTuple):
     # The masks' rows by the parts that report them: (parts, rows), rows a slice or an index array.
     mask_groups: tuple[tuple[tuple[int, ...], slice | NDArray[np.intp]], ...]
     n_kept: int
+    fresh: tuple[bool, ...]  # per part: whether it is the first to report some key
 
 
 def _rows(pairs: list[tuple[int, int]]) -> list[tuple[int | slice, int | slice]]:
@@ -250,7 +251,8 @@ def _batch_plan(layouts: tuple[InfoLayout, ...]) -> _BatchPlan:
         groups.setdefault(tuple(reporters[position]), []).append(position)
     mask_groups = tuple((group, _index(rows)) for group, rows in groups.items())
     dict_keys = tuple(name for key in keys for name in (key, "_" + key))
-    return _BatchPlan(tuple(keys), dict_keys, tuple(parts), mask_groups, n_kept)
+    fresh = tuple(any(block.fresh for block in blocks) for blocks in parts)
+    return _BatchPlan(tuple(keys), dict_keys, tuple(parts), mask_groups, n_kept, fresh)
 
 
 def _index(rows: list[int]) -> slice | NDArray[np.intp]:
@@ -274,17 +276,17 @@ def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_] | None]], num
     except where reported, its ``_key`` mask says where. The arrays are the caller's only when one part covers every
     sub-env (they must not be written into afterwards; the task's arrays never are).
 
-    ``arrays`` are best a :class:`PackedInfo`: a step in which some sub-env restarted then costs one ``np.where`` per
-    block (its reported columns, zeros elsewhere), one ``np.copyto`` per block of keys a later part reports again,
-    and one write per group of masks (the keys the same parts report)."""
-    present: list[tuple[PackedInfo, NDArray[np.bool_] | None]] = []
+    ``arrays`` are best a :class:`PackedInfo`: a step in which some sub-env restarted then costs one copy per block
+    (its reported columns, zeros elsewhere), one ``np.copyto`` per block of keys a later part reports again, and one
+    write per group of masks (the keys the same parts report)."""
+    present: list[tuple[PackedInfo, NDArray[np.bool_] | None, int]] = []
     for arrays, mask in parts:
-        count = num_envs if mask is None else np.count_nonzero(mask)
+        count = num_envs if mask is None else int(np.count_nonzero(mask))
         if count:
-            present.append((PackedInfo.of(arrays), None if count == num_envs else mask))
+            present.append((PackedInfo.of(arrays), None if count == num_envs else mask, count))
     if not present:
         return {}
-    plan = _batch_plan(tuple(packed.layout for packed, _ in present))
+    plan = _batch_plan(tuple(packed.layout for packed, _, _ in present))
     if len(present) == 1 and present[0][1] is None:  # the common step: every sub-env reported every key
         packed = present[0][0]
         values = [packed.blocks[block][row] for _, block, row in packed.layout.entries]
@@ -292,7 +294,11 @@ def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_] | None]], num
     values: list[Any] = [None] * len(plan.keys)
     kept: list[Any] = [None] * plan.n_kept
     part_masks = []
-    for (packed, mask), blocks in zip(present, plan.parts, strict=True):
+    for (packed, mask, count), blocks, fresh in zip(present, plan.parts, plan.fresh, strict=True):
+        # Where most sub-envs reported (a step with a few restarts), a block's copy with the few other columns
+        # zeroed (half np.where's time at N = 1024); where few did (final_info), np.where.
+        dense = 2 * count >= num_envs
+        unreported = np.flatnonzero(~mask) if fresh and dense and mask is not None else None
         if mask is None:
             mask = np.ones(num_envs, dtype=bool)
         part_masks.append(mask)
@@ -300,7 +306,14 @@ def batch_info(parts: Sequence[tuple[InfoArrays, NDArray[np.bool_] | None]], num
             array = packed.blocks[block.block]
             where = mask if array.ndim == 2 else mask.reshape((-1,) + (1,) * (array.ndim - 2))  # its columns
             if block.fresh:
-                copy = kept[block.kept] = np.where(where, array[block.lo:block.hi], array.dtype.type(0))
+                rows = array[block.lo:block.hi]
+                if dense:
+                    copy = rows.copy()
+                    if unreported is not None:
+                        copy[:, unreported] = 0
+                else:
+                    copy = np.where(where, rows, array.dtype.type(0))
+                kept[block.kept] = copy
                 for position, row in block.fresh:
                     values[position] = copy[row]
             for copy_index, dest, src in block.overlap:

@@ -169,8 +169,9 @@ class RedundantAvoidVectorEnv(VectorEnv):
         # NEXT_STEP: the rows that ended last step are stepped with the rest (a wasted row, not a branch) and
         # then restarted, so their action is ignored, as in Gymnasium's SyncVectorEnv.
         restart = self._ended.copy() if mode == AutoresetMode.NEXT_STEP else None
+        restarting = restart is not None and bool(restart.any())
         reload, reload_rejected = None, None
-        if restart is not None and self._compiled(self.config.scenario) and restart.any():
+        if restarting and self._compiled(self.config.scenario):
             # A compiled scenario's restarts start in the step's own pass (drawn first: the step draws nothing).
             *reload, reload_rejected = self._draw_compiled(self.config.scenario, np.flatnonzero(restart))
         reward, terminated, step_info = self.task.step(action_array, reload)
@@ -194,7 +195,7 @@ class RedundantAvoidVectorEnv(VectorEnv):
                 infos = batch_info([(step_arrays, None)], self.num_envs)
         else:
             started = None
-            if restart is not None and restart.any():
+            if restarting:
                 reward[restart] = 0.0
                 terminated[restart] = False
                 truncated[restart] = False
