@@ -146,6 +146,7 @@ class _SinglePlan(NamedTuple):
 
 @lru_cache(maxsize=64)
 def _single_plan(layout: InfoLayout) -> _SinglePlan:
+    """``layout``'s keys grouped by block, each with its position in the info."""
     by_block: dict[int, list[tuple[int, int]]] = {}
     for position, (_, block, row) in enumerate(layout.entries):
         by_block.setdefault(block, []).append((position, row))
@@ -212,6 +213,7 @@ def _rows(pairs: list[tuple[int, int]]) -> list[tuple[int | slice, int | slice]]
 
 @lru_cache(maxsize=64)
 def _batch_plan(layouts: tuple[InfoLayout, ...]) -> _BatchPlan:
+    """Where each key of the parts ``layouts`` (in order) comes from and goes to, made once per tuple of layouts."""
     keys: list[str] = []
     location: dict[str, tuple[int, int]] = {}  # key -> (kept copy, row in it)
     parts = []
