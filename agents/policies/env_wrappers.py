@@ -3,8 +3,10 @@
 A run's ``config.json`` names its wrappers as ``"env_wrapper": {NAME: SETTINGS}``; training wraps the SB3 VecEnv
 (:func:`wrap_vec_env`), and :func:`agents.policies.registry.resolve_policy` deploys the saved policy under the same
 wrapper (:func:`wrap_policy`), with the env arguments the wrapper needs (:func:`wrapper_env_kwargs`). The
-wrappers are the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`) and
-``"route"``, a distilled route network executed by the shield (:class:`agents.policies.route.RouteExecutor`).
+wrappers are the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`),
+``"route"``, a distilled route network executed by the shield (:class:`agents.policies.route.RouteExecutor`), and
+``"route_choice"``, a network scoring route options that the env's controller drives
+(:class:`agents.policies.route_choice.ViaPoints`).
 Run folders written before this entry existed hold ``"shield": SETTINGS``; :func:`env_wrapper_of` reads both.
 """
 
@@ -17,8 +19,8 @@ from typing import Any
 from agents.policies.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
 from agents.policies.shield import ShieldConfig, ShieldedPolicy
 
-__all__ = ["ENV_WRAPPERS", "EnvWrapper", "check_env_wrapper", "env_wrapper_of", "register_env_wrapper",
-           "wrap_policy", "wrap_vec_env", "wrapper_env_kwargs"]
+__all__ = ["ENV_WRAPPERS", "EnvWrapper", "check_env_wrapper", "env_wrapper_of", "network_outputs",
+           "register_env_wrapper", "wrap_policy", "wrap_vec_env", "wrapper_env_kwargs"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +33,8 @@ class EnvWrapper:
     settings: Callable[[Mapping[str, Any]], Any]  # the checked settings object, with .to_dict()
     vec_env: Callable[[Any, Any], Any]  # (SB3 VecEnv, settings) -> wrapped VecEnv
     policy: Callable[[Any, Any, Any], Any]  # (env, predict, settings) -> the policy deployed under the wrapper
+    #: The network's output size under the wrapper, from its settings (``None``: the env's action size).
+    network_outputs: Callable[[Any], int] | None = None
 
 
 ENV_WRAPPERS: dict[str, EnvWrapper] = {}
@@ -72,6 +76,16 @@ def wrapper_env_kwargs(spec: Mapping[str, Any] | None, action_mode: str | None =
                              f"not {action_mode!r}")
         kwargs.update(wrapper.env_kwargs)
     return kwargs
+
+
+def network_outputs(spec: Mapping[str, Mapping[str, Any]] | None, action_dim: int) -> int:
+    """The output size a network deployed under the wrappers ``spec`` must have (the env's ``action_dim``
+    unless a wrapper reads something else from it, as ``route_choice`` reads one score per route option)."""
+    for name, settings in (spec or {}).items():
+        wrapper = ENV_WRAPPERS[name]
+        if wrapper.network_outputs is not None:
+            return int(wrapper.network_outputs(wrapper.settings(settings)))
+    return action_dim
 
 
 def wrap_vec_env(venv: Any, spec: Mapping[str, Mapping[str, Any]] | None) -> Any:
@@ -120,3 +134,34 @@ def _route_policy(env: Any, predict: Any, settings: Any) -> Any:
 # (agents/policies/route.py); imported lazily, since the route labeller loads the planner.
 register_env_wrapper("route", EnvWrapper(env_kwargs=SHIELD_ENV_KWARGS, action_modes=("residual",),
                                          settings=_route_settings, vec_env=_route_vec_env, policy=_route_policy))
+
+
+def _route_choice_vec_env(venv: Any, settings: Any) -> Any:
+    raise ValueError("env_wrapper route_choice deploys a route-choosing network; it is trained by supervised "
+                     "distillation of rollout-labelled option values (agents/training/route_choice.py), not "
+                     "through a VecEnv")
+
+
+def _route_choice_settings(values: Mapping[str, Any]) -> Any:
+    from agents.policies.route_choice import ViaPoints
+
+    return ViaPoints.from_dict(values)
+
+
+def _route_choice_policy(env: Any, predict: Any, settings: Any) -> Any:
+    from agents.policies.route_choice import RouteChoicePolicy
+
+    return RouteChoicePolicy(env, predict, settings)
+
+
+def _route_choice_outputs(settings: Any) -> int:
+    return int(settings.n_options)
+
+
+# A network that scores the route options (which side of the blocking obstacle, how wide) and the env's own
+# controller driving the chosen one (agents/policies/route_choice.py): no planner, no shield.
+register_env_wrapper("route_choice", EnvWrapper(env_kwargs={"action_mode": "joint_velocity",
+                                                            "obstacle_side_features": True},
+                                                action_modes=("joint_velocity",), settings=_route_choice_settings,
+                                                vec_env=_route_choice_vec_env, policy=_route_choice_policy,
+                                                network_outputs=_route_choice_outputs))

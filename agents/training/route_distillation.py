@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from agents.policies.route import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings
 
-__all__ = ["RouteData", "collect_route_labels", "fit_route_network", "load_route_data", "repace_labels",
+__all__ = ["RouteData", "collect_route_labels", "fit_mlp", "fit_route_network", "load_route_data", "repace_labels",
            "save_route_model"]
 
 ARRAYS = ("observations", "labels", "planned", "planner_acted", "episode_success", "episode_collided")
@@ -195,18 +195,30 @@ def fit_route_network(data: RouteData, hidden: tuple[int, ...] = (256, 256), epo
                       weight_decay: float = 0.0) -> tuple[Any, dict[str, float]]:
     """An MLP (tanh hidden layers, normalized observations) regressed on ``data.labels``; returns the
     :class:`agents.policies.model_files.MlpPolicy` and the final training MSE and the labels' variance."""
+    if len(data) == 0:
+        raise ValueError("no labelled states to fit")
+    return fit_mlp(data.observations, data.labels, hidden, epochs, batch_size, learning_rate, seed, weight_decay)
+
+
+def fit_mlp(observations: NDArray[np.floating], targets: NDArray[np.floating], hidden: tuple[int, ...] = (256, 256),
+            epochs: int = 200, batch_size: int = 256, learning_rate: float = 1e-3, seed: int = 0,
+            weight_decay: float = 0.0) -> tuple[Any, dict[str, float]]:
+    """An MLP (tanh hidden layers, normalized inputs, outputs clipped to [-1, 1] as ``mlp-v1`` clips them)
+    regressed on ``targets`` in [-1, 1] (torch, Adam, cosine schedule, MSE); the
+    :class:`agents.policies.model_files.MlpPolicy`, the final training MSE and the targets' variance."""
     import torch as th
 
     from agents.policies.model_files import MlpPolicy
 
-    if len(data) == 0:
-        raise ValueError("no labelled states to fit")
+    if len(observations) == 0 or len(observations) != len(targets):
+        raise ValueError(f"observations and targets must be non-empty and of one length, got {len(observations)} "
+                         f"and {len(targets)}")
     th.manual_seed(seed)
-    x_np = data.observations.astype(np.float64)
+    x_np = np.asarray(observations, dtype=np.float64)
     mean, var = x_np.mean(axis=0), x_np.var(axis=0)
     eps = 1e-8
     x = th.as_tensor(((x_np - mean) / np.sqrt(var + eps)).clip(-10, 10), dtype=th.float32)
-    y = th.as_tensor(data.labels, dtype=th.float32)
+    y = th.as_tensor(np.asarray(targets), dtype=th.float32)
     sizes = [x.shape[1], *hidden, y.shape[1]]
     layers: list[Any] = []
     for i in range(len(sizes) - 1):
@@ -232,8 +244,8 @@ def fit_route_network(data: RouteData, hidden: tuple[int, ...] = (256, 256), epo
     linear = [m for m in net if isinstance(m, th.nn.Linear)]
     policy = MlpPolicy([m.weight.detach().numpy().copy() for m in linear],
                        [m.bias.detach().numpy().copy() for m in linear], "tanh", mean, var, 10.0, eps)
-    return policy, {"train_mse": mse, "label_var": float(np.var(data.labels.astype(np.float64), axis=0).sum() /
-                                                         data.labels.shape[1]), "states": len(data)}
+    label_var = float(np.var(np.asarray(targets, dtype=np.float64), axis=0).sum() / y.shape[1])
+    return policy, {"train_mse": mse, "label_var": label_var, "states": int(n)}
 
 
 def repace_labels(data: RouteData, lookahead: int, max_joint_speed: float = 0.2) -> RouteData:

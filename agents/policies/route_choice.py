@@ -1,0 +1,172 @@
+"""A network that chooses the route, the env's controller that drives it: the ``"route_choice"`` composition.
+
+The route is a discrete choice among :class:`ViaPoints`' options, each a function of the observation alone:
+
+* option 0: the goal itself (the controller's own, local route);
+* options ``1..M``: pass the *blocking* obstacle (the active one nearest the end-effector–goal segment, net of
+  its radius) on its left, at clearance ``margins[j]`` from its rim, then go to the goal;
+* options ``M+1..2M``: the same on its right.
+
+The via-point of a side option is ``c + s (r + m) p̂`` (``c``, ``r`` the blocking obstacle's centre and radius,
+``p̂`` the unit normal of the obstacle–goal direction, ``s = ±1``): it stays put while the arm moves past a static
+obstacle, so the choice is stable along a route. The executor is the analytic null-space controller
+(:class:`~redundant_avoid_env.controller.NullSpaceController`, the env's own settings) aimed at the chosen
+via-point instead of the goal, until the end-effector is within ``switch_radius`` of it; it keeps the links off
+the obstacles as it does for the goal. No planner and no shield run at deployment.
+
+A route chooser scores the options, ``(N, D) observations -> (N, K) scores``; the highest score wins (ties: the
+lowest option, so the goal itself first). The distilled network (:mod:`agents.training.route_choice`) regresses
+each option's *value*: ``1 − T/T_max`` if the controller, committed to that option from this state, reaches the
+goal in ``T`` steps without a collision, else ``−1``; its argmax is the fastest route that works.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redundant_avoid_env.config import config_of
+from redundant_avoid_env.controller import NullSpaceController
+
+__all__ = ["ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle", "route_targets"]
+
+#: The env arguments the composition acts under: the controller's command is the action (joint velocity mode),
+#: and the observation carries which way round each obstacle lies (pure geometry, no controller output).
+ROUTE_CHOICE_ENV_KWARGS: dict[str, Any] = {"action_mode": "joint_velocity", "obstacle_side_features": True}
+
+
+@dataclass(frozen=True)
+class ViaPoints:
+    """The route options (the ``"route_choice"`` env wrapper's settings, ``config.json``:
+    ``"env_wrapper": {"route_choice": {"margins": [...], "switch_radius": 0.6}}``).
+
+    Attributes:
+        margins: clearances from the blocking obstacle's rim of the side via-points (world units, each > 0).
+        switch_radius: within this distance of its via-point the end-effector heads for the goal (> 0).
+    """
+
+    margins: tuple[float, ...] = (0.5, 1.0, 2.0, 3.5, 5.0)
+    switch_radius: float = 0.6
+
+    def __post_init__(self) -> None:
+        margins = tuple(float(m) for m in self.margins)
+        if not margins or not all(np.isfinite(m) and m > 0 for m in margins):
+            raise ValueError(f"margins must be a non-empty list of finite numbers > 0, got {self.margins!r}")
+        radius = float(self.switch_radius)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"switch_radius must be a finite number > 0, got {self.switch_radius!r}")
+        object.__setattr__(self, "margins", margins)
+        object.__setattr__(self, "switch_radius", radius)
+
+    @property
+    def n_options(self) -> int:
+        """``K = 1 + 2 M``."""
+        return 1 + 2 * len(self.margins)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ViaPoints:
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown route_choice settings {unknown}; known: {sorted(known)}")
+        return cls(**dict(values))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"margins": list(self.margins), "switch_radius": self.switch_radius}
+
+    def vias(self, end_effector: NDArray[np.float64], goal: NDArray[np.float64], centers: NDArray[np.float64],
+             radii: NDArray[np.float64], active: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """``(N, K, 2)`` via-points of every option (option 0, and every option where no obstacle is active: the
+        goal)."""
+        out = np.repeat(goal[:, None, :], self.n_options, axis=1)
+        k, present = blocking_obstacle(end_effector, goal, centers, radii, active)
+        rows = np.flatnonzero(present)
+        if rows.size == 0:
+            return out
+        c = centers[rows, k[rows]]
+        r = radii[rows, k[rows]]
+        u = goal[rows] - c
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
+        normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        reach = r[:, None] + np.asarray(self.margins)[None, :]
+        offsets = np.concatenate([reach, -reach], axis=1)[:, :, None]  # left (+) then right (-)
+        out[rows, 1:] = c[:, None, :] + offsets * normal[:, None, :]
+        return out
+
+
+def blocking_obstacle(end_effector: NDArray[np.float64], goal: NDArray[np.float64], centers: NDArray[np.float64],
+                      radii: NDArray[np.float64], active: NDArray[np.bool_]) -> tuple[NDArray[np.int64],
+                                                                                       NDArray[np.bool_]]:
+    """Per row, the active obstacle nearest the end-effector–goal segment net of its radius, and whether any is
+    active: ``(index (N,), present (N,))``."""
+    seg = goal - end_effector
+    length_sq = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12)
+    t = np.clip(np.einsum("ikj,ij->ik", centers - end_effector[:, None, :], seg) / length_sq[:, None], 0.0, 1.0)
+    nearest = end_effector[:, None, :] + t[:, :, None] * seg[:, None, :]
+    gap = np.linalg.norm(nearest - centers, axis=2) - radii
+    gap = np.where(active, gap, np.inf)
+    return np.argmin(gap, axis=1), np.any(active, axis=1)
+
+
+def route_targets(vias: NDArray[np.float64], choice: NDArray[np.int64], end_effector: NDArray[np.float64],
+                  goal: NDArray[np.float64], switch_radius: float) -> NDArray[np.float64]:
+    """``(N, 2)``: the chosen option's via-point, or the goal once the end-effector is within ``switch_radius`` of
+    it."""
+    target = vias[np.arange(vias.shape[0]), choice]
+    near = np.linalg.norm(end_effector - target, axis=1) < switch_radius
+    return np.where(near[:, None], goal, target)
+
+
+class RouteChoicePolicy:
+    """``scores`` (observations ``(N, D)`` -> ``(N, K)``) choosing the route, the env's controller executing it.
+
+    Args:
+        env: the env (or its config) it acts in: ``joint_velocity`` mode, the observation it reads.
+        scores: the route chooser (the distilled network's :meth:`~agents.policies.model_files.MlpPolicy.__call__`).
+        settings: the options (:class:`ViaPoints`).
+    """
+
+    def __init__(self, env: Any, scores: Callable[[NDArray[np.float32]], NDArray[np.float32]],
+                 settings: ViaPoints | None = None) -> None:
+        config = config_of(env)
+        if config.action_mode != "joint_velocity":
+            raise ValueError(f"the route_choice composition acts in action_mode 'joint_velocity', got "
+                             f"{config.action_mode!r}")
+        self.settings = settings or ViaPoints()
+        self.scores = scores
+        self.layout = config.observation_layout
+        self.controller = NullSpaceController(config.arm, config.controller_config)
+        self.max_joint_speed = float(config.max_joint_speed)
+        self.last_choice: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+
+    def choose(self, observation: NDArray[np.float32]) -> NDArray[np.int64]:
+        """The chosen option per row (``argmax`` of the scores; ties: the lowest option)."""
+        scores = np.asarray(self.scores(observation), dtype=np.float64)
+        if scores.ndim != 2 or scores.shape[1] != self.settings.n_options:
+            raise ValueError(f"the route chooser must give (N, {self.settings.n_options}) scores, got {scores.shape}")
+        return np.argmax(scores, axis=1)
+
+    def command(self, observation: NDArray[np.floating], choice: NDArray[np.int64]) -> NDArray[np.float32]:
+        """The controller's normalized command ``(N, n)`` towards each row's option ``choice``."""
+        obs = np.asarray(observation, dtype=np.float64)
+        layout = self.layout
+        q, goal, ee = layout.joint_angles(obs), layout.goal(obs), layout.end_effector(obs)
+        slots = layout.obstacles(obs)
+        vias = self.settings.vias(ee, goal, slots.centers, slots.radii, slots.active)
+        target = route_targets(vias, choice, ee, goal, self.settings.switch_radius)
+        out = self.controller(q, target, slots.centers, slots.radii, slots.velocities, slots.active)
+        return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0).astype(np.float32)
+
+    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.layout.size or not np.all(np.isfinite(batch)):
+            raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
+        self.last_choice = self.choose(batch)
+        action = self.command(batch, self.last_choice)
+        return action[0] if single else action

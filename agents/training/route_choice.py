@@ -1,0 +1,292 @@
+"""Distil the choice of route into a network: option values labelled by rollouts, DAgger on the learner's states.
+
+The composition is :mod:`agents.policies.route_choice`'s: a network scores the route options, the env's controller
+drives the chosen one. The expert is a *search over routes*: from a state, the controller is rolled out once per
+option, committed to it (to its via-point, then the goal), in a batched copy of the level pinned to that state
+(the obstacles as they are, moving on as they move), with the episode's remaining steps. Each option's value is
+``1 − T/T_max`` if it reaches the goal in ``T`` steps with no collision, else ``−1``
+(:class:`RouteChoiceLabeler`). The label is a function of the state alone (no time index beyond the observation's,
+no randomness), and one label costs ``K`` short controller rollouts, not a plan.
+
+* :func:`collect_route_choices` steps a vector env of the level: the expert acts in round 0 (its best option at
+  each episode's start, committed), the network in a DAgger round (``learner``; with probability ``beta`` per
+  episode the expert instead), and every ``label_every``-th visited state of a row is labelled.
+* :func:`fit_route_choice` regresses an MLP on the values (:func:`agents.training.route_distillation.fit_mlp`).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints
+from redundant_avoid_env.config import EnvConfig
+from redundant_avoid_env.controller import NullSpaceController
+from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
+
+__all__ = ["ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "fit_route_choice", "level_config",
+           "load_choice_data", "save_route_choice_model"]
+
+STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
+ARRAYS = ("observations", "values", *STATE_KEYS, "expert_acted")
+FAILED = -1.0
+
+
+def level_config(env_id: str, **overrides: Any) -> EnvConfig:
+    """The level's env settings under the composition's env arguments (and ``overrides``)."""
+    if env_id not in LEVELS:
+        raise ValueError(f"env_id must be one of {sorted(LEVELS)}, got {env_id!r}")
+    return EnvConfig(**{**LEVELS[env_id].kwargs, **ROUTE_CHOICE_ENV_KWARGS, **overrides})
+
+
+@dataclass
+class ChoiceData:
+    """Labelled states: ``observations (T, D)``, option ``values (T, K)``, the states themselves (``STATE_KEYS``)
+    and whether the expert was acting when each was visited."""
+
+    observations: NDArray[np.float32]
+    values: NDArray[np.float32]
+    q: NDArray[np.float64]
+    goal: NDArray[np.float64]
+    centers: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    elapsed: NDArray[np.int64]
+    expert_acted: NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return int(self.observations.shape[0])
+
+    def save(self, path: str | Path, meta: dict[str, Any]) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, **{name: getattr(self, name) for name in ARRAYS},
+                            meta=np.array(json.dumps(meta, default=str)))
+        return path
+
+    @classmethod
+    def concatenate(cls, parts: list[ChoiceData]) -> ChoiceData:
+        return cls(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in ARRAYS})
+
+
+def load_choice_data(paths: list[str | Path]) -> ChoiceData:
+    """Concatenated :class:`ChoiceData` of ``.npz`` files (plain arrays: loaded with ``allow_pickle=False``)."""
+    parts = []
+    for path in paths:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [name for name in ARRAYS if name not in data]
+            if missing:
+                raise ValueError(f"{path}: not route-choice data (missing {missing})")
+            parts.append(ChoiceData(**{name: data[name] for name in ARRAYS}))
+    if not parts:
+        raise ValueError("no data files given")
+    return ChoiceData.concatenate(parts)
+
+
+class _Committed:
+    """The expert's executor over a batch: each row's option, to its via-point, then (for good) the goal."""
+
+    def __init__(self, config: EnvConfig, settings: ViaPoints) -> None:
+        self.settings = settings
+        self.controller = NullSpaceController(config.arm, config.controller_config)
+        self.max_joint_speed = float(config.max_joint_speed)
+
+    def start(self, task: Any, rows: NDArray[np.int64], choice: NDArray[np.int64], vias: NDArray[np.float64],
+              phase_goal: NDArray[np.bool_]) -> None:
+        """Fix ``rows``' via-points (from their present state) and clear their phase."""
+        all_vias = self.settings.vias(task.positions[rows, -1], task.goal[rows], task.centers[rows],
+                                      task.radii[rows], task.active[rows])
+        vias[rows] = all_vias[np.arange(rows.size), choice[rows]]
+        phase_goal[rows] = choice[rows] == 0
+
+    def command(self, task: Any, vias: NDArray[np.float64], phase_goal: NDArray[np.bool_]) -> NDArray[np.float32]:
+        ee = task.positions[:, -1]
+        phase_goal |= np.linalg.norm(ee - vias, axis=1) < self.settings.switch_radius
+        target = np.where(phase_goal[:, None], task.goal, vias)
+        out = self.controller(task.q.copy(), target, task.centers.copy(), task.radii.copy(), task.velocities.copy(),
+                              task.active.copy())
+        return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0).astype(np.float32)
+
+
+class RouteChoiceLabeler:
+    """``values(states) -> (M, K)``: each option's value from each state, by committed controller rollouts.
+
+    Args:
+        config: the level's settings (:func:`level_config`).
+        settings: the options.
+        max_episode_steps: the episode limit the remaining steps are counted against.
+        chunk: rows (states x options) rolled out together.
+    """
+
+    def __init__(self, config: EnvConfig, settings: ViaPoints | None = None,
+                 max_episode_steps: int = MAX_EPISODE_STEPS, chunk: int = 4096) -> None:
+        self.config = config
+        self.settings = settings or ViaPoints()
+        self.max_episode_steps = int(max_episode_steps)
+        self.chunk = int(chunk)
+        self.executor = _Committed(config, self.settings)
+        self.rollout_steps = 0
+
+    def values(self, states: dict[str, NDArray[Any]]) -> NDArray[np.float32]:
+        m = int(states["q"].shape[0])
+        k = self.settings.n_options
+        out = np.empty((m, k), dtype=np.float32)
+        per_chunk = max(1, self.chunk // k)
+        for start in range(0, m, per_chunk):
+            rows = slice(start, min(m, start + per_chunk))
+            out[rows] = self._values({key: states[key][rows] for key in STATE_KEYS})
+        return out
+
+    def _values(self, states: dict[str, NDArray[Any]]) -> NDArray[np.float32]:
+        from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+        m, k = int(states["q"].shape[0]), self.settings.n_options
+        n = m * k
+        state_of = np.repeat(np.arange(m), k)
+        options = [{"q0": states["q"][s], "goal": states["goal"][s], "centers": states["centers"][s],
+                    "velocities": states["velocities"][s], "radii": states["radii"][s]} for s in state_of]
+        venv = RedundantAvoidVectorEnv(num_envs=n, max_episode_steps=self.max_episode_steps, config=self.config)
+        venv.reset(seed=0, options={"env_options": options})
+        task = venv.task
+        choice = np.tile(np.arange(k), m)
+        vias, phase_goal = np.zeros((n, 2)), np.zeros(n, dtype=bool)
+        self.executor.start(task, np.arange(n), choice, vias, phase_goal)
+        budget = self.max_episode_steps - states["elapsed"][state_of]
+        value = np.full(n, FAILED)
+        done = budget <= 0
+        for step in range(1, int(budget.max(initial=0)) + 1):
+            _, _, terminated, truncated, info = venv.step(self.executor.command(task, vias, phase_goal))
+            self.rollout_steps += int(np.count_nonzero(~done))
+            success = np.asarray(info["is_success"], dtype=bool) & ~np.asarray(info["collided"], dtype=bool)
+            new_success = success & ~done
+            value[new_success] = 1.0 - step / self.max_episode_steps
+            done |= terminated | truncated | (step >= budget)
+            if done.all():
+                break
+        venv.close()
+        return value.reshape(m, k).astype(np.float32)
+
+
+def _label_job(job: tuple[dict[str, Any], ViaPoints, dict[str, NDArray[Any]]]) -> NDArray[np.float32]:
+    kwargs, settings, states = job
+    return RouteChoiceLabeler(EnvConfig(**kwargs), settings).values(states)
+
+
+def label_in_parallel(config: EnvConfig, settings: ViaPoints, states: dict[str, NDArray[Any]],
+                      workers: int) -> NDArray[np.float32]:
+    """:meth:`RouteChoiceLabeler.values` split over ``workers`` processes (1: in this process)."""
+    m = int(states["q"].shape[0])
+    if workers <= 1 or m < 2 * workers:
+        return RouteChoiceLabeler(config, settings).values(states)
+    parts = np.array_split(np.arange(m), workers)
+    jobs = [(config.to_kwargs(), settings, {key: states[key][p] for key in STATE_KEYS}) for p in parts]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return np.concatenate(list(pool.map(_label_job, jobs)))
+
+
+def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0, n_envs: int = 64,
+                          steps: int = 400, label_every: int = 5, learner: Any = None, beta: float = 0.0,
+                          settings: ViaPoints | None = None, workers: int = 1) -> tuple[ChoiceData, dict[str, Any]]:
+    """Visit states of ``env_id`` (``n_envs`` rows, ``steps`` steps, autoreset) and label every
+    ``label_every``-th one of each row. The expert acts where ``learner`` is ``None``, or in an episode with
+    probability ``beta``; otherwise ``learner`` (scores ``(N, D) -> (N, K)``) chooses and the controller drives."""
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    for name, value, low in (("n_envs", n_envs, 1), ("steps", steps, 1), ("label_every", label_every, 1),
+                             ("workers", workers, 1)):
+        if not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if not 0.0 <= float(beta) <= 1.0:
+        raise ValueError(f"beta must be in [0, 1], got {beta!r}")
+    settings = settings or ViaPoints()
+    config = level_config(env_id)
+    started = time.perf_counter()
+    venv = RedundantAvoidVectorEnv(num_envs=n_envs, config=config)
+    obs, _ = venv.reset(seed=seed)
+    task = venv.task
+    rng = np.random.default_rng(seed)
+    labeler = RouteChoiceLabeler(config, settings)
+    expert = _Committed(config, settings)
+    network = RouteChoicePolicy(config, learner, settings) if learner is not None else None
+    choice, vias, phase_goal = np.zeros(n_envs, dtype=np.int64), np.zeros((n_envs, 2)), np.zeros(n_envs, bool)
+    expert_row = np.ones(n_envs, dtype=bool) if network is None else rng.random(n_envs) < beta
+    pending = np.zeros(n_envs, dtype=bool)  # ended last step: restarted (their action ignored) by this one
+    kept: dict[str, list[NDArray[Any]]] = {name: [] for name in (*STATE_KEYS, "observations", "expert_acted")}
+    outcomes = {"success": 0, "collided": 0, "episodes": 0}
+    for _ in range(steps):
+        fresh = (task.elapsed == 0) & ~pending
+        if np.any(fresh & expert_row):
+            rows = np.flatnonzero(fresh & expert_row)
+            values = labeler.values(_states_of(task, rows))
+            choice[rows] = np.argmax(values, axis=1)
+            expert.start(task, rows, choice, vias, phase_goal)
+        label = ((task.elapsed + np.arange(n_envs)) % label_every == 0) & ~pending
+        if np.any(label):
+            rows = np.flatnonzero(label)
+            for key, value in _states_of(task, rows).items():
+                kept[key].append(value)
+            kept["observations"].append(obs[rows])
+            kept["expert_acted"].append(expert_row[rows])
+        action = expert.command(task, vias, phase_goal)
+        if network is not None and not expert_row.all():
+            learned = network(obs)
+            action = np.where(expert_row[:, None], action, learned)
+        obs, _, terminated, truncated, info = venv.step(action)
+        ended = terminated | truncated
+        ended = ended & ~pending
+        outcomes["episodes"] += int(ended.sum())
+        outcomes["success"] += int(np.count_nonzero(np.asarray(info["is_success"], dtype=bool)[ended]))
+        outcomes["collided"] += int(np.count_nonzero(np.asarray(info["collided"], dtype=bool)[ended]))
+        if network is not None and np.any(ended):
+            expert_row[ended] = rng.random(int(ended.sum())) < beta
+        pending = ended
+    venv.close()
+    states = {key: np.concatenate(kept[key]) for key in STATE_KEYS}
+    label_started = time.perf_counter()
+    values = label_in_parallel(config, settings, states, workers)
+    data = ChoiceData(np.concatenate(kept["observations"]), values, **states,
+                      expert_acted=np.concatenate(kept["expert_acted"]))
+    record = {"env_id": env_id, "seed": seed, "n_envs": n_envs, "steps": steps, "label_every": label_every,
+              "beta": beta, "learner": learner is not None, "states": len(data), "workers": workers,
+              "visit_seconds": round(label_started - started, 1),
+              "label_seconds": round(time.perf_counter() - label_started, 1),
+              "behaviour": outcomes, "settings": settings.to_dict()}
+    return data, record
+
+
+def _states_of(task: Any, rows: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
+    return {"q": task.q[rows].copy(), "goal": task.goal[rows].copy(), "centers": task.centers[rows].copy(),
+            "velocities": task.velocities[rows].copy(), "radii": task.radii[rows].copy(),
+            "elapsed": task.elapsed[rows].astype(np.int64)}
+
+
+def fit_route_choice(data: ChoiceData, hidden: tuple[int, ...] = (256, 256), epochs: int = 100,
+                     seed: int = 0, **kwargs: Any) -> tuple[Any, dict[str, float]]:
+    """An MLP regressed on the option values (:func:`agents.training.route_distillation.fit_mlp`), and how well
+    its argmax picks a working option on the training states."""
+    from agents.training.route_distillation import fit_mlp
+
+    policy, record = fit_mlp(data.observations, data.values, hidden, epochs, seed=seed, **kwargs)
+    solvable = data.values.max(axis=1) > FAILED
+    picked = np.argmax(policy(data.observations), axis=1)
+    works = data.values[np.arange(len(data)), picked] > FAILED
+    record.update(solvable=float(solvable.mean()), picks_working=float(works[solvable].mean()))
+    return policy, record
+
+
+def save_route_choice_model(folder: str | Path, policy: Any, settings: ViaPoints, env_id: str, source: str,
+                            record: dict[str, Any]) -> Path:
+    """Write the network as ``mlp-v1`` with its composition ``env_wrapper: {"route_choice": settings}``."""
+    from agents.policies.model_files import save_mlp_policy
+
+    return save_mlp_policy(folder, policy, ROUTE_CHOICE_ENV_KWARGS, "route-choice-distillation", source,
+                           env_id=env_id, extra_config={**record, "env_wrapper": {"route_choice": settings.to_dict()},
+                                                        "deterministic": True})

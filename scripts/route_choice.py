@@ -1,0 +1,85 @@
+"""Distil the choice of route into a network (agents/training/route_choice.py): label rounds, then the fit.
+
+    # round 0: the expert (a search over the route options by controller rollouts) acts and labels
+    python scripts/route_choice.py collect --out runs/choice/r0.npz --seed 1000 --steps 600
+    python scripts/route_choice.py fit --data runs/choice/r0.npz --out runs/choice/net0
+    # a DAgger round: the network chooses (the expert in a fraction beta of the episodes), the expert labels
+    python scripts/route_choice.py collect --out runs/choice/r1.npz --seed 2000 --learner runs/choice/net0 --beta 0.2
+    python scripts/route_choice.py fit --data runs/choice/r0.npz runs/choice/r1.npz --out models/level1_route_choice
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+
+
+def collect(args: argparse.Namespace) -> None:
+    from agents.policies.model_files import load_mlp_policy
+    from agents.policies.route_choice import ViaPoints
+    from agents.training.route_choice import collect_route_choices
+
+    learner = load_mlp_policy(args.learner) if args.learner else None
+    settings = ViaPoints(tuple(args.margins), args.switch_radius)
+    data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
+                                         args.beta, settings, args.workers)
+    data.save(args.out, {**record, "learner_path": args.learner})
+    print(json.dumps(record))
+
+
+def fit(args: argparse.Namespace) -> None:
+    import torch
+
+    from agents.policies.route_choice import ViaPoints
+    from agents.training.route_choice import fit_route_choice, load_choice_data, save_route_choice_model
+
+    torch.set_num_threads(1)
+    data = load_choice_data(args.data)
+    started = time.time()
+    policy, record = fit_route_choice(data, tuple(args.hidden), args.epochs, args.seed)
+    record["fit_seconds"] = round(time.time() - started, 1)
+    settings = ViaPoints(tuple(args.margins), args.switch_radius)
+    command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    save_route_choice_model(args.out, policy, settings, args.env_id, "scripts/route_choice.py",
+                            {"command": command, "fit": record, "data": [str(p) for p in args.data],
+                             "seed": args.seed})
+    print(json.dumps(record))
+
+
+def main(argv: list[str] | None = None) -> None:
+    from agents.policies.route_choice import ViaPoints
+
+    defaults = ViaPoints()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in ("collect", "fit"):
+        p = sub.add_parser(name)
+        p.add_argument("--env-id", default="RedundantAvoidLevel1-v0")
+        p.add_argument("--out", required=True, help="collect: the .npz file; fit: the model folder")
+        p.add_argument("--margins", type=float, nargs="+", default=list(defaults.margins),
+                       help="clearances of the side via-points from the blocking obstacle's rim")
+        p.add_argument("--switch-radius", type=float, default=defaults.switch_radius)
+        p.add_argument("--seed", type=int, default=0)
+    c = sub.choices["collect"]
+    c.add_argument("--n-envs", type=int, default=64)
+    c.add_argument("--steps", type=int, default=600, help="vector env steps (each row restarts as it ends)")
+    c.add_argument("--label-every", type=int, default=5, help="label every k-th visited state of a row")
+    c.add_argument("--learner", default=None, help="a fitted model folder: a DAgger round")
+    c.add_argument("--beta", type=float, default=0.2, help="with --learner: share of episodes the expert acts")
+    c.add_argument("--workers", type=int, default=2, help="labelling processes")
+    f = sub.choices["fit"]
+    f.add_argument("--data", nargs="+", required=True)
+    f.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
+    f.add_argument("--epochs", type=int, default=60)
+    args = parser.parse_args(argv)
+    try:
+        collect(args) if args.command == "collect" else fit(args)
+    except ValueError as error:
+        parser.error(str(error))
+
+
+if __name__ == "__main__":
+    main()

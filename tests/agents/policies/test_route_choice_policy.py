@@ -1,0 +1,110 @@
+"""The route-choice composition: its options' geometry, the controller executing a chosen option, the wrapper."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.policies.baseline import NullSpacePolicy
+from agents.policies.env_wrappers import ENV_WRAPPERS, network_outputs
+from agents.policies.route_choice import RouteChoicePolicy, ViaPoints, blocking_obstacle, route_targets
+from agents.training.route_choice import level_config
+from redundant_avoid_env.controller import NullSpaceController
+from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+LEVEL1 = "RedundantAvoidLevel1-v0"
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"margins": []}, "margins"), ({"margins": [1.0, -0.5]}, "margins"), ({"margins": [np.nan]}, "margins"),
+    ({"switch_radius": 0.0}, "switch_radius"), ({"switch_radius": np.inf}, "switch_radius"),
+    ({"width": 2.0}, "unknown route_choice settings"),
+])
+def test_bad_settings_are_refused(values: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        ViaPoints.from_dict(values)
+
+
+def test_settings_round_trip() -> None:
+    settings = ViaPoints((0.5, 2.0), 0.8)
+    assert ViaPoints.from_dict(settings.to_dict()) == settings and settings.n_options == 5
+
+
+def test_via_points_flank_the_blocking_obstacle() -> None:
+    ee, goal = np.array([[0.0, 0.0]]), np.array([[10.0, 0.0]])
+    # Obstacle 1 sits on the segment; obstacle 0 is off it; slot 2 is empty (inactive) though nearer.
+    centers = np.array([[[3.0, 4.0], [5.0, 0.2], [1.0, 0.0]]])
+    radii = np.array([[0.5, 1.0, 0.5]])
+    active = np.array([[True, True, False]])
+    k, present = blocking_obstacle(ee, goal, centers, radii, active)
+    assert k.tolist() == [1] and present.tolist() == [True]
+    settings = ViaPoints((0.5, 2.0))
+    vias = settings.vias(ee, goal, centers, radii, active)[0]
+    np.testing.assert_allclose(vias[0], goal[0])
+    u = goal[0] - centers[0, 1]
+    u /= np.linalg.norm(u)
+    left = np.array([-u[1], u[0]])
+    for j, margin in enumerate((0.5, 2.0)):
+        np.testing.assert_allclose(vias[1 + j], centers[0, 1] + (1.0 + margin) * left)
+        np.testing.assert_allclose(vias[3 + j], centers[0, 1] - (1.0 + margin) * left)
+    assert vias[1, 1] > 0 > vias[3, 1]  # left of the obstacle-goal direction first
+
+
+def test_no_active_obstacle_every_option_is_the_goal() -> None:
+    vias = ViaPoints().vias(np.zeros((2, 2)), np.ones((2, 2)), np.zeros((2, 1, 2)), np.ones((2, 1)),
+                            np.zeros((2, 1), dtype=bool))
+    np.testing.assert_allclose(vias, np.ones_like(vias))
+
+
+def test_route_targets_switch_to_the_goal_near_the_via_point() -> None:
+    vias = np.array([[[9.0, 0.0], [2.0, 2.0]], [[9.0, 0.0], [2.0, 2.0]]])
+    ee = np.array([[2.1, 2.0], [0.0, 0.0]])
+    goal = np.array([[9.0, 0.0], [9.0, 0.0]])
+    target = route_targets(vias, np.array([1, 1]), ee, goal, 0.6)
+    np.testing.assert_allclose(target, [[9.0, 0.0], [2.0, 2.0]])
+
+
+def _level1_obs(n: int, seed: int) -> tuple[RedundantAvoidVectorEnv, np.ndarray]:
+    venv = RedundantAvoidVectorEnv(num_envs=n, config=level_config(LEVEL1))
+    obs, _ = venv.reset(seed=seed)
+    return venv, obs
+
+
+def test_option_zero_is_the_controller_and_a_side_option_aims_at_its_via_point() -> None:
+    venv, obs = _level1_obs(6, 5)
+    settings = ViaPoints()
+    baseline = NullSpacePolicy(venv.config)
+    policy = RouteChoicePolicy(venv.config, lambda o: np.eye(settings.n_options)[np.zeros(len(o), int)], settings)
+    np.testing.assert_allclose(policy(obs), baseline(obs), atol=1e-6)
+    assert policy.last_choice.tolist() == [0] * 6
+    side = RouteChoicePolicy(venv.config, lambda o: np.eye(settings.n_options)[np.full(len(o), 3)], settings)
+    layout = venv.config.observation_layout
+    q, goal, ee = layout.joint_angles(obs), layout.goal(obs), layout.end_effector(obs)
+    slots = layout.obstacles(obs)
+    vias = settings.vias(ee, goal, slots.centers, slots.radii, slots.active)[:, 3]
+    expected = NullSpaceController(venv.config.arm, venv.config.controller_config)(
+        q, vias, slots.centers, slots.radii, slots.velocities, slots.active).joint_velocity
+    np.testing.assert_allclose(side(obs), np.clip(expected / venv.config.max_joint_speed, -1, 1), atol=1e-6)
+    assert not np.allclose(side(obs), baseline(obs))
+
+
+def test_policy_refuses_bad_input() -> None:
+    venv, obs = _level1_obs(2, 0)
+    with pytest.raises(ValueError, match="joint_velocity"):
+        RouteChoicePolicy(level_config(LEVEL1, action_mode="residual"), lambda o: o)
+    policy = RouteChoicePolicy(venv.config, lambda o: np.zeros((len(o), 3)))
+    with pytest.raises(ValueError, match="scores"):
+        policy(obs)
+    bad = obs.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        RouteChoicePolicy(venv.config, lambda o: np.zeros((len(o), 11)))(bad)
+
+
+def test_wrapper_declares_its_network_outputs() -> None:
+    spec = {"route_choice": {"margins": [1.0, 2.0, 3.0], "switch_radius": 0.6}}
+    assert network_outputs(spec, 6) == 7 and network_outputs(None, 6) == 6
+    wrapper = ENV_WRAPPERS["route_choice"]
+    assert wrapper.action_modes == ("joint_velocity",) and wrapper.env_kwargs["obstacle_side_features"] is True
+    with pytest.raises(ValueError, match="not through a VecEnv"):
+        wrapper.vec_env(None, ViaPoints())

@@ -1,0 +1,104 @@
+"""Rollout-labelled option values, the collection loop, the fit, and the saved model deployed by path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.policies.baseline import NullSpacePolicy
+from agents.policies.registry import resolve_policy
+from agents.policies.route_choice import RouteChoicePolicy, ViaPoints
+from agents.training.route_choice import (
+    FAILED,
+    RouteChoiceLabeler,
+    collect_route_choices,
+    fit_route_choice,
+    level_config,
+    load_choice_data,
+    save_route_choice_model,
+)
+from redundant_avoid_env.env import RedundantAvoidEnv
+
+LEVEL1 = "RedundantAvoidLevel1-v0"
+SETTINGS = ViaPoints((1.0, 3.0))
+
+
+def _start_state(seed: int) -> dict[str, np.ndarray]:
+    env = RedundantAvoidEnv(config=level_config(LEVEL1))
+    env.reset(seed=seed)
+    task = env.task
+    return {"q": task.q.copy(), "goal": task.goal.copy(), "centers": task.centers.copy(),
+            "velocities": task.velocities.copy(), "radii": task.radii.copy(), "elapsed": np.zeros(1, np.int64)}
+
+
+def _baseline_outcome(seed: int) -> tuple[bool, int]:
+    """The controller's own episode (option 0 is exactly it): success without collision, and its length."""
+    env = RedundantAvoidEnv(config=level_config(LEVEL1))
+    obs, _ = env.reset(seed=seed)
+    policy = NullSpacePolicy(env)
+    for step in range(1, 201):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            return bool(info["is_success"]) and not bool(info["collided"]), step
+    return False, 200
+
+
+def test_option_zero_value_is_the_controllers_own_episode() -> None:
+    labeler = RouteChoiceLabeler(level_config(LEVEL1), SETTINGS)
+    checked = 0
+    for seed in range(6):
+        values = labeler.values(_start_state(seed))
+        assert values.shape == (1, SETTINGS.n_options)
+        assert np.all((values == FAILED) | ((values > 0) & (values < 1)))
+        success, steps = _baseline_outcome(seed)
+        expected = 1.0 - steps / 200 if success else FAILED
+        # The obstacle rows are float32 in the policy's observation, float64 here: the same episode to ~1e-5.
+        assert values[0, 0] == pytest.approx(expected, abs=0.011)
+        checked += success
+    assert checked >= 2
+
+
+def test_the_remaining_steps_bound_the_rollouts() -> None:
+    labeler = RouteChoiceLabeler(level_config(LEVEL1), SETTINGS)
+    state = _start_state(1)
+    fresh = labeler.values(state)
+    assert np.any(fresh > FAILED)
+    late = labeler.values({**state, "elapsed": np.array([195])})
+    assert np.all(late == FAILED)  # no route reaches the goal in 5 steps from the start
+
+
+def test_collect_fit_save_and_deploy(tmp_path) -> None:
+    data, record = collect_route_choices(LEVEL1, seed=3, n_envs=4, steps=30, label_every=10, settings=SETTINGS)
+    assert len(data) == record["states"] > 0 and data.values.shape == (len(data), SETTINGS.n_options)
+    assert data.observations.shape[1] == level_config(LEVEL1).observation_layout.size
+    again, _ = collect_route_choices(LEVEL1, seed=3, n_envs=4, steps=30, label_every=10, settings=SETTINGS)
+    np.testing.assert_array_equal(again.values, data.values)  # seeded: the same states and labels
+    np.testing.assert_array_equal(again.observations, data.observations)
+    data.save(tmp_path / "r0.npz", record)
+    loaded = load_choice_data([tmp_path / "r0.npz"])
+    np.testing.assert_array_equal(loaded.values, data.values)
+    policy, fit = fit_route_choice(loaded, hidden=(16,), epochs=3)
+    assert policy.action_dim == SETTINGS.n_options and 0.0 <= fit["picks_working"] <= 1.0
+    folder = save_route_choice_model(tmp_path / "model", policy, SETTINGS, LEVEL1, "test", {"fit": fit})
+    resolved = resolve_policy(folder)
+    assert resolved.env_kwargs["action_mode"] == "joint_velocity"
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    venv = RedundantAvoidVectorEnv(num_envs=3, config=level_config(LEVEL1))
+    obs, _ = venv.reset(seed=0)
+    predict = resolved.build(venv)
+    assert isinstance(predict, RouteChoicePolicy)
+    action = predict(obs)
+    assert action.shape == (3, 6) and np.all(np.abs(action) <= 1)
+
+
+def test_bad_arguments_and_foreign_files(tmp_path) -> None:
+    with pytest.raises(ValueError, match="label_every"):
+        collect_route_choices(LEVEL1, n_envs=2, steps=2, label_every=0)
+    with pytest.raises(ValueError, match="beta"):
+        collect_route_choices(LEVEL1, n_envs=2, steps=2, beta=1.5)
+    with pytest.raises(ValueError, match="env_id"):
+        level_config("RedundantAvoidLevel9-v0")
+    np.savez(tmp_path / "other.npz", observations=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="not route-choice data"):
+        load_choice_data([tmp_path / "other.npz"])
