@@ -23,7 +23,7 @@ def collect(args: argparse.Namespace) -> None:
     from agents.training.route_choice import collect_route_choices
 
     learner = load_mlp_policy(args.learner) if args.learner else None
-    settings = ViaPoints(tuple(args.margins), args.switch_radius)
+    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
     data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
                                          args.beta, settings, args.workers)
     data.save(args.out, {**record, "learner_path": args.learner})
@@ -34,14 +34,15 @@ def fit(args: argparse.Namespace) -> None:
     import torch
 
     from agents.policies.route_choice import ViaPoints
-    from agents.training.route_choice import fit_route_choice, load_choice_data, save_route_choice_model
+    from agents.training.route_choice import fit_route_choice, level_config, load_choice_data, save_route_choice_model
 
     torch.set_num_threads(1)
     data = load_choice_data(args.data)
     started = time.time()
-    policy, record = fit_route_choice(data, tuple(args.hidden), args.epochs, args.seed)
+    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
+    policy, record = fit_route_choice(data, level_config(args.env_id), settings, tuple(args.hidden), args.epochs,
+                                      args.seed, mirror=not args.no_mirror)
     record["fit_seconds"] = round(time.time() - started, 1)
-    settings = ViaPoints(tuple(args.margins), args.switch_radius)
     command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     save_route_choice_model(args.out, policy, settings, args.env_id, "scripts/route_choice.py",
                             {"command": command, "fit": record, "data": [str(p) for p in args.data],
@@ -50,7 +51,7 @@ def fit(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from agents.policies.route_choice import ViaPoints
+    from agents.policies.route_choice import INPUTS, ViaPoints
 
     defaults = ViaPoints()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -62,6 +63,7 @@ def main(argv: list[str] | None = None) -> None:
         p.add_argument("--margins", type=float, nargs="+", default=list(defaults.margins),
                        help="clearances of the side via-points from the blocking obstacle's rim")
         p.add_argument("--switch-radius", type=float, default=defaults.switch_radius)
+        p.add_argument("--inputs", choices=INPUTS, default=defaults.inputs, help="what the network reads")
         p.add_argument("--seed", type=int, default=0)
     c = sub.choices["collect"]
     c.add_argument("--n-envs", type=int, default=64)
@@ -74,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--data", nargs="+", required=True)
     f.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
     f.add_argument("--epochs", type=int, default=60)
+    f.add_argument("--no-mirror", action="store_true", help="no mirrored copies of the labelled states")
     args = parser.parse_args(argv)
     try:
         collect(args) if args.command == "collect" else fit(args)

@@ -19,7 +19,7 @@ from typing import Any
 from agents.policies.shield import ENV_KWARGS as SHIELD_ENV_KWARGS
 from agents.policies.shield import ShieldConfig, ShieldedPolicy
 
-__all__ = ["ENV_WRAPPERS", "EnvWrapper", "check_env_wrapper", "env_wrapper_of", "network_outputs",
+__all__ = ["ENV_WRAPPERS", "EnvWrapper", "check_env_wrapper", "env_wrapper_of", "network_shape",
            "register_env_wrapper", "wrap_policy", "wrap_vec_env", "wrapper_env_kwargs"]
 
 
@@ -33,8 +33,9 @@ class EnvWrapper:
     settings: Callable[[Mapping[str, Any]], Any]  # the checked settings object, with .to_dict()
     vec_env: Callable[[Any, Any], Any]  # (SB3 VecEnv, settings) -> wrapped VecEnv
     policy: Callable[[Any, Any, Any], Any]  # (env, predict, settings) -> the policy deployed under the wrapper
-    #: The network's output size under the wrapper, from its settings (``None``: the env's action size).
-    network_outputs: Callable[[Any], int] | None = None
+    #: The network's (input, output) sizes under the wrapper, from its settings and the env's config (``None``: the
+    #: env's observation and action sizes).
+    network_shape: Callable[[Any, Any], tuple[int, int]] | None = None
 
 
 ENV_WRAPPERS: dict[str, EnvWrapper] = {}
@@ -78,14 +79,17 @@ def wrapper_env_kwargs(spec: Mapping[str, Any] | None, action_mode: str | None =
     return kwargs
 
 
-def network_outputs(spec: Mapping[str, Mapping[str, Any]] | None, action_dim: int) -> int:
-    """The output size a network deployed under the wrappers ``spec`` must have (the env's ``action_dim``
-    unless a wrapper reads something else from it, as ``route_choice`` reads one score per route option)."""
+def network_shape(spec: Mapping[str, Mapping[str, Any]] | None, env: Any, sizes: tuple[int, int]) -> tuple[int, int]:
+    """The (input, output) sizes a network deployed under the wrappers ``spec`` in ``env`` must have: the env's
+    observation and action ``sizes``, unless a wrapper feeds it something else (``route_choice`` reads its own
+    features and gives one score per route option)."""
     for name, settings in (spec or {}).items():
         wrapper = ENV_WRAPPERS[name]
-        if wrapper.network_outputs is not None:
-            return int(wrapper.network_outputs(wrapper.settings(settings)))
-    return action_dim
+        if wrapper.network_shape is not None:
+            from redundant_avoid_env.config import config_of
+
+            return wrapper.network_shape(wrapper.settings(settings), config_of(env))
+    return sizes
 
 
 def wrap_vec_env(venv: Any, spec: Mapping[str, Mapping[str, Any]] | None) -> Any:
@@ -154,8 +158,10 @@ def _route_choice_policy(env: Any, predict: Any, settings: Any) -> Any:
     return RouteChoicePolicy(env, predict, settings)
 
 
-def _route_choice_outputs(settings: Any) -> int:
-    return int(settings.n_options)
+def _route_choice_shape(settings: Any, config: Any) -> tuple[int, int]:
+    from agents.policies.route_choice import chooser_input_size
+
+    return chooser_input_size(settings, config), int(settings.n_options)
 
 
 # A network that scores the route options (which side of the blocking obstacle, how wide) and the env's own
@@ -164,4 +170,4 @@ register_env_wrapper("route_choice", EnvWrapper(env_kwargs={"action_mode": "join
                                                             "obstacle_side_features": True},
                                                 action_modes=("joint_velocity",), settings=_route_choice_settings,
                                                 vec_env=_route_choice_vec_env, policy=_route_choice_policy,
-                                                network_outputs=_route_choice_outputs))
+                                                network_shape=_route_choice_shape))

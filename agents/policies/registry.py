@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS
-from agents.policies.env_wrappers import env_wrapper_of, network_outputs, wrap_policy, wrapper_env_kwargs
+from agents.policies.env_wrappers import env_wrapper_of, network_shape, wrap_policy, wrapper_env_kwargs
 from agents.policies.look_ahead_filter import ENV_KWARGS as LOOK_AHEAD_ENV_KWARGS
 from redundant_avoid_env.task import ACTION_MODES
 
@@ -281,7 +281,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
 
     def _model_builder(env: Any) -> PredictFn:
         env_obs, env_act = _spaces(env)
-        if (env_obs, network_outputs(env_wrapper, env_act)) != (observation_dim, action_dim):
+        if network_shape(env_wrapper, env, (env_obs, env_act)) != (observation_dim, action_dim):
             raise ValueError(
                 f"{source}: the policy takes observations of size {observation_dim} and gives {action_dim} actions, "
                 f"but the env has observations of size {env_obs} and {env_act} joints (policy env arguments "

@@ -11,8 +11,8 @@ The via-point of a side option is ``c + s (r + m) p̂`` (``c``, ``r`` the blocki
 ``p̂`` the unit normal of the obstacle–goal direction, ``s = ±1``): it stays put while the arm moves past a static
 obstacle, so the choice is stable along a route. The executor is the analytic null-space controller
 (:class:`~redundant_avoid_env.controller.NullSpaceController`, the env's own settings) aimed at the chosen
-via-point instead of the goal, until the end-effector is within ``switch_radius`` of it; it keeps the links off
-the obstacles as it does for the goal. No planner and no shield run at deployment.
+via-point instead of the goal, until the end-effector is within ``switch_radius`` of it or nearer the goal than
+it (:func:`passed`); it keeps the links off the obstacles as it does for the goal. No planner and no shield run at deployment.
 
 A route chooser scores the options, ``(N, D) observations -> (N, K) scores``; the highest score wins (ties: the
 lowest option, so the goal itself first). The distilled network (:mod:`agents.training.route_choice`) regresses
@@ -32,11 +32,14 @@ from numpy.typing import NDArray
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.controller import NullSpaceController
 
-__all__ = ["ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle", "route_targets"]
+__all__ = ["INPUTS", "ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle",
+           "chooser_input_size", "goal_frame_features", "passed", "route_targets"]
 
 #: The env arguments the composition acts under: the controller's command is the action (joint velocity mode),
 #: and the observation carries which way round each obstacle lies (pure geometry, no controller output).
 ROUTE_CHOICE_ENV_KWARGS: dict[str, Any] = {"action_mode": "joint_velocity", "obstacle_side_features": True}
+#: What a route chooser may read (:attr:`ViaPoints.inputs`).
+INPUTS = ("goal_frame", "observation")
 
 
 @dataclass(frozen=True)
@@ -47,10 +50,13 @@ class ViaPoints:
     Attributes:
         margins: clearances from the blocking obstacle's rim of the side via-points (world units, each > 0).
         switch_radius: within this distance of its via-point the end-effector heads for the goal (> 0).
+        inputs: what the network reads: ``"goal_frame"`` (:func:`goal_frame_features`: the arm, the goal and the
+            obstacles rotated so that the goal lies on +x) or ``"observation"`` (the env's observation as is).
     """
 
     margins: tuple[float, ...] = (0.5, 1.0, 2.0, 3.5, 5.0)
     switch_radius: float = 0.6
+    inputs: str = "goal_frame"
 
     def __post_init__(self) -> None:
         margins = tuple(float(m) for m in self.margins)
@@ -59,6 +65,8 @@ class ViaPoints:
         radius = float(self.switch_radius)
         if not (np.isfinite(radius) and radius > 0):
             raise ValueError(f"switch_radius must be a finite number > 0, got {self.switch_radius!r}")
+        if self.inputs not in INPUTS:
+            raise ValueError(f"inputs must be one of {INPUTS}, got {self.inputs!r}")
         object.__setattr__(self, "margins", margins)
         object.__setattr__(self, "switch_radius", radius)
 
@@ -76,7 +84,12 @@ class ViaPoints:
         return cls(**dict(values))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"margins": list(self.margins), "switch_radius": self.switch_radius}
+        return {"margins": list(self.margins), "switch_radius": self.switch_radius, "inputs": self.inputs}
+
+    def mirror_values(self, values: NDArray[np.floating]) -> NDArray[np.floating]:
+        """Option values ``(N, K)`` of the mirrored states (left and right swap; :func:`goal_frame_features`)."""
+        m = len(self.margins)
+        return np.concatenate([values[:, :1], values[:, 1 + m:], values[:, 1:1 + m]], axis=1)
 
     def vias(self, end_effector: NDArray[np.float64], goal: NDArray[np.float64], centers: NDArray[np.float64],
              radii: NDArray[np.float64], active: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -112,13 +125,71 @@ def blocking_obstacle(end_effector: NDArray[np.float64], goal: NDArray[np.float6
     return np.argmin(gap, axis=1), np.any(active, axis=1)
 
 
+def goal_frame_features(layout: Any, link_lengths: NDArray[np.float64],
+                        observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The state in the goal's frame (base at the origin, the goal on +x), and the sign per feature that mirrors
+    it across the base–goal line: ``(features (N, F), mirror (F,))``.
+
+    The route choice is a geometric decision that does not change when the whole scene turns about the base, so the
+    chooser reads it in the frame where the goal lies on +x: the goal's distance, the joints' positions and the
+    links' directions, each obstacle's centre, velocity, radius and presence, and each link's clearance (lengths
+    in units of the reach). Mirroring across the base–goal line negates the ``y`` entries and swaps the left and
+    right options (:meth:`ViaPoints.mirror_values`), which doubles the labelled states for free.
+    """
+    from redundant_avoid_env.arm import joint_positions_batch
+
+    obs = np.asarray(observation, dtype=np.float64)
+    reach = float(layout.reach)
+    goal = layout.goal(obs)
+    angle = np.arctan2(goal[:, 1], goal[:, 0])
+    cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
+
+    def turn(xy: NDArray[np.float64]) -> NDArray[np.float64]:  # rotate by -angle; xy (N, ..., 2)
+        shape = (-1,) + (1,) * (xy.ndim - 2)
+        c, s_ = cos.reshape(shape), sin.reshape(shape)
+        return np.stack([c * xy[..., 0] + s_ * xy[..., 1], c * xy[..., 1] - s_ * xy[..., 0]], axis=-1)
+
+    points = turn(joint_positions_batch(layout.joint_angles(obs), link_lengths)[:, 1:]) / reach
+    links = np.diff(np.concatenate([np.zeros_like(points[:, :1]), points], axis=1), axis=1)
+    directions = links / np.maximum(np.linalg.norm(links, axis=2, keepdims=True), 1e-9)
+    slots = layout.obstacles(obs)
+    present = slots.active[..., None].astype(np.float64)
+    obstacles = np.concatenate([turn(slots.centers) / reach * present, turn(slots.velocities) * present,
+                                slots.radii[..., None], present], axis=2)
+    clearance = obs[:, layout.slices["link_clearance"]]
+    n = points.shape[0]
+    features = np.concatenate([np.linalg.norm(goal, axis=1, keepdims=True) / reach, points.reshape(n, -1),
+                               directions.reshape(n, -1), obstacles.reshape(n, -1), clearance], axis=1)
+    xy = np.array([1.0, -1.0])
+    k = slots.radii.shape[1]
+    mirror = np.concatenate([[1.0], np.tile(xy, 2 * points.shape[1]), np.tile(np.concatenate([xy, xy, [1.0, 1.0]]), k),
+                             np.ones(clearance.shape[1])])
+    return features.astype(np.float32), mirror.astype(np.float32)
+
+
+def chooser_input_size(settings: ViaPoints, config: Any) -> int:
+    """How many numbers the chooser reads in an env of ``config`` (:attr:`ViaPoints.inputs`)."""
+    layout = config.observation_layout
+    if settings.inputs == "observation":
+        return int(layout.size)
+    n, k = int(config.arm.n_joints), int(config.n_obstacles)
+    return 1 + 4 * n + 6 * k + n  # goal distance, joint points and link directions, obstacle slots, clearances
+
+
 def route_targets(vias: NDArray[np.float64], choice: NDArray[np.int64], end_effector: NDArray[np.float64],
                   goal: NDArray[np.float64], switch_radius: float) -> NDArray[np.float64]:
-    """``(N, 2)``: the chosen option's via-point, or the goal once the end-effector is within ``switch_radius`` of
-    it."""
+    """``(N, 2)``: the chosen option's via-point, or the goal once the via-point no longer helps (:func:`passed`)."""
     target = vias[np.arange(vias.shape[0]), choice]
-    near = np.linalg.norm(end_effector - target, axis=1) < switch_radius
-    return np.where(near[:, None], goal, target)
+    return np.where(passed(target, end_effector, goal, switch_radius)[:, None], goal, target)
+
+
+def passed(via: NDArray[np.float64], end_effector: NDArray[np.float64], goal: NDArray[np.float64],
+           switch_radius: float) -> NDArray[np.bool_]:
+    """``(N,)``: the end-effector is within ``switch_radius`` of its via-point, or already nearer the goal than
+    the via-point is. The second rule keeps a route memoryless and monotone: once past the obstacle's flank, the
+    way on is the goal, so a chooser that keeps naming the option cannot pull the arm back to it."""
+    near = np.linalg.norm(end_effector - via, axis=1) < switch_radius
+    return near | (np.linalg.norm(end_effector - goal, axis=1) <= np.linalg.norm(via - goal, axis=1))
 
 
 class RouteChoicePolicy:
@@ -141,14 +212,21 @@ class RouteChoicePolicy:
         self.layout = config.observation_layout
         self.controller = NullSpaceController(config.arm, config.controller_config)
         self.max_joint_speed = float(config.max_joint_speed)
+        self.link_lengths = np.asarray(config.link_lengths, dtype=np.float64)
         self.last_choice: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
 
     def choose(self, observation: NDArray[np.float32]) -> NDArray[np.int64]:
         """The chosen option per row (``argmax`` of the scores; ties: the lowest option)."""
-        scores = np.asarray(self.scores(observation), dtype=np.float64)
+        scores = np.asarray(self.scores(self.inputs(observation)), dtype=np.float64)
         if scores.ndim != 2 or scores.shape[1] != self.settings.n_options:
             raise ValueError(f"the route chooser must give (N, {self.settings.n_options}) scores, got {scores.shape}")
         return np.argmax(scores, axis=1)
+
+    def inputs(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        """What the chooser reads (:attr:`ViaPoints.inputs`)."""
+        if self.settings.inputs == "observation":
+            return np.asarray(observation, dtype=np.float32)
+        return goal_frame_features(self.layout, self.link_lengths, observation)[0]
 
     def command(self, observation: NDArray[np.floating], choice: NDArray[np.int64]) -> NDArray[np.float32]:
         """The controller's normalized command ``(N, n)`` towards each row's option ``choice``."""

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints
+from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints, passed
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
@@ -92,7 +92,8 @@ def load_choice_data(paths: list[str | Path]) -> ChoiceData:
 
 
 class _Committed:
-    """The expert's executor over a batch: each row's option, to its via-point, then (for good) the goal."""
+    """The expert's executor over a batch: each row's option, to its via-point until :func:`passed`, then (for
+    good) the goal."""
 
     def __init__(self, config: EnvConfig, settings: ViaPoints) -> None:
         self.settings = settings
@@ -109,7 +110,7 @@ class _Committed:
 
     def command(self, task: Any, vias: NDArray[np.float64], phase_goal: NDArray[np.bool_]) -> NDArray[np.float32]:
         ee = task.positions[:, -1]
-        phase_goal |= np.linalg.norm(ee - vias, axis=1) < self.settings.switch_radius
+        phase_goal |= passed(vias, ee, task.goal, self.settings.switch_radius)
         target = np.where(phase_goal[:, None], task.goal, vias)
         out = self.controller(task.q.copy(), target, task.centers.copy(), task.radii.copy(), task.velocities.copy(),
                               task.active.copy())
@@ -219,14 +220,16 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     choice, vias, phase_goal = np.zeros(n_envs, dtype=np.int64), np.zeros((n_envs, 2)), np.zeros(n_envs, bool)
     expert_row = np.ones(n_envs, dtype=bool) if network is None else rng.random(n_envs) < beta
     pending = np.zeros(n_envs, dtype=bool)  # ended last step: restarted (their action ignored) by this one
-    kept: dict[str, list[NDArray[Any]]] = {name: [] for name in (*STATE_KEYS, "observations", "expert_acted")}
+    kept: dict[str, list[NDArray[Any]]] = {name: [] for name in (*STATE_KEYS, "observations", "expert_acted",
+                                                                   "values")}
     outcomes = {"success": 0, "collided": 0, "episodes": 0}
     for _ in range(steps):
         fresh = (task.elapsed == 0) & ~pending
+        known = np.full((n_envs, settings.n_options), np.nan, dtype=np.float32)  # labelled this step already
         if np.any(fresh & expert_row):
             rows = np.flatnonzero(fresh & expert_row)
-            values = labeler.values(_states_of(task, rows))
-            choice[rows] = np.argmax(values, axis=1)
+            known[rows] = labeler.values(_states_of(task, rows))
+            choice[rows] = np.argmax(known[rows], axis=1)
             expert.start(task, rows, choice, vias, phase_goal)
         label = ((task.elapsed + np.arange(n_envs)) % label_every == 0) & ~pending
         if np.any(label):
@@ -235,6 +238,7 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
                 kept[key].append(value)
             kept["observations"].append(obs[rows])
             kept["expert_acted"].append(expert_row[rows])
+            kept["values"].append(known[rows])
         action = expert.command(task, vias, phase_goal)
         if network is not None and not expert_row.all():
             learned = network(obs)
@@ -251,7 +255,10 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     venv.close()
     states = {key: np.concatenate(kept[key]) for key in STATE_KEYS}
     label_started = time.perf_counter()
-    values = label_in_parallel(config, settings, states, workers)
+    values = np.concatenate(kept["values"])
+    todo = np.flatnonzero(np.isnan(values[:, 0]))
+    if todo.size:
+        values[todo] = label_in_parallel(config, settings, {key: states[key][todo] for key in STATE_KEYS}, workers)
     data = ChoiceData(np.concatenate(kept["observations"]), values, **states,
                       expert_acted=np.concatenate(kept["expert_acted"]))
     record = {"env_id": env_id, "seed": seed, "n_envs": n_envs, "steps": steps, "label_every": label_every,
@@ -268,17 +275,30 @@ def _states_of(task: Any, rows: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
             "elapsed": task.elapsed[rows].astype(np.int64)}
 
 
-def fit_route_choice(data: ChoiceData, hidden: tuple[int, ...] = (256, 256), epochs: int = 100,
-                     seed: int = 0, **kwargs: Any) -> tuple[Any, dict[str, float]]:
-    """An MLP regressed on the option values (:func:`agents.training.route_distillation.fit_mlp`), and how well
-    its argmax picks a working option on the training states."""
+def fit_route_choice(data: ChoiceData, config: EnvConfig, settings: ViaPoints | None = None,
+                     hidden: tuple[int, ...] = (256, 256), epochs: int = 100, seed: int = 0, mirror: bool = True,
+                     **kwargs: Any) -> tuple[Any, dict[str, float]]:
+    """An MLP regressed on the option values from what the chooser reads (``settings.inputs``), with each state's
+    mirror image added (``mirror``, goal-frame inputs only: :func:`~agents.policies.route_choice.goal_frame_features`);
+    and how often its argmax picks a working option on the (unmirrored) training states."""
+    from agents.policies.route_choice import goal_frame_features
     from agents.training.route_distillation import fit_mlp
 
-    policy, record = fit_mlp(data.observations, data.values, hidden, epochs, seed=seed, **kwargs)
+    settings = settings or ViaPoints()
+    if settings.inputs == "observation":
+        x, sign = data.observations.astype(np.float32), None
+    else:
+        x, sign = goal_frame_features(config.observation_layout, np.asarray(config.link_lengths), data.observations)
+    y = data.values
+    if mirror and sign is not None:
+        x, y = np.concatenate([x, x * sign]), np.concatenate([y, settings.mirror_values(y)])
+    policy, record = fit_mlp(x, y, hidden, epochs, seed=seed, **kwargs)
+    n = len(data)
     solvable = data.values.max(axis=1) > FAILED
-    picked = np.argmax(policy(data.observations), axis=1)
-    works = data.values[np.arange(len(data)), picked] > FAILED
-    record.update(solvable=float(solvable.mean()), picks_working=float(works[solvable].mean()))
+    picked = np.argmax(policy(x[:n]), axis=1)
+    works = data.values[np.arange(n), picked] > FAILED
+    record.update(solvable=float(solvable.mean()), picks_working=float(works[solvable].mean()),
+                  mirrored=bool(mirror and sign is not None))
     return policy, record
 
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from agents.policies.baseline import NullSpacePolicy
-from agents.policies.env_wrappers import ENV_WRAPPERS, network_outputs
-from agents.policies.route_choice import RouteChoicePolicy, ViaPoints, blocking_obstacle, route_targets
+from agents.policies.env_wrappers import ENV_WRAPPERS, network_shape
+from agents.policies.route_choice import (
+    RouteChoicePolicy,
+    ViaPoints,
+    blocking_obstacle,
+    goal_frame_features,
+    passed,
+    route_targets,
+)
 from agents.training.route_choice import level_config
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
@@ -56,12 +63,15 @@ def test_no_active_obstacle_every_option_is_the_goal() -> None:
     np.testing.assert_allclose(vias, np.ones_like(vias))
 
 
-def test_route_targets_switch_to_the_goal_near_the_via_point() -> None:
-    vias = np.array([[[9.0, 0.0], [2.0, 2.0]], [[9.0, 0.0], [2.0, 2.0]]])
-    ee = np.array([[2.1, 2.0], [0.0, 0.0]])
-    goal = np.array([[9.0, 0.0], [9.0, 0.0]])
-    target = route_targets(vias, np.array([1, 1]), ee, goal, 0.6)
-    np.testing.assert_allclose(target, [[9.0, 0.0], [2.0, 2.0]])
+def test_route_targets_switch_to_the_goal_once_the_via_point_is_passed() -> None:
+    vias = np.array([[[9.0, 0.0], [2.0, 2.0]]] * 3)
+    # near the via-point; far from it and farther from the goal than it; far from it but nearer the goal
+    ee = np.array([[2.1, 2.0], [0.0, 0.0], [7.0, 1.0]])
+    goal = np.array([[9.0, 0.0]] * 3)
+    target = route_targets(vias, np.array([1, 1, 1]), ee, goal, 0.6)
+    np.testing.assert_allclose(target, [[9.0, 0.0], [2.0, 2.0], [9.0, 0.0]])
+    assert passed(vias[:, 1], ee, goal, 0.6).tolist() == [True, False, True]
+    np.testing.assert_allclose(route_targets(vias, np.zeros(3, int), ee, goal, 0.6), goal)
 
 
 def _level1_obs(n: int, seed: int) -> tuple[RedundantAvoidVectorEnv, np.ndarray]:
@@ -102,9 +112,47 @@ def test_policy_refuses_bad_input() -> None:
 
 
 def test_wrapper_declares_its_network_outputs() -> None:
+    config = level_config(LEVEL1)
     spec = {"route_choice": {"margins": [1.0, 2.0, 3.0], "switch_radius": 0.6}}
-    assert network_outputs(spec, 6) == 7 and network_outputs(None, 6) == 6
+    features, _ = goal_frame_features(config.observation_layout, np.asarray(config.link_lengths),
+                                      np.zeros((1, config.observation_layout.size), np.float32))
+    assert network_shape(spec, config, (34, 6)) == (features.shape[1], 7)
+    assert network_shape({"route_choice": {**spec["route_choice"], "inputs": "observation"}}, config, (34, 6)) == (
+        config.observation_layout.size, 7)
+    assert network_shape(None, config, (34, 6)) == (34, 6)
     wrapper = ENV_WRAPPERS["route_choice"]
     assert wrapper.action_modes == ("joint_velocity",) and wrapper.env_kwargs["obstacle_side_features"] is True
     with pytest.raises(ValueError, match="not through a VecEnv"):
         wrapper.vec_env(None, ViaPoints())
+
+
+def test_goal_frame_features_turn_with_the_scene_and_mirror_by_their_signs() -> None:
+    from redundant_avoid_env.env import RedundantAvoidEnv
+
+    config = level_config(LEVEL1)
+    q0 = np.array([0.3, -0.5, 0.4, 0.2, -0.3, 0.6])
+    scene = {"goal": np.array([0.0, 8.0]), "centers": np.array([[1.5, 4.0]]), "velocities": np.zeros((1, 2)),
+             "radii": np.array([0.8])}
+
+    def features(q: np.ndarray, goal: np.ndarray, centers: np.ndarray) -> np.ndarray:
+        env = RedundantAvoidEnv(config=config)
+        obs, _ = env.reset(seed=0, options={**scene, "q0": q, "goal": goal, "centers": centers})
+        return goal_frame_features(config.observation_layout, np.asarray(config.link_lengths), obs[None])
+
+    base, sign = features(q0, scene["goal"], scene["centers"])
+    # The goal on +y: mirroring the scene across the y axis negates every joint angle and every x.
+    mirrored, _ = features(-q0, scene["goal"], scene["centers"] * [-1.0, 1.0])
+    np.testing.assert_allclose(mirrored, base * sign, atol=1e-4)
+    # Turning the whole scene about the base leaves the features as they were.
+    turn = 0.7
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    q_turned = q0 + np.array([turn, 0, 0, 0, 0, 0])
+    turned, _ = features(q_turned, rotation @ scene["goal"], scene["centers"] @ rotation.T)
+    np.testing.assert_allclose(turned, base, atol=1e-4)
+    assert not np.allclose(mirrored, base, atol=1e-2)
+
+
+def test_mirror_values_swap_the_sides() -> None:
+    settings = ViaPoints((1.0, 2.0))
+    values = np.array([[0.1, 0.2, 0.3, 0.4, 0.5]])
+    np.testing.assert_allclose(settings.mirror_values(values), [[0.1, 0.4, 0.5, 0.2, 0.3]])

@@ -77,7 +77,8 @@ def test_collect_fit_save_and_deploy(tmp_path) -> None:
     data.save(tmp_path / "r0.npz", record)
     loaded = load_choice_data([tmp_path / "r0.npz"])
     np.testing.assert_array_equal(loaded.values, data.values)
-    policy, fit = fit_route_choice(loaded, hidden=(16,), epochs=3)
+    policy, fit = fit_route_choice(loaded, level_config(LEVEL1), SETTINGS, hidden=(16,), epochs=3)
+    assert fit["mirrored"] and fit["states"] == 2 * len(loaded)  # each state and its mirror image
     assert policy.action_dim == SETTINGS.n_options and 0.0 <= fit["picks_working"] <= 1.0
     folder = save_route_choice_model(tmp_path / "model", policy, SETTINGS, LEVEL1, "test", {"fit": fit})
     resolved = resolve_policy(folder)
