@@ -15,10 +15,11 @@ via-point instead of the goal, until the end-effector is within ``switch_radius`
 it (:func:`passed`); it keeps the links off the obstacles as it does for the goal. No planner and no shield run
 at deployment.
 
-A route chooser scores the options, ``(N, F) inputs -> (N, K) scores`` (the inputs: :attr:`ViaPoints.inputs`);
-the highest score wins (ties: the lowest option, so the goal itself first). The distilled network
-(:mod:`agents.training.route_choice`) regresses each option's *value*: ``1 − T/T_max`` if the controller, committed to that option from this state, reaches the
-goal in ``T`` steps without a collision, else ``−1``; its argmax is the fastest route that works.
+A route chooser scores the options, ``(N, F) inputs -> (N, K) scores`` (the inputs: :attr:`ViaPoints.inputs`); the
+highest score wins (ties: the lowest option, so the goal itself first). The distilled network
+(:mod:`agents.training.route_choice`) regresses each option's *value*: ``1 − T/T_max`` if the controller, committed
+to that option from this state, reaches the goal in ``T`` steps without a collision, else ``−1``; its argmax is the
+fastest route that works.
 """
 
 from __future__ import annotations
