@@ -41,7 +41,7 @@ def fit(args: argparse.Namespace) -> None:
     started = time.time()
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
     policy, record = fit_route_choice(data, level_config(args.env_id), settings, tuple(args.hidden), args.epochs,
-                                      args.seed, mirror=not args.no_mirror)
+                                      args.seed, mirror=not args.no_mirror, weight_decay=args.weight_decay)
     record["fit_seconds"] = round(time.time() - started, 1)
     command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     save_route_choice_model(args.out, policy, settings, args.env_id, "scripts/route_choice.py",
@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--data", nargs="+", required=True)
     f.add_argument("--hidden", type=int, nargs="+", default=[256, 256])
     f.add_argument("--epochs", type=int, default=60)
+    f.add_argument("--weight-decay", type=float, default=0.0, help="Adam's weight decay")
     f.add_argument("--no-mirror", action="store_true", help="no mirrored copies of the labelled states")
     args = parser.parse_args(argv)
     try:
