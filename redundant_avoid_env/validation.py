@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -165,6 +165,18 @@ def check_seeds(seed: Any, n: int) -> list[int | None] | None:
     if len(seeds) != n:
         raise ValueError(f"seed must be an int or a list of {n} seeds, got {len(seeds)}")
     return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
+
+
+def dataclass_from_dict(cls: Any, values: Any, what: str) -> Any:
+    """``cls(**values)`` for a settings dataclass read from a file; ``ValueError`` naming unknown keys and the
+    known ones (``what``: e.g. "shield settings")."""
+    if not isinstance(values, Mapping):
+        raise ValueError(f"{what} must be an object {{name: value}}, got {_short(values)}")
+    known = set(cls.__dataclass_fields__)
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"unknown {what} {unknown}; known: {sorted(known)}")
+    return cls(**dict(values))
 
 
 def check_bool(name: str, value: Any) -> bool:

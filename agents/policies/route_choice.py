@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.controller import NullSpaceController
+from redundant_avoid_env.validation import dataclass_from_dict
 
 __all__ = ["INPUTS", "ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle",
            "chooser_input_size", "goal_frame_features", "passed", "route_targets"]
@@ -79,11 +80,7 @@ class ViaPoints:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ViaPoints:
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown route_choice settings {unknown}; known: {sorted(known)}")
-        return cls(**dict(values))
+        return dataclass_from_dict(cls, values, "route_choice settings")
 
     def to_dict(self) -> dict[str, Any]:
         return {"margins": list(self.margins), "switch_radius": self.switch_radius, "inputs": self.inputs}

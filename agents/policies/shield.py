@@ -71,11 +71,7 @@ class ShieldConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ShieldConfig:
         """From a ``config.json``'s ``"shield"`` entry; unknown keys are a ``ValueError``."""
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown shield settings {unknown}; known: {sorted(known)}")
-        return cls(**dict(values))
+        return validation.dataclass_from_dict(cls, values, "shield settings")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
