@@ -49,4 +49,12 @@ def test_every_shipped_model_loads_and_acts(name: str) -> None:
     env_kwargs = {**LEVELS[env_id].kwargs, **policy.env_kwargs} if env_id in LEVELS else dict(policy.env_kwargs)
     run = run_episodes(policy, n_episodes=2, seed=7, env_kwargs=env_kwargs, n_envs=2)
     assert run.results.episodes == 2
-    assert mlp.action_dim == (2 if policy.env_kwargs.get("action_mode") == "end_effector" else 6)
+    # The network's sizes: the env's observation and action, unless its env wrapper feeds it something else
+    # (route_choice: goal-frame features in, one score per route option out).
+    from agents.policies.env_wrappers import env_wrapper_of, network_shape
+    from redundant_avoid_env.config import EnvConfig
+
+    config = EnvConfig(**env_kwargs)
+    actions = 2 if policy.env_kwargs.get("action_mode") == "end_effector" else 6
+    expected = network_shape(env_wrapper_of(mlp.config), config, (config.observation_layout.size, actions))
+    assert (mlp.observation_dim, mlp.action_dim) == expected
