@@ -73,11 +73,19 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
             gain, shield = route["gain"], ShieldConfig.from_dict(route["shield"])
             network = expected
             expected = ShieldedPolicy(venv, lambda o: np.clip(gain * network(o), -1, 1), shield)
+        n_actions = int(venv.single_action_space.shape[0])
+        if "route_choice" in wrapper:  # the network scores route options; the controller drives the best
+            from agents.policies.route_choice import RouteChoicePolicy, ViaPoints
+
+            expected = RouteChoicePolicy(venv, expected, ViaPoints.from_dict(wrapper["route_choice"]))
+        else:
+            assert mlp.action_dim == n_actions
         observation, _ = venv.reset(seed=0)
-        assert observation.shape == (3, mlp.observation_dim)
+        if "route_choice" not in wrapper:
+            assert observation.shape == (3, mlp.observation_dim)
         for _ in range(5):
             action = np.asarray(predict(observation))
-            assert action.shape == (3, mlp.action_dim) and np.all(np.isfinite(action))
+            assert action.shape == (3, n_actions) and np.all(np.isfinite(action))
             assert np.all(np.abs(action) <= 1.0)
             np.testing.assert_allclose(action, expected(observation), atol=1e-6)
             observation, reward, _, _, _ = venv.step(action)
