@@ -80,7 +80,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``+5`` | obstacle ``k`` present (1) or padding (0) | {0, 1} |
     | next ``n`` | each link's clearance to the nearest obstacle, clipped | [-r_max, 5] |
     | next ``n`` (residual only) | controller command, normalized | [-1, 1] |
-    | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the clearance's rate of change from the obstacle's motion (< 0: closing in), the clearance one step ahead under the controller's command (see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
+    | next ``n (n+2)`` (``link_features`` only) | per link ``i``, for its nearest obstacle: ``∂d_i/∂c_j`` for each joint ``j`` (clearance change per unit command), the clearance's rate of change from the obstacle's motion (< 0: closing in), the clearance one step ahead under the controller's command (``end_effector`` mode: under the normalized joint command the env applied on the last step, 0 after a reset, so that no controller output enters the observation; see :func:`~redundant_avoid_env.task.link_geometry_features`) | ``±R·max_joint_speed``, [-2, 2], [-r_max-1, 5] |
     | next ``1 + 3K`` (``obstacle_side_features`` only) | which way round each obstacle: the goal's bearing about the base relative to the end-effector's, ``wrap(θ_g − θ_e)/π``; per obstacle ``k`` its bearing ``wrap(θ_c − θ_e)/π``, its signed offset from the base–goal line and from the arm's nearest link, / R (see :func:`~redundant_avoid_env.kernels.obstacle_sides_row`) | [-1, 1], [-1, 1], [-2, 2], [-2, 2] |
 
     ## Rewards
@@ -203,6 +203,10 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       ids for HER ``RedundantAvoidGoal-v0``, ``RedundantAvoidGoalLevel1-v0``, ``RedundantAvoidGoalLevel2-v0``
       (:mod:`~redundant_avoid_env.goal_env`: ``Dict`` observations, ``compute_reward``). New options only: the
       registered ids' dynamics, rewards and observations are unchanged.
+    * v0: ``end_effector`` mode with ``link_features``: the look-ahead column is the clearance one step ahead under
+      the agent's own last (resolved, normalized) joint command, no longer under the controller's, so that nothing
+      of the controller is observed. Every other mode (and every registered id, whose ``link_features`` is off)
+      is unchanged (bit-identical).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}

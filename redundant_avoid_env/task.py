@@ -77,7 +77,8 @@ def link_geometry_features(
     (``max_joint_speed · n̂ᵀ J_p``, ``J_p`` the Jacobian of the link's closest point; exact to first order because
     the closest point slides along the link); the rate of change of its clearance from the obstacle's own motion
     (``−n̂ · v`` per step, ``n̂`` from the obstacle to the link, so < 0 when closing in); and the clearance one
-    step ahead if ``command`` (the controller's) is applied and the obstacle keeps its velocity (exact, not
+    step ahead if ``command`` (the controller's; the env's ``end_effector`` mode passes the last applied one) is
+    applied and the obstacle keeps its velocity (exact, not
     linearized: a fast swing is what it must reveal). Links whose clearance is ``>= CLEARANCE_CLIP`` (or with no
     obstacle) get zeros and ``CLEARANCE_CLIP``. (:func:`.kernels.link_features_row`, over a batch.)
     """
@@ -123,7 +124,9 @@ class BatchedTask:
             (0 away from obstacles), so the agent can only change the command near them; ``"look_ahead"``: by
             the gate of :meth:`look_ahead_clearance` (open only where the controller's next step comes close to
             an obstacle); ``"none"``: not gated.
-        link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation.
+        link_features: append :func:`link_geometry_features` (``n · (n + 2)`` values) to the observation; their
+            look-ahead is under the controller's next command, in ``end_effector`` mode under
+            :attr:`previous_command` (the agent's own last command: no controller output in that observation).
         obstacle_side_features: append which way round each obstacle (``1 + 3 K`` values,
             :func:`.kernels.obstacle_sides_row`; the ``obstacle_sides`` block of the observation layout).
         collision_rule: ``"segments"`` (exact clearance < 0) or ``"report_points"`` (the report's Table-1 rule;
@@ -200,6 +203,9 @@ class BatchedTask:
         t[kernels.T_REPORT_DISTANCE] = REPORT_COLLISION_DISTANCE
         t[kernels.T_LINK_FEATURES] = self.link_features
         t[kernels.T_SIDE_FEATURES] = self.obstacle_side_features
+        # end_effector mode: the look-ahead under the agent's own last command, so that no controller output
+        # enters the observation ("nothing in the loop"); the other modes keep the controller's next command.
+        t[kernels.T_LOOK_AHEAD_APPLIED] = action_mode == "end_effector"
         t[kernels.T_CLEARANCE_CLIP] = CLEARANCE_CLIP
         t[kernels.T_REACH] = arm.reach
         t[kernels.T_PROXIMITY_MARGIN] = PROXIMITY_MARGIN

@@ -211,3 +211,73 @@ def test_look_ahead_gate_is_closed_away_from_obstacles_and_open_near_them() -> N
             if term or trunc:
                 break
     assert closed > 50 and opened > 0
+
+
+#: Controller settings that change only the analytic controller's command (not the end-effector resolution,
+#: which shares the controller's ``damping``).
+OTHER_CONTROLLER = {"avoid_gain": 2.0, "safety_distance": 1.0, "influence_distance": 3.0, "ee_speed": 0.2,
+                    "alpha": 0.3}
+
+
+def towards_goal(env: gym.Env, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A seeded noisy action: end_effector mode heads for the goal (so the arm meets the crossing obstacle)."""
+    noise = rng.uniform(-0.3, 0.3, env.action_space.shape)
+    if env.action_space.shape != (2,):
+        return noise.astype(np.float32)
+    offset = env.unwrapped.observation_layout.block(obs, "goal_offset")
+    return np.clip(offset / max(np.linalg.norm(offset), 1e-9) + noise, -1, 1).astype(np.float32)
+
+
+def featured_rollout(action_mode: str, controller: dict | None, steps: int = 60) -> np.ndarray:
+    """The observations of one seeded ``moving_crossing`` episode under :func:`towards_goal`'s actions."""
+    env = gym.make("RedundantAvoid-v0", action_mode=action_mode, link_features=True, obstacle_side_features=True,
+                   controller=controller)
+    obs, _ = env.reset(seed=3, options={"scenario": "moving_crossing"})
+    rng = np.random.default_rng(3)
+    seen = [obs]
+    for _ in range(steps):
+        obs, _, terminated, truncated, _ = env.step(towards_goal(env, obs, rng))
+        seen.append(obs)
+        if terminated or truncated:
+            break
+    return np.array(seen)
+
+
+def test_end_effector_observation_does_not_depend_on_the_controller() -> None:
+    # Nothing of the controller may enter the end_effector mode's observation (link features included); residual
+    # mode observes the controller's command, so the same change of settings must show there.
+    default, other = featured_rollout("end_effector", None), featured_rollout("end_effector", OTHER_CONTROLLER)
+    assert default.shape == other.shape and len(default) > 20
+    look_ahead = default[:, observation_size(N, 1, "end_effector") + N + 1::N + 2][:, :N]
+    assert np.sum(look_ahead < CLEARANCE_CLIP) > 10  # the arm came near the obstacle: the look-ahead was at work
+    np.testing.assert_array_equal(default, other)
+    residual, residual_other = featured_rollout("residual", None), featured_rollout("residual", OTHER_CONTROLLER)
+    assert residual.shape != residual_other.shape or not np.array_equal(residual, residual_other)
+
+
+def test_end_effector_look_ahead_is_under_the_last_applied_command() -> None:
+    env = gym.make("RedundantAvoid-v0", action_mode="end_effector", link_features=True)
+    task = env.unwrapped.task
+    base = observation_size(N, 1, "end_effector")
+    obs, _ = env.reset(seed=5, options={"scenario": "moving_crossing"})
+    rng = np.random.default_rng(5)
+    checked = differ = 0
+    for step in range(40):
+        command = np.zeros((1, N)) if step == 0 else task.previous_command
+        assert step == 0 or np.any(command != 0.0)
+        expected = link_geometry_features(task.positions, task.centers, task.velocities,
+                                          np.where(task.active, task.radii, 0.0), task.active, LINKS, task.q,
+                                          command, SPEED)[0]
+        under_controller = link_geometry_features(task.positions, task.centers, task.velocities,
+                                                  np.where(task.active, task.radii, 0.0), task.active, LINKS, task.q,
+                                                  task.controller_command(), SPEED)[0]
+        features = obs[base:].reshape(N, N + 2)
+        np.testing.assert_allclose(features, expected.astype(np.float32), atol=1e-5)
+        near = expected[:, -1] < CLEARANCE_CLIP
+        checked += int(near.sum())
+        # the controller's look-ahead is another number: this test tells the two apart
+        differ += int(np.sum(np.abs(under_controller[near, -1] - expected[near, -1]) > 1e-3))
+        obs, _, terminated, truncated, _ = env.step(towards_goal(env, obs, rng))
+        if terminated or truncated:
+            break
+    assert checked > 10 and differ > 5

@@ -21,6 +21,7 @@ from .settings import (
     T_ACTION_MODE,
     T_CLEARANCE_CLIP,
     T_LINK_FEATURES,
+    T_LOOK_AHEAD_APPLIED,
     T_MAX_JOINT_SPEED,
     T_REACH,
     T_SIDE_FEATURES,
@@ -32,7 +33,7 @@ def link_features_row(q, pos, centers, velocities, radii, active, lengths, comma
                       s_all, lclr, next_pos, out):  # pragma: no cover - compiled
     """For each link ``i`` and its nearest active obstacle, ``out (n, n + 2)``: ``∂d_i/∂c_j`` (``max_joint_speed ·
     n̂ᵀ J_p``), the clearance's rate from the obstacle's motion (``−n̂ · v``), and the clearance one step ahead
-    under the normalized controller ``command`` (obstacle moving on); zeros and ``clip_value`` beyond
+    under the normalized ``command`` (obstacle moving on); zeros and ``clip_value`` beyond
     ``clip_value``."""
     n = q.shape[0]
     k_obs = centers.shape[0]
@@ -116,13 +117,15 @@ def obstacle_sides_row(pos, goal, centers, active, reach, out):  # pragma: no co
 
 
 @_row
-def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, jv, t, lengths, low, high,
+def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, jv, applied, t, lengths, low, high,
                  out):  # pragma: no cover - compiled
     """The observation of the batch rows ``rows`` into ``out (N, D)`` float32, clipped into ``[low, high]`` in
     float64 (layout: the env's docstring): joints' cos/sin, end-effector, goal and their offset over the reach;
     per obstacle slot its offset, velocity, radius, activity; per link its clearance (clipped); residual mode: the
-    controller's command; with link features: :func:`link_features_row`; with obstacle side features:
-    :func:`obstacle_sides_row`. (The row loop lives here, as in :func:`controller_rows`.)"""
+    controller's command; with link features: :func:`link_features_row`, its look-ahead under the controller's
+    command ``jv`` or, with ``T_LOOK_AHEAD_APPLIED``, under the normalized command ``applied`` of the last step;
+    with obstacle side features: :func:`obstacle_sides_row`. (The row loop lives here, as in
+    :func:`controller_rows`.)"""
     n = q.shape[1]
     k_obs = centers.shape[1]
     reach = t[T_REACH]
@@ -174,8 +177,10 @@ def observe_rows(rows, q, pos, goal, centers, velocities, radii, active, lclr, j
                 row[o + j] = min(max(jv[i, j] / mjs, -1.0), 1.0)
             o += n
         if t[T_LINK_FEATURES] != 0.0:
+            applied_command = t[T_LOOK_AHEAD_APPLIED] != 0.0
             for j in range(n):
-                command[j] = min(max(jv[i, j] / mjs, -1.0), 1.0)
+                c = applied[i, j] if applied_command else jv[i, j] / mjs
+                command[j] = min(max(c, -1.0), 1.0)
             link_features_row(q[i], pos[i], centers[i], velocities[i], radii[i], active[i], lengths, command, mjs,
                               clip_value, s_all, lclr2, next_pos, features)
             for a in range(n):

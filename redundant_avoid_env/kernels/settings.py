@@ -43,10 +43,12 @@ def controller_params(config: object) -> np.ndarray:
 # Task settings. Action modes: 0 joint velocity, 1 residual, 2 the controller's raw command (the evaluation
 # protocols: no normalization, no speed clip). Collision rules: 0 exact segment clearance, 1 the report's
 # joints and link midpoints within T_REPORT_DISTANCE of an obstacle centre. Gates: 0 none, 1 λ, 2 look-ahead.
+# T_LOOK_AHEAD_APPLIED: the link features' look-ahead under 0 the controller's next command, 1 the command applied
+# on the last step (end_effector mode, so that no controller output enters its observation).
 (T_ACTION_MODE, T_MAX_JOINT_SPEED, T_RESIDUAL_SCALE, T_TOLERANCE, T_TERMINATE, T_HALF_WIDTH, T_WRAP, T_GATE,
  T_GATE_LOW, T_GATE_HIGH, T_COLLISION_RULE, T_REPORT_DISTANCE, T_LINK_FEATURES, T_CLEARANCE_CLIP, T_REACH,
- T_PROXIMITY_MARGIN, T_BASE_KEEPOUT, T_SIDE_FEATURES) = range(18)
-N_TASK_PARAMS = 18
+ T_PROXIMITY_MARGIN, T_BASE_KEEPOUT, T_SIDE_FEATURES, T_LOOK_AHEAD_APPLIED) = range(19)
+N_TASK_PARAMS = 19
 ACTION_JOINT_VELOCITY, ACTION_RESIDUAL, ACTION_CONTROLLER = 0.0, 1.0, 2.0
 
 #: The reward terms, in the order of the kernels' weight array and output rows (``info["reward_<term>"]``);

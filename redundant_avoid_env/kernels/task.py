@@ -333,8 +333,8 @@ def task_rows(load, rows, q0, goal0, centers0, velocities0, radii0, counts, acti
         else:
             step_episode_row(i, n, distance, got, hit, low_all, action_sq[e], t, w, link_low, pos, old_pos,
                              old_joints, old_floats, old_ints, old_bools, joints, floats, ints, bools, terms)
-    observe_rows(index, new_q, pos, goal, new_c, new_v, radii, active, lclr, joints[J_JOINT_VELOCITY], t, lengths,
-                 low, high, obs)
+    observe_rows(index, new_q, pos, goal, new_c, new_v, radii, active, lclr, joints[J_JOINT_VELOCITY],
+                 joints[J_COMMAND], t, lengths, low, high, obs)
     keep_alive(work)
 
 
