@@ -29,6 +29,7 @@ from agents.policies.env_wrappers import wrap_vec_env
 from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
 from agents.policies.run_folder import RunFolder
 from agents.policies.sb3_files import load_policy, load_sb3
+from agents.training.zoo_text import read_zoo_value
 from redundant_avoid_env import ENV_ID
 from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
 from redundant_avoid_env.task import ACTION_MODES
@@ -193,16 +194,12 @@ def parse_schedule(key: str, value: Any) -> Any:
 
 def parse_policy_kwargs(value: Any) -> dict[str, Any]:
     """``policy_kwargs`` as in the zoo: a dict or a string such as ``"dict(log_std_init=-2, net_arch=[64, 64],
-    activation_fn=nn.ReLU)"`` evaluated with ``dict``, ``nn`` (``torch.nn``) and ``th``/``torch`` in scope."""
+    activation_fn=nn.ReLU)"``, read without ``eval`` (:mod:`agents.training.zoo_text`: a hyperparameter file may come
+    from elsewhere)."""
     if value is None:
         return {}
     if isinstance(value, str):
-        namespace = {"__builtins__": {}, "dict": dict, "list": list, "tuple": tuple, "nn": th.nn, "th": th,
-                     "torch": th, "True": True, "False": False, "None": None}
-        try:
-            value = eval(value, namespace)  # noqa: S307 - trusted config text, as in rl-baselines3-zoo
-        except Exception as error:
-            raise ValueError(f"policy_kwargs {value!r} could not be evaluated: {error}") from None
+        value = read_zoo_value("policy_kwargs", value)
     if not isinstance(value, dict):
         raise ValueError(f"policy_kwargs must be a dict or a string evaluating to one, got {value!r}")
     return dict(value)
@@ -219,10 +216,7 @@ def parse_normalize(value: Any, gamma: float | None = None) -> dict[str, Any] | 
     elif isinstance(value, str):
         if value.strip().lower() in ("true", "false"):
             return parse_normalize(value.strip().lower() == "true", gamma)
-        try:
-            kwargs = eval(value, {"__builtins__": {}, "dict": dict, "True": True, "False": False})  # noqa: S307
-        except Exception as error:
-            raise ValueError(f"normalize {value!r} could not be evaluated: {error}") from None
+        kwargs = read_zoo_value("normalize", value)
     elif isinstance(value, dict):
         kwargs = dict(value)
     else:
