@@ -111,7 +111,7 @@ def test_each_level_trains_a_few_thousand_steps(env_id: str) -> None:
     venv = make_train_env(env_kwargs, n_envs=4, seed=0, normalize=hp["normalize"])
     try:
         assert venv.get_attr("config")[0].scenario == level.kwargs.get("scenario", "random")
-        model = PPO(hp["policy"], venv, seed=0, device="cpu", verbose=0, **hp["ppo_kwargs"])
+        model = PPO(hp["policy"], venv, seed=0, device="cpu", verbose=0, **hp["algo_kwargs"])
         model.learn(total_timesteps=2048)
         assert model.num_timesteps >= 2048
         observation = venv.reset()

@@ -2,10 +2,12 @@
 
 An ``mlp-v1`` policy is a folder holding ``config.json`` (``format``, ``env_id``, ``env_kwargs``, the layer sizes,
 ``activation`` "tanh" | "relu", the normaliser's ``observation_mean`` / ``observation_var`` / ``observation_clip``
-/ ``epsilon``, the Gaussian's ``action_std`` (null in older files), provenance; a ``train_ppo`` run folder adds its
-training record) and ``weights.safetensors`` (``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is
-``clip(mlp(x), -1, 1)`` with ``x`` the normalised, clipped observation: the deterministic action of an SB3
-``MlpPolicy`` under a frozen ``VecNormalize``; a file whose ``deterministic`` is false is deployed sampling
+/ ``epsilon``, the Gaussian's ``action_std`` (null in older files), ``output`` "clip" | "tanh" (absent in older
+files: "clip"), provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
+(``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is ``clip(mlp(x), -1, 1)`` (``output`` "tanh":
+``tanh(mlp(x))``) with ``x`` the normalised, clipped observation: the deterministic action of an SB3 PPO
+``MlpPolicy`` (or, squashed, of a SAC actor) under a frozen ``VecNormalize``; a file whose ``deterministic`` is
+false is deployed sampling
 ``N(mlp(x), action_std)`` from the evaluation's seed (:func:`gaussian_sampler`).
 Loading reads JSON and safetensors only. SB3's own files are pickles: :func:`agents.policies.sb3_files.load_sb3` refuses
 them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one once, for good.
@@ -31,6 +33,7 @@ __all__ = [
     "CONFIG_FILE",
     "FORMAT",
     "WEIGHTS_FILE",
+    "OUTPUTS",
     "MlpPolicy",
     "check_sb3_zip",
     "gaussian_sampler",
@@ -38,6 +41,7 @@ __all__ = [
     "load_mlp_policy",
     "save_mlp_policy",
     "sb3_action_std",
+    "sac_to_mlp",
     "sb3_to_mlp",
 ]
 
@@ -45,6 +49,8 @@ FORMAT = "redundant-avoid/mlp-v1"
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "weights.safetensors"
 ACTIVATIONS = ("tanh", "relu")
+#: How the last layer becomes an action in [-1, 1]: clipped (PPO's Gaussian mean) or squashed (SAC's actor).
+OUTPUTS = ("clip", "tanh")
 #: Entries every SB3 ``model.save`` archive holds.
 SB3_ZIP_ENTRIES = ("data", "policy.pth")
 PICKLE_WARNING = (
@@ -73,10 +79,13 @@ class MlpPolicy:
     epsilon: float = 1e-8
     action_std: NDArray[np.float64] | None = None
     config: dict[str, Any] = field(default_factory=dict)
+    output: str = "clip"
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
+        if self.output not in OUTPUTS:
+            raise ValueError(f"output must be one of {OUTPUTS}, got {self.output!r}")
         if not self.weights or len(self.weights) != len(self.biases):
             raise ValueError(f"need one bias per weight matrix and at least one layer, got {len(self.weights)} "
                              f"weights and {len(self.biases)} biases")
@@ -143,7 +152,7 @@ class MlpPolicy:
             x = x @ w.T + b
             if i < last:
                 x = np.tanh(x) if self.activation == "tanh" else np.maximum(x, 0.0)
-        action = np.clip(x, -1.0, 1.0).astype(np.float32)
+        action = (np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)).astype(np.float32)
         return action[0] if single else action
 
     def predict(self, observation: NDArray[np.floating], state: Any = None, episode_start: Any = None,
@@ -164,6 +173,7 @@ class MlpPolicy:
             "observation_clip": self.observation_clip,
             "epsilon": self.epsilon,
             "action_std": None if self.action_std is None else self.action_std.tolist(),
+            "output": self.output,
         }
 
 
@@ -249,6 +259,9 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
     epsilon = config.get("epsilon", 1e-8)
     if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float)):
         raise ValueError(f"{config_path}: epsilon must be a number, got {epsilon!r}")
+    output = config.get("output", "clip")
+    if output not in OUTPUTS:
+        raise ValueError(f"{config_path}: output must be one of {OUTPUTS}, got {output!r}")
     policy = MlpPolicy(
         weights=[tensors[f"layers.{i}.weight"] for i in range(n_layers)],
         biases=[tensors[f"layers.{i}.bias"] for i in range(n_layers)],
@@ -259,6 +272,7 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
         epsilon=float(epsilon),
         action_std=_float_list(config, "action_std", config_path),
         config=config,
+        output=output,
     )
     for key, actual in (("observation_dim", policy.observation_dim), ("action_dim", policy.action_dim)):
         if config.get(key) != actual:
@@ -326,11 +340,61 @@ def check_sb3_zip(path: str | Path) -> Path:
     return path
 
 
-def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
-    """The deterministic actor of an SB3 ``PPO``/``A2C`` ``MlpPolicy`` (and its frozen ``VecNormalize``) as an
-    :class:`MlpPolicy`: ``mlp_extractor.policy_net`` then ``action_net``. ``ValueError`` for other policies."""
+def _normaliser_statistics(normalizer: Any) -> tuple[Any, Any, Any, float]:
+    """``(mean, var, clip, epsilon)`` of a frozen ``VecNormalize`` that normalises observations (else ``None``s)."""
+    if normalizer is not None and getattr(normalizer, "norm_obs", False):
+        rms = normalizer.obs_rms
+        return (np.asarray(rms.mean, dtype=np.float64), np.asarray(rms.var, dtype=np.float64),
+                float(normalizer.clip_obs), float(normalizer.epsilon))
+    return None, None, None, 1e-8
+
+
+def _linear_stack(modules: Any, what: str) -> tuple[list[Any], list[Any], set[str]]:
+    """The weights, biases and activations of a ``Sequential`` of ``Linear`` and ``Tanh`` / ``ReLU`` layers."""
     import torch as th
 
+    weights, biases, activations = [], [], set()
+    for module in modules:
+        if isinstance(module, th.nn.Linear):
+            weights.append(module.weight.detach().cpu().numpy())
+            biases.append(module.bias.detach().cpu().numpy())
+        elif isinstance(module, th.nn.Tanh):
+            activations.add("tanh")
+        elif isinstance(module, th.nn.ReLU):
+            activations.add("relu")
+        else:
+            raise ValueError(f"layer {type(module).__name__} of the {what} is not part of {FORMAT}")
+    if len(activations) > 1:
+        raise ValueError(f"one activation for every hidden layer, got {sorted(activations)}")
+    return weights, biases, activations
+
+
+def sac_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
+    """The deterministic action of an SB3 ``SAC`` ``MlpPolicy``, ``tanh(mu(latent_pi(x)))``, as an
+    :class:`MlpPolicy` with ``output="tanh"`` (no ``action_std``: SAC's is state-dependent)."""
+    import torch as th
+
+    actor = model.policy.actor
+    if type(actor.features_extractor).__name__ != "FlattenExtractor":
+        raise ValueError(f"only a FlattenExtractor converts to {FORMAT}, got {type(actor.features_extractor).__name__}")
+    if getattr(actor, "use_sde", False) or not isinstance(actor.mu, th.nn.Linear):
+        raise ValueError(f"only a SAC actor without gSDE converts to {FORMAT}")
+    weights, biases, activations = _linear_stack(actor.latent_pi, "actor")
+    weights.append(actor.mu.weight.detach().cpu().numpy())
+    biases.append(actor.mu.bias.detach().cpu().numpy())
+    mean, var, clip, epsilon = _normaliser_statistics(normalizer)
+    return MlpPolicy(weights, biases, activations.pop() if activations else "relu", mean, var, clip, epsilon,
+                     None, output="tanh")
+
+
+def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
+    """The deterministic actor of an SB3 ``PPO``/``A2C`` ``MlpPolicy`` (and its frozen ``VecNormalize``) as an
+    :class:`MlpPolicy`: ``mlp_extractor.policy_net`` then ``action_net``; a ``SAC`` model goes to
+    :func:`sac_to_mlp`. ``ValueError`` for other policies."""
+    import torch as th
+
+    if type(model).__name__ == "SAC":
+        return sac_to_mlp(model, normalizer)
     policy = model.policy
     extractor = getattr(policy, "mlp_extractor", None)
     action_net = getattr(policy, "action_net", None)
@@ -341,27 +405,10 @@ def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
         raise ValueError(f"only a FlattenExtractor converts to {FORMAT}, got {type(features).__name__}")
     if getattr(policy, "squash_output", False):
         raise ValueError(f"squashed (tanh) outputs are not part of {FORMAT}")
-    weights, biases, activations = [], [], set()
-    for module in extractor.policy_net:
-        if isinstance(module, th.nn.Linear):
-            weights.append(module.weight.detach().cpu().numpy())
-            biases.append(module.bias.detach().cpu().numpy())
-        elif isinstance(module, th.nn.Tanh):
-            activations.add("tanh")
-        elif isinstance(module, th.nn.ReLU):
-            activations.add("relu")
-        else:
-            raise ValueError(f"layer {type(module).__name__} of the policy net is not part of {FORMAT}")
-    if len(activations) > 1:
-        raise ValueError(f"one activation for every hidden layer, got {sorted(activations)}")
+    weights, biases, activations = _linear_stack(extractor.policy_net, "policy net")
     weights.append(action_net.weight.detach().cpu().numpy())
     biases.append(action_net.bias.detach().cpu().numpy())
-    mean = var = clip = None
-    epsilon = 1e-8
-    if normalizer is not None and getattr(normalizer, "norm_obs", False):
-        rms = normalizer.obs_rms
-        mean, var = np.asarray(rms.mean, dtype=np.float64), np.asarray(rms.var, dtype=np.float64)
-        clip, epsilon = float(normalizer.clip_obs), float(normalizer.epsilon)
+    mean, var, clip, epsilon = _normaliser_statistics(normalizer)
     return MlpPolicy(weights, biases, activations.pop() if activations else "tanh", mean, var, clip, epsilon,
                      sb3_action_std(policy))
 

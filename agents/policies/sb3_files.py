@@ -1,4 +1,4 @@
-"""Loading a saved Stable-Baselines3 PPO model (a pickle) with its VecNormalize statistics and run config.
+"""Loading a saved Stable-Baselines3 PPO or SAC model (a pickle) with its VecNormalize statistics and run config.
 
 Only with ``trust_pickle=True``: SB3's files are pickles. :func:`agents.policies.registry.resolve_policy` uses it for
 an SB3 ``.zip``; the pickle-free route is a policy folder (:mod:`agents.policies.model_files`). Needs the ``train``
@@ -7,17 +7,20 @@ extra (stable-baselines3, torch).
 
 from __future__ import annotations
 
+import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from agents.policies.model_files import PICKLE_WARNING, check_sb3_zip
 from agents.policies.run_folder import RunFolder
 
-__all__ = ["load_policy", "load_sb3"]
+__all__ = ["algorithm_of", "load_policy", "load_sb3"]
 
 VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
 
@@ -36,10 +39,28 @@ class _SpacesEnv(gym.Env):
         raise RuntimeError("stand-in env of a loaded VecNormalize: normalize observations with normalize_obs()")
 
 
+def algorithm_of(model_path: Path, config: dict[str, Any]) -> type[BaseAlgorithm]:
+    """The SB3 class a ``model.zip`` was saved from: its run's ``config.json`` ``algo``, else the module of the
+    policy class named in the archive's JSON ``data`` entry (read as JSON, nothing unpickled)."""
+    algo = str(config.get("algo", "")).lower()
+    if not algo:
+        with zipfile.ZipFile(model_path) as archive:
+            try:
+                data = json.loads(archive.read("data"))
+                module = str(data.get("policy_class", {}).get("__module__", ""))
+            except (KeyError, ValueError, AttributeError):
+                module = ""
+        algo = "sac" if ".sac." in module else "ppo"
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f"{model_path}: algo must be 'ppo' or 'sac', got {config.get('algo')!r}")
+    return SAC if algo == "sac" else PPO
+
+
 def load_policy(
     path: str | Path, device: str = "cpu", vecnormalize_path: str | Path | None = None, *, trust_pickle: bool = False
-) -> tuple[PPO, VecNormalize | None, dict[str, Any]]:
-    """``(model, vecnormalize, config)`` of a saved PPO model (a ``.zip`` or a run folder with ``model.zip``).
+) -> tuple[BaseAlgorithm, VecNormalize | None, dict[str, Any]]:
+    """``(model, vecnormalize, config)`` of a saved PPO or SAC model (a ``.zip`` or a run folder with
+    ``model.zip``; :func:`algorithm_of` says which).
 
     SB3's files are pickles: this unpickles them, so it runs only with ``trust_pickle=True`` (your own runs, e.g.
     to resume training). Evaluate pickle-free with :func:`agents.policies.registry.resolve_policy` on the run folder.
@@ -59,7 +80,7 @@ def load_policy(
     if stats is None and config.get("normalize"):
         raise ValueError(f"{model_path} was trained with VecNormalize but no statistics were found next to it "
                          f"({VECNORMALIZE_FILE} or a matching checkpoint .pkl): its actions would be wrong")
-    model = PPO.load(str(model_path), device=device)
+    model = algorithm_of(model_path, config).load(str(model_path), device=device)
     normalizer: VecNormalize | None = None
     if stats is not None:
         spaces_env = DummyVecEnv([lambda: _SpacesEnv(model.observation_space, model.action_space)])
@@ -70,8 +91,8 @@ def load_policy(
 
 
 def load_sb3(path: str | Path, trust_pickle: bool = False, vecnormalize_path: str | Path | None = None,
-             device: str = "cpu") -> tuple[PPO, VecNormalize | None, dict[str, Any]]:
-    """``(model, vecnormalize or None, run config)`` of an SB3 PPO ``.zip``: :func:`load_policy` (which checks the
-    archive first and refuses unless ``trust_pickle=True``) with the argument order of
+             device: str = "cpu") -> tuple[BaseAlgorithm, VecNormalize | None, dict[str, Any]]:
+    """``(model, vecnormalize or None, run config)`` of an SB3 PPO or SAC ``.zip``: :func:`load_policy` (which checks
+    the archive first and refuses unless ``trust_pickle=True``) with the argument order of
     :mod:`agents.policies.model_files`."""
     return load_policy(path, device=device, vecnormalize_path=vecnormalize_path, trust_pickle=trust_pickle)

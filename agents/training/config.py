@@ -1,4 +1,4 @@
-"""The settings of a PPO training run, written once: :class:`TrainConfig` (a frozen dataclass, one ``help`` per
+"""The settings of a training run (PPO or SAC), written once: :class:`TrainConfig` (a frozen dataclass, one ``help`` per
 field), from which the ``redundant-avoid train`` parser is generated (:func:`build_parser`).
 
 ``train(TrainConfig(...))`` (:func:`agents.training.ppo.train`) is the library call; the command line parses its
@@ -40,16 +40,19 @@ def _opt(help: str, **argparse_kwargs: Any) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """One PPO run on ``RedundantAvoid-v0`` or a level; each field is the ``redundant-avoid train`` option of the
+    """One PPO or SAC run on ``RedundantAvoid-v0`` or a level; each field is the ``redundant-avoid train`` option of the
     same name (``--total-timesteps`` for ``total_timesteps``), its ``help`` the option's."""
 
+    algo: str = field(default="ppo", metadata=_opt(
+        "SB3 algorithm: ppo or sac (hyperparameters from agents/hyperparams/<algo>.yml, as in rl-baselines3-zoo)",
+        choices=("ppo", "sac")))
     action_mode: str | None = field(default=None, metadata=_opt(
         "env action mode (required, except with --plot or when --resume finds a config.json)", choices=ACTION_MODES))
     total_timesteps: int | None = field(default=None, metadata=_opt(
         "total env steps of the run (default: n_timesteps of the hyperparameter entry)", type=float))
     n_envs: int | None = field(default=None, metadata=_opt("parallel sub-envs (default: n_envs of the entry)",
                                                            type=int))
-    seed: int = field(default=0, metadata=_opt("seed of PPO and of the training env (sub-env i: seed+i)", type=int))
+    seed: int = field(default=0, metadata=_opt("seed of the algorithm and of the training env (sub-env i: seed+i)", type=int))
     scenario: str = field(default="random", metadata=_opt("env scenario (default random)", choices=SCENARIO_NAMES))
     env_id: str | None = field(default=None, metadata=_opt(
         "train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0): its env arguments win over "
@@ -193,7 +196,7 @@ def build_parser(description: str | None = None) -> argparse.ArgumentParser:
     """The ``redundant-avoid train`` parser: one option per :class:`TrainConfig` field, plus ``--shield`` (the
     ``shield`` entry of ``env_wrapper``) and ``--plot``."""
     parser = argparse.ArgumentParser(
-        description=description or "Train PPO (Stable-Baselines3) on RedundantAvoid-v0.",
+        description=description or "Train PPO or SAC (Stable-Baselines3) on RedundantAvoid-v0.",
         formatter_class=argparse.RawDescriptionHelpFormatter, prog="redundant-avoid train",
         epilog="See the docstring of agents.training.ppo for examples and the run folder it writes; the options are "
                "the fields of agents.training.config.TrainConfig.")

@@ -1,4 +1,4 @@
-"""Train PPO (Stable-Baselines3) on ``RedundantAvoid-v0``, in ``residual`` or ``joint_velocity`` action mode.
+"""Train PPO or SAC (Stable-Baselines3) on ``RedundantAvoid-v0`` or a level, in any action mode.
 
 Examples::
 
@@ -11,7 +11,9 @@ Examples::
     # draw runs/ppo_residual/learning_curve.png from its learning_curve.csv:
     redundant-avoid train --plot runs/ppo_residual
 
-Hyperparameters come from ``hyperparams/ppo.yml`` (rl-baselines3-zoo format, entry ``RedundantAvoid-v0-<mode>``),
+``--algo sac`` trains SAC instead (its entries in ``hyperparams/sac.yml``; a resumed SAC run starts with an empty
+replay buffer, SB3 does not keep it in ``model.zip``).
+Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-baselines3-zoo format, entry ``RedundantAvoid-v0-<mode>``),
 ``--hp KEY=VALUE`` overrides them; ``--n-envs`` and ``--total-timesteps`` override ``n_envs``/``n_timesteps``.
 ``--total-timesteps`` is the run's total: a resumed run trains the difference (at least one full rollout; PPO
 always finishes its rollout, so the final count is rounded up to a multiple of ``n_envs * n_steps``).
@@ -53,8 +55,7 @@ __all__ = ["TrainConfig", "build_parser", "main", "train", "train_run"]
 
 #: Keys of config.json that describe the exported policy, not the training run.
 MLP_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
-            "observation_var", "observation_clip", "epsilon", "trained_by", "source")
-TB_LOG_NAME = "PPO"
+            "observation_var", "observation_clip", "epsilon", "trained_by", "source", "output")
 #: The shipped hyperparameter file as a config.json records it (relative to the checkout, no machine path).
 DEFAULT_HYPERPARAMS_NAME = "agents/hyperparams/ppo.yml"
 
@@ -96,7 +97,7 @@ def parse_eval_env(items: Sequence[str]) -> dict[str, Any]:
 
 def resolve_setup(config: TrainConfig, previous: dict[str, Any]) -> Setup:
     """The hyperparameters, env arguments and evaluation of ``config`` (``previous``: the resumed run's record)."""
-    from agents.training.sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, resolve_hyperparams
+    from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams
 
     action_mode = config.action_mode or previous.get("action_mode")
     if action_mode is None:
@@ -104,7 +105,9 @@ def resolve_setup(config: TrainConfig, previous: dict[str, Any]) -> Setup:
     if previous.get("action_mode") not in (None, action_mode):
         raise ValueError(f"--action-mode {action_mode} but {config.resume} was trained with "
                          f"{previous['action_mode']}")
-    hyperparams_path = config.hyperparams or DEFAULT_HYPERPARAMS
+    if str(previous.get("algo", config.algo)).lower() != config.algo:
+        raise ValueError(f"--algo {config.algo} but {config.resume} was trained with {previous['algo']}")
+    hyperparams_path = config.hyperparams or default_hyperparams(config.algo)
     level = None
     if config.env_id is not None:
         from agents.evaluation.harness import level_of
@@ -116,7 +119,7 @@ def resolve_setup(config: TrainConfig, previous: dict[str, Any]) -> Setup:
     hyperparams_key = config.hyperparams_key or (
         level_hyperparams_key(hyperparams_path, config.env_id, action_mode) if level is not None else None)
     key, raw = load_hyperparams(hyperparams_path, hyperparams_key, action_mode, config.hp)
-    hp = resolve_hyperparams(raw)
+    hp = resolve_hyperparams(raw, config.algo)
     n_envs = config.n_envs if config.n_envs is not None else hp["n_envs"]
     total_timesteps = config.total_timesteps if config.total_timesteps is not None else hp["n_timesteps"]
     if total_timesteps is None or total_timesteps <= 0:
@@ -269,25 +272,29 @@ def command_line(argv: Sequence[str] | None) -> list[str]:
 
 
 def hyperparams_name(path: Path) -> str:
-    from agents.training.sb3 import DEFAULT_HYPERPARAMS
+    from agents.training.sb3 import HYPERPARAMS_DIR
 
-    return DEFAULT_HYPERPARAMS_NAME if Path(path).resolve() == DEFAULT_HYPERPARAMS.resolve() else str(path)
+    path = Path(path)
+    shipped = path.resolve().parent == HYPERPARAMS_DIR.resolve()
+    return str(Path(DEFAULT_HYPERPARAMS_NAME).parent / path.name) if shipped else str(path)
 
 
 def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any, Any, int, dict[str, Any] | None]:
-    """``(model, train_env, train_seed, imitation statistics)``: a new PPO (warm-started if asked) or the resumed
-    one."""
-    from stable_baselines3 import PPO
-
-    from agents.training.sb3 import make_train_env
+    """``(model, train_env, train_seed, imitation statistics)``: a new model (a PPO one warm-started if asked) or
+    the resumed one."""
+    from agents.training.sb3 import algorithm_class, make_train_env
 
     hp, normalize = setup.hp, setup.hp["normalize"]
-    ppo_kwargs = dict(hp["ppo_kwargs"])
+    algo_kwargs = dict(hp["algo_kwargs"])
+    algorithm = algorithm_class(config.algo)
     imitation: dict[str, Any] | None = None
+    if config.algo != "ppo" and (config.imitate is not None or config.dagger > 0 or config.demos is not None):
+        raise ValueError(f"--imitate, --dagger and --demos warm-start a PPO policy, not --algo {config.algo}")
     if config.resume is None:
         train_env = make_train_env(setup.env_kwargs, setup.n_envs, config.seed, normalize,
                                    env_wrapper=config.env_wrapper)
-        model = PPO(hp["policy"], train_env, seed=config.seed, device="cpu", verbose=config.verbose, **ppo_kwargs)
+        model = algorithm(hp["policy"], train_env, seed=config.seed, device="cpu", verbose=config.verbose,
+                          **algo_kwargs)
         if config.imitate == "planner" or config.dagger > 0 or config.demos is not None:
             if config.imitate != "planner":
                 raise ValueError("--dagger and --demos go with --imitate planner")
@@ -301,14 +308,18 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                          f"(expected a matching *_vecnormalize_*_steps.pkl or {run.VECNORMALIZE} next to it)")
     train_env = make_train_env(setup.env_kwargs, setup.n_envs, None, normalize, normalize_stats=stats_path,
                                env_wrapper=config.env_wrapper)
-    load_kwargs = {k: v for k, v in ppo_kwargs.items() if k != "policy_kwargs"}
-    model = PPO.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
+    load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
+    model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
+    if config.algo == "sac":
+        print("warning: --resume of a SAC run starts with an empty replay buffer (SB3 keeps it out of model.zip)",
+              file=sys.stderr)
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
     # this seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
     train_seed = config.seed + int(model.num_timesteps)
     model.set_random_seed(train_seed)
-    wanted = ppo_kwargs.get("policy_kwargs", {})
-    if wanted != model.policy_kwargs:
+    wanted = algo_kwargs.get("policy_kwargs", {})
+    # SAC adds its own entries (use_sde) to the saved policy_kwargs: only the asked ones must match.
+    if any(model.policy_kwargs.get(key) != value for key, value in wanted.items()):
         print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
               file=sys.stderr)
     return model, train_env, train_seed, None
@@ -320,9 +331,9 @@ def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segm
     start_timesteps = segment["start_timesteps"]
     earlier = previous.get("segments", []) if config.resume is not None else []
     earlier = [s for s in earlier if s.get("end_timesteps", 0) <= start_timesteps]
-    ppo_kwargs = setup.hp["ppo_kwargs"]
+    algo_kwargs = setup.hp["algo_kwargs"]
     record: dict[str, Any] = {
-        "algo": "PPO",
+        "algo": config.algo.upper(),
         "env_id": config.env_id or ENV_ID,
         "status": "running",
         "command": segment["command"],
@@ -345,8 +356,8 @@ def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segm
         "hyperparams_file": hyperparams_name(setup.hyperparams_path),
         "hyperparams_key": setup.key,
         "hyperparams": {**setup.raw, "n_envs": setup.n_envs, "n_timesteps": setup.total_timesteps},
-        "ppo_kwargs": {k: (v if isinstance(v, (int, float, str, bool, dict, list, type(None))) else repr(v))
-                       for k, v in ppo_kwargs.items()},
+        "algo_kwargs": {k: (v if isinstance(v, (int, float, str, bool, dict, list, type(None))) else repr(v))
+                        for k, v in algo_kwargs.items()},
         "policy": setup.hp["policy"],
         "requested_total_timesteps": setup.total_timesteps,
         "total_timesteps": start_timesteps,
@@ -430,7 +441,7 @@ def _interrupt_on_sigterm() -> Any:
 
 
 def train(config: TrainConfig, argv: Sequence[str] | None = None) -> RunFolder:
-    """Train PPO as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError`` raised
+    """Train PPO or SAC as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError`` raised
     before anything is written. ``argv``: the command line to record (default: this process's)."""
     return train_run(config, argv)[0]
 
@@ -471,7 +482,8 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
         raise ValueError(f"the model already has {start_timesteps} timesteps >= --total-timesteps "
                          f"{setup.total_timesteps}")
     fresh = config.resume is None
-    logger = configure_logger(config.verbose, str(run.path / "tb"), TB_LOG_NAME, reset_num_timesteps=fresh)
+    tb_log_name = config.algo.upper()
+    logger = configure_logger(config.verbose, str(run.path / "tb"), tb_log_name, reset_num_timesteps=fresh)
     csv_name = "progress.csv" if fresh else f"progress_from_{start_timesteps}.csv"
     logger.output_formats.append(CSVOutputFormat(str(run.path / csv_name)))
     model.set_logger(logger)
@@ -489,7 +501,7 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     learn_started = time.time()
     restore = _interrupt_on_sigterm()
     try:
-        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), tb_log_name=TB_LOG_NAME,
+        model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), tb_log_name=tb_log_name,
                     reset_num_timesteps=fresh, progress_bar=config.progress_bar)
     except KeyboardInterrupt:
         status = "interrupted"

@@ -1,4 +1,4 @@
-"""Reusable pieces of PPO training on ``RedundantAvoid-v0``: hyperparameters, envs, saved policies, learning curves.
+"""Reusable pieces of SB3 training (PPO, SAC): hyperparameters, envs, saved policies, learning curves.
 
 :func:`load_hyperparams` / :func:`resolve_hyperparams` read an rl-baselines3-zoo style YAML entry;
 :func:`make_train_env` / :func:`make_eval_env` build ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, optionally in a
@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 import torch as th
 import yaml
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -36,12 +37,16 @@ from redundant_avoid_env.task import ACTION_MODES
 
 __all__ = [
     "CONFIG_FILE",
+    "ALGORITHMS",
     "DEFAULT_HYPERPARAMS",
     "ENV_ID",
     "LEARNING_CURVE_COLUMNS",
     "MONITOR_INFO_KEYWORDS",
+    "algo_arg_names",
+    "algorithm_class",
     "apply_overrides",
     "convert_sb3",
+    "default_hyperparams",
     "hyperparams_key",
     "load_hyperparams",
     "load_policy",
@@ -57,8 +62,12 @@ __all__ = [
     "resolve_hyperparams",
 ]
 
-#: Shipped as package data (agents/hyperparams/, also reachable as the checkout's hyperparams/ link).
-DEFAULT_HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
+#: The SB3 algorithms a run may train, by the name ``--algo`` takes (rl-baselines3-zoo's names).
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+#: Where each algorithm's zoo file lives: shipped as package data (agents/hyperparams/, also reachable as the
+#: checkout's hyperparams/ link), one file per algorithm as in rl-baselines3-zoo.
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
+DEFAULT_HYPERPARAMS = HYPERPARAMS_DIR / "ppo.yml"
 CONFIG_FILE = RunFolder.CONFIG
 VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
 #: Episode-level info entries VecMonitor copies into ``info["episode"]`` (and so into ``model.ep_info_buffer``).
@@ -68,14 +77,15 @@ LEARNING_CURVE_COLUMNS = (
     "timesteps", "success_rate", "collision_rate", "mean_reward", "std_reward", "mean_ep_length",
     "mean_min_clearance", "n_episodes", "eval_time_s", "wall_time_s",
 )
-#: Keys of a zoo entry that are not PPO() arguments.
+#: Keys of a zoo entry that are not arguments of the algorithm's constructor.
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
-#: PPO() arguments set by the training script, not by the hyperparameter file.
+#: Constructor arguments set by the training script, not by the hyperparameter file.
 RESERVED_PPO_ARGS = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model")
 FLOAT_KEYS = ("gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm", "target_kl", "learning_rate",
-              "clip_range", "clip_range_vf")
-INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs", "sde_sample_freq", "stats_window_size")
+              "clip_range", "clip_range_vf", "tau")
+INT_KEYS = ("n_envs", "n_timesteps", "n_steps", "batch_size", "n_epochs", "sde_sample_freq", "stats_window_size",
+            "buffer_size", "learning_starts", "gradient_steps", "target_update_interval")
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -96,9 +106,28 @@ def env_id_of_key(key: str) -> str:
     return key
 
 
+def algorithm_class(algo: str) -> type[BaseAlgorithm]:
+    """The SB3 class of ``algo`` (a key of :data:`ALGORITHMS`), or a ``ValueError`` naming the allowed ones."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {tuple(ALGORITHMS)}, got {algo!r}")
+    return ALGORITHMS[algo]
+
+
+def default_hyperparams(algo: str = "ppo") -> Path:
+    """The shipped zoo file of ``algo``: ``agents/hyperparams/<algo>.yml``."""
+    algorithm_class(algo)
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def algo_arg_names(algo: str = "ppo") -> tuple[str, ...]:
+    """Keyword arguments of ``algo``'s constructor (``PPO()``, ``SAC()``) a hyperparameter file may set."""
+    parameters = inspect.signature(algorithm_class(algo).__init__).parameters
+    return tuple(name for name in parameters if name not in RESERVED_PPO_ARGS)
+
+
 def ppo_arg_names() -> tuple[str, ...]:
     """PPO() keyword arguments a hyperparameter file may set."""
-    return tuple(name for name in inspect.signature(PPO.__init__).parameters if name not in RESERVED_PPO_ARGS)
+    return algo_arg_names("ppo")
 
 
 def load_hyperparams(
@@ -232,15 +261,17 @@ def parse_normalize(value: Any, gamma: float | None = None) -> dict[str, Any] | 
     return kwargs
 
 
-def resolve_hyperparams(entry: Mapping[str, Any]) -> dict[str, Any]:
+def resolve_hyperparams(entry: Mapping[str, Any], algo: str = "ppo") -> dict[str, Any]:
     """A raw entry to ``{"n_envs", "n_timesteps", "policy", "normalize" (VecNormalize kwargs or None),
-    "env_kwargs", "ppo_kwargs"}`` with schedules and ``policy_kwargs`` parsed. Unknown keys raise."""
+    "env_kwargs", "algo_kwargs"}`` with schedules and ``policy_kwargs`` parsed; ``algo_kwargs`` are the
+    constructor arguments of ``algo``. Unknown keys raise. A zoo ``train_freq`` list (``[1, "episode"]``)
+    becomes the tuple SB3 wants."""
     entry = dict(entry)
-    allowed = set(ZOO_KEYS) | set(ppo_arg_names())
+    allowed = set(ZOO_KEYS) | set(algo_arg_names(algo))
     unknown = sorted(set(entry) - allowed)
     if unknown:
         raise ValueError(f"unknown hyperparameters {unknown}; allowed: {sorted(allowed)}")
-    ppo_kwargs: dict[str, Any] = {}
+    algo_kwargs: dict[str, Any] = {}
     for key, value in entry.items():
         if key in ZOO_KEYS:
             continue
@@ -252,18 +283,20 @@ def resolve_hyperparams(entry: Mapping[str, Any]) -> dict[str, Any]:
             value = _number(key, value, float)
         elif key in INT_KEYS and value is not None:
             value = _number(key, value, int)
-        ppo_kwargs[key] = value
+        elif key == "train_freq" and isinstance(value, list):
+            value = tuple(value)
+        algo_kwargs[key] = value
     env_kwargs = entry.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"env_kwargs must be a mapping, got {env_kwargs!r}")
-    gamma = ppo_kwargs.get("gamma")
+    gamma = algo_kwargs.get("gamma")
     return {
         "n_envs": _number("n_envs", entry.get("n_envs", 1), int),
         "n_timesteps": _number("n_timesteps", entry["n_timesteps"], int) if "n_timesteps" in entry else None,
         "policy": entry.get("policy", "MlpPolicy"),
         "normalize": parse_normalize(entry.get("normalize", False), gamma),
         "env_kwargs": dict(env_kwargs),
-        "ppo_kwargs": ppo_kwargs,
+        "algo_kwargs": algo_kwargs,
     }
 
 

@@ -134,11 +134,11 @@ def test_residual_policy_starts_near_zero() -> None:
     _, raw = load_hyperparams(action_mode="residual", overrides=["n_steps=8", "batch_size=32"])
     hp = resolve_hyperparams(raw)
     env = make_train_env({"action_mode": "residual", **hp["env_kwargs"]}, 4, 0, hp["normalize"])
-    model = PPO(hp["policy"], env, seed=0, device="cpu", **hp["ppo_kwargs"])
+    model = PPO(hp["policy"], env, seed=0, device="cpu", **hp["algo_kwargs"])
     obs = env.reset()
     action, _ = model.predict(obs, deterministic=True)
     assert np.abs(action).max() < 0.05
-    std = float(np.exp(hp["ppo_kwargs"]["policy_kwargs"]["log_std_init"]))
+    std = float(np.exp(hp["algo_kwargs"]["policy_kwargs"]["log_std_init"]))
     assert std < 0.15
     env.close()
 
@@ -188,10 +188,10 @@ def test_hyperparameter_parsing() -> None:
                                                                    "learning_rate=1e-3"])
     assert key == "RedundantAvoid-v0-residual"
     hp = resolve_hyperparams(raw)
-    assert hp["ppo_kwargs"]["n_steps"] == 64 and hp["ppo_kwargs"]["learning_rate"] == pytest.approx(1e-3)
+    assert hp["algo_kwargs"]["n_steps"] == 64 and hp["algo_kwargs"]["learning_rate"] == pytest.approx(1e-3)
     assert hp["env_kwargs"] == {"residual_scale": 0.5, "n_obstacles": 3}
-    assert hp["normalize"] == {"norm_obs": True, "norm_reward": False, "gamma": hp["ppo_kwargs"]["gamma"]}
-    assert hp["ppo_kwargs"]["policy_kwargs"]["log_std_init"] <= -2
+    assert hp["normalize"] == {"norm_obs": True, "norm_reward": False, "gamma": hp["algo_kwargs"]["gamma"]}
+    assert hp["algo_kwargs"]["policy_kwargs"]["log_std_init"] <= -2
 
     schedule = parse_schedule("learning_rate", "lin_3e-4")
     assert schedule(1.0) == pytest.approx(3e-4) and schedule(0.5) == pytest.approx(1.5e-4) and schedule(0.0) == 0

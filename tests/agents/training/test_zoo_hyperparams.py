@@ -64,7 +64,7 @@ def test_project_loader_reads_every_entry(document: dict) -> None:
     for key in document:
         _, raw = load_hyperparams(key=key)
         hp = resolve_hyperparams(raw)
-        assert hp["n_envs"] >= 1 and callable(hp["ppo_kwargs"]["learning_rate"])
+        assert hp["n_envs"] >= 1 and callable(hp["algo_kwargs"]["learning_rate"])
     key, raw = load_hyperparams(action_mode="residual")
     assert key == "RedundantAvoid-v0-residual" and raw["env_kwargs"] == {"residual_scale": 0.5}
     key, raw = load_hyperparams(action_mode="joint_velocity")

@@ -1,0 +1,32 @@
+# SAC (Stable-Baselines3) hyperparameters in rl-baselines3-zoo's format: one entry per env id, read by
+# `redundant-avoid train --algo sac` (agents/training/ppo.py; agents/training/sb3.py:resolve_hyperparams) and by
+# the zoo itself:
+#   python -m rl_zoo3.train --algo sac --env RedundantAvoid-v0 --gym-packages redundant_avoid_env \
+#       --conf-file agents/hyperparams/sac.yml
+#
+# The direct level-0 recipe (nothing analytic in the loop): the agent commands the end-effector velocity
+# (action_mode end_effector) and learns to avoid the obstacle from the reward alone. Training-only reward
+# arguments make collisions expensive (collision_penalty 10, proximity_penalty 1, terminate_on_collision);
+# the success criterion, the tolerance and the registered env are unchanged, and the periodic evaluation runs
+# on these same arguments. Off-policy, so the rare collisions stay in the replay buffer; 16 sub-envs and 2
+# gradient steps per vector step (one update per 8 transitions) keep it at PPO's wall time on 2 CPU cores.
+RedundantAvoid-v0: &end_effector
+  n_envs: 16
+  n_timesteps: !!float 1.5e6
+  policy: 'MlpPolicy'
+  learning_rate: !!float 7e-4
+  buffer_size: 1000000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 2
+  learning_starts: 5000
+  policy_kwargs: "dict(net_arch=[256, 256])"
+  env_kwargs:
+    action_mode: end_effector
+    collision_penalty: 10.0
+    proximity_penalty: 1.0
+    terminate_on_collision: true
+
+RedundantAvoid-v0-end_effector: *end_effector

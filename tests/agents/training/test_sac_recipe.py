@@ -1,0 +1,90 @@
+"""``--algo sac``: the SAC recipe of hyperparams/sac.yml trains a few thousand steps into a run folder whose
+pickle-free policy acts as SB3's own deterministic SAC action; a resumed run continues; PPO-only options refuse."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.policies.model_files import load_mlp_policy, sb3_to_mlp  # noqa: E402
+from agents.policies.sb3_files import load_policy  # noqa: E402
+from agents.training.config import TrainConfig  # noqa: E402
+from agents.training.ppo import main as train_main  # noqa: E402
+from agents.training.ppo import train  # noqa: E402
+from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
+from redundant_avoid_env import LEVEL_IDS  # noqa: E402
+
+SMALL = ["--algo", "sac", "--action-mode", "end_effector", "--n-envs", "4", "--hp", "learning_starts=256",
+         "--hp", "batch_size=64", "--hp", "buffer_size=10000", "--eval-freq", "1024", "--eval-episodes", "4",
+         "--eval-seed", "5000", "--checkpoint-freq", "1024", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
+
+
+@pytest.fixture(scope="module")
+def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sac") / "run"
+    train_main(["--total-timesteps", "2048", "--out", str(out), *SMALL])
+    return out
+
+
+def test_sac_run_folder_records_sac_and_exports_its_squashed_actor(sac_run: Path) -> None:
+    config = json.loads((sac_run / "config.json").read_text())
+    assert config["algo"] == "SAC" and config["status"] == "finished" and config["total_timesteps"] >= 2048
+    assert config["hyperparams_file"] == "agents/hyperparams/sac.yml"
+    assert config["algo_kwargs"]["gradient_steps"] == 2 and config["env_kwargs"]["terminate_on_collision"] is True
+    mlp = load_mlp_policy(sac_run)
+    assert mlp.output == "tanh" and mlp.action_std is None and (mlp.observation_dim, mlp.action_dim)[1] == 2
+    model, normalizer, _ = load_policy(sac_run, trust_pickle=True)
+    assert type(model).__name__ == "SAC" and normalizer is None
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1.0, 1.0, size=(64, mlp.observation_dim)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(mlp(obs), expected, atol=1e-5)
+    assert np.max(np.abs(mlp(obs))) < 1.0  # squashed, not clipped
+
+
+def test_clip_and_tanh_outputs_differ_so_the_field_matters(sac_run: Path) -> None:
+    mlp = load_mlp_policy(sac_run)
+    big = np.full((1, mlp.observation_dim), 50.0, np.float32)
+    mlp.output = "clip"
+    clipped = mlp(big)
+    mlp.output = "tanh"
+    assert not np.allclose(clipped, mlp(big))
+    model, _, _ = load_policy(sac_run, trust_pickle=True)
+    assert sb3_to_mlp(model).output == "tanh"
+
+
+def test_a_sac_run_resumes_with_its_algorithm(sac_run: Path) -> None:
+    checkpoint = max((sac_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    config = TrainConfig.from_run(checkpoint, total_timesteps=3072, progress_bar=False, verbose=0)
+    assert config.algo == "sac"
+    train(config)
+    record = json.loads((sac_run / "config.json").read_text())
+    assert record["algo"] == "SAC" and record["total_timesteps"] >= 3072 and len(record["segments"]) == 2
+
+
+def test_ppo_only_options_and_unknown_sac_arguments_refuse(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit):
+        train_main(["--total-timesteps", "512", "--out", str(tmp_path / "a"), "--imitate", "baseline", *SMALL])
+    with pytest.raises(SystemExit):
+        train_main(["--total-timesteps", "512", "--out", str(tmp_path / "b"), "--hp", "n_epochs=3", *SMALL])
+    assert not (tmp_path / "a" / "config.json").exists() and not (tmp_path / "b" / "config.json").exists()
+
+
+def test_every_sac_entry_is_for_a_level_and_resolves() -> None:
+    import yaml
+
+    document = yaml.safe_load(default_hyperparams("sac").read_text())
+    assert document
+    for key in document:
+        _, raw = load_hyperparams(default_hyperparams("sac"), key)
+        hp = resolve_hyperparams(raw, "sac")
+        assert key.split("-end_effector")[0] in LEVEL_IDS and hp["algo_kwargs"]["buffer_size"] >= 10_000
+    with pytest.raises(ValueError, match="unknown hyperparameters"):
+        resolve_hyperparams({**raw, "n_epochs": 3}, "sac")
+    with pytest.raises(ValueError, match="algo must be one of"):
+        resolve_hyperparams(raw, "dqn")
