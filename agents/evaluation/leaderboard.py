@@ -2,8 +2,9 @@
 (``scripts/leaderboard.py`` is its command line, :func:`leaderboard_main`).
 
 Each cell is ``evaluate(policy, episodes, seed, env_id=level)`` (sub-env ``i`` seeded ``seed + i``: every policy
-meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered; cells run in
-``--workers`` processes. A model folder whose ``config.json`` names a level other than level 0 runs there only.
+meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered. ``--workers`` processes run the cells side by side,
+or, when there are fewer cells than workers (one slow planner cell), each cell's episodes (``evaluate(workers=...)``,
+which gives the serial run's episodes): either way no core idles. A model folder whose ``config.json`` names a level other than level 0 runs there only.
 The README ("Leaderboard") has the command and the table.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -61,13 +63,17 @@ def skip_reason(env_id: str, spec: str) -> str | None:
     return None
 
 
-def run_cell(job: tuple[str, str, int, int, int]) -> dict:
-    """One (level, policy) cell: the evaluation record plus the policy's predict time per sub-env step."""
-    env_id, spec, episodes, seed, n_envs = job
+def run_cell(job: tuple[str, str, int, int, int] | tuple[str, str, int, int, int, int]) -> dict:
+    """One (level, policy) cell: the evaluation record plus the policy's predict time per sub-env step. A sixth
+    entry of ``job`` splits the cell's episodes over that many processes."""
+    env_id, spec, episodes, seed, n_envs = job[:5]
+    workers = int(job[5]) if len(job) > 5 else 1
     reason = skip_reason(env_id, spec)
     if reason is not None:
         return {"env_id": env_id, "policy": spec, "error": reason}
-    clock = {"seconds": 0.0, "rows": 0}
+    # Shared counters, so that the forked workers of a split cell add their predict time to this one; the lock
+    # is taken after the clock stops, so it is not counted.
+    seconds, rows = multiprocessing.Value("d", 0.0), multiprocessing.Value("q", 0)
     resolved = resolve_policy(spec, seed)
 
     def timed_builder(env, policy_seed):
@@ -76,8 +82,11 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
         def timed(observation):
             start = time.perf_counter()
             action = predict(observation)
-            clock["seconds"] += time.perf_counter() - start
-            clock["rows"] += int(np.asarray(observation).shape[0])
+            elapsed = time.perf_counter() - start
+            with seconds.get_lock():
+                seconds.value += elapsed
+            with rows.get_lock():
+                rows.value += int(np.asarray(observation).shape[0])
             return action
 
         if hasattr(predict, "episode_start"):  # stateful policies (the planner) keep their hook
@@ -86,7 +95,7 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
 
     policy = dataclasses.replace(resolved, builder=timed_builder)
     try:
-        record = evaluate(policy, episodes, seed, env_id=env_id, n_envs=n_envs).record
+        record = evaluate(policy, episodes, seed, env_id=env_id, n_envs=n_envs, workers=workers).record
     except ValueError as error:  # e.g. a model trained for another observation size
         text = str(error)
         if "observations of size" in text:
@@ -95,7 +104,7 @@ def run_cell(job: tuple[str, str, int, int, int]) -> dict:
                     f"with {resolved.env_kwargs.get('n_obstacles', 1)} obstacle slot(s)")
         return {"env_id": env_id, "policy": spec, "error": text}
     return {"env_id": env_id, "policy": spec, "record": record,
-            "policy_seconds_per_step": clock["seconds"] / max(clock["rows"], 1)}
+            "policy_seconds_per_step": seconds.value / max(rows.value, 1)}
 
 
 def merge_cells(old: list[dict], new: list[dict]) -> list[dict]:
@@ -153,6 +162,8 @@ def leaderboard_main(argv: list[str] | None = None, prog: str | None = None) -> 
     started = time.perf_counter()
     if args.workers <= 1:
         done = {i: run_cell(jobs[i]) for i in order}
+    elif len(jobs) < args.workers:  # too few cells to fill the workers: each cell splits its episodes instead
+        done = {i: run_cell((*jobs[i], args.workers)) for i in order}
     else:
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             done = dict(zip(order, pool.map(run_cell, [jobs[i] for i in order]), strict=True))

@@ -83,3 +83,16 @@ def test_update_replaces_the_cells_run_and_keeps_the_others(tmp_path: Path) -> N
         ("RedundantAvoidLevel3-v0", "shield")]
     assert cells[0]["error"] == "old level-0 cell" and cells[3]["error"] == "kept"
     assert cells[2]["record"]["episodes"] == 2 and cells[1]["record"]["config"]["env_id"] == "RedundantAvoidLevel1-v0"
+
+
+def test_a_lone_cell_splits_its_episodes_over_the_workers_with_the_serial_outcomes() -> None:
+    from agents.evaluation.leaderboard import run_cell
+
+    serial = run_cell(("RedundantAvoidLevel1-v0", "shield", 24, 31337, 8))
+    split = run_cell(("RedundantAvoidLevel1-v0", "shield", 24, 31337, 8, 2))
+    assert split["record"]["config"]["workers"] == 2 and serial["record"]["config"]["workers"] == 1
+    for key in ("episodes", "success_rate", "collision_rate", "table", "mean_steps_to_goal", "mean_path_length"):
+        assert split["record"][key] == serial["record"][key], key
+    # The forked workers' predict time reaches the parent: a split cell is timed like a serial one.
+    # (Without the shared counters the parent's clock stays at 0; no timing ratio is asserted.)
+    assert split["policy_seconds_per_step"] > 0 and serial["policy_seconds_per_step"] > 0
