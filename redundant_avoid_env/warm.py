@@ -5,8 +5,8 @@ compiles the task kernel (~20 s idle); with it, it loads the compiled code (~1 s
 
 Nothing here lists kernels: it runs what users run (every registered level in every action mode and residual gate,
 with and without link features, the vector env, the controller, both evaluation protocols, the look-ahead
-filter's, the planner's and the safety shield's kernels). The summary lists each cached function of the package with
-its signatures, so one left uncompiled shows up.
+filter's, the planner's, the safety shield's and the route-choosing policy's kernels). The summary lists each
+cached function of the package with its signatures, so one left uncompiled shows up.
 """
 
 from __future__ import annotations
@@ -126,6 +126,33 @@ def _exercise() -> None:
     shield_commands(instances.q0, np.zeros_like(instances.q0), np.zeros_like(instances.q0), instances.centers,
                     velocities, instances.radii, active, np.zeros(instances.radii.shape), arm.link_lengths, 0.2,
                     15.0, candidate_spread(n), 2, 0.3, 0.05)
+    _exercise_route_choice()
+
+
+def _exercise_route_choice() -> None:
+    """The route-choosing policy's two kernels (``agents.policies.route_choice``, which the package cannot import),
+    on a level-1 observation with the arguments' types it passes."""
+    import gymnasium as gym
+    import numpy as np
+
+    from .config import config_of
+    from .controller import NullSpaceController
+    from .route_geometry import route_command_batch, route_inputs_batch
+
+    env = gym.make("RedundantAvoidLevel1-v0", action_mode="joint_velocity", obstacle_side_features=True)
+    obs, _ = env.reset(seed=0)
+    config = config_of(env)
+    env.close()
+    layout = config.observation_layout
+    obs = np.asarray(obs, dtype=np.float64)[None]
+    n = config.arm.n_joints
+    blocks = ("end_effector", "goal", "obstacles", "link_clearance")
+    index = np.array([*(layout.slices[name].start for name in blocks), config.n_obstacles], dtype=np.int64)
+    geometry = route_inputs_batch(obs, np.ones((1, n)), np.zeros((1, n)), np.ones(1), np.zeros(1), index,
+                                  float(layout.reach), np.asarray(config.link_lengths, dtype=np.float64))
+    controller = NullSpaceController(config.arm, config.controller_config)
+    route_command_batch(*geometry[1:], np.ones(1, dtype=np.int64), np.array([0.5, 1.0]), 0.6, controller.params,
+                        float(config.max_joint_speed))
 
 
 def warm_cache() -> WarmReport:

@@ -20,6 +20,11 @@ highest score wins (ties: the lowest option, so the goal itself first). The dist
 (:mod:`agents.training.route_choice`) regresses each option's *value*: ``1 − T/T_max`` if the controller, committed
 to that option from this state, reaches the goal in ``T`` steps without a collision, else ``−1``; its argmax is the
 fastest route that works.
+
+The policy's decision path is compiled (:mod:`redundant_avoid_env.route_geometry`: the goal-frame inputs in
+one pass, the chosen via-point, target and controller command in another), bit for bit the numpy path it replaced
+(``tests/oracle/route_choice.py``); :meth:`ViaPoints.vias`, :func:`route_targets` and :func:`passed` stay in numpy
+for the training's expert, which needs every option's via-point.
 """
 
 from __future__ import annotations
@@ -31,12 +36,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redundant_avoid_env import route_geometry
+from redundant_avoid_env.arm import link_angles_batch
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.validation import dataclass_from_dict
 
 __all__ = ["INPUTS", "ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle",
-           "chooser_input_size", "goal_frame_features", "passed", "route_targets"]
+           "chooser_input_size", "goal_frame_features", "goal_frame_inputs", "passed", "route_targets"]
 
 #: The env arguments the composition acts under: the controller's command is the action (joint velocity mode),
 #: and the observation carries which way round each obstacle lies (pure geometry, no controller output).
@@ -133,37 +140,33 @@ def goal_frame_features(layout: Any, link_lengths: NDArray[np.float64],
     chooser reads it in the frame where the goal lies on +x: the goal's distance, the joints' positions and the
     links' directions, each obstacle's centre, velocity, radius and presence, and each link's clearance (lengths
     in units of the reach). Mirroring across the base–goal line negates the ``y`` entries and swaps the left and
-    right options (:meth:`ViaPoints.mirror_values`), which doubles the labelled states for free.
+    right options (:meth:`ViaPoints.mirror_values`), which doubles the labelled states for free. One compiled pass
+    (:func:`~redundant_avoid_env.route_geometry.route_inputs_batch`), the one the policy acts with.
     """
-    from redundant_avoid_env.arm import joint_positions_batch
-
-    obs = np.asarray(observation, dtype=np.float64)
-    reach = float(layout.reach)
-    goal = layout.goal(obs)
-    angle = np.arctan2(goal[:, 1], goal[:, 0])
-    cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
-
-    def turn(xy: NDArray[np.float64]) -> NDArray[np.float64]:  # rotate by -angle; xy (N, ..., 2)
-        shape = (-1,) + (1,) * (xy.ndim - 2)
-        c, s_ = cos.reshape(shape), sin.reshape(shape)
-        return np.stack([c * xy[..., 0] + s_ * xy[..., 1], c * xy[..., 1] - s_ * xy[..., 0]], axis=-1)
-
-    points = turn(joint_positions_batch(layout.joint_angles(obs), link_lengths)[:, 1:]) / reach
-    links = np.diff(np.concatenate([np.zeros_like(points[:, :1]), points], axis=1), axis=1)
-    directions = links / np.maximum(np.linalg.norm(links, axis=2, keepdims=True), 1e-9)
-    slots = layout.obstacles(obs)
-    present = slots.active[..., None].astype(np.float64)
-    obstacles = np.concatenate([turn(slots.centers) / reach * present, turn(slots.velocities) * present,
-                                slots.radii[..., None], present], axis=2)
-    clearance = obs[:, layout.slices["link_clearance"]]
-    n = points.shape[0]
-    features = np.concatenate([np.linalg.norm(goal, axis=1, keepdims=True) / reach, points.reshape(n, -1),
-                               directions.reshape(n, -1), obstacles.reshape(n, -1), clearance], axis=1)
+    features = goal_frame_inputs(layout, link_lengths, np.asarray(observation, dtype=np.float64))[0]
     xy = np.array([1.0, -1.0])
-    k = slots.radii.shape[1]
-    mirror = np.concatenate([[1.0], np.tile(xy, 2 * points.shape[1]), np.tile(np.concatenate([xy, xy, [1.0, 1.0]]), k),
-                             np.ones(clearance.shape[1])])
-    return features.astype(np.float32), mirror.astype(np.float32)
+    n, k = int(layout.n_joints), int(layout.n_obstacles)
+    mirror = np.concatenate([[1.0], np.tile(xy, 2 * n), np.tile(np.concatenate([xy, xy, [1.0, 1.0]]), k),
+                             np.ones(n)])
+    return features, mirror.astype(np.float32)
+
+
+def goal_frame_inputs(layout: Any, link_lengths: NDArray[np.float64], obs: NDArray[np.float64]) -> tuple[Any, ...]:
+    """:func:`~redundant_avoid_env.route_geometry.route_inputs_batch` of observations ``obs (N, D)`` (float64):
+    ``(features, positions, goal, end-effector, centers, velocities, radii, active)``. The angles' ``arctan2`` /
+    ``cos`` / ``sin`` are numpy's (numba's differ in the last bit on some CPUs), the rest is compiled."""
+    obs = np.ascontiguousarray(obs, dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[1] != layout.size:
+        raise ValueError(f"observations must be an (N, {layout.size}) array, got shape {obs.shape}")
+    slices = layout.slices
+    angles = link_angles_batch(np.arctan2(obs[:, slices["sin_q"]], obs[:, slices["cos_q"]]))
+    goal = obs[:, slices["goal"]] * float(layout.reach)
+    bearing = np.arctan2(goal[:, 1], goal[:, 0])
+    index = np.array([*(slices[name].start for name in ("end_effector", "goal", "obstacles", "link_clearance")),
+                      int(layout.n_obstacles)], dtype=np.int64)
+    return route_geometry.route_inputs_batch(obs, np.cos(angles), np.sin(angles), np.cos(bearing), np.sin(bearing),
+                                             index, float(layout.reach),
+                                             np.ascontiguousarray(link_lengths, dtype=np.float64))
 
 
 def chooser_input_size(settings: ViaPoints, config: Any) -> int:
@@ -212,31 +215,22 @@ class RouteChoicePolicy:
         self.controller = NullSpaceController(config.arm, config.controller_config)
         self.max_joint_speed = float(config.max_joint_speed)
         self.link_lengths = np.asarray(config.link_lengths, dtype=np.float64)
+        self._margins = np.asarray(self.settings.margins, dtype=np.float64)
         self.last_choice: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
 
     def choose(self, observation: NDArray[np.float32]) -> NDArray[np.int64]:
         """The chosen option per row (``argmax`` of the scores; ties: the lowest option)."""
-        scores = np.asarray(self.scores(self.inputs(observation)), dtype=np.float64)
-        if scores.ndim != 2 or scores.shape[1] != self.settings.n_options:
-            raise ValueError(f"the route chooser must give (N, {self.settings.n_options}) scores, got {scores.shape}")
-        return np.argmax(scores, axis=1)
+        return self._choose(observation, self._geometry(observation)[0])
 
     def inputs(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         """What the chooser reads (:attr:`ViaPoints.inputs`)."""
         if self.settings.inputs == "observation":
             return np.asarray(observation, dtype=np.float32)
-        return goal_frame_features(self.layout, self.link_lengths, observation)[0]
+        return self._geometry(observation)[0]
 
     def command(self, observation: NDArray[np.floating], choice: NDArray[np.int64]) -> NDArray[np.float32]:
         """The controller's normalized command ``(N, n)`` towards each row's option ``choice``."""
-        obs = np.asarray(observation, dtype=np.float64)
-        layout = self.layout
-        q, goal, ee = layout.joint_angles(obs), layout.goal(obs), layout.end_effector(obs)
-        slots = layout.obstacles(obs)
-        vias = self.settings.vias(ee, goal, slots.centers, slots.radii, slots.active)
-        target = route_targets(vias, choice, ee, goal, self.settings.switch_radius)
-        out = self.controller(q, target, slots.centers, slots.radii, slots.velocities, slots.active)
-        return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0).astype(np.float32)
+        return self._command(self._geometry(observation), choice)
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = np.asarray(observation, dtype=np.float32)
@@ -244,6 +238,28 @@ class RouteChoicePolicy:
         batch = obs[None] if single else obs
         if batch.ndim != 2 or batch.shape[1] != self.layout.size or not np.all(np.isfinite(batch)):
             raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
-        self.last_choice = self.choose(batch)
-        action = self.command(batch, self.last_choice)
+        geometry = self._geometry(batch)  # one compiled pass serves the chooser's inputs and the command
+        self.last_choice = self._choose(batch, geometry[0])
+        action = self._command(geometry, self.last_choice)
         return action[0] if single else action
+
+    def _geometry(self, observation: NDArray[np.floating]) -> tuple[Any, ...]:
+        """:func:`goal_frame_inputs` of the observations (as float64, the numpy path's precision)."""
+        return goal_frame_inputs(self.layout, self.link_lengths, np.asarray(observation, dtype=np.float64))
+
+    def _choose(self, observation: NDArray[np.floating], features: NDArray[np.float32]) -> NDArray[np.int64]:
+        inputs = np.asarray(observation, dtype=np.float32) if self.settings.inputs == "observation" else features
+        scores = np.asarray(self.scores(inputs), dtype=np.float64)
+        if scores.ndim != 2 or scores.shape[1] != self.settings.n_options:
+            raise ValueError(f"the route chooser must give (N, {self.settings.n_options}) scores, got {scores.shape}")
+        return np.argmax(scores, axis=1)
+
+    def _command(self, geometry: tuple[Any, ...], choice: NDArray[np.int64]) -> NDArray[np.float32]:
+        _, positions, goal, ee, centers, velocities, radii, active = geometry
+        choice = np.ascontiguousarray(choice, dtype=np.int64)
+        if choice.shape != (positions.shape[0],) or np.any(choice < 0) or np.any(choice >= self.settings.n_options):
+            raise ValueError(f"choice must be {positions.shape[0]} options in 0..{self.settings.n_options - 1}, "
+                             f"got {choice!r}")
+        return route_geometry.route_command_batch(positions, goal, ee, centers, velocities, radii, active, choice,
+                                                  self._margins, self.settings.switch_radius, self.controller.params,
+                                                  self.max_joint_speed)[0]

@@ -1,0 +1,216 @@
+"""The route-choosing policy's geometry over batch rows (``agents.policies.route_choice``), compiled: the chooser's
+goal-frame inputs, the chosen option's via-point and the controller's command towards it. (Outside the kernels'
+package, as the shield's kernels are: its cache entries' stamp covers the kernels it inlines, and an edit here leaves
+theirs valid.)
+
+Two entry points, one per side of the chooser's network: :func:`route_inputs_batch` (observation -> goal-frame
+features, joint positions and obstacle slots) and :func:`route_command_batch` (chosen option -> target -> the
+controller, :func:`~redundant_avoid_env.kernels.controller_rows`, -> normalized command). They repeat the numpy
+path's arithmetic operation by operation, in its order, so that every number is the same to the bit (the numpy twin:
+``tests/oracle/route_choice.py``); the transcendental functions (``arctan2``, ``cos``, ``sin``) stay with numpy,
+whose implementations differ from numba's in the last bit on some CPUs, and reach the kernel as arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import controller_rows
+from .kernels._compile import _jit, _row  # the kernels' compile options (inlined row functions, numpy errors)
+
+# Indices of ``route_inputs_batch``'s ``index`` argument: where the observation's blocks start, and ``K``.
+R_END_EFFECTOR, R_GOAL, R_OBSTACLES, R_CLEARANCE, R_N_OBSTACLES = 0, 1, 2, 3, 4
+# The fields of one obstacle slot of the observation (``observation.OBSTACLE_FIELDS``).
+_OFFSET, _VELOCITY, _RADIUS, _PRESENT, _SLOT = 0, 2, 4, 5, 6
+
+
+@_row
+def goal_frame_row(obs, cos_a, sin_a, cos_g, sin_g, index, reach, lengths, i,
+                   features, pos, goal, ee, centers, vel, radii, active):  # pragma: no cover - compiled
+    """Row ``i``: joint positions (``cumsum`` of the link steps, base at the origin), the obstacle slots in world
+    units (inactive: zeros) and the goal-frame features (``goal_frame_features``: goal distance, joint points,
+    link directions, obstacle slots, link clearances; float32)."""
+    n = lengths.shape[0]
+    k_obs = radii.shape[1]
+    e0, g0, o0, c0 = index[R_END_EFFECTOR], index[R_GOAL], index[R_OBSTACLES], index[R_CLEARANCE]
+    ee[i, 0] = obs[i, e0] * reach
+    ee[i, 1] = obs[i, e0 + 1] * reach
+    gx = obs[i, g0] * reach
+    gy = obs[i, g0 + 1] * reach
+    goal[i, 0] = gx
+    goal[i, 1] = gy
+    c = cos_g[i]
+    s = sin_g[i]
+    pos[i, 0, 0] = 0.0
+    pos[i, 0, 1] = 0.0
+    pos[i, 1, 0] = cos_a[i, 0] * lengths[0]  # numpy's cumsum starts at the first step (not 0 + it: -0.0 stays)
+    pos[i, 1, 1] = sin_a[i, 0] * lengths[0]
+    for j in range(1, n):
+        pos[i, j + 1, 0] = pos[i, j, 0] + cos_a[i, j] * lengths[j]
+        pos[i, j + 1, 1] = pos[i, j, 1] + sin_a[i, j] * lengths[j]
+    features[i, 0] = np.float32(np.sqrt(gx * gx + gy * gy) / reach)
+    last_x = 0.0
+    last_y = 0.0
+    for j in range(n):
+        x = pos[i, j + 1, 0]
+        y = pos[i, j + 1, 1]
+        px = (c * x + s * y) / reach
+        py = (c * y - s * x) / reach
+        features[i, 1 + 2 * j] = np.float32(px)
+        features[i, 2 + 2 * j] = np.float32(py)
+        lx = px - last_x
+        ly = py - last_y
+        norm = max(np.sqrt(lx * lx + ly * ly), 1e-9)
+        features[i, 1 + 2 * n + 2 * j] = np.float32(lx / norm)
+        features[i, 2 + 2 * n + 2 * j] = np.float32(ly / norm)
+        last_x = px
+        last_y = py
+    base = 1 + 4 * n
+    for k in range(k_obs):
+        slot = o0 + _SLOT * k
+        on = obs[i, slot + _PRESENT] > 0.5
+        present = 1.0 if on else 0.0
+        active[i, k] = on
+        if on:
+            cx = obs[i, slot + _OFFSET] * reach + ee[i, 0]
+            cy = obs[i, slot + _OFFSET + 1] * reach + ee[i, 1]
+            vx = obs[i, slot + _VELOCITY]
+            vy = obs[i, slot + _VELOCITY + 1]
+            r = obs[i, slot + _RADIUS]
+        else:
+            cx = 0.0
+            cy = 0.0
+            vx = 0.0
+            vy = 0.0
+            r = 0.0
+        centers[i, k, 0] = cx
+        centers[i, k, 1] = cy
+        vel[i, k, 0] = vx
+        vel[i, k, 1] = vy
+        radii[i, k] = r
+        f = base + 6 * k
+        features[i, f] = np.float32((c * cx + s * cy) / reach * present)
+        features[i, f + 1] = np.float32((c * cy - s * cx) / reach * present)
+        features[i, f + 2] = np.float32((c * vx + s * vy) * present)
+        features[i, f + 3] = np.float32((c * vy - s * vx) * present)
+        features[i, f + 4] = np.float32(r)
+        features[i, f + 5] = np.float32(present)
+    base += 6 * k_obs
+    for j in range(n):
+        features[i, base + j] = np.float32(obs[i, c0 + j])
+
+
+@_jit
+def route_inputs_batch(obs, cos_a, sin_a, cos_g, sin_g, index, reach, lengths):  # pragma: no cover - compiled
+    """:func:`goal_frame_row` over a batch: ``obs (N, D)`` float64, ``cos_a/sin_a (N, n)`` of the link angles,
+    ``cos_g/sin_g (N,)`` of the goal's bearing, ``index`` the blocks' starts and ``K`` (``R_*``) -> ``(features (N, F)
+    float32, positions (N, n + 1, 2), goal (N, 2), end-effector (N, 2), centers (N, K, 2), velocities (N, K, 2),
+    radii (N, K), active (N, K))``."""
+    n_batch = obs.shape[0]
+    n = lengths.shape[0]
+    k_obs = index[R_N_OBSTACLES]
+    features = np.empty((n_batch, 1 + 5 * n + 6 * k_obs), dtype=np.float32)
+    pos = np.empty((n_batch, n + 1, 2))
+    goal = np.empty((n_batch, 2))
+    ee = np.empty((n_batch, 2))
+    centers = np.empty((n_batch, k_obs, 2))
+    vel = np.empty((n_batch, k_obs, 2))
+    radii = np.empty((n_batch, k_obs))
+    active = np.empty((n_batch, k_obs), dtype=np.bool_)
+    for i in range(n_batch):
+        goal_frame_row(obs, cos_a, sin_a, cos_g, sin_g, index, reach, lengths, i, features, pos, goal, ee, centers,
+                       vel, radii, active)
+    return features, pos, goal, ee, centers, vel, radii, active
+
+
+@_row
+def route_target_row(goal, ee, centers, radii, active, choice, margins, switch_radius, i,
+                     target):  # pragma: no cover - compiled
+    """Row ``i``'s target: option ``choice``'s via-point beside the blocking obstacle (the active one nearest the
+    end-effector–goal segment net of its radius; options ``1..M`` left, ``M+1..2M`` right), or the goal (option 0,
+    no active obstacle, or the via-point passed: within ``switch_radius`` of it or nearer the goal than it)."""
+    gx = goal[i, 0]
+    gy = goal[i, 1]
+    ex = ee[i, 0]
+    ey = ee[i, 1]
+    target[i, 0] = gx
+    target[i, 1] = gy
+    option = choice[i]
+    m = margins.shape[0]
+    blocking = -1
+    best = np.inf
+    if option > 0:
+        s0 = gx - ex
+        s1 = gy - ey
+        length_sq = max(s0 * s0 + s1 * s1, 1e-12)
+        for k in range(radii.shape[1]):
+            if not active[i, k]:
+                continue
+            cx = centers[i, k, 0]
+            cy = centers[i, k, 1]
+            t = min(max(((cx - ex) * s0 + (cy - ey) * s1) / length_sq, 0.0), 1.0)
+            dx = (ex + t * s0) - cx
+            dy = (ey + t * s1) - cy
+            gap = np.sqrt(dx * dx + dy * dy) - radii[i, k]
+            if blocking < 0 or gap < best or (np.isnan(gap) and not np.isnan(best)):  # argmin: first min / NaN
+                blocking = k
+                best = gap
+    if blocking >= 0:
+        cx = centers[i, blocking, 0]
+        cy = centers[i, blocking, 1]
+        ux = gx - cx
+        uy = gy - cy
+        norm = max(np.sqrt(ux * ux + uy * uy), 1e-9)
+        ux /= norm
+        uy /= norm
+        nx = -uy
+        ny = ux
+        side = (option - 1) // m  # 0: left (+), 1: right (-)
+        offset = radii[i, blocking] + margins[(option - 1) % m]
+        if side == 1:
+            offset = -offset
+        vx = cx + offset * nx
+        vy = cy + offset * ny
+        dx = ex - vx
+        dy = ey - vy
+        near = np.sqrt(dx * dx + dy * dy) < switch_radius
+        dx = ex - gx
+        dy = ey - gy
+        wx = vx - gx
+        wy = vy - gy
+        if not (near or np.sqrt(dx * dx + dy * dy) <= np.sqrt(wx * wx + wy * wy)):
+            target[i, 0] = vx
+            target[i, 1] = vy
+
+
+@_jit
+def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, margins, switch_radius, params,
+                        max_joint_speed):  # pragma: no cover - compiled
+    """:func:`route_target_row` and :func:`controller_rows` over a batch (the outputs of
+    :func:`route_inputs_batch`, ``choice (N,)`` in ``0..2M``) -> ``(command (N, n) float32`` (the joint velocity over
+    ``max_joint_speed``, clipped to [-1, 1]), ``target (N, 2))``."""
+    n_batch = pos.shape[0]
+    n = pos.shape[1] - 1
+    k_obs = radii.shape[1]
+    target = np.empty((n_batch, 2))
+    for i in range(n_batch):
+        route_target_row(goal, ee, centers, radii, active, choice, margins, switch_radius, i, target)
+    jv = np.empty((n_batch, n))
+    lam = np.empty(n_batch)
+    cobs = np.empty(n_batch, dtype=np.int64)
+    clink = np.empty(n_batch, dtype=np.int64)
+    crit_pt = np.empty((n_batch, 2))
+    crit_dir = np.empty((n_batch, 2))
+    lclr = np.empty((n_batch, n, k_obs))
+    controller_rows(np.arange(n_batch), pos, target, centers, radii, vel, True, active, params, jv, lam, cobs, clink,
+                    crit_pt, crit_dir, lclr)
+    command = np.empty((n_batch, n), dtype=np.float32)
+    for i in range(n_batch):
+        for j in range(n):
+            v = jv[i, j] / max_joint_speed
+            if v < -1.0:  # np.clip: NaN passes through
+                v = -1.0
+            elif v > 1.0:
+                v = 1.0
+            command[i, j] = np.float32(v)
+    return command, target
