@@ -6,6 +6,9 @@
     # a DAgger round: the network chooses (the expert in a fraction beta of the episodes), the expert labels
     python scripts/route_choice.py collect --out runs/choice/r1.npz --seed 2000 --learner runs/choice/net0 --beta 0.2
     python scripts/route_choice.py fit --data runs/choice/r0.npz runs/choice/r1.npz --out models/level1_route_choice
+    # the same network with the shield executing its choice (no new training)
+    python scripts/route_choice.py shield --model models/level1_route_choice --margin 0.1 --n-commands 16 \
+        --out models/level1_route_choice_shielded
 """
 
 from __future__ import annotations
@@ -50,6 +53,15 @@ def fit(args: argparse.Namespace) -> None:
     print(json.dumps(record))
 
 
+def shield(args: argparse.Namespace) -> None:
+    from agents.training.route_choice import shielded_route_choice_model
+
+    command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    settings = {"margin": args.margin, "n_commands": args.n_commands}
+    folder = shielded_route_choice_model(args.model, args.out, settings, command)
+    print(f"wrote {folder}: {args.model} with the shield ({settings}) executing its choice")
+
+
 def main(argv: list[str] | None = None) -> None:
     from agents.policies.route_choice import INPUTS, ViaPoints
 
@@ -78,9 +90,14 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--epochs", type=int, default=60)
     f.add_argument("--weight-decay", type=float, default=0.0, help="Adam's weight decay")
     f.add_argument("--no-mirror", action="store_true", help="no mirrored copies of the labelled states")
+    s = sub.add_parser("shield", help="a fitted model with the shield executing its choice (no training)")
+    s.add_argument("--model", required=True, help="a route_choice model folder")
+    s.add_argument("--out", required=True, help="the new model folder")
+    s.add_argument("--margin", type=float, default=0.1, help="the shield's clearance margin (world units)")
+    s.add_argument("--n-commands", type=int, default=16, help="the shield's candidate commands (8-1024)")
     args = parser.parse_args(argv)
     try:
-        collect(args) if args.command == "collect" else fit(args)
+        {"collect": collect, "fit": fit, "shield": shield}[args.command](args)
     except ValueError as error:
         parser.error(str(error))
 

@@ -66,19 +66,19 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
         if config.get("deterministic") is False:
             expected = gaussian_sampler(mlp, mlp.action_std, 0)
         wrapper = config.get("env_wrapper") or {}
-        if "shield" in wrapper:
-            expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(wrapper["shield"]))
-        if "route" in wrapper:  # the route network's command, times its gain, is the shield's proposal
-            route = dict(wrapper["route"])
-            gain, shield = route["gain"], ShieldConfig.from_dict(route["shield"])
-            network = expected
-            expected = ShieldedPolicy(venv, lambda o: np.clip(gain * network(o), -1, 1), shield)
         n_actions = int(venv.single_action_space.shape[0])
-        if "route_choice" in wrapper:  # the network scores route options; the controller drives the best
-            from agents.policies.route_choice import RouteChoicePolicy, ViaPoints
+        for name, settings in wrapper.items():  # in the file's order, as the resolver wraps
+            if name == "shield":
+                expected = ShieldedPolicy(venv, expected, ShieldConfig.from_dict(settings))
+            elif name == "route":  # the route network's command, times its gain, is the shield's proposal
+                gain, shield = settings["gain"], ShieldConfig.from_dict(settings["shield"])
+                network = expected
+                expected = ShieldedPolicy(venv, lambda o, net=network, g=gain: np.clip(g * net(o), -1, 1), shield)
+            elif name == "route_choice":  # the network scores route options; the controller drives the best
+                from agents.policies.route_choice import RouteChoicePolicy, ViaPoints
 
-            expected = RouteChoicePolicy(venv, expected, ViaPoints.from_dict(wrapper["route_choice"]))
-        else:
+                expected = RouteChoicePolicy(venv, expected, ViaPoints.from_dict(settings))
+        if "route_choice" not in wrapper:
             assert mlp.action_dim == n_actions
         observation, _ = venv.reset(seed=0)
         if "route_choice" not in wrapper:

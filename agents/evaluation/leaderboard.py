@@ -2,7 +2,8 @@
 (``scripts/leaderboard.py`` is its command line, :func:`leaderboard_main`).
 
 Each cell is ``evaluate(policy, episodes, seed, env_id=level)`` (sub-env ``i`` seeded ``seed + i``: every policy
-meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered. ``--workers`` processes run the cells side by side,
+meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered (each process's first call, which loads
+compiled code, is warm-up and not counted). ``--workers`` processes run the cells side by side,
 or, when there are fewer cells than workers (one slow planner cell), each cell's episodes (``evaluate(workers=...)``,
 which gives the serial run's episodes): either way no core idles. A model folder whose ``config.json`` names a level other than level 0 runs there only.
 The README ("Leaderboard") has the command and the table.
@@ -79,10 +80,15 @@ def run_cell(job: tuple[str, str, int, int, int] | tuple[str, str, int, int, int
     def timed_builder(env, policy_seed):
         predict = resolved.builder(env, policy_seed)
 
+        warm = {"done": False}  # per process (a forked worker gets its own copy)
+
         def timed(observation):
             start = time.perf_counter()
             action = predict(observation)
             elapsed = time.perf_counter() - start
+            if not warm["done"]:  # the first call loads compiled code from the cache: warm-up, not counted
+                warm["done"] = True
+                return action
             with seconds.get_lock():
                 seconds.value += elapsed
             with rows.get_lock():

@@ -6,7 +6,8 @@ wrapper (:func:`wrap_policy`), with the env arguments the wrapper needs (:func:`
 wrappers are the predictive safety shield (``"shield"``, settings :class:`agents.policies.shield.ShieldConfig`),
 ``"route"``, a distilled route network executed by the shield (:class:`agents.policies.route.RouteExecutor`), and
 ``"route_choice"``, a network scoring route options that the env's controller drives
-(:class:`agents.policies.route_choice.ViaPoints`).
+(:class:`agents.policies.route_choice.ViaPoints`), or, followed by ``"shield"`` with ``inner_output: "command"``,
+that the shield executes (the shield's env arguments, residual mode at full authority, then apply).
 Run folders written before this entry existed hold ``"shield": SETTINGS``; :func:`env_wrapper_of` reads both.
 """
 
@@ -54,7 +55,14 @@ def check_env_wrapper(spec: Mapping[str, Mapping[str, Any] | None] | None) -> di
     unknown = sorted(set(spec) - set(ENV_WRAPPERS))
     if unknown:
         raise ValueError(f"env_wrapper: unknown wrappers {unknown}; known: {sorted(ENV_WRAPPERS)}")
-    return {name: ENV_WRAPPERS[name].settings(settings or {}).to_dict() for name, settings in spec.items()}
+    checked = {name: ENV_WRAPPERS[name].settings(settings or {}).to_dict() for name, settings in spec.items()}
+    if "route_choice" in checked and len(checked) > 1:
+        # The one composition: the shield executing the chosen route's command (its inner output a command).
+        if list(checked) != ["route_choice", "shield"] or checked["shield"]["inner_output"] != "command":
+            raise ValueError(f"env_wrapper: route_choice combines only with a shield after it whose inner_output "
+                             f"is 'command' (the route's joint command), got {list(checked)} "
+                             f"{checked.get('shield', {}).get('inner_output', '')}".rstrip())
+    return checked
 
 
 def env_wrapper_of(config: Mapping[str, Any]) -> dict[str, dict[str, Any]] | None:

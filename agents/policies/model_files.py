@@ -32,6 +32,7 @@ __all__ = [
     "ACTIVATIONS",
     "CONFIG_FILE",
     "FORMAT",
+    "MLP_FORMAT_KEYS",
     "WEIGHTS_FILE",
     "OUTPUTS",
     "MlpPolicy",
@@ -51,6 +52,10 @@ WEIGHTS_FILE = "weights.safetensors"
 ACTIVATIONS = ("tanh", "relu")
 #: How the last layer becomes an action in [-1, 1]: clipped (PPO's Gaussian mean) or squashed (SAC's actor).
 OUTPUTS = ("clip", "tanh")
+#: The keys of config.json that describe the policy file itself (what :meth:`MlpPolicy.format_config` and
+#: :func:`save_mlp_policy` write), not the run or the composition around it.
+MLP_FORMAT_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
+                   "observation_var", "observation_clip", "epsilon", "action_std", "output", "trained_by", "source")
 #: Entries every SB3 ``model.save`` archive holds.
 SB3_ZIP_ENTRIES = ("data", "policy.pth")
 PICKLE_WARNING = (

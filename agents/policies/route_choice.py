@@ -198,7 +198,8 @@ class RouteChoicePolicy:
     """``scores`` (observations ``(N, D)`` -> ``(N, K)``) choosing the route, the env's controller executing it.
 
     Args:
-        env: the env (or its config) it acts in: ``joint_velocity`` mode, the observation it reads.
+        env: the env (or its config) it acts in: ``joint_velocity`` mode, the observation it reads (``residual``
+            mode as the shield's inner policy: the shield then executes the controller's command to the option).
         scores: the route chooser (the distilled network's :meth:`~agents.policies.model_files.MlpPolicy.__call__`).
         settings: the options (:class:`ViaPoints`).
     """
@@ -206,10 +207,16 @@ class RouteChoicePolicy:
     def __init__(self, env: Any, scores: Callable[[NDArray[np.float32]], NDArray[np.float32]],
                  settings: ViaPoints | None = None) -> None:
         config = config_of(env)
-        if config.action_mode != "joint_velocity":
-            raise ValueError(f"the route_choice composition acts in action_mode 'joint_velocity', got "
-                             f"{config.action_mode!r}")
         self.settings = settings or ViaPoints()
+        # Its output is always a normalized joint command. In residual mode it is the shield's inner policy
+        # (env_wrapper {"route_choice": ..., "shield": {"inner_output": "command"}}, checked by
+        # check_env_wrapper), which reads the same fields from the residual observation's own layout.
+        if config.action_mode not in ("joint_velocity", "residual"):
+            raise ValueError(f"the route_choice composition acts in action_mode 'joint_velocity' (or 'residual' "
+                             f"under the shield), got {config.action_mode!r}")
+        if config.action_mode == "residual" and self.settings.inputs != "goal_frame":
+            raise ValueError("the route_choice composition under the shield reads goal_frame inputs (the raw "
+                             "observation of residual mode is another vector)")
         self.scores = scores
         self.layout = config.observation_layout
         self.controller = NullSpaceController(config.arm, config.controller_config)

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from agents.policies.env_wrappers import wrapper_env_kwargs
+from agents.policies.model_files import MLP_FORMAT_KEYS
 from agents.policies.run_folder import RunFolder
 from agents.training.config import EVAL_SEED_OFFSET, TrainConfig, build_parser, config_from_args, given_options
 from redundant_avoid_env import ENV_ID
@@ -54,8 +55,7 @@ from redundant_avoid_env import ENV_ID
 __all__ = ["TrainConfig", "build_parser", "main", "train", "train_run"]
 
 #: Keys of config.json that describe the exported policy, not the training run.
-MLP_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
-            "observation_var", "observation_clip", "epsilon", "trained_by", "source", "output")
+MLP_KEYS = MLP_FORMAT_KEYS
 #: The shipped hyperparameter file as a config.json records it (relative to the checkout, no machine path).
 DEFAULT_HYPERPARAMS_NAME = "agents/hyperparams/ppo.yml"
 

@@ -310,3 +310,24 @@ def save_route_choice_model(folder: str | Path, policy: Any, settings: ViaPoints
     return save_mlp_policy(folder, policy, ROUTE_CHOICE_ENV_KWARGS, "route-choice-distillation", source,
                            env_id=env_id, extra_config={**record, "env_wrapper": {"route_choice": settings.to_dict()},
                                                         "deterministic": True})
+
+
+def shielded_route_choice_model(source: str | Path, folder: str | Path, shield: dict[str, Any],
+                                command: str) -> Path:
+    """The route-choice network of ``source`` deployed with the shield executing its choice: the same weights,
+    ``env_wrapper: {"route_choice": ..., "shield": {**shield, "inner_output": "command"}}`` (checked)."""
+    from agents.policies.env_wrappers import check_env_wrapper, env_wrapper_of
+    from agents.policies.model_files import MLP_FORMAT_KEYS, load_mlp_policy, save_mlp_policy
+
+    policy = load_mlp_policy(source)
+    wrapper = env_wrapper_of(policy.config) or {}
+    if list(wrapper) != ["route_choice"]:
+        raise ValueError(f"{source}: not a route_choice model (env_wrapper {list(wrapper)})")
+    composed = check_env_wrapper({**wrapper, "shield": {**shield, "inner_output": "command"}})
+    record = {k: v for k, v in policy.config.items() if k not in MLP_FORMAT_KEYS}
+    record.update(env_wrapper=composed, shielded_from=str(source), command=command)
+    return save_mlp_policy(folder, policy, policy.config.get("env_kwargs", ROUTE_CHOICE_ENV_KWARGS),
+                           str(policy.config.get("trained_by", "route-choice-distillation")),
+                           str(policy.config.get("source", "scripts/route_choice.py")),
+                           env_id=str(policy.config.get("env_id", "RedundantAvoidLevel1-v0")), extra_config=record)
+

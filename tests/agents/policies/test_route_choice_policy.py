@@ -101,7 +101,7 @@ def test_option_zero_is_the_controller_and_a_side_option_aims_at_its_via_point()
 def test_policy_refuses_bad_input() -> None:
     venv, obs = _level1_obs(2, 0)
     with pytest.raises(ValueError, match="joint_velocity"):
-        RouteChoicePolicy(level_config(LEVEL1, action_mode="residual"), lambda o: o)
+        RouteChoicePolicy(level_config(LEVEL1, action_mode="end_effector"), lambda o: o)
     policy = RouteChoicePolicy(venv.config, lambda o: np.zeros((len(o), 3)))
     with pytest.raises(ValueError, match="scores"):
         policy(obs)
