@@ -2,7 +2,7 @@
 
 The zoo writes ``policy_kwargs: "dict(log_std_init=-2, net_arch=[64, 64], activation_fn=nn.ReLU)"`` and evaluates
 it with Python's ``eval``. A hyperparameter file may come from elsewhere, and ``eval`` with emptied builtins is not a
-sandbox (``().__class__.__base__.__subclasses__()`` reaches ``os``). So the text is parsed with :mod:`ast` and only
+sandbox (``().__class__.__base__.__subclasses__()`` reaches ``os``). So the text is parsed with ``ast`` and only
 these forms are evaluated: numbers, strings, ``True`` / ``False`` / ``None``, lists, tuples, ``{...}`` and
 ``dict(...)`` with keyword arguments, unary minus, and a dotted name that resolves to a class or function of
 ``torch.nn`` or ``torch.optim`` (``nn.ReLU``, ``th.nn.Tanh``, ``torch.optim.Adam``). Anything else is a
