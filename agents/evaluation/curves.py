@@ -5,6 +5,8 @@ Each run folder (``agents.train``) logs ``learning_curve.csv``: its periodic eva
 evaluation steps; :func:`iqm_curves` gives, per step, the IQM over the runs and its interval (rliable's
 ``get_interval_estimates`` with the stratified bootstrap over runs); :func:`plot_iqm_curves` draws them.
 rliable (``pip install 'redundant-avoid[plots]'``) and matplotlib are imported only here.
+:func:`checkpoint_curve` re-measures a run's curve from its checkpoints in another acting mode (a SAC run trained
+with mean-action evaluations, deployed sampled).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["METRICS", "iqm_curves", "plot_iqm_curves", "read_runs", "write_summary"]
+__all__ = ["METRICS", "checkpoint_curve", "iqm_curves", "plot_iqm_curves", "read_runs", "write_learning_curve",
+           "write_summary"]
 
 #: Columns of ``learning_curve.csv`` that may be aggregated (fractions of the evaluation's episodes).
 METRICS = ("success_rate", "collision_rate")
@@ -100,3 +103,59 @@ def write_summary(path: str | Path, steps: Mapping[str, NDArray[np.int64]],
     path = Path(path)
     path.write_text(json.dumps(document, indent=1) + "\n")
     return path
+
+
+def _checkpoint_steps(path: Path) -> int:
+    """``rl_model_250000_steps.zip`` -> 250000."""
+    try:
+        return int(path.stem.split("_")[-2])
+    except (IndexError, ValueError):
+        raise ValueError(f"{path}: not a checkpoint name rl_model_<steps>_steps.zip") from None
+
+
+def checkpoint_curve(run: str | Path, episodes: int, seed: int, deterministic: bool, n_envs: int = 50,
+                     *, trust_pickle: bool = False) -> list[dict[str, float]]:
+    """One row per checkpoint of ``run`` (and its final ``model.zip``): ``timesteps``, ``success_rate``,
+    ``collision_rate``, ``n_episodes`` on ``episodes`` seeded episodes of the run's env, the policy acting by its
+    mean action (``deterministic``) or sampled from ``seed``. Unpickles the checkpoints (``trust_pickle``)."""
+    import tempfile
+
+    from agents.evaluation.harness import evaluate
+    from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
+    from agents.policies.registry import POLICY_ENV_KEYS
+    from agents.policies.run_folder import RunFolder
+    from agents.policies.sb3_files import load_policy
+
+    run = Path(run)
+    record = RunFolder(run).read_config() if (run / RunFolder.CONFIG).is_file() else {}
+    checkpoints = sorted(run.glob("checkpoints/*.zip"), key=_checkpoint_steps)
+    items = [(_checkpoint_steps(p), p) for p in checkpoints]
+    final = run / RunFolder.MODEL
+    if final.is_file() and record.get("total_timesteps") not in {steps for steps, _ in items}:
+        items.append((int(record.get("total_timesteps", 0)), final))
+    if not items:
+        raise ValueError(f"{run}: no checkpoints/*.zip and no {RunFolder.MODEL}")
+    env_kwargs = {k: v for k, v in dict(record.get("env_kwargs") or {}).items() if k in POLICY_ENV_KEYS}
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        for steps, path in items:
+            model, normalizer, _ = load_policy(path, trust_pickle=trust_pickle)
+            save_mlp_policy(folder, sb3_to_mlp(model, normalizer), env_kwargs, "sb3", f"checkpoint {path.name}",
+                            env_id=str(record.get("env_id", "RedundantAvoid-v0")))
+            r = evaluate(folder, episodes, seed, env_id=str(record.get("env_id", "RedundantAvoid-v0")),
+                         n_envs=n_envs, deterministic=deterministic).record
+            rows.append({"timesteps": steps, "success_rate": r["success_rate"], "collision_rate": r["collision_rate"],
+                         "n_episodes": r["episodes"]})
+    return rows
+
+
+def write_learning_curve(folder: str | Path, rows: Sequence[Mapping[str, float]]) -> Path:
+    """``rows`` as ``folder/learning_curve.csv`` (the columns :func:`read_runs` reads)."""
+    path = Path(folder) / "learning_curve.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=["timesteps", "success_rate", "collision_rate", "n_episodes"])
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+

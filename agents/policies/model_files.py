@@ -3,11 +3,12 @@
 An ``mlp-v1`` policy is a folder holding ``config.json`` (``format``, ``env_id``, ``env_kwargs``, the layer sizes,
 ``activation`` "tanh" | "relu", the normaliser's ``observation_mean`` / ``observation_var`` / ``observation_clip``
 / ``epsilon``, the Gaussian's ``action_std`` (null in older files), ``output`` "clip" | "tanh" (absent in older
-files: "clip"), provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
+files: "clip"), ``log_std_head`` (true: ``log_std.weight`` / ``log_std.bias`` hold SAC's state-dependent log-std
+on the last hidden layer), provenance; a ``train_ppo`` run folder adds its training record) and ``weights.safetensors``
 (``layers.{i}.weight`` (out × in), ``layers.{i}.bias``). The action is ``clip(mlp(x), -1, 1)`` (``output`` "tanh":
 ``tanh(mlp(x))``) with ``x`` the normalised, clipped observation: the deterministic action of an SB3 PPO
 ``MlpPolicy`` (or, squashed, of a SAC actor) under a frozen ``VecNormalize``; a file whose ``deterministic`` is
-false is deployed sampling
+false is deployed sampling (a ``log_std_head`` file ``tanh(mu + std(x) · z)``, :func:`squashed_gaussian_sampler`; else)
 ``N(mlp(x), action_std)`` from the evaluation's seed (:func:`gaussian_sampler`).
 Loading reads JSON and safetensors only. SB3's own files are pickles: :func:`agents.policies.sb3_files.load_sb3` refuses
 them unless ``trust_pickle=True``, and :func:`sb3_to_mlp` converts a trusted one once, for good.
@@ -41,6 +42,7 @@ __all__ = [
     "is_mlp_folder",
     "load_mlp_policy",
     "save_mlp_policy",
+    "squashed_gaussian_sampler",
     "sb3_action_std",
     "sac_to_mlp",
     "sb3_to_mlp",
@@ -55,7 +57,10 @@ OUTPUTS = ("clip", "tanh")
 #: The keys of config.json that describe the policy file itself (what :meth:`MlpPolicy.format_config` and
 #: :func:`save_mlp_policy` write), not the run or the composition around it.
 MLP_FORMAT_KEYS = ("format", "observation_dim", "action_dim", "hidden_sizes", "activation", "observation_mean",
-                   "observation_var", "observation_clip", "epsilon", "action_std", "output", "trained_by", "source")
+                   "observation_var", "observation_clip", "epsilon", "action_std", "output", "log_std_head",
+                   "trained_by", "source")
+#: SB3 SAC's clamp of its actor's log-std (stable_baselines3.sac.policies LOG_STD_MIN / LOG_STD_MAX).
+LOG_STD_RANGE = (-20.0, 2.0)
 #: Entries every SB3 ``model.save`` archive holds.
 SB3_ZIP_ENTRIES = ("data", "policy.pth")
 PICKLE_WARNING = (
@@ -85,12 +90,17 @@ class MlpPolicy:
     action_std: NDArray[np.float64] | None = None
     config: dict[str, Any] = field(default_factory=dict)
     output: str = "clip"
+    #: SAC's state-dependent log-std head ``(action_dim, last hidden)`` and its bias, or ``None``.
+    log_std_weight: NDArray[np.float32] | None = None
+    log_std_bias: NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
         if self.output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {self.output!r}")
+        if (self.log_std_weight is None) != (self.log_std_bias is None):
+            raise ValueError("log_std_weight and log_std_bias must be given together (or both null)")
         if not self.weights or len(self.weights) != len(self.biases):
             raise ValueError(f"need one bias per weight matrix and at least one layer, got {len(self.weights)} "
                              f"weights and {len(self.biases)} biases")
@@ -117,6 +127,16 @@ class MlpPolicy:
         if self.observation_clip is not None:
             validation.number_in_range("observation_clip", self.observation_clip, 0.0)
         validation.number_in_range("epsilon", self.epsilon, 0.0, low_inclusive=True)
+        if self.log_std_weight is not None:
+            self.log_std_weight = np.asarray(self.log_std_weight, dtype=np.float32)
+            self.log_std_bias = np.asarray(self.log_std_bias, dtype=np.float32)
+            hidden = self.weights[-1].shape[1]
+            if (self.log_std_weight.shape != (self.action_dim, hidden) or self.log_std_bias.shape != (self.action_dim,)
+                    or not np.all(np.isfinite(self.log_std_weight)) or not np.all(np.isfinite(self.log_std_bias))):
+                raise ValueError(f"the log-std head must be finite, ({self.action_dim}, {hidden}) and "
+                                 f"({self.action_dim},), got {self.log_std_weight.shape} and {self.log_std_bias.shape}")
+            if self.output != "tanh":
+                raise ValueError("a log-std head goes with output 'tanh' (a SAC actor)")
         if self.action_std is not None:
             self.action_std = np.asarray(self.action_std, dtype=np.float64)
             if (self.action_std.shape != (self.action_dim,) or not np.all(np.isfinite(self.action_std))
@@ -143,7 +163,8 @@ class MlpPolicy:
                 obs = np.clip(obs, -self.observation_clip, self.observation_clip)
         return obs.astype(np.float32)
 
-    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+    def _forward(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32], bool]:
+        """``(last layer's output, last hidden layer, single)`` for ``(N, D)`` or ``(D,)`` observations."""
         obs = np.asarray(observation)
         single = obs.ndim == 1
         if single:
@@ -151,14 +172,29 @@ class MlpPolicy:
         if obs.ndim != 2 or obs.shape[1] != self.observation_dim:
             raise ValueError(f"observations must have shape (N, {self.observation_dim}) for this policy, got "
                              f"{np.shape(observation)}")
-        x = self.normalize(obs)
+        x = hidden = self.normalize(obs)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if i == last:
+                hidden = x
             x = x @ w.T + b
             if i < last:
                 x = np.tanh(x) if self.activation == "tanh" else np.maximum(x, 0.0)
+        return x, hidden, single
+
+    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        x, _, single = self._forward(observation)
         action = (np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)).astype(np.float32)
         return action[0] if single else action
+
+    def mean_and_log_std(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """A SAC actor's Gaussian before the squash: ``(mu, log_std)``, each ``(N, action_dim)``, the log-std
+        clamped to :data:`LOG_STD_RANGE` as SB3 does. ``ValueError`` without a log-std head."""
+        if self.log_std_weight is None or self.log_std_bias is None:
+            raise ValueError("this policy has no state-dependent log-std head (not a SAC actor)")
+        x, hidden, _ = self._forward(np.atleast_2d(observation))
+        log_std = np.clip(hidden @ self.log_std_weight.T + self.log_std_bias, *LOG_STD_RANGE)
+        return x, log_std.astype(np.float32)
 
     def predict(self, observation: NDArray[np.floating], state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[NDArray[np.float32], None]:
@@ -179,6 +215,7 @@ class MlpPolicy:
             "epsilon": self.epsilon,
             "action_std": None if self.action_std is None else self.action_std.tolist(),
             "output": self.output,
+            "log_std_head": self.log_std_weight is not None,
         }
 
 
@@ -255,6 +292,11 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
         raise ValueError(f"{weights_path} is not a valid safetensors file ({exc})") from None
     n_layers = len(hidden) + 1
     expected = {f"layers.{i}.{kind}" for i in range(n_layers) for kind in ("weight", "bias")}
+    log_std_head = config.get("log_std_head", False)
+    if not isinstance(log_std_head, bool):
+        raise ValueError(f"{config_path}: log_std_head must be true or false, got {log_std_head!r}")
+    if log_std_head:
+        expected |= {"log_std.weight", "log_std.bias"}
     if set(tensors) != expected:
         raise ValueError(f"{weights_path}: expected tensors {sorted(expected)} for hidden_sizes {hidden}, got "
                          f"{sorted(tensors)}")
@@ -278,6 +320,8 @@ def load_mlp_policy(folder: str | Path) -> MlpPolicy:
         action_std=_float_list(config, "action_std", config_path),
         config=config,
         output=output,
+        log_std_weight=tensors.get("log_std.weight") if log_std_head else None,
+        log_std_bias=tensors.get("log_std.bias") if log_std_head else None,
     )
     for key, actual in (("observation_dim", policy.observation_dim), ("action_dim", policy.action_dim)):
         if config.get(key) != actual:
@@ -313,6 +357,9 @@ def save_mlp_policy(
     for i, (w, b) in enumerate(zip(policy.weights, policy.biases, strict=True)):
         tensors[f"layers.{i}.weight"] = np.ascontiguousarray(w, dtype=np.float32)
         tensors[f"layers.{i}.bias"] = np.ascontiguousarray(b, dtype=np.float32)
+    if policy.log_std_weight is not None and policy.log_std_bias is not None:
+        tensors["log_std.weight"] = np.ascontiguousarray(policy.log_std_weight, dtype=np.float32)
+        tensors["log_std.bias"] = np.ascontiguousarray(policy.log_std_bias, dtype=np.float32)
     save_file(tensors, str(folder / WEIGHTS_FILE), metadata={"format": FORMAT})
     config = {**dict(extra_config or {}), "env_id": env_id, "env_kwargs": json_safe(dict(env_kwargs)),
               **policy.format_config(), "trained_by": trained_by, "source": source}
@@ -376,7 +423,8 @@ def _linear_stack(modules: Any, what: str) -> tuple[list[Any], list[Any], set[st
 
 def sac_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
     """The deterministic action of an SB3 ``SAC`` ``MlpPolicy``, ``tanh(mu(latent_pi(x)))``, as an
-    :class:`MlpPolicy` with ``output="tanh"`` (no ``action_std``: SAC's is state-dependent)."""
+    :class:`MlpPolicy` with ``output="tanh"``, and its state-dependent log-std head (for
+    :func:`squashed_gaussian_sampler`)."""
     import torch as th
 
     actor = model.policy.actor
@@ -389,7 +437,8 @@ def sac_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
     biases.append(actor.mu.bias.detach().cpu().numpy())
     mean, var, clip, epsilon = _normaliser_statistics(normalizer)
     return MlpPolicy(weights, biases, activations.pop() if activations else "relu", mean, var, clip, epsilon,
-                     None, output="tanh")
+                     None, output="tanh", log_std_weight=actor.log_std.weight.detach().cpu().numpy(),
+                     log_std_bias=actor.log_std.bias.detach().cpu().numpy())
 
 
 def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
@@ -445,3 +494,25 @@ def gaussian_sampler(mean_action: Callable[[NDArray[np.float32]], NDArray[np.flo
         return np.clip(mean + std * z, -1.0, 1.0).astype(np.float32)
 
     return sample
+
+
+def squashed_gaussian_sampler(policy: MlpPolicy, seed: int, window: tuple[int, int] | None = None
+                              ) -> Callable[[NDArray[np.float32]], NDArray[np.float32]]:
+    """``observations -> tanh(mu + exp(log_std) * z)``, ``z`` standard normal from ``default_rng(seed)``: a SAC
+    actor acting as it was trained (SB3's squashed Gaussian), reproducibly; ``window`` as in
+    :func:`gaussian_sampler`."""
+    policy.mean_and_log_std(np.zeros((1, policy.observation_dim), np.float32))  # ValueError without the head
+    rng = np.random.default_rng(seed)
+
+    def sample(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        mean, log_std = policy.mean_and_log_std(observation)
+        mean, std = mean.astype(np.float64), np.exp(log_std.astype(np.float64))
+        if window is None:
+            z = rng.standard_normal(mean.shape)
+        else:
+            z = rng.standard_normal((window[1], *mean.shape[1:]))[window[0]:window[0] + mean.shape[0]]
+        action = np.tanh(mean + std * z).astype(np.float32)
+        return action[0] if np.asarray(observation).ndim == 1 else action
+
+    return sample
+

@@ -223,6 +223,8 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         name = folder.name
         predict_of_model: Callable[[], PredictFn] = lambda: mlp  # noqa: E731
         action_std = mlp.action_std
+        # A SAC actor (with its state-dependent log-std head) samples its squashed Gaussian.
+        squashed = mlp.log_std_weight is not None
         observation_dim = mlp.observation_dim
         action_dim = mlp.action_dim
         source = str(folder)
@@ -236,6 +238,7 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         action_dim = int(np.prod(model.action_space.shape))
         source = str(model_path)
         action_std = sb3_action_std(model.policy)
+        squashed = False
 
         def predict_of_model() -> PredictFn:
             def model_actions(observation: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -267,16 +270,17 @@ def resolve_policy(spec: str | Path, seed: int = 0, *, action_mode: str | None =
         deterministic = config.get("deterministic", True)
         if not isinstance(deterministic, bool):
             raise ValueError(f"{source}: config.json's deterministic must be true or false, got {deterministic!r}")
-    if not deterministic and action_std is None:
-        raise ValueError(f"{source} holds no action_std (exported before it was kept), so it can only act "
-                         "deterministically; re-export it with `redundant-avoid convert --trust-pickle`")
+    if not deterministic and action_std is None and not squashed:
+        raise ValueError(f"{source} holds no action_std (exported before it was kept, or an SB3 SAC .zip), so it "
+                         "can only act deterministically; export it with `redundant-avoid convert --trust-pickle`")
 
     def builder(env: Any, seed: int) -> PredictFn:
         predict = _model_builder(env)
         if not deterministic:
-            from agents.policies.model_files import gaussian_sampler
+            from agents.policies.model_files import gaussian_sampler, squashed_gaussian_sampler
 
-            predict = gaussian_sampler(predict, action_std, seed, row_window(env))
+            predict = (squashed_gaussian_sampler(predict, seed, row_window(env)) if squashed
+                       else gaussian_sampler(predict, action_std, seed, row_window(env)))
         return wrap_policy(env, predict, env_wrapper)
 
     def _model_builder(env: Any) -> PredictFn:

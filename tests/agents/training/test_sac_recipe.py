@@ -88,3 +88,60 @@ def test_every_sac_entry_is_for_a_level_and_resolves() -> None:
         resolve_hyperparams({**raw, "n_epochs": 3}, "sac")
     with pytest.raises(ValueError, match="algo must be one of"):
         resolve_hyperparams(raw, "dqn")
+
+
+def test_the_exported_actor_keeps_sacs_squashed_gaussian(sac_run: Path) -> None:
+    import torch as th
+
+    from agents.policies.model_files import squashed_gaussian_sampler
+    from agents.policies.registry import resolve_policy
+
+    mlp = load_mlp_policy(sac_run)
+    assert mlp.config["log_std_head"] is True and mlp.log_std_weight is not None
+    model, _, _ = load_policy(sac_run, trust_pickle=True)
+    obs = np.random.default_rng(1).uniform(-1.0, 1.0, size=(32, mlp.observation_dim)).astype(np.float32)
+    with th.no_grad():
+        mu, log_std, _ = model.policy.actor.get_action_dist_params(th.as_tensor(obs))
+    mean, ours = mlp.mean_and_log_std(obs)
+    np.testing.assert_allclose(mean, mu.numpy(), atol=1e-5)
+    np.testing.assert_allclose(ours, log_std.numpy(), atol=1e-5)
+    first, again, other = (squashed_gaussian_sampler(mlp, s)(obs) for s in (7, 7, 8))
+    np.testing.assert_array_equal(first, again)
+    assert not np.allclose(first, other) and np.all(np.abs(first) < 1.0)
+    # Sampled deployment by path: the same seed gives the same actions, not the mean action.
+    sampled = resolve_policy(str(sac_run), seed=7, deterministic=False)
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    venv = RedundantAvoidVectorEnv(num_envs=4, **sampled.env_kwargs)
+    observation, _ = venv.reset(seed=5000)
+    a, b = sampled.build(venv)(observation), sampled.build(venv)(observation)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, mlp(observation))
+    venv.close()
+
+
+def test_a_log_std_head_must_fit_the_network() -> None:
+    from agents.policies.model_files import MlpPolicy
+
+    weights, biases = [np.zeros((4, 3), np.float32), np.zeros((2, 4), np.float32)], [np.zeros(4), np.zeros(2)]
+    with pytest.raises(ValueError, match="log-std head"):
+        MlpPolicy(weights, biases, "relu", output="tanh", log_std_weight=np.zeros((2, 3)), log_std_bias=np.zeros(2))
+    with pytest.raises(ValueError, match="output 'tanh'"):
+        MlpPolicy(weights, biases, "relu", log_std_weight=np.zeros((2, 4)), log_std_bias=np.zeros(2))
+    with pytest.raises(ValueError, match="no state-dependent log-std"):
+        MlpPolicy(weights, biases, "relu", output="tanh").mean_and_log_std(np.zeros((1, 3)))
+
+
+def test_a_curve_re_measured_from_the_checkpoints_in_the_deployed_mode(sac_run: Path, tmp_path: Path) -> None:
+    from agents.evaluation.curves import checkpoint_curve, read_runs, write_learning_curve
+
+    with pytest.raises(ValueError, match="pickle"):
+        checkpoint_curve(sac_run, 4, 5000, False, 4)
+    sampled = checkpoint_curve(sac_run, 4, 5000, False, 4, trust_pickle=True)
+    mean = checkpoint_curve(sac_run, 4, 5000, True, 4, trust_pickle=True)
+    steps = [row["timesteps"] for row in sampled]
+    assert steps == sorted(steps) and {1024, 2048} <= set(steps) and [r["timesteps"] for r in mean] == steps
+    assert all(row["n_episodes"] == 4 and 0.0 <= row["success_rate"] <= 1.0 for row in sampled)
+    write_learning_curve(tmp_path / "a", sampled)
+    read_steps, scores = read_runs([tmp_path / "a"], "collision_rate")
+    assert list(read_steps) == steps and scores.shape == (1, len(steps))
