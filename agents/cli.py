@@ -404,14 +404,19 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid convert",
-        description="Convert a Stable-Baselines3 PPO model (.zip + vecnormalize.pkl + config.json) into the "
+        description="Convert a Stable-Baselines3 PPO or SAC model (.zip + vecnormalize.pkl + config.json) into the "
                     "pickle-free redundant-avoid/mlp-v1 format. Unpickles the SB3 files once: --trust-pickle.")
     parser.add_argument("model", type=Path, help="an SB3 model .zip or a run folder holding model.zip")
     parser.add_argument("--out", type=Path, default=None, help="policy folder to write (default: the model's)")
     parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    acting = parser.add_mutually_exclusive_group()
+    acting.add_argument("--stochastic", dest="deterministic", action="store_false", default=None,
+                        help="the folder deploys the policy sampled (config.json deterministic: false)")
+    acting.add_argument("--deterministic", dest="deterministic", action="store_true",
+                        help="the folder deploys the mean action (default: as the run was trained)")
     args = parser.parse_args(argv)
     try:
-        print(convert_sb3(args.model, args.out, trust_pickle=args.trust_pickle))
+        print(convert_sb3(args.model, args.out, trust_pickle=args.trust_pickle, deterministic=args.deterministic))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -367,13 +367,17 @@ def make_eval_env(
 # ----------------------------------------------------------------------------------------------------------
 
 
-def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: bool = False) -> Path:
+def convert_sb3(path: str | Path, out: str | Path | None = None, trust_pickle: bool = False,
+                deterministic: bool | None = None) -> Path:
     """Convert an SB3 model (a ``.zip`` or run folder, with its ``vecnormalize.pkl`` and ``config.json``) into an
     ``mlp-v1`` folder ``out`` (default: the model's folder, next to the SB3 files). Unpickles the SB3 files once,
-    so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added."""
+    so ``trust_pickle`` must be ``True``; the run's ``config.json`` is kept with the format's keys added.
+    ``deterministic`` (``None``: the run's own) is how the folder deploys: the mean action, or sampled."""
     model, normalizer, config = load_sb3(path, trust_pickle=trust_pickle)
     if config.get("status") == "running":  # a snapshot of an unfinished run: the policy file's status is final
         config = {**config, "status": "stopped"}
+    if deterministic is not None:
+        config = {**config, "deterministic": bool(deterministic)}
     model_path = RunFolder.model_file(path)
     policy = sb3_to_mlp(model, normalizer)
     expected = int(np.prod(model.observation_space.shape))

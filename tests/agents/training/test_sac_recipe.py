@@ -145,3 +145,18 @@ def test_a_curve_re_measured_from_the_checkpoints_in_the_deployed_mode(sac_run: 
     write_learning_curve(tmp_path / "a", sampled)
     read_steps, scores = read_runs([tmp_path / "a"], "collision_rate")
     assert list(read_steps) == steps and scores.shape == (1, len(steps))
+
+
+def test_convert_stochastic_writes_a_folder_that_deploys_sampled(sac_run: Path, tmp_path: Path) -> None:
+    from agents.cli import convert_main
+    from agents.policies.registry import resolve_policy
+
+    checkpoint = min((sac_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    assert convert_main([str(checkpoint), "--out", str(tmp_path / "s"), "--trust-pickle", "--stochastic"]) == 0
+    assert json.loads((tmp_path / "s" / "config.json").read_text())["deterministic"] is False
+    assert convert_main([str(checkpoint), "--out", str(tmp_path / "m"), "--trust-pickle"]) == 0
+    assert json.loads((tmp_path / "m" / "config.json").read_text())["deterministic"] is True
+    obs = np.random.default_rng(2).uniform(-1, 1, (8, load_mlp_policy(tmp_path / "s").observation_dim))
+    sampled = resolve_policy(str(tmp_path / "s"), seed=1).predict(obs.astype(np.float32))
+    mean = resolve_policy(str(tmp_path / "m"), seed=1).predict(obs.astype(np.float32))
+    assert not np.allclose(sampled, mean)
