@@ -1,18 +1,20 @@
-# SAC (Stable-Baselines3) hyperparameters in rl-baselines3-zoo's format: one entry per env id, read by
-# `redundant-avoid train --algo sac` (agents/training/ppo.py; agents/training/sb3.py:resolve_hyperparams) and by
-# the zoo itself:
+# SAC (Stable-Baselines3) hyperparameters in rl-baselines3-zoo's format, read by `redundant-avoid train --algo sac`
+# (agents/training/ppo.py; agents/training/sb3.py:resolve_hyperparams) and by the zoo itself. An entry named by an
+# env id is the zoo's and holds no env_kwargs (the zoo takes env arguments from --env-kwargs):
 #   python -m rl_zoo3.train --algo sac --env RedundantAvoid-v0 --gym-packages redundant_avoid_env \
-#       --conf-file agents/hyperparams/sac.yml
+#       --conf-file agents/hyperparams/sac.yml --env-kwargs action_mode:"'end_effector'" collision_penalty:10.0 \
+#       proximity_penalty:1.0 terminate_on_collision:True
 #
-# The direct level-0 recipe (nothing analytic in the loop): the agent commands the end-effector velocity
-# (action_mode end_effector) and learns to avoid the obstacle from the reward alone. Training-only reward
-# arguments make collisions expensive (collision_penalty 10, proximity_penalty 1, terminate_on_collision);
-# the success criterion, the tolerance and the registered env are unchanged, and the periodic evaluation runs
-# on these same arguments. Off-policy, so the rare collisions stay in the replay buffer; 16 sub-envs and 2
-# gradient steps per vector step (one update per 8 transitions) keep it at PPO's wall time on 2 CPU cores.
+# The direct level-0 recipe (nothing analytic in the loop, models/level0_ee_sac): the agent commands the
+# end-effector velocity (action_mode end_effector) and learns to avoid the obstacle from the reward alone.
+# Training-only reward arguments make collisions expensive (collision_penalty 10, proximity_penalty 1,
+# terminate_on_collision); the success criterion, the tolerance and the registered env are unchanged. Off-policy,
+# so the rare collisions stay in the replay buffer; 16 sub-envs and 2 gradient steps per vector step (one update
+# per 8 transitions) keep it near PPO's wall time on 2 CPU cores. Deployed sampled (SAC's squashed Gaussian):
+# its mean action stalls short of the 0.1 goal tolerance.
 RedundantAvoid-v0: &end_effector
   n_envs: 16
-  n_timesteps: !!float 1.5e6
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   learning_rate: !!float 7e-4
   buffer_size: 1000000
@@ -23,10 +25,11 @@ RedundantAvoid-v0: &end_effector
   gradient_steps: 2
   learning_starts: 5000
   policy_kwargs: "dict(net_arch=[256, 256])"
+
+# This project's entry for --action-mode end_effector: the zoo entry with the training-only reward arguments.
+RedundantAvoid-v0-end_effector:
+  <<: *end_effector
   env_kwargs:
-    action_mode: end_effector
     collision_penalty: 10.0
     proximity_penalty: 1.0
     terminate_on_collision: true
-
-RedundantAvoid-v0-end_effector: *end_effector
