@@ -31,7 +31,7 @@ def test_models_are_found() -> None:
 @pytest.mark.parametrize("config_path", MODEL_CONFIGS, ids=[p.parent.name for p in MODEL_CONFIGS])
 def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    from agents.policies.model_files import FORMAT, gaussian_sampler, load_mlp_policy
+    from agents.policies.model_files import FORMAT, gaussian_sampler, load_mlp_policy, squashed_gaussian_sampler
     from agents.policies.registry import resolve_policy
     from agents.policies.shield import ShieldConfig, ShieldedPolicy
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
@@ -64,7 +64,8 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
         # default), under the shield if it was trained through it.
         expected: Any = mlp
         if config.get("deterministic") is False:
-            expected = gaussian_sampler(mlp, mlp.action_std, 0)
+            expected = (squashed_gaussian_sampler(mlp, 0) if mlp.log_std_weight is not None  # a SAC actor
+                        else gaussian_sampler(mlp, mlp.action_std, 0))
         wrapper = config.get("env_wrapper") or {}
         n_actions = int(venv.single_action_space.shape[0])
         for name, settings in wrapper.items():  # in the file's order, as the resolver wraps

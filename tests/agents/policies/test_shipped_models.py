@@ -29,11 +29,11 @@ SHIPPED = ("residual_ppo", "residual_ppo_scratch", "residual_ppo_lambda", "resid
 #: Policies learned from the planner for levels 1 and 2 (tests/test_level_models.py runs them on their level).
 LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", "level2_direct_bc",
                 "level1_residual_shield", "level2_residual_shield", "level1_direct_shield",
-                "level2_direct_shield", "level1_route_distilled", "level1_route_choice",
+                "level2_direct_shield", "level1_route_distilled", "level1_route_choice", "level1_route_choice_shielded",
                 "level3_direct_shield")
 #: Direct learning, no controller in the loop (end_effector mode; tests/agents/training/test_direct_recipes.py runs
 #: every shipped model, these included).
-DIRECT_MODELS = ("level0_ee_ppo",)
+DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac")
 
 
 @contextlib.contextmanager
