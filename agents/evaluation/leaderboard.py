@@ -2,10 +2,11 @@
 (``scripts/leaderboard.py`` is its command line, :func:`leaderboard_main`).
 
 Each cell is ``evaluate(policy, episodes, seed, env_id=level)`` (sub-env ``i`` seeded ``seed + i``: every policy
-meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered (each process's first call, which loads
-compiled code, is warm-up and not counted). ``--workers`` processes run the cells side by side,
-or, when there are fewer cells than workers (one slow planner cell), each cell's episodes (``evaluate(workers=...)``,
-which gives the serial run's episodes): either way no core idles. A model folder whose ``config.json`` names a level other than level 0 runs there only.
+meets the same episodes), with the policy's ``predict`` timed per sub-env step it answered (each process's first
+call, which loads compiled code, is warm-up and not counted). ``--workers`` processes run the cells side by side,
+or, when there are fewer cells than workers (one slow planner cell), each cell's episodes
+(``evaluate(workers=...)``, which gives the serial run's episodes): either way no core idles. A model folder whose
+``config.json`` names a level other than level 0 runs there only.
 The README ("Leaderboard") has the command and the table.
 """
 
