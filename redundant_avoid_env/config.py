@@ -29,6 +29,7 @@ from gymnasium import spaces as gym_spaces
 from . import validation
 from .arm import PlanarArm
 from .controller import ControllerConfig, NullSpaceController
+from .end_effector import end_effector_action_dim
 from .observation import ObservationLayout
 from .rewards import REWARD_ARGUMENTS, RewardWeights, check_weight, reward_arguments
 from .scenarios import (
@@ -163,8 +164,9 @@ class EnvConfig:
 
     @property
     def action_dim(self) -> int:
-        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (a planar end-effector velocity)."""
-        return 2 if self.action_mode == "end_effector" else self.n_joints
+        """Length of the action: ``n`` joints; ``end_effector`` mode: 2 (a planar end-effector velocity);
+        ``end_effector_null_space``: ``2 + n`` (and a null-space joint velocity)."""
+        return end_effector_action_dim(self.action_mode, self.n_joints)
 
     @property
     def reward_weights(self) -> RewardWeights:

@@ -44,19 +44,24 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     ## Action space
 
     ``Box(-1, 1, (n,), float32)``, ``n = len(link_lengths)`` joints (6 by default); ``end_effector`` mode:
-    ``Box(-1, 1, (2,))``. Finite actions outside ``[-1, 1]`` are clipped.
+    ``Box(-1, 1, (2,))``; ``end_effector_null_space`` mode: ``Box(-1, 1, (2 + n,))``. Finite actions outside
+    ``[-1, 1]`` are clipped.
 
     | mode | joint velocity applied (rad per step) |
     |---|---|
     | ``joint_velocity`` | ``max_joint_speed · a`` |
     | ``residual`` | ``max_joint_speed · clip(c + residual_scale · a, -1, 1)`` |
     | ``end_effector`` | ``s · J⁺ (max_ee_speed · a)`` |
+    | ``end_effector_null_space`` | ``s · J⁺ (max_ee_speed · a[:2]) + α (I − J⁺J)(max_joint_speed · a[2:])`` |
 
     with ``c`` the controller's command divided by ``max_joint_speed``, ``J⁺`` the damped pseudo-inverse of the
     end-effector jacobian (the controller's ``damping``) and ``s ≤ 1`` the one factor that keeps every joint within
     ``max_joint_speed`` (:mod:`~redundant_avoid_env.end_effector`). The ``end_effector`` mode commands a Cartesian
     end-effector velocity and does no obstacle avoidance: the agent must learn that. Its reward's ``action`` term
-    is on the resolved joint command.
+    is on the resolved joint command. ``end_effector_null_space`` adds a joint velocity through the null-space
+    projector ``I − J⁺J`` (posture control that leaves the end-effector in place to first order), scaled by the
+    largest ``α ≤ 1`` that keeps every joint within ``max_joint_speed``: the end-effector part has priority. It
+    too does no obstacle avoidance; everything said of ``end_effector`` below holds for it.
 
     A zero action in ``residual`` mode reproduces the analytic controller exactly.
 
@@ -151,8 +156,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | argument | meaning | default |
     |---|---|---|
     | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"``, ``"drift"`` or a named scenario | ``"random"`` |
-    | ``action_mode`` | ``"joint_velocity"``, ``"residual"`` or ``"end_effector"`` | ``"joint_velocity"`` |
-    | ``max_ee_speed`` | ``end_effector`` mode: end-effector speed of a unit action, per step, in (0, 5] (the controller's ``ee_speed``) | 0.5 |
+    | ``action_mode`` | ``"joint_velocity"``, ``"residual"``, ``"end_effector"`` or ``"end_effector_null_space"`` | ``"joint_velocity"`` |
+    | ``max_ee_speed`` | end-effector modes: end-effector speed of a unit action, per step, in (0, 5] (the controller's ``ee_speed``) | 0.5 |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
     | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
@@ -207,6 +212,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       the agent's own last (resolved, normalized) joint command, no longer under the controller's, so that nothing
       of the controller is observed. Every other mode (and every registered id, whose ``link_features`` is off)
       is unchanged (bit-identical).
+    * v0: the ``end_effector_null_space`` action mode (posture control through the null-space projector). A new
+      option only: every other mode and every registered id is unchanged (bit-identical).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}

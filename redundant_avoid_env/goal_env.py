@@ -120,7 +120,8 @@ def info_values(info: Any, key: str, shape: tuple[int, ...]) -> NDArray[np.float
 def check_goal_config(config: EnvConfig) -> None:
     """``ValueError`` for settings whose observation depends on the goal beyond the left-out blocks."""
     if config.action_mode == "residual":
-        raise ValueError("the goal-conditioned env needs action_mode 'joint_velocity' or 'end_effector': residual "
+        raise ValueError("the goal-conditioned env needs action_mode 'joint_velocity', 'end_effector' or "
+                         "'end_effector_null_space': residual "
                          "mode observes the controller's goal-dependent command")
     for name in ("link_features", "obstacle_side_features"):
         if getattr(config, name):

@@ -19,13 +19,17 @@ from .observation import CLEARANCE_CLIP  # the observation's clip, defined with 
 from .rewards import RewardWeights  # the task's reward weights (also imported from here)
 from .scenarios import REPORT_COLLISION_DISTANCE, Instance
 
-ACTION_MODES = ("joint_velocity", "residual", "end_effector")
+ACTION_MODES = ("joint_velocity", "residual", "end_effector", "end_effector_null_space")
+#: The modes whose action is an end-effector velocity (plus, ``end_effector_null_space``, a null-space joint
+#: velocity), resolved into a normalized joint command by :mod:`.end_effector`.
+END_EFFECTOR_MODES = ("end_effector", "end_effector_null_space")
 #: The task also steps ``"controller"``: the controller's raw command (no normalization, no speed clip), which
 #: is what the evaluation protocols run.
 TASK_ACTION_MODES = ACTION_MODES + ("controller",)
 #: The compiled step's mode of each action mode: ``end_effector`` is resolved into a normalized joint command
 #: first (:mod:`.end_effector`), which the kernel then applies as ``joint_velocity``.
-KERNEL_ACTION_MODES = {"joint_velocity": 0.0, "residual": 1.0, "controller": 2.0, "end_effector": 0.0}
+KERNEL_ACTION_MODES = {"joint_velocity": 0.0, "residual": 1.0, "controller": 2.0, "end_effector": 0.0,
+                       "end_effector_null_space": 0.0}
 #: ``end_effector`` mode: the default end-effector speed of a unit action (world units per step), the analytic
 #: controller's ``ee_speed``: an 8-unit start distance takes 16 steps, and a unit action still needs at most
 #: ~0.2 rad per step on the stretched arm's base joint (reach 12 × 0.2 = 2.4 per step at full speed).
@@ -227,7 +231,7 @@ class BatchedTask:
         t[kernels.T_SIDE_FEATURES] = self.obstacle_side_features
         # end_effector mode: the look-ahead under the agent's own last command, so that no controller output
         # enters the observation ("nothing in the loop"); the other modes keep the controller's next command.
-        t[kernels.T_LOOK_AHEAD_APPLIED] = action_mode == "end_effector"
+        t[kernels.T_LOOK_AHEAD_APPLIED] = action_mode in END_EFFECTOR_MODES
         t[kernels.T_CLEARANCE_CLIP] = CLEARANCE_CLIP
         t[kernels.T_REACH] = arm.reach
         t[kernels.T_PROXIMITY_MARGIN] = PROXIMITY_MARGIN
@@ -364,7 +368,7 @@ class BatchedTask:
         autoreset): their action is ignored and their reward, reward terms, cost and step flags are 0."""
         old = self._packs
         action = _f64(action)
-        if self.action_mode == "end_effector":
+        if self.action_mode in END_EFFECTOR_MODES:
             action = self._end_effector_command(action, old.positions)
         if action.shape != old.joints.shape[1:]:
             raise ValueError(f"action must have shape {old.joints.shape[1:]}, got {action.shape}")
@@ -386,16 +390,16 @@ class BatchedTask:
         return packs.floats[kernels.F_REWARD], packs.bools[kernels.B_TERMINATED], info
 
     def end_effector_command(self, action: FloatArray) -> FloatArray:
-        """``end_effector`` mode: the normalized ``(N, n)`` joint command that ``action`` resolves to now."""
+        """End-effector modes: the normalized ``(N, n)`` joint command that ``action`` resolves to now."""
         return self._end_effector_command(_f64(action), self.positions)
 
     def _end_effector_command(self, action: FloatArray, positions: FloatArray) -> FloatArray:
-        """``end_effector`` mode: the normalized joint command of the end-effector action at ``positions``."""
-        from .end_effector import END_EFFECTOR_ACTION_DIM, end_effector_command_batch
+        """End-effector modes: the normalized joint command of the end-effector action at ``positions``."""
+        from .end_effector import end_effector_action_dim, end_effector_command_batch
 
-        if action.shape != (self.n_envs, END_EFFECTOR_ACTION_DIM):
-            raise ValueError(f"action must have shape {(self.n_envs, END_EFFECTOR_ACTION_DIM)} in end_effector mode, "
-                             f"got {action.shape}")
+        shape = (self.n_envs, end_effector_action_dim(self.action_mode, self.arm.n_joints))
+        if action.shape != shape:
+            raise ValueError(f"action must have shape {shape} in {self.action_mode} mode, got {action.shape}")
         command = np.empty((self.n_envs, self.arm.n_joints))
         end_effector_command_batch(positions, np.ascontiguousarray(action), self.max_ee_speed, self.max_joint_speed,
                                    float(self.controller.config.damping), command)

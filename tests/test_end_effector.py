@@ -91,3 +91,87 @@ def test_straight_line_policy_reaches_level_0() -> None:
         reached |= ~done & info["goal_reached"]
         done |= terminated | truncated
     assert reached.mean() > 0.95
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# end_effector_null_space: the end-effector velocity plus a joint velocity through I − J⁺J, with lower priority.
+
+def _stretched_sideways() -> np.ndarray:
+    """Joint positions of a bent arm (base first), where both the end-effector and the null space have room."""
+    q = np.array([0.3, -0.5, 0.7, -0.4, 0.6, -0.2])
+    angles = np.cumsum(q)
+    pos = np.zeros((1, 7, 2))
+    pos[0, 1:, 0] = np.cumsum(2.0 * np.cos(angles))
+    pos[0, 1:, 1] = np.cumsum(2.0 * np.sin(angles))
+    return pos
+
+
+def _jacobian(pos: np.ndarray) -> np.ndarray:
+    ee = pos[0, -1]
+    return np.array([[-(ee[1] - p[1]), ee[0] - p[0]] for p in pos[0, :-1]]).T
+
+
+def test_null_space_action_space_and_zero_null_part_is_the_end_effector_mode() -> None:
+    env = gym.make("RedundantAvoid-v0", action_mode="end_effector_null_space")
+    assert env.action_space.shape == (8,)
+    plain = gym.make("RedundantAvoid-v0", action_mode="end_effector")
+    obs, _ = env.reset(seed=4)
+    obs_plain, _ = plain.reset(seed=4)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        action = rng.uniform(-1, 1, 2)
+        obs, reward, *_ = env.step(np.concatenate([action, np.zeros(6)]))
+        obs_plain, reward_plain, *_ = plain.step(action)
+        assert np.array_equal(obs, obs_plain) and reward == reward_plain
+
+
+def test_null_space_part_leaves_the_end_effector_in_place_to_first_order() -> None:
+    pos = _stretched_sideways()
+    z = np.array([[0.0, 0.0, 1.0, -1.0, 0.5, 1.0, -0.5, 0.2]])
+    command = end_effector_command(pos, z, 0.5, 0.2, 1e-3)
+    assert np.max(np.abs(command)) > 0.1  # the links move
+    ee_velocity = _jacobian(pos) @ (0.2 * command[0])
+    assert np.linalg.norm(ee_velocity) < 1e-3 * np.linalg.norm(0.2 * command[0]) * 12
+    # It is the projection of z: (I − J⁺J) z with the undamped pseudo-inverse, to the damping's order.
+    jac = _jacobian(pos)
+    projector = np.eye(6) - np.linalg.pinv(jac) @ jac
+    expected = projector @ (0.2 * z[0, 2:])
+    scale = min(1.0, 0.2 / np.max(np.abs(expected)))
+    np.testing.assert_allclose(0.2 * command[0], scale * expected, atol=1e-4)
+
+
+def test_end_effector_part_has_priority_and_joints_stay_within_their_limit() -> None:
+    pos = _stretched_sideways()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        action = rng.uniform(-1.5, 1.5, (1, 8))
+        command = end_effector_command(pos, action, 0.5, 0.2, 0.05)
+        primary = end_effector_command(pos, action[:, :2], 0.5, 0.2, 0.05)
+        assert np.max(np.abs(command)) <= 1.0 + 1e-12
+        # The null-space part changes nothing along the jacobian: the end-effector velocity is the primary one's
+        # (up to the damping's residual J (I − J⁺J) z, small next to the null-space motion itself).
+        jac = _jacobian(pos)
+        diff = jac @ (command[0] - primary[0])
+        assert np.linalg.norm(diff) <= 0.05 * np.linalg.norm(command[0] - primary[0]) * 12 + 1e-12
+
+
+def test_null_space_mode_single_and_vector_env_agree_and_bad_actions_change_nothing() -> None:
+    venv = RedundantAvoidVectorEnv(2, action_mode="end_effector_null_space")
+    obs_v, _ = venv.reset(seed=20)
+    singles = [gym.make("RedundantAvoid-v0", action_mode="end_effector_null_space") for _ in range(2)]
+    for i, env in enumerate(singles):
+        env.reset(seed=20 + i)
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        actions = rng.uniform(-1, 1, (2, 8))
+        obs_v, reward_v, *_ = venv.step(actions)
+        for i, env in enumerate(singles):
+            obs, reward, *_ = env.step(actions[i])
+            np.testing.assert_allclose(obs, obs_v[i], atol=1e-6)
+            assert np.isclose(reward, reward_v[i])
+    env = singles[0]
+    q = env.unwrapped.task.q.copy()
+    for bad in (np.zeros(2), np.zeros(6), np.array([np.nan] + [0.0] * 7)):
+        with pytest.raises(ValueError, match="action"):
+            env.step(bad)
+    assert np.array_equal(env.unwrapped.task.q, q)

@@ -15,7 +15,7 @@ GOAL_IDS = [goal_id for goal_id, _, _ in GOAL_LEVEL_IDS]
 
 
 @pytest.mark.parametrize("goal_id", GOAL_IDS)
-@pytest.mark.parametrize("mode", ["joint_velocity", "end_effector"])
+@pytest.mark.parametrize("mode", ["joint_velocity", "end_effector", "end_effector_null_space"])
 def test_every_level_passes_the_checker(goal_id: str, mode: str) -> None:
     env = gym.make(goal_id, action_mode=mode)
     check_env(env.unwrapped, skip_render_check=True)

@@ -23,6 +23,7 @@ from redundant_avoid_env.evaluation import EpisodeResults, episode_quota, rollou
 from redundant_avoid_env.info import step_values
 from redundant_avoid_env.obstacles import keepout_radii
 from redundant_avoid_env.scenarios import Instance, StrictSampling, sample_strict_instance
+from redundant_avoid_env.task import END_EFFECTOR_MODES
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
 __all__ = ["EvaluationRun", "RolloutJob", "base_keepout", "concatenate_results", "default_workers", "run_episodes",
@@ -108,11 +109,11 @@ def run_episodes(
     while np.any(finished < quota):
         action = np.asarray(predict(observation), dtype=np.float32).reshape(n_envs, -1)
         clipped = np.clip(action, -1.0, 1.0)
-        if settings.action_mode == "end_effector":  # the joint command it resolves to, before the step moves on
+        if settings.action_mode in END_EFFECTOR_MODES:  # the joint command it resolves to, before the step moves on
             ee_command = venv.task.end_effector_command(clipped)
         observation, _, terminated, truncated, info = venv.step(action)
         env_steps += n_envs
-        if settings.action_mode == "end_effector":
+        if settings.action_mode in END_EFFECTOR_MODES:
             command = ee_command
         elif settings.action_mode == "residual":
             command = np.clip(step_values(info, "controller_action") + settings.residual_scale * clipped, -1.0, 1.0)

@@ -33,3 +33,13 @@ RedundantAvoid-v0-end_effector:
     collision_penalty: 10.0
     proximity_penalty: 1.0
     terminate_on_collision: true
+
+# This project's entry for --action-mode end_effector_null_space: the same recipe with posture control, the
+# end-effector velocity plus a null-space joint velocity (redundant_avoid_env/end_effector.py), so that the agent
+# can also keep the inner links off the obstacle.
+RedundantAvoid-v0-end_effector_null_space:
+  <<: *end_effector
+  env_kwargs:
+    collision_penalty: 10.0
+    proximity_penalty: 1.0
+    terminate_on_collision: true

@@ -56,7 +56,7 @@ def test_zoo_entries_cover_exactly_the_levels(document: dict) -> None:
     env_entries = [key for key in document if key in LEVEL_IDS]
     assert env_entries == list(LEVEL_IDS)
     # Other entries are this project's (suffixed by an action mode), never an unregistered env id the zoo could pick.
-    assert all(key.rsplit("-", 1)[-1] in ("residual", "joint_velocity", "end_effector")
+    assert all(key.rsplit("-", 1)[-1] in ("residual", "joint_velocity", "end_effector", "end_effector_null_space")
                for key in set(document) - set(LEVEL_IDS))
 
 
