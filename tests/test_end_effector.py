@@ -51,20 +51,27 @@ def test_large_commands_are_scaled_as_a_whole() -> None:
     assert np.allclose(command / np.max(np.abs(command)), small / np.max(np.abs(small)))
 
 
-def test_single_and_vector_env_agree() -> None:
-    venv = RedundantAvoidVectorEnv(3, action_mode="end_effector")
-    obs_v, _ = venv.reset(seed=10)
-    singles = [gym.make("RedundantAvoid-v0", action_mode="end_effector") for _ in range(3)]
-    obs_s = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+def _single_and_vector_env_agree(mode: str, n_envs: int, seed: int, steps: int) -> list[gym.Env]:
+    """Steps a vector env and ``n_envs`` single envs (seeds ``seed + i``) with the same random actions, asserting
+    the same observations and rewards; returns the single envs."""
+    venv = RedundantAvoidVectorEnv(n_envs, action_mode=mode)
+    obs_v, _ = venv.reset(seed=seed)
+    singles = [gym.make("RedundantAvoid-v0", action_mode=mode) for _ in range(n_envs)]
+    obs_s = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
     np.testing.assert_allclose(np.array(obs_s), obs_v, atol=1e-6)
-    rng = np.random.default_rng(1)
-    for _ in range(15):
-        actions = rng.uniform(-1, 1, (3, 2))
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        actions = rng.uniform(-1, 1, (n_envs, venv.single_action_space.shape[0]))
         obs_v, reward_v, *_ = venv.step(actions)
         for i, env in enumerate(singles):
             obs, reward, *_ = env.step(actions[i])
             np.testing.assert_allclose(obs, obs_v[i], atol=1e-6)
             assert np.isclose(reward, reward_v[i])
+    return singles
+
+
+def test_single_and_vector_env_agree() -> None:
+    _single_and_vector_env_agree("end_effector", 3, 10, 15)
 
 
 def test_bad_action_shape_is_refused_and_changes_nothing() -> None:
@@ -156,20 +163,7 @@ def test_end_effector_part_has_priority_and_joints_stay_within_their_limit() -> 
 
 
 def test_null_space_mode_single_and_vector_env_agree_and_bad_actions_change_nothing() -> None:
-    venv = RedundantAvoidVectorEnv(2, action_mode="end_effector_null_space")
-    obs_v, _ = venv.reset(seed=20)
-    singles = [gym.make("RedundantAvoid-v0", action_mode="end_effector_null_space") for _ in range(2)]
-    for i, env in enumerate(singles):
-        env.reset(seed=20 + i)
-    rng = np.random.default_rng(4)
-    for _ in range(10):
-        actions = rng.uniform(-1, 1, (2, 8))
-        obs_v, reward_v, *_ = venv.step(actions)
-        for i, env in enumerate(singles):
-            obs, reward, *_ = env.step(actions[i])
-            np.testing.assert_allclose(obs, obs_v[i], atol=1e-6)
-            assert np.isclose(reward, reward_v[i])
-    env = singles[0]
+    env = _single_and_vector_env_agree("end_effector_null_space", 2, 20, 10)[0]
     q = env.unwrapped.task.q.copy()
     for bad in (np.zeros(2), np.zeros(6), np.array([np.nan] + [0.0] * 7)):
         with pytest.raises(ValueError, match="action"):
