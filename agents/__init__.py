@@ -2,7 +2,7 @@
 below it, then ``redundant_avoid_env``; ``tests/test_import_graph.py`` holds the order):
 
 * :mod:`agents.cli`: the ``redundant-avoid`` command;
-* :mod:`agents.training`: :func:`agents.training.ppo.train` on a :class:`agents.training.config.TrainConfig`,
+* :mod:`agents.training`: :func:`agents.training.train.train` on a :class:`agents.training.config.TrainConfig`,
   imitation, demonstrations, RLlib;
 * :mod:`agents.evaluation`: :func:`evaluate` (:mod:`agents.evaluation.harness`), reports, leaderboard, benchmarks;
 * :mod:`agents.policies`: :class:`NullSpacePolicy` (the analytic baseline with SB3's ``predict``), the shield, the

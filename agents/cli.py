@@ -1,7 +1,7 @@
 """The command line: ``redundant-avoid evaluate|compare|ablation|demo|record-video|train|bench|convert ...``.
 
 Each command is ``<name>_main(argv) -> int`` over the library (:func:`agents.evaluation.harness.evaluate`,
-:func:`agents.policies.registry.resolve_policy`, :mod:`agents.evaluation.video`, :mod:`agents.training.ppo`); the
+:func:`agents.policies.registry.resolve_policy`, :mod:`agents.evaluation.video`, :mod:`agents.training.train`); the
 files under ``scripts/``
 call them, so ``python scripts/evaluate.py ...`` and ``redundant-avoid evaluate ...`` are the same program.
 Every option a command takes is in its ``--help``.
@@ -393,7 +393,7 @@ def demo_main(argv: Sequence[str] | None = None) -> int:
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:
-    from agents.training.ppo import main as train
+    from agents.training.train import main as train
 
     train(argv)
     return 0

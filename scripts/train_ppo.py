@@ -7,11 +7,11 @@ Examples::
     python scripts/train_ppo.py --action-mode residual --total-timesteps 4000000 --out runs/ppo_residual \\
         --resume runs/ppo_residual/checkpoints/rl_model_2000000_steps.zip
 
-A front end of ``agents.training.ppo.main`` (the same as ``redundant-avoid train ...``); ``--help`` lists every option
-and ``agents.training.ppo`` documents the run folder it writes.
+A front end of ``agents.training.train.main`` (the same as ``redundant-avoid train ...``); ``--help`` lists every option
+and ``agents.training.train`` documents the run folder it writes.
 """
 
-from agents.training.ppo import main
+from agents.training.train import main
 
 if __name__ == "__main__":
     main()

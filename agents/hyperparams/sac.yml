@@ -1,5 +1,5 @@
 # SAC (Stable-Baselines3) hyperparameters in rl-baselines3-zoo's format, read by `redundant-avoid train --algo sac`
-# (agents/training/ppo.py; agents/training/sb3.py:resolve_hyperparams) and by the zoo itself. An entry named by an
+# (agents/training/train.py; agents/training/sb3.py:resolve_hyperparams) and by the zoo itself. An entry named by an
 # env id is the zoo's and holds no env_kwargs (the zoo takes env arguments from --env-kwargs):
 #   python -m rl_zoo3.train --algo sac --env RedundantAvoid-v0 --gym-packages redundant_avoid_env \
 #       --conf-file agents/hyperparams/sac.yml --env-kwargs action_mode:"'end_effector'" collision_penalty:10.0 \

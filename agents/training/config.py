@@ -1,7 +1,7 @@
 """The settings of a training run (PPO or SAC), written once: :class:`TrainConfig` (a frozen dataclass, one ``help`` per
 field), from which the ``redundant-avoid train`` parser is generated (:func:`build_parser`).
 
-``train(TrainConfig(...))`` (:func:`agents.training.ppo.train`) is the library call; the command line parses its
+``train(TrainConfig(...))`` (:func:`agents.training.train.train`) is the library call; the command line parses its
 options into a config (:func:`config_from_args`) and calls it. A resumed run is the first run's config with the
 options given again (:meth:`TrainConfig.from_run`). ``config.json`` keeps the config (``"train_config"``); run
 folders written before that entry are read back from their recorded command line.
@@ -198,7 +198,7 @@ def build_parser(description: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         description=description or "Train PPO or SAC (Stable-Baselines3) on RedundantAvoid-v0.",
         formatter_class=argparse.RawDescriptionHelpFormatter, prog="redundant-avoid train",
-        epilog="See the docstring of agents.training.ppo for examples and the run folder it writes; the options are "
+        epilog="See the docstring of agents.training.train for examples and the run folder it writes; the options are "
                "the fields of agents.training.config.TrainConfig.")
     for f in dataclasses.fields(TrainConfig):
         if "argparse" not in f.metadata:

@@ -261,7 +261,7 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
     written over that entry: the sampled hyperparameters, plus fixed ones such as ``n_timesteps``), ``chunks`` (reports
     per trial, default 1), ``eval_episodes``, ``eval_seed`` (validation episodes, the same for every trial; never the
     test seeds), ``seed``, ``out`` (the run folder; default a new temporary one). It is one
-    :func:`agents.training.ppo.train` run, resumed after each chunk. Reports ``success_rate``,
+    :func:`agents.training.train.train` run, resumed after each chunk. Reports ``success_rate``,
     ``success_low``/``success_high`` (Wilson 95 %), ``collision_rate``, ``timesteps`` after each chunk."""
     import json
     import tempfile
@@ -271,7 +271,7 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
     from agents.evaluation.harness import run_episodes
     from agents.policies.registry import resolve_policy
     from agents.training.config import TrainConfig
-    from agents.training.ppo import train_run
+    from agents.training.train import train_run
     from agents.training.sb3 import load_hyperparams, resolve_hyperparams
 
     action_mode = str(config.get("action_mode", "residual"))

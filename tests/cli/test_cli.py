@@ -27,7 +27,7 @@ def test_scripts_are_short_front_ends(script: str) -> None:
                  for alias in node.names}
     siblings = {p.stem for p in (ROOT / "scripts").glob("*.py")}
     assert not imported & siblings, imported & siblings
-    assert imported <= {"sys", "agents.cli", "agents.training.ppo"}
+    assert imported <= {"sys", "agents.cli", "agents.training.train"}
 
 
 def _options_used(function) -> set[str]:

@@ -190,7 +190,7 @@ def test_training_wrapper_applies_the_shield(tmp_path):
 
 
 def test_a_model_trained_through_the_shield_is_deployed_under_it(tmp_path):
-    from agents.training.ppo import main as train_main
+    from agents.training.train import main as train_main
 
     out = tmp_path / "run"
     train_main(["--env-id", LEVEL2, "--action-mode", "residual", "--shield", "--total-timesteps", "512",
@@ -212,7 +212,7 @@ def test_a_model_trained_through_the_shield_is_deployed_under_it(tmp_path):
 
 
 def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampling(tmp_path):
-    from agents.training.ppo import main as train_main
+    from agents.training.train import main as train_main
 
     out = tmp_path / "run"
     train_main(["--env-id", "RedundantAvoidLevel1-v0", "--action-mode", "residual", "--shield",

@@ -120,7 +120,7 @@ def test_training_front_end_runs_the_whole_pipeline_on_a_tiny_budget(tmp_path, a
     evaluated on the level."""
     pytest.importorskip("stable_baselines3")
     from agents.evaluation.harness import evaluate
-    from agents.training.ppo import main
+    from agents.training.train import main
 
     out = tmp_path / action_mode
     config = main(["--env-id", LEVEL1, "--action-mode", action_mode, "--imitate", "planner", "--demo-episodes", "4",

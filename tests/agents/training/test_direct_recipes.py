@@ -15,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 from agents.evaluation.harness import run_episodes  # noqa: E402
 from agents.policies.model_files import load_mlp_policy  # noqa: E402
 from agents.policies.registry import resolve_policy  # noqa: E402
-from agents.training.ppo import main as train_main  # noqa: E402
+from agents.training.train import main as train_main  # noqa: E402
 from redundant_avoid_env import LEVELS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]

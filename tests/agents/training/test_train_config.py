@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from agents.training.config import TrainConfig, build_parser, config_from_args, option_names
-from agents.training.ppo import command_line
+from agents.training.train import command_line
 
 ROOT = Path(__file__).resolve().parents[3]
 
