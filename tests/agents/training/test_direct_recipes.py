@@ -55,6 +55,5 @@ def test_every_shipped_model_loads_and_acts(name: str) -> None:
     from redundant_avoid_env.config import EnvConfig
 
     config = EnvConfig(**env_kwargs)
-    actions = 2 if policy.env_kwargs.get("action_mode") == "end_effector" else 6
-    expected = network_shape(env_wrapper_of(mlp.config), config, (config.observation_layout.size, actions))
+    expected = network_shape(env_wrapper_of(mlp.config), config, (config.observation_layout.size, config.action_dim))
     assert (mlp.observation_dim, mlp.action_dim) == expected

@@ -47,6 +47,22 @@ def test_sac_run_folder_records_sac_and_exports_its_squashed_actor(sac_run: Path
     assert np.max(np.abs(mlp(obs))) < 1.0  # squashed, not clipped
 
 
+def test_the_null_space_recipe_trains_and_its_policy_acts(tmp_path: Path) -> None:
+    """``--action-mode end_effector_null_space``: its own sac.yml entry, an 8-number action, a policy that acts."""
+    from agents.evaluation.harness import run_episodes
+    from agents.policies.registry import resolve_policy
+
+    out = tmp_path / "ns"
+    small = [a if a != "end_effector" else "end_effector_null_space" for a in SMALL]
+    train_main(["--total-timesteps", "1024", "--out", str(out), *small])
+    config = json.loads((out / "config.json").read_text())
+    assert config["hyperparams_key"] == "RedundantAvoid-v0-end_effector_null_space" and config["action_dim"] == 8
+    assert config["env_kwargs"]["collision_penalty"] == 10.0
+    policy = resolve_policy(str(out))
+    run = run_episodes(policy, n_episodes=4, seed=5000, env_kwargs=dict(policy.env_kwargs), n_envs=4)
+    assert run.results.episodes == 4 and np.all(np.isfinite(run.results.path_length))
+
+
 def test_clip_and_tanh_outputs_differ_so_the_field_matters(sac_run: Path) -> None:
     mlp = load_mlp_policy(sac_run)
     big = np.full((1, mlp.observation_dim), 50.0, np.float32)
