@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from . import validation
 from .config import EnvConfig, build_config
 from .env import RedundantAvoidEnv
+from .task import ACTION_MODES
 from .vector_env import RedundantAvoidVectorEnv
 
 __all__ = ["GOAL_KEYS", "REWARD_TYPES", "GoalReward", "RedundantAvoidGoalEnv", "RedundantAvoidGoalVectorEnv",
@@ -120,9 +121,9 @@ def info_values(info: Any, key: str, shape: tuple[int, ...]) -> NDArray[np.float
 def check_goal_config(config: EnvConfig) -> None:
     """``ValueError`` for settings whose observation depends on the goal beyond the left-out blocks."""
     if config.action_mode == "residual":
-        raise ValueError("the goal-conditioned env needs action_mode 'joint_velocity', 'end_effector' or "
-                         "'end_effector_null_space': residual "
-                         "mode observes the controller's goal-dependent command")
+        allowed = [mode for mode in ACTION_MODES if mode != "residual"]
+        raise ValueError(f"the goal-conditioned env needs action_mode in {allowed}: residual mode observes the "
+                         "controller's goal-dependent command")
     for name in ("link_features", "obstacle_side_features"):
         if getattr(config, name):
             raise ValueError(f"the goal-conditioned env needs {name}=False: those features depend on the goal")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import redundant_avoid_env  # noqa: F401
+from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.end_effector import end_effector_command
 from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
@@ -103,19 +104,13 @@ def test_straight_line_policy_reaches_level_0() -> None:
 # ----------------------------------------------------------------------------------------------------------------
 # end_effector_null_space: the end-effector velocity plus a joint velocity through I − J⁺J, with lower priority.
 
-def _stretched_sideways() -> np.ndarray:
-    """Joint positions of a bent arm (base first), where both the end-effector and the null space have room."""
-    q = np.array([0.3, -0.5, 0.7, -0.4, 0.6, -0.2])
-    angles = np.cumsum(q)
-    pos = np.zeros((1, 7, 2))
-    pos[0, 1:, 0] = np.cumsum(2.0 * np.cos(angles))
-    pos[0, 1:, 1] = np.cumsum(2.0 * np.sin(angles))
-    return pos
+BENT = np.array([[0.3, -0.5, 0.7, -0.4, 0.6, -0.2]])  # a bent arm: both the end-effector and the null space have room
 
 
-def _jacobian(pos: np.ndarray) -> np.ndarray:
-    ee = pos[0, -1]
-    return np.array([[-(ee[1] - p[1]), ee[0] - p[0]] for p in pos[0, :-1]]).T
+def _bent_arm() -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions ``(1, 7, 2)`` of the bent arm and its end-effector jacobian ``(2, 6)``."""
+    arm = PlanarArm()
+    return arm.joint_positions_batch(BENT), arm.jacobian_batch(BENT)[0]
 
 
 def test_null_space_action_space_and_zero_null_part_is_the_end_effector_mode() -> None:
@@ -133,14 +128,13 @@ def test_null_space_action_space_and_zero_null_part_is_the_end_effector_mode() -
 
 
 def test_null_space_part_leaves_the_end_effector_in_place_to_first_order() -> None:
-    pos = _stretched_sideways()
+    pos, jac = _bent_arm()
     z = np.array([[0.0, 0.0, 1.0, -1.0, 0.5, 1.0, -0.5, 0.2]])
     command = end_effector_command(pos, z, 0.5, 0.2, 1e-3)
     assert np.max(np.abs(command)) > 0.1  # the links move
-    ee_velocity = _jacobian(pos) @ (0.2 * command[0])
+    ee_velocity = jac @ (0.2 * command[0])
     assert np.linalg.norm(ee_velocity) < 1e-3 * np.linalg.norm(0.2 * command[0]) * 12
     # It is the projection of z: (I − J⁺J) z with the undamped pseudo-inverse, to the damping's order.
-    jac = _jacobian(pos)
     projector = np.eye(6) - np.linalg.pinv(jac) @ jac
     expected = projector @ (0.2 * z[0, 2:])
     scale = min(1.0, 0.2 / np.max(np.abs(expected)))
@@ -148,7 +142,7 @@ def test_null_space_part_leaves_the_end_effector_in_place_to_first_order() -> No
 
 
 def test_end_effector_part_has_priority_and_joints_stay_within_their_limit() -> None:
-    pos = _stretched_sideways()
+    pos, jac = _bent_arm()
     rng = np.random.default_rng(3)
     for _ in range(200):
         action = rng.uniform(-1.5, 1.5, (1, 8))
@@ -157,7 +151,6 @@ def test_end_effector_part_has_priority_and_joints_stay_within_their_limit() -> 
         assert np.max(np.abs(command)) <= 1.0 + 1e-12
         # The null-space part changes nothing along the jacobian: the end-effector velocity is the primary one's
         # (up to the damping's residual J (I − J⁺J) z, small next to the null-space motion itself).
-        jac = _jacobian(pos)
         diff = jac @ (command[0] - primary[0])
         assert np.linalg.norm(diff) <= 0.05 * np.linalg.norm(command[0] - primary[0]) * 12 + 1e-12
 
