@@ -41,7 +41,7 @@ from .scenarios import (
     get_scenario,
     scenario_names,
 )
-from .task import ACTION_MODES, DEFAULT_MAX_EE_SPEED, RESIDUAL_GATES, BatchedTask
+from .task import ACTION_MODES, DEFAULT_MAX_EE_SPEED, PROXIMITY_MARGIN, RESIDUAL_GATES, BatchedTask
 
 __all__ = ["DEFAULT_SPEED_RANGE", "RESET_OPTION_KEYS", "EnvConfig", "check_options", "config_of",
            "draw_checked", "draw_instance", "make_controller_config", "scenario_code", "scenario_codes",
@@ -93,6 +93,7 @@ class EnvConfig:
     link_features: bool = False
     obstacle_side_features: bool = False
     max_ee_speed: float = DEFAULT_MAX_EE_SPEED
+    proximity_margin: float = PROXIMITY_MARGIN
 
     arm: PlanarArm = field(init=False, repr=False, compare=False)
     sampling: StrictSampling = field(init=False, repr=False, compare=False)
@@ -124,7 +125,7 @@ class EnvConfig:
             ("residual_scale", 0.0, 2.0, False), ("obstacle_radius", 0.0, 3.0, False),
             ("goal_tolerance", 0.0, 2.0, False), ("max_joint_speed", 0.0, np.pi, False),
             ("base_keepout", 0.0, 10.0, True), ("workspace_half_width", 1.0, 1000.0, False),
-            ("max_ee_speed", 0.0, 5.0, False),
+            ("max_ee_speed", 0.0, 5.0, False), ("proximity_margin", 0.0, 5.0, False),
         ):
             put(name, validation.number_in_range(name, getattr(self, name), low, high, low_inclusive))
         arm = PlanarArm(self.link_lengths)  # validates link_lengths
@@ -217,6 +218,7 @@ class EnvConfig:
             link_features=self.link_features,
             obstacle_side_features=self.obstacle_side_features,
             max_ee_speed=self.max_ee_speed,
+            proximity_margin=self.proximity_margin,
         )
 
     def draw_instance(self, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[Instance, int]:

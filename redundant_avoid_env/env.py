@@ -158,6 +158,7 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
     | ``scenario`` | ``"random"``, ``"random_report"``, ``"trap"``, ``"trap_moving"``, ``"crowded"``, ``"drift"`` or a named scenario | ``"random"`` |
     | ``action_mode`` | ``"joint_velocity"``, ``"residual"``, ``"end_effector"`` or ``"end_effector_null_space"`` | ``"joint_velocity"`` |
     | ``max_ee_speed`` | end-effector modes: end-effector speed of a unit action, per step, in (0, 5] (the controller's ``ee_speed``) | 0.5 |
+    | ``proximity_margin`` | clearance below which the ``proximity`` reward term penalizes a link, in (0, 5] | 0.2 |
     | ``residual_scale`` | weight of the action in residual mode, in (0, 2] | 0.5 |
     | ``controller`` | :class:`ControllerConfig` or a dict of its fields | defaults |
     | ``n_obstacles`` | obstacle slots ``K`` in [0, 8] (random scenario samples ``K`` obstacles) | 1 |
@@ -214,6 +215,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       is unchanged (bit-identical).
     * v0: the ``end_effector_null_space`` action mode (posture control through the null-space projector). A new
       option only: every other mode and every registered id is unchanged (bit-identical).
+    * v0: ``proximity_margin``, the ``proximity`` term's margin, an argument (it was the constant 0.2, still the
+      default): every registered id is unchanged (bit-identical).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}

@@ -39,8 +39,8 @@ REWARD_TABLE: tuple[RewardTerm, ...] = (
     RewardTerm("collision", "collision_penalty", 2.0, -1, "[in collision]", "penalty per step in collision"),
     RewardTerm("action", "action_penalty", 0.01, -1, "mean(a²)", "weight of ``mean(a²)``"),
     RewardTerm("smoothness", "smoothness_penalty", 0.05, -1, "mean(Δc²)", "weight of ``mean(Δc²)``"),
-    RewardTerm("proximity", "proximity_penalty", 0.0, -1, "Σ_links max(0, 1 − d_link / 0.2)",
-               "weight of the near-miss cost ``Σ_links max(0, 1 − d_link / 0.2)``, >= 0"),
+    RewardTerm("proximity", "proximity_penalty", 0.0, -1, "Σ_links max(0, 1 − d_link / m)",
+               "weight of the near-miss cost ``Σ_links max(0, 1 − d_link / m)``, m = ``proximity_margin``, >= 0"),
 )
 #: The reward arguments (env argument -> :class:`RewardWeights` field).
 REWARD_ARGUMENTS: dict[str, str] = {row.argument: row.term for row in REWARD_TABLE}

@@ -43,8 +43,9 @@ COLLISION_RULES = ("segments", "report_points")
 RESIDUAL_GATES = ("none", "lambda", "look_ahead")
 #: Clearances (world units) of the ``look_ahead`` gate's half-cosine ramp: fully open at or below the first.
 LOOK_AHEAD_GATE = (0.2, 0.6)
-#: Clearance (world units) below which the ``proximity`` reward term starts to penalize a link: half the
-#: controller's default safety distance, i.e. closer than the controller itself lets a link come.
+#: Default clearance (world units) below which the ``proximity`` reward term starts to penalize a link
+#: (the env's ``proximity_margin``): half the controller's default safety distance, i.e. closer than the
+#: controller itself lets a link come.
 PROXIMITY_MARGIN = 0.2
 
 
@@ -184,6 +185,7 @@ class BatchedTask:
         wrap_angles: bool = True,
         obstacle_side_features: bool = False,
         max_ee_speed: float = DEFAULT_MAX_EE_SPEED,
+        proximity_margin: float = PROXIMITY_MARGIN,
     ) -> None:
         if residual_gate not in RESIDUAL_GATES:
             raise ValueError(f"residual_gate must be one of {RESIDUAL_GATES}, got {residual_gate!r}")
@@ -210,6 +212,7 @@ class BatchedTask:
         self.collision_rule = collision_rule
         self.wrap_angles = bool(wrap_angles)
         self.max_ee_speed = float(max_ee_speed)
+        self.proximity_margin = float(proximity_margin)
         obs_mode = "residual" if action_mode == "residual" else "joint_velocity"
         self.obs_low, self.obs_high = observation_bounds(arm.n_joints, n_obstacles, obs_mode, max_radius,
                                                          self.link_features, arm.reach, max_joint_speed,
@@ -234,7 +237,7 @@ class BatchedTask:
         t[kernels.T_LOOK_AHEAD_APPLIED] = action_mode in END_EFFECTOR_MODES
         t[kernels.T_CLEARANCE_CLIP] = CLEARANCE_CLIP
         t[kernels.T_REACH] = arm.reach
-        t[kernels.T_PROXIMITY_MARGIN] = PROXIMITY_MARGIN
+        t[kernels.T_PROXIMITY_MARGIN] = self.proximity_margin
         t[kernels.T_BASE_KEEPOUT] = base_keepout
         self._t = t
         self._w = reward_weights.as_array()

@@ -139,23 +139,31 @@ def test_env_with_link_features_passes_the_checker_and_stays_in_bounds() -> None
     assert np.all(policy.predict(obs)[0] == 0.0)
 
 
-def test_proximity_penalty_is_the_documented_sum_over_links() -> None:
-    env = gym.make("RedundantAvoid-v0", action_mode="joint_velocity", proximity_penalty=2.5)
+@pytest.mark.parametrize("margin", [None, 0.8])
+def test_proximity_penalty_is_the_documented_sum_over_links(margin: float | None) -> None:
+    kwargs = {} if margin is None else {"proximity_margin": margin}
+    env = gym.make("RedundantAvoid-v0", action_mode="joint_velocity", proximity_penalty=2.5, **kwargs)
     env.reset(seed=0, options={"q0": np.zeros(N), "goal": [-6.0, -6.0], "centers": [[0.8, 6.0]], "radii": [0.5]})
-    seen = 0.0
-    for _ in range(10):
-        *_, info = env.step(np.array([-1.0, 0, 0, 0, 0, 0], np.float32))  # sweeps the straight arm into it
+    used = PROXIMITY_MARGIN if margin is None else margin
+    seen, early = 0.0, 0
+    for _ in range(40):
+        *_, info = env.step(np.array([-0.3, 0, 0, 0, 0, 0], np.float32))  # sweeps the straight arm into it
         clearances = env.unwrapped.task.link_clearances[0]
-        expected = -2.5 * np.sum(np.maximum(0.0, 1.0 - clearances / PROXIMITY_MARGIN))
+        expected = -2.5 * np.sum(np.maximum(0.0, 1.0 - clearances / used))
         assert info["reward_proximity"] == pytest.approx(expected, abs=1e-12)
         seen = min(seen, info["reward_proximity"])
+        # a step that only the wider margin charges: no link within 0.2, some within 0.8
+        early += int(info["reward_proximity"] < 0.0 and clearances.min() > PROXIMITY_MARGIN)
     assert seen < -2.5  # in collision: more than one link's worth
+    assert (early > 0) == (margin is not None)
     assert proximity_cost(np.array([[PROXIMITY_MARGIN, 10.0, 0.0]]))[0] == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"proximity_penalty": -1.0}, "proximity_penalty must be a finite number >= 0"),
     ({"proximity_penalty": float("nan")}, "proximity_penalty must be a finite number >= 0"),
+    ({"proximity_margin": 0.0}, "proximity_margin"),
+    ({"proximity_margin": float("inf")}, "proximity_margin"),
     ({"collision_penalty": "a lot"}, "collision_penalty must be a finite number >= 0"),
     ({"link_features": "yes"}, "link_features must be a bool"),
 ])
