@@ -9,6 +9,9 @@
     # the same network with the shield executing its choice (no new training)
     python scripts/route_choice.py shield --model models/level1_route_choice --margin 0.1 --n-commands 16 \
         --out models/level1_route_choice_shielded
+    # labels for a shield-executed network: the shield executes the visits and the labelling rollouts too
+    python scripts/route_choice.py collect --env-id RedundantAvoidLevel3-v0 --out runs/choice3/r0.npz \
+        --shield-margin 0.1 --shield-commands 16
 """
 
 from __future__ import annotations
@@ -25,10 +28,14 @@ def collect(args: argparse.Namespace) -> None:
     from agents.policies.route_choice import ViaPoints
     from agents.training.route_choice import collect_route_choices
 
+    from agents.policies.shield import ShieldConfig
+
     learner = load_mlp_policy(args.learner) if args.learner else None
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
+    shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
+              if args.shield_margin is not None else None)
     data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
-                                         args.beta, settings, args.workers)
+                                         args.beta, settings, args.workers, shield)
     data.save(args.out, {**record, "learner_path": args.learner})
     print(json.dumps(record))
 
@@ -84,6 +91,10 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--learner", default=None, help="a fitted model folder: a DAgger round")
     c.add_argument("--beta", type=float, default=0.2, help="with --learner: share of episodes the expert acts")
     c.add_argument("--workers", type=int, default=2, help="labelling processes")
+    c.add_argument("--shield-margin", type=float, default=None,
+                   help="the shield executes every command (visits and labelling rollouts) at this margin; "
+                        "default: the controller's commands as they are")
+    c.add_argument("--shield-commands", type=int, default=16, help="with --shield-margin: its candidate commands")
     f = sub.choices["fit"]
     f.add_argument("--data", nargs="+", required=True)
     f.add_argument("--hidden", type=int, nargs="+", default=[256, 256])

@@ -12,6 +12,13 @@ no randomness), and one label costs ``K`` short controller rollouts, not a plan.
   each episode's start, committed), the network in a DAgger round (``learner``; with probability ``beta`` per
   episode the expert instead), and every ``label_every``-th visited state of a row is labelled.
 * :func:`fit_route_choice` regresses an MLP on the values (:func:`agents.training.route_distillation.fit_mlp`).
+
+``shield`` (a :class:`~agents.policies.shield.ShieldConfig`) makes the shield the executor, in the rollouts that
+label and in the episodes that visit: every command, the expert's and the learner's, goes through
+:func:`redundant_avoid_env.safety.shield_commands` as the deployed ``{"route_choice", "shield"}`` composition
+applies it (the controller's goal command as its fallback candidate, the keep-out estimated from the present
+state). The values are then those of the routes *the shield can drive*, which is what a shield-executed network
+should choose by (on level 3 the controller alone cannot dodge the drifters).
 """
 
 from __future__ import annotations
@@ -28,9 +35,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints, passed
+from agents.policies.shield import ShieldConfig
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
+from redundant_avoid_env.safety import candidate_spread, shield_commands
 
 __all__ = ["ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "fit_route_choice", "level_config",
            "load_choice_data", "save_route_choice_model"]
@@ -117,6 +126,31 @@ class _Committed:
         return np.clip(out.joint_velocity / self.max_joint_speed, -1.0, 1.0).astype(np.float32)
 
 
+class _Shielded:
+    """The shield as the deployed composition applies it to a batch's normalized commands (see the module
+    docstring): :meth:`agents.policies.shield.ShieldedPolicy.shielded_action`, on the task's state."""
+
+    def __init__(self, config: EnvConfig, shield: ShieldConfig) -> None:
+        self.config, self.shield = config, shield
+        self.controller = NullSpaceController(config.arm, config.controller_config)
+        self.spread = candidate_spread(config.arm.n_joints, shield.n_commands, shield.seed)
+        self.lengths = np.asarray(config.link_lengths, dtype=np.float64)
+
+    def __call__(self, task: Any, proposal: NDArray[np.floating]) -> NDArray[np.float32]:
+        cfg, shield = self.config, self.shield
+        goal_command = self.controller(task.q.copy(), task.goal.copy(), task.centers.copy(), task.radii.copy(),
+                                       task.velocities.copy(), task.active.copy()).joint_velocity
+        goal_command = np.clip(goal_command / cfg.max_joint_speed, -1.0, 1.0)
+        radii = np.where(task.active, task.radii, 0.0)
+        keepout = (np.where(task.active, np.minimum(radii + cfg.base_keepout, np.linalg.norm(task.centers, axis=-1)),
+                            0.0) if cfg.base_keepout > 0 else np.zeros_like(radii))
+        applied, _ = shield_commands(task.q, np.asarray(proposal, dtype=np.float64), goal_command, task.centers,
+                                     task.velocities, radii, task.active, keepout, self.lengths,
+                                     cfg.max_joint_speed, cfg.workspace_half_width, self.spread, shield.horizon,
+                                     shield.margin, shield.slope)
+        return applied.astype(np.float32)
+
+
 class RouteChoiceLabeler:
     """``values(states) -> (M, K)``: each option's value from each state, by committed controller rollouts.
 
@@ -125,15 +159,18 @@ class RouteChoiceLabeler:
         settings: the options.
         max_episode_steps: the episode limit the remaining steps are counted against.
         chunk: rows (states x options) rolled out together.
+        shield: the shield executing each rollout's commands (``None``: the controller's commands as they are).
     """
 
     def __init__(self, config: EnvConfig, settings: ViaPoints | None = None,
-                 max_episode_steps: int = MAX_EPISODE_STEPS, chunk: int = 4096) -> None:
+                 max_episode_steps: int = MAX_EPISODE_STEPS, chunk: int = 4096,
+                 shield: ShieldConfig | None = None) -> None:
         self.config = config
         self.settings = settings or ViaPoints()
         self.max_episode_steps = int(max_episode_steps)
         self.chunk = int(chunk)
         self.executor = _Committed(config, self.settings)
+        self.shielded = _Shielded(config, shield) if shield is not None else None
         self.rollout_steps = 0
 
     def values(self, states: dict[str, NDArray[Any]]) -> NDArray[np.float32]:
@@ -164,7 +201,10 @@ class RouteChoiceLabeler:
         value = np.full(n, FAILED)
         done = budget <= 0
         for step in range(1, int(budget.max(initial=0)) + 1):
-            _, _, terminated, truncated, info = venv.step(self.executor.command(task, vias, phase_goal))
+            command = self.executor.command(task, vias, phase_goal)
+            if self.shielded is not None:
+                command = self.shielded(task, command)
+            _, _, terminated, truncated, info = venv.step(command)
             self.rollout_steps += int(np.count_nonzero(~done))
             success = np.asarray(info["is_success"], dtype=bool) & ~np.asarray(info["collided"], dtype=bool)
             new_success = success & ~done
@@ -176,29 +216,32 @@ class RouteChoiceLabeler:
         return value.reshape(m, k).astype(np.float32)
 
 
-def _label_job(job: tuple[dict[str, Any], ViaPoints, dict[str, NDArray[Any]]]) -> NDArray[np.float32]:
-    kwargs, settings, states = job
-    return RouteChoiceLabeler(EnvConfig(**kwargs), settings).values(states)
+def _label_job(job: tuple[dict[str, Any], ViaPoints, dict[str, NDArray[Any]], ShieldConfig | None]
+               ) -> NDArray[np.float32]:
+    kwargs, settings, states, shield = job
+    return RouteChoiceLabeler(EnvConfig(**kwargs), settings, shield=shield).values(states)
 
 
 def label_in_parallel(config: EnvConfig, settings: ViaPoints, states: dict[str, NDArray[Any]],
-                      workers: int) -> NDArray[np.float32]:
+                      workers: int, shield: ShieldConfig | None = None) -> NDArray[np.float32]:
     """:meth:`RouteChoiceLabeler.values` split over ``workers`` processes (1: in this process)."""
     m = int(states["q"].shape[0])
     if workers <= 1 or m < 2 * workers:
-        return RouteChoiceLabeler(config, settings).values(states)
+        return RouteChoiceLabeler(config, settings, shield=shield).values(states)
     parts = np.array_split(np.arange(m), workers)
-    jobs = [(config.to_kwargs(), settings, {key: states[key][p] for key in STATE_KEYS}) for p in parts]
+    jobs = [(config.to_kwargs(), settings, {key: states[key][p] for key in STATE_KEYS}, shield) for p in parts]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         return np.concatenate(list(pool.map(_label_job, jobs)))
 
 
 def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0, n_envs: int = 64,
                           steps: int = 400, label_every: int = 5, learner: Any = None, beta: float = 0.0,
-                          settings: ViaPoints | None = None, workers: int = 1) -> tuple[ChoiceData, dict[str, Any]]:
+                          settings: ViaPoints | None = None, workers: int = 1, shield: ShieldConfig | None = None
+                          ) -> tuple[ChoiceData, dict[str, Any]]:
     """Visit states of ``env_id`` (``n_envs`` rows, ``steps`` steps, autoreset) and label every
     ``label_every``-th one of each row. The expert acts where ``learner`` is ``None``, or in an episode with
-    probability ``beta``; otherwise ``learner`` (scores ``(N, D) -> (N, K)``) chooses and the controller drives."""
+    probability ``beta``; otherwise ``learner`` (scores ``(N, D) -> (N, K)``) chooses and the controller drives
+    (through ``shield``, in the visits and the labelling rollouts, if given)."""
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
     for name, value, low in (("n_envs", n_envs, 1), ("steps", steps, 1), ("label_every", label_every, 1),
@@ -214,7 +257,8 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     obs, _ = venv.reset(seed=seed)
     task = venv.task
     rng = np.random.default_rng(seed)
-    labeler = RouteChoiceLabeler(config, settings)
+    labeler = RouteChoiceLabeler(config, settings, shield=shield)
+    shielded = _Shielded(config, shield) if shield is not None else None
     expert = _Committed(config, settings)
     network = RouteChoicePolicy(config, learner, settings) if learner is not None else None
     choice, vias, phase_goal = np.zeros(n_envs, dtype=np.int64), np.zeros((n_envs, 2)), np.zeros(n_envs, bool)
@@ -243,6 +287,8 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
         if network is not None and not expert_row.all():
             learned = network(obs)
             action = np.where(expert_row[:, None], action, learned)
+        if shielded is not None:
+            action = shielded(task, action)
         obs, _, terminated, truncated, info = venv.step(action)
         ended = terminated | truncated
         ended = ended & ~pending
@@ -258,14 +304,16 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     values = np.concatenate(kept["values"])
     todo = np.flatnonzero(np.isnan(values[:, 0]))
     if todo.size:
-        values[todo] = label_in_parallel(config, settings, {key: states[key][todo] for key in STATE_KEYS}, workers)
+        values[todo] = label_in_parallel(config, settings, {key: states[key][todo] for key in STATE_KEYS}, workers,
+                                         shield)
     data = ChoiceData(np.concatenate(kept["observations"]), values, **states,
                       expert_acted=np.concatenate(kept["expert_acted"]))
     record = {"env_id": env_id, "seed": seed, "n_envs": n_envs, "steps": steps, "label_every": label_every,
               "beta": beta, "learner": learner is not None, "states": len(data), "workers": workers,
               "visit_seconds": round(label_started - started, 1),
               "label_seconds": round(time.perf_counter() - label_started, 1),
-              "behaviour": outcomes, "settings": settings.to_dict()}
+              "behaviour": outcomes, "settings": settings.to_dict(),
+              "shield": shield.to_dict() if shield is not None else None}
     return data, record
 
 

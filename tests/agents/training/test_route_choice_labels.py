@@ -103,3 +103,62 @@ def test_bad_arguments_and_foreign_files(tmp_path) -> None:
     np.savez(tmp_path / "other.npz", observations=np.zeros((2, 3)))
     with pytest.raises(ValueError, match="not route-choice data"):
         load_choice_data([tmp_path / "other.npz"])
+
+
+LEVEL3 = "RedundantAvoidLevel3-v0"
+
+
+def test_the_shield_executor_applies_what_the_deployed_shield_applies() -> None:
+    """The labeller's shield (``_Shielded``) gives the command :class:`ShieldedPolicy` applies in the deployed
+    residual-mode env, from the same state and proposal."""
+    from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS
+    from agents.policies.shield import ShieldConfig, ShieldedPolicy
+    from agents.training.route_choice import _Shielded
+    from redundant_avoid_env.config import EnvConfig
+    from redundant_avoid_env.levels import LEVELS
+
+    shield = ShieldConfig(margin=0.1, n_commands=16, inner_output="command")
+    config = level_config(LEVEL3)
+    executor = _Shielded(config, shield)
+    deployed_env = RedundantAvoidEnv(config=EnvConfig(**{**LEVELS[LEVEL3].kwargs, **FULL_AUTHORITY_ENV_KWARGS}))
+    deployed = ShieldedPolicy(deployed_env, config=shield)
+    env = RedundantAvoidEnv(config=config)
+    rng = np.random.default_rng(0)
+    replaced = 0
+    for seed in range(4):
+        env.reset(seed=seed)
+        for _ in range(25):
+            task = env.task
+            state = {"q0": task.q[0].copy(), "goal": task.goal[0].copy(), "centers": task.centers[0].copy(),
+                     "velocities": task.velocities[0].copy(), "radii": task.radii[0].copy()}
+            obs, _ = deployed_env.reset(seed=0, options=state)
+            proposal = rng.uniform(-1.0, 1.0, (1, config.arm.n_joints))
+            ours = executor(task, proposal)
+            residual = deployed.shielded_action(obs[None], proposal)
+            theirs = deployed_env.config.residual_scale * residual + deployed.layout.controller_command(obs[None])
+            # float32 observations on the deployed side: the same command to float32 rounding
+            np.testing.assert_allclose(ours, theirs, atol=2e-4)
+            replaced += int(np.abs(ours - proposal).max() > 1e-6)
+            _, _, terminated, truncated, _ = env.step(ours[0])
+            if terminated or truncated:
+                break
+    assert replaced > 0  # random proposals near the obstacles: the shield did replace some
+
+
+def test_shielded_labels_and_collection_record_the_shield() -> None:
+    from agents.policies.shield import ShieldConfig
+
+    shield = ShieldConfig(margin=0.1, n_commands=16, inner_output="command")
+    config = level_config(LEVEL3)
+    env = RedundantAvoidEnv(config=config)
+    env.reset(seed=2)
+    task = env.task
+    state = {"q": task.q.copy(), "goal": task.goal.copy(), "centers": task.centers.copy(),
+             "velocities": task.velocities.copy(), "radii": task.radii.copy(), "elapsed": np.zeros(1, np.int64)}
+    plain = RouteChoiceLabeler(config, SETTINGS).values(state)
+    shielded = RouteChoiceLabeler(config, SETTINGS, shield=shield).values(state)
+    assert shielded.shape == plain.shape == (1, SETTINGS.n_options)
+    assert np.all((shielded == FAILED) | ((shielded > 0) & (shielded < 1)))
+    data, record = collect_route_choices(LEVEL3, seed=1, n_envs=3, steps=12, label_every=6, settings=SETTINGS,
+                                         shield=shield)
+    assert record["shield"] == shield.to_dict() and len(data) == record["states"] > 0
