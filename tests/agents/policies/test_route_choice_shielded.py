@@ -39,16 +39,19 @@ def test_under_the_shield_the_chooser_must_read_goal_frame_inputs() -> None:
         RouteChoicePolicy(config, lambda x: x, ViaPoints(inputs="observation"))
 
 
-def test_the_shipped_folder_is_the_route_choice_network_under_the_shield() -> None:
-    shielded, plain = load_mlp_policy(MODEL), load_mlp_policy(MODELS / "level1_route_choice")
+@pytest.mark.parametrize(("level", "env_id"), [(1, LEVEL1), (3, "RedundantAvoidLevel3-v0")])
+def test_the_shipped_folder_is_the_route_choice_network_under_the_shield(level: int, env_id: str) -> None:
+    model = MODELS / f"level{level}_route_choice_shielded"
+    shielded, plain = load_mlp_policy(model), load_mlp_policy(MODELS / f"level{level}_route_choice")
+    assert shielded.config["env_id"] == plain.config["env_id"] == env_id
     for a, b in zip(shielded.weights + shielded.biases, plain.weights + plain.biases, strict=True):
         np.testing.assert_array_equal(a, b)
     wrapper = shielded.config["env_wrapper"]
     assert list(wrapper) == ["route_choice", "shield"] and wrapper["shield"]["inner_output"] == "command"
-    resolved = resolve_policy(MODEL)
+    resolved = resolve_policy(model)
     assert resolved.env_kwargs["action_mode"] == "residual" and resolved.env_kwargs["residual_scale"] == 2.0
 
-    venv = RedundantAvoidVectorEnv(num_envs=6, config=level_config(LEVEL1, **resolved.env_kwargs))
+    venv = RedundantAvoidVectorEnv(num_envs=6, config=level_config(env_id, **resolved.env_kwargs))
     obs, _ = venv.reset(seed=5000)
     predict = resolved.build(venv)
     inner = RouteChoicePolicy(venv, plain, ViaPoints.from_dict(wrapper["route_choice"]))
@@ -71,3 +74,14 @@ def test_the_shield_removes_the_collisions_of_the_same_routes_on_seeded_episodes
 def test_a_model_that_is_not_a_route_choice_one_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not a route_choice model"):
         shielded_route_choice_model(MODELS / "level0_ee_ppo", tmp_path / "x", {}, "test")
+
+
+def test_on_level3_the_networks_route_choice_beats_the_shield_alone_on_seeded_episodes() -> None:
+    """Validation seed, 200 episodes: the shield-executed level-3 network (deterministic, no sampling) against the
+    shield driving the controller's own route (validation, 500 episodes: 64.4 % against 47.2 %; held out, 2000:
+    62.65 % against 42.40 %)."""
+    level3 = "RedundantAvoidLevel3-v0"
+    routed = evaluate(str(MODELS / "level3_route_choice_shielded"), 200, 5000, env_id=level3, n_envs=50).record
+    alone = evaluate("shield", 200, 5000, env_id=level3, n_envs=50).record
+    assert routed["success_rate"] >= alone["success_rate"] + 0.08
+    assert routed["collision_rate"] <= 0.03
