@@ -15,7 +15,7 @@ difference). Blocks that depend on the goal through the analytic controller's co
 ``controller_command``, ``link_features``' look-ahead, ``obstacle_side_features``' goal bearing) are refused with a
 ``ValueError``.
 
-The reward depends only on the goals and ``info`` (:meth:`RedundantAvoidGoalEnv.compute_reward`, vectorised):
+The reward depends only on the goals and ``info`` (:meth:`GoalEnvFunctions.compute_reward`, vectorised):
 
 | ``reward_type`` | reward |
 |---|---|
@@ -47,8 +47,8 @@ from .env import RedundantAvoidEnv
 from .task import ACTION_MODES
 from .vector_env import RedundantAvoidVectorEnv
 
-__all__ = ["GOAL_KEYS", "REWARD_TYPES", "GoalReward", "RedundantAvoidGoalEnv", "RedundantAvoidGoalVectorEnv",
-           "goal_observation_space", "split_observation"]
+__all__ = ["GOAL_KEYS", "REWARD_TYPES", "GoalEnvFunctions", "GoalReward", "RedundantAvoidGoalEnv",
+           "RedundantAvoidGoalVectorEnv", "goal_observation_space", "split_observation"]
 
 REWARD_TYPES = ("sparse", "dense")
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
@@ -157,7 +157,26 @@ def split_observation(flat: NDArray[np.float32], keep: NDArray[np.int64], achiev
             "desired_goal": np.asarray(desired, dtype=np.float32).copy()}
 
 
-class RedundantAvoidGoalEnv(RedundantAvoidEnv):
+class GoalEnvFunctions:
+    """GoalEnv's three functions of the goals and ``info``, delegated to the env's :class:`GoalReward` (one
+    definition for the single and the vector env; vectorised over leading dimensions)."""
+
+    goal_reward: GoalReward
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Reward of ``achieved_goal`` for ``desired_goal`` (both ``(..., 2)``) and ``info``, vectorised."""
+        return self.goal_reward.compute_reward(achieved_goal, desired_goal, info)
+
+    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Whether the goal is reached (and, under ``terminate_on_collision``, the step collided), vectorised."""
+        return self.goal_reward.compute_terminated(achieved_goal, desired_goal, info)
+
+    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """Always ``False``: the time limit is the registered ``max_episode_steps``' (a wrapper's), vectorised."""
+        return self.goal_reward.compute_truncated(achieved_goal, desired_goal, info)
+
+
+class RedundantAvoidGoalEnv(GoalEnvFunctions, RedundantAvoidEnv):
     """A level of ``RedundantAvoid`` as a goal-conditioned env (module docstring): ``Dict`` observations and
     ``compute_reward`` / ``compute_terminated`` / ``compute_truncated`` of the goals and ``info``.
 
@@ -194,18 +213,9 @@ class RedundantAvoidGoalEnv(RedundantAvoidEnv):
         reward = self.compute_reward(observation["achieved_goal"], observation["desired_goal"], info)
         return observation, float(reward), bool(terminated), False, info
 
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """Reward of ``achieved_goal`` for ``desired_goal`` (both ``(..., 2)``) and ``info``, vectorised."""
-        return self.goal_reward.compute_reward(achieved_goal, desired_goal, info)
-
-    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.goal_reward.compute_terminated(achieved_goal, desired_goal, info)
-
-    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.goal_reward.compute_truncated(achieved_goal, desired_goal, info)
 
 
-class RedundantAvoidGoalVectorEnv(VectorEnv):
+class RedundantAvoidGoalVectorEnv(GoalEnvFunctions, VectorEnv):
     """``num_envs`` goal-conditioned envs stepped by :class:`.RedundantAvoidVectorEnv` (its arguments, plus
     ``reward_type`` and ``collision_cost``): batched ``Dict`` observations, the same autoreset modes (``SAME_STEP``:
     ``infos["final_obs"]`` is a batched ``Dict`` too) and ``compute_reward`` over the batch."""
@@ -265,15 +275,6 @@ class RedundantAvoidGoalVectorEnv(VectorEnv):
         # where float32 rounding moves a distance across the tolerance.
         reward = np.where(infos.get("_cost", np.ones(self.num_envs, dtype=bool)), reward, 0.0)
         return observation, reward, terminated, truncated, infos
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.goal_reward.compute_reward(achieved_goal, desired_goal, info)
-
-    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.goal_reward.compute_terminated(achieved_goal, desired_goal, info)
-
-    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        return self.goal_reward.compute_truncated(achieved_goal, desired_goal, info)
 
     def render(self) -> Any:
         return self.env.render()
