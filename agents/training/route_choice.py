@@ -23,7 +23,6 @@ should choose by (on level 3 the controller alone cannot dodge the drifters).
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -36,6 +35,7 @@ from numpy.typing import NDArray
 
 from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints, passed
 from agents.policies.shield import ShieldConfig
+from agents.training.labelled_data import LabelledArrays
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
@@ -45,7 +45,6 @@ __all__ = ["ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "fit_rou
            "load_choice_data", "save_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
-ARRAYS = ("observations", "values", *STATE_KEYS, "expert_acted")
 FAILED = -1.0
 
 
@@ -57,9 +56,11 @@ def level_config(env_id: str, **overrides: Any) -> EnvConfig:
 
 
 @dataclass
-class ChoiceData:
+class ChoiceData(LabelledArrays):
     """Labelled states: ``observations (T, D)``, option ``values (T, K)``, the states themselves (``STATE_KEYS``)
     and whether the expert was acting when each was visited."""
+
+    KIND = "route-choice data"
 
     observations: NDArray[np.float32]
     values: NDArray[np.float32]
@@ -71,33 +72,10 @@ class ChoiceData:
     elapsed: NDArray[np.int64]
     expert_acted: NDArray[np.bool_]
 
-    def __len__(self) -> int:
-        return int(self.observations.shape[0])
-
-    def save(self, path: str | Path, meta: dict[str, Any]) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **{name: getattr(self, name) for name in ARRAYS},
-                            meta=np.array(json.dumps(meta, default=str)))
-        return path
-
-    @classmethod
-    def concatenate(cls, parts: list[ChoiceData]) -> ChoiceData:
-        return cls(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in ARRAYS})
-
 
 def load_choice_data(paths: list[str | Path]) -> ChoiceData:
     """Concatenated :class:`ChoiceData` of ``.npz`` files (plain arrays: loaded with ``allow_pickle=False``)."""
-    parts = []
-    for path in paths:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [name for name in ARRAYS if name not in data]
-            if missing:
-                raise ValueError(f"{path}: not route-choice data (missing {missing})")
-            parts.append(ChoiceData(**{name: data[name] for name in ARRAYS}))
-    if not parts:
-        raise ValueError("no data files given")
-    return ChoiceData.concatenate(parts)
+    return ChoiceData.load(paths)
 
 
 class _Committed:

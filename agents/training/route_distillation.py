@@ -15,7 +15,6 @@ the network in the DAgger rounds), so every visited state is one the deployed co
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -27,17 +26,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policies.route import ROUTE_ENV_KWARGS, RouteLabeler, RouteSettings
+from agents.training.labelled_data import LabelledArrays
 
 __all__ = ["RouteData", "collect_route_labels", "fit_mlp", "fit_route_network", "load_route_data", "repace_labels",
            "save_route_model"]
 
-ARRAYS = ("observations", "labels", "planned", "planner_acted", "episode_success", "episode_collided")
-
 
 @dataclass
-class RouteData:
+class RouteData(LabelledArrays):
     """Labelled states: ``observations (T, D)``, ``labels (T, n)``, ``planned (T,)`` (a collision-free plan was
     found; else the label is the controller's command), ``planner_acted (T,)``; finished episodes' outcomes."""
+
+    KIND = "route-distillation data"
 
     observations: NDArray[np.float32]
     labels: NDArray[np.float32]
@@ -46,30 +46,10 @@ class RouteData:
     episode_success: NDArray[np.bool_]
     episode_collided: NDArray[np.bool_]
 
-    def __len__(self) -> int:
-        return int(self.observations.shape[0])
-
-    def save(self, path: str | Path, meta: dict[str, Any]) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, **{name: getattr(self, name) for name in ARRAYS},
-                            meta=np.array(json.dumps(meta, default=str)))
-        tmp.replace(path)
-        return path
-
-    @classmethod
-    def concatenate(cls, parts: list[RouteData]) -> RouteData:
-        return cls(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in ARRAYS})
-
 
 def load_route_data(paths: list[str | Path]) -> RouteData:
     """The concatenation of ``worker*.npz`` files (``allow_pickle=False``)."""
-    parts = []
-    for path in paths:
-        with np.load(Path(path), allow_pickle=False) as data:
-            parts.append(RouteData(**{name: data[name] for name in ARRAYS}))
-    return RouteData.concatenate(parts)
+    return RouteData.load(paths)
 
 
 @dataclass(frozen=True)
