@@ -11,19 +11,17 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
 __all__ = ["LabelledArrays"]
 
-T = TypeVar("T", bound="LabelledArrays")
-
 
 class LabelledArrays:
     """Base of a dataclass of equal-length arrays: ``len``, :meth:`save`, :meth:`concatenate`, :meth:`load`."""
 
-    #: What the data is called in :meth:`load`'s refusal ("route-choice data").
+    #: What the data is called in the loader's refusal ("route-choice data").
     KIND: ClassVar[str] = "labelled data"
 
     @classmethod
@@ -45,12 +43,12 @@ class LabelledArrays:
         return path
 
     @classmethod
-    def concatenate(cls: type[T], parts: list[T]) -> T:
+    def concatenate(cls, parts: list[Self]) -> Self:
         """The rows of ``parts``, one after another."""
         return cls(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in cls.array_names()})
 
     @classmethod
-    def load(cls: type[T], paths: list[str | Path]) -> T:
+    def load(cls, paths: list[str | Path]) -> Self:
         """The concatenation of ``.npz`` files :meth:`save` wrote (``ValueError`` for none, or a file of other
         data)."""
         parts = []
