@@ -217,6 +217,8 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       option only: every other mode and every registered id is unchanged (bit-identical).
     * v0: ``proximity_margin``, the ``proximity`` term's margin, an argument (it was the constant 0.2, still the
       default): every registered id is unchanged (bit-identical).
+    * v0: ``RedundantAvoidGoalLevel3-v0``, level 3's goal-conditioned twin (level 3 came after the goal ids). A new
+      id only: every other id is unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}

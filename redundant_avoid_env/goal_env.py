@@ -1,7 +1,7 @@
 """The goal-conditioned interface for hindsight experience replay (HER), as Gymnasium-Robotics' ``GoalEnv``.
 
-``RedundantAvoidGoal-v0`` (level 0), ``RedundantAvoidGoalLevel1-v0`` and ``RedundantAvoidGoalLevel2-v0`` are the
-levels' tasks with a ``Dict`` observation:
+``RedundantAvoidGoal-v0`` (level 0), ``RedundantAvoidGoalLevel1-v0``, ``RedundantAvoidGoalLevel2-v0`` and
+``RedundantAvoidGoalLevel3-v0`` are the levels' tasks with a ``Dict`` observation:
 
 | key | content | bounds |
 |---|---|---|
@@ -286,10 +286,14 @@ class RedundantAvoidGoalVectorEnv(GoalEnvFunctions, VectorEnv):
 #: The goal-conditioned ids of the levels: ``(goal id, level id, reward_threshold)``. The thresholds are the
 #: analytic controller's mean return under the default reward (sparse, ``collision_cost`` 1) on the level, 1000
 #: episodes (seed 123, 50 sub-envs), rounded down: -18.8, -119.4 and -62.8 (level 1's controller often stalls
-#: in front of the obstacle until the time limit).
+#: in front of the obstacle until the time limit); level 3's, added later, -161.4 (its trap stalls the controller
+#: for most of its episodes), summed from this module's ``GoalReward`` over the level's vector env in residual mode
+#: (a zero action is the controller; ``SAME_STEP`` autoreset). That sum gives -19.8, -120.0 and -63.8 on the
+#: first three, within one step of the figures above, so the four thresholds are on one scale.
 GOAL_LEVEL_IDS = (("RedundantAvoidGoal-v0", "RedundantAvoid-v0", -19.0),
                   ("RedundantAvoidGoalLevel1-v0", "RedundantAvoidLevel1-v0", -120.0),
-                  ("RedundantAvoidGoalLevel2-v0", "RedundantAvoidLevel2-v0", -63.0))
+                  ("RedundantAvoidGoalLevel2-v0", "RedundantAvoidLevel2-v0", -63.0),
+                  ("RedundantAvoidGoalLevel3-v0", "RedundantAvoidLevel3-v0", -162.0))
 
 
 def register_goal_envs(levels: Mapping[str, Any], heading: str) -> None:

@@ -14,6 +14,17 @@ from redundant_avoid_env.goal_env import GOAL_LEVEL_IDS, RedundantAvoidGoalEnv
 GOAL_IDS = [goal_id for goal_id, _, _ in GOAL_LEVEL_IDS]
 
 
+def test_every_level_has_a_registered_goal_twin() -> None:
+    # A level added later (level 3 came after the goal ids) must get its twin, with the level's arguments.
+    from redundant_avoid_env.levels import LEVELS
+
+    twins = {level_id: goal_id for goal_id, level_id, _ in GOAL_LEVEL_IDS}
+    assert set(twins) == set(LEVELS)
+    for level_id, goal_id in twins.items():
+        assert gym.spec(goal_id).kwargs == gym.spec(level_id).kwargs
+        assert gym.spec(goal_id).max_episode_steps == gym.spec(level_id).max_episode_steps
+
+
 @pytest.mark.parametrize("goal_id", GOAL_IDS)
 @pytest.mark.parametrize("mode", ["joint_velocity", "end_effector", "end_effector_null_space"])
 def test_every_level_passes_the_checker(goal_id: str, mode: str) -> None:
