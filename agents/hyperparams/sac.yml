@@ -37,6 +37,8 @@ RedundantAvoid-v0-end_effector:
 # This project's entry for --action-mode end_effector_null_space: the same recipe with posture control, the
 # end-effector velocity plus a null-space joint velocity (redundant_avoid_env/end_effector.py), so that the agent
 # can also keep the inner links off the obstacle.
+# models/level0_ee_ns_sac trained with this entry as it is; models/level0_ee_ns_sac_margin adds
+# --hp env_kwargs.proximity_margin=0.5 (zoo: --env-kwargs proximity_margin:0.5), the near-miss cost from 0.5.
 RedundantAvoid-v0-end_effector_null_space:
   <<: *end_effector
   env_kwargs:

@@ -33,7 +33,7 @@ LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", 
                 "level3_direct_shield", "level3_route_choice", "level3_route_choice_shielded")
 #: Direct learning, no controller in the loop (end-effector modes; tests/agents/training/test_direct_recipes.py runs
 #: every shipped model, these included).
-DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac", "level0_ee_ns_sac")
+DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac", "level0_ee_ns_sac", "level0_ee_ns_sac_margin")
 
 
 @contextlib.contextmanager
