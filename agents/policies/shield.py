@@ -27,7 +27,7 @@ from redundant_avoid_env import validation
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.safety import candidate_spread, shield_commands
 
-__all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "ShieldedVecEnv"]
+__all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "ShieldedVecEnv", "shield_state"]
 
 #: The env arguments the shield acts under: full authority over the controller's command.
 #: What the inner policy's action means (see :class:`ShieldConfig`).
@@ -77,6 +77,26 @@ class ShieldConfig:
         return asdict(self)
 
 
+def shield_state(env: Any, config: ShieldConfig, spread: NDArray[np.float64], q: NDArray[np.float64],
+                 proposal: NDArray[np.floating], fallback: NDArray[np.float64], centers: NDArray[np.float64],
+                 velocities: NDArray[np.float64], radii: NDArray[np.float64], active: NDArray[np.bool_]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`~redundant_avoid_env.safety.shield_commands` on a batch's present state, under the env settings
+    ``env`` (an :class:`~redundant_avoid_env.config.EnvConfig`) and ``config``: ``(applied normalized commands
+    (N, n), replaced (N,))``. ``fallback`` is the controller's goal command, ``spread`` the candidate spread
+    (:func:`~redundant_avoid_env.safety.candidate_spread`). The one application of the shield, for
+    :class:`ShieldedPolicy` (state read from observations) and the shield-executed route-choice labels (state read
+    from the task)."""
+    radii = np.where(active, radii, 0.0)
+    # The env bounces an obstacle off a disc min(r + base_keepout, start distance) around the base; from the
+    # present state the start distance is unknown, so the present distance stands in for it.
+    keepout = np.where(active, np.minimum(radii + env.base_keepout, np.linalg.norm(centers, axis=-1)),
+                       0.0) if env.base_keepout > 0 else np.zeros_like(radii)
+    return shield_commands(q, proposal, fallback, centers, velocities, radii, active, keepout,
+                           np.asarray(env.link_lengths), env.max_joint_speed, env.workspace_half_width, spread,
+                           config.horizon, config.margin, config.slope)
+
+
 class ShieldedPolicy:
     """``predict(observations (N, obs_dim)) -> actions (N, n)`` of ``inner`` under the shield.
 
@@ -117,18 +137,11 @@ class ShieldedPolicy:
                         ) -> NDArray[np.float32]:
         """The env's residual action that applies the shielded ``proposal`` (normalized commands ``(N, n)``)."""
         obs = self._checked(observation)
-        layout, cfg, env = self.layout, self.config, self.env_config
+        layout, env = self.layout, self.env_config
         command = layout.controller_command(obs)
         slots = layout.obstacles(obs)
-        radii = np.where(slots.active, slots.radii, 0.0)
-        # The env bounces an obstacle off a disc min(r + base_keepout, start distance) around the base; from the
-        # present state the start distance is unknown, so the present distance stands in for it.
-        keepout = np.where(slots.active, np.minimum(radii + env.base_keepout, np.linalg.norm(slots.centers, axis=-1)),
-                           0.0) if env.base_keepout > 0 else np.zeros_like(radii)
-        applied, replaced = shield_commands(layout.joint_angles(obs), proposal, command, slots.centers,
-                                            slots.velocities, radii, slots.active, keepout,
-                                            np.asarray(env.link_lengths), env.max_joint_speed,
-                                            env.workspace_half_width, self.spread, cfg.horizon, cfg.margin, cfg.slope)
+        applied, replaced = shield_state(env, self.config, self.spread, layout.joint_angles(obs), proposal, command,
+                                         slots.centers, slots.velocities, slots.radii, slots.active)
         self.steps += obs.shape[0]
         self.replaced += int(replaced.sum())
         return np.clip((applied - command) / env.residual_scale, -1.0, 1.0).astype(np.float32)

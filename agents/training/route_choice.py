@@ -34,12 +34,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints, passed
-from agents.policies.shield import ShieldConfig
+from agents.policies.shield import ShieldConfig, shield_state
 from agents.training.labelled_data import LabelledArrays
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
-from redundant_avoid_env.safety import candidate_spread, shield_commands
+from redundant_avoid_env.safety import candidate_spread
 
 __all__ = ["ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "fit_route_choice", "level_config",
            "load_choice_data", "save_route_choice_model"]
@@ -112,20 +112,13 @@ class _Shielded:
         self.config, self.shield = config, shield
         self.controller = NullSpaceController(config.arm, config.controller_config)
         self.spread = candidate_spread(config.arm.n_joints, shield.n_commands, shield.seed)
-        self.lengths = np.asarray(config.link_lengths, dtype=np.float64)
 
     def __call__(self, task: Any, proposal: NDArray[np.floating]) -> NDArray[np.float32]:
-        cfg, shield = self.config, self.shield
         goal_command = self.controller(task.q.copy(), task.goal.copy(), task.centers.copy(), task.radii.copy(),
                                        task.velocities.copy(), task.active.copy()).joint_velocity
-        goal_command = np.clip(goal_command / cfg.max_joint_speed, -1.0, 1.0)
-        radii = np.where(task.active, task.radii, 0.0)
-        keepout = (np.where(task.active, np.minimum(radii + cfg.base_keepout, np.linalg.norm(task.centers, axis=-1)),
-                            0.0) if cfg.base_keepout > 0 else np.zeros_like(radii))
-        applied, _ = shield_commands(task.q, np.asarray(proposal, dtype=np.float64), goal_command, task.centers,
-                                     task.velocities, radii, task.active, keepout, self.lengths,
-                                     cfg.max_joint_speed, cfg.workspace_half_width, self.spread, shield.horizon,
-                                     shield.margin, shield.slope)
+        goal_command = np.clip(goal_command / self.config.max_joint_speed, -1.0, 1.0)
+        applied, _ = shield_state(self.config, self.shield, self.spread, task.q, np.asarray(proposal, dtype=np.float64),
+                                  goal_command, task.centers, task.velocities, task.radii, task.active)
         return applied.astype(np.float32)
 
 
