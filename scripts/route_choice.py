@@ -26,9 +26,8 @@ import time
 def collect(args: argparse.Namespace) -> None:
     from agents.policies.model_files import load_mlp_policy
     from agents.policies.route_choice import ViaPoints
-    from agents.training.route_choice import collect_route_choices
-
     from agents.policies.shield import ShieldConfig
+    from agents.training.route_choice import collect_route_choices
 
     learner = load_mlp_policy(args.learner) if args.learner else None
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
