@@ -404,8 +404,8 @@ def convert_main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(
         prog="redundant-avoid convert",
-        description="Convert a Stable-Baselines3 PPO or SAC model (.zip + vecnormalize.pkl + config.json) into the "
-                    "pickle-free redundant-avoid/mlp-v1 format. Unpickles the SB3 files once: --trust-pickle.")
+        description="Convert a Stable-Baselines3 PPO, SAC or TQC model (.zip + vecnormalize.pkl + config.json) into "
+                    "the pickle-free redundant-avoid/mlp-v1 format. Unpickles the SB3 files once: --trust-pickle.")
     parser.add_argument("model", type=Path, help="an SB3 model .zip or a run folder holding model.zip")
     parser.add_argument("--out", type=Path, default=None, help="policy folder to write (default: the model's)")
     parser.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)

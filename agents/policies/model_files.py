@@ -447,7 +447,7 @@ def sb3_to_mlp(model: Any, normalizer: Any = None) -> MlpPolicy:
     :func:`sac_to_mlp`. ``ValueError`` for other policies."""
     import torch as th
 
-    if type(model).__name__ == "SAC":
+    if type(model).__name__ in ("SAC", "TQC"):  # TQC's actor is SAC's (sb3_contrib.tqc.policies.Actor)
         return sac_to_mlp(model, normalizer)
     policy = model.policy
     extractor = getattr(policy, "mlp_extractor", None)

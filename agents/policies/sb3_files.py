@@ -1,4 +1,5 @@
-"""Loading a saved Stable-Baselines3 PPO or SAC model (a pickle) with its VecNormalize statistics and run config.
+"""Loading a saved Stable-Baselines3 PPO, SAC or TQC (sb3-contrib) model (a pickle) with its VecNormalize statistics
+and run config.
 
 Only with ``trust_pickle=True``: SB3's files are pickles. :func:`agents.policies.registry.resolve_policy` uses it for
 an SB3 ``.zip``; the pickle-free route is a policy folder (:mod:`agents.policies.model_files`). Needs the ``train``
@@ -13,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+from sb3_contrib import TQC
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -23,6 +25,7 @@ from agents.policies.run_folder import RunFolder
 __all__ = ["algorithm_of", "load_policy", "load_sb3"]
 
 VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
+_ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "tqc": TQC}
 
 
 class _SpacesEnv(gym.Env):
@@ -50,16 +53,16 @@ def algorithm_of(model_path: Path, config: dict[str, Any]) -> type[BaseAlgorithm
                 module = str(data.get("policy_class", {}).get("__module__", ""))
             except (KeyError, ValueError, AttributeError):
                 module = ""
-        algo = "sac" if ".sac." in module else "ppo"
-    if algo not in ("ppo", "sac"):
-        raise ValueError(f"{model_path}: algo must be 'ppo' or 'sac', got {config.get('algo')!r}")
-    return SAC if algo == "sac" else PPO
+        algo = "sac" if ".sac." in module else "tqc" if ".tqc." in module else "ppo"
+    if algo not in _ALGORITHMS:
+        raise ValueError(f"{model_path}: algo must be one of {tuple(_ALGORITHMS)}, got {config.get('algo')!r}")
+    return _ALGORITHMS[algo]
 
 
 def load_policy(
     path: str | Path, device: str = "cpu", vecnormalize_path: str | Path | None = None, *, trust_pickle: bool = False
 ) -> tuple[BaseAlgorithm, VecNormalize | None, dict[str, Any]]:
-    """``(model, vecnormalize, config)`` of a saved PPO or SAC model (a ``.zip`` or a run folder with
+    """``(model, vecnormalize, config)`` of a saved PPO, SAC or TQC model (a ``.zip`` or a run folder with
     ``model.zip``; :func:`algorithm_of` says which).
 
     SB3's files are pickles: this unpickles them, so it runs only with ``trust_pickle=True`` (your own runs, e.g.
@@ -92,7 +95,7 @@ def load_policy(
 
 def load_sb3(path: str | Path, trust_pickle: bool = False, vecnormalize_path: str | Path | None = None,
              device: str = "cpu") -> tuple[BaseAlgorithm, VecNormalize | None, dict[str, Any]]:
-    """``(model, vecnormalize or None, run config)`` of an SB3 PPO or SAC ``.zip``: :func:`load_policy` (which checks
-    the archive first and refuses unless ``trust_pickle=True``) with the argument order of
+    """``(model, vecnormalize or None, run config)`` of an SB3 PPO, SAC or TQC ``.zip``: :func:`load_policy` (which
+    checks the archive first and refuses unless ``trust_pickle=True``) with the argument order of
     :mod:`agents.policies.model_files`."""
     return load_policy(path, device=device, vecnormalize_path=vecnormalize_path, trust_pickle=trust_pickle)

@@ -1,5 +1,5 @@
-"""The settings of a training run (PPO or SAC), written once: :class:`TrainConfig` (a frozen dataclass, one ``help`` per
-field), from which the ``redundant-avoid train`` parser is generated (:func:`build_parser`).
+"""The settings of a training run (PPO, SAC or TQC), written once: :class:`TrainConfig` (a frozen dataclass, one
+``help`` per field), from which the ``redundant-avoid train`` parser is generated (:func:`build_parser`).
 
 ``train(TrainConfig(...))`` (:func:`agents.training.train.train`) is the library call; the command line parses its
 options into a config (:func:`config_from_args`) and calls it. A resumed run is the first run's config with the
@@ -40,12 +40,13 @@ def _opt(help: str, **argparse_kwargs: Any) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """One PPO or SAC run on ``RedundantAvoid-v0`` or a level; each field is the ``redundant-avoid train`` option of the
-    same name (``--total-timesteps`` for ``total_timesteps``), its ``help`` the option's."""
+    """One PPO, SAC or TQC run on ``RedundantAvoid-v0`` or a level; each field is the ``redundant-avoid train``
+    option of the same name (``--total-timesteps`` for ``total_timesteps``), its ``help`` the option's."""
 
     algo: str = field(default="ppo", metadata=_opt(
-        "SB3 algorithm: ppo or sac (hyperparameters from agents/hyperparams/<algo>.yml, as in rl-baselines3-zoo)",
-        choices=("ppo", "sac")))
+        "SB3 algorithm: ppo, sac or tqc (sb3-contrib) (hyperparameters from agents/hyperparams/<algo>.yml, as in "
+        "rl-baselines3-zoo)",
+        choices=("ppo", "sac", "tqc")))
     action_mode: str | None = field(default=None, metadata=_opt(
         "env action mode (required, except with --plot or when --resume finds a config.json)", choices=ACTION_MODES))
     total_timesteps: int | None = field(default=None, metadata=_opt(
@@ -196,7 +197,7 @@ def build_parser(description: str | None = None) -> argparse.ArgumentParser:
     """The ``redundant-avoid train`` parser: one option per :class:`TrainConfig` field, plus ``--shield`` (the
     ``shield`` entry of ``env_wrapper``) and ``--plot``."""
     parser = argparse.ArgumentParser(
-        description=description or "Train PPO or SAC (Stable-Baselines3) on RedundantAvoid-v0.",
+        description=description or "Train PPO, SAC or TQC (Stable-Baselines3, sb3-contrib) on RedundantAvoid-v0.",
         formatter_class=argparse.RawDescriptionHelpFormatter, prog="redundant-avoid train",
         epilog="See the docstring of agents.training.train for examples and the run folder it writes; the options are "
                "the fields of agents.training.config.TrainConfig.")

@@ -1,4 +1,4 @@
-"""Reusable pieces of SB3 training (PPO, SAC): hyperparameters, envs, saved policies, learning curves.
+"""Reusable pieces of SB3 training (PPO, SAC, TQC): hyperparameters, envs, saved policies, learning curves.
 
 :func:`load_hyperparams` / :func:`resolve_hyperparams` read an rl-baselines3-zoo style YAML entry;
 :func:`make_train_env` / :func:`make_eval_env` build ``VecMonitor(RedundantAvoidSB3VecEnv(...))``, optionally in a
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch as th
 import yaml
+from sb3_contrib import TQC
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
@@ -63,7 +64,7 @@ __all__ = [
 ]
 
 #: The SB3 algorithms a run may train, by the name ``--algo`` takes (rl-baselines3-zoo's names).
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "tqc": TQC}
 #: Where each algorithm's zoo file lives: shipped as package data (agents/hyperparams/, also reachable as the
 #: checkout's hyperparams/ link), one file per algorithm as in rl-baselines3-zoo.
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"

@@ -1,4 +1,4 @@
-"""Train PPO or SAC (Stable-Baselines3) on ``RedundantAvoid-v0`` or a level, in any action mode.
+"""Train PPO, SAC or TQC (Stable-Baselines3, sb3-contrib) on ``RedundantAvoid-v0`` or a level, in any action mode.
 
 Examples::
 
@@ -11,8 +11,9 @@ Examples::
     # draw runs/ppo_residual/learning_curve.png from its learning_curve.csv:
     redundant-avoid train --plot runs/ppo_residual
 
-``--algo sac`` trains SAC instead (its entries in ``hyperparams/sac.yml``; a resumed SAC run starts with an empty
-replay buffer, SB3 does not keep it in ``model.zip``).
+``--algo sac`` trains SAC instead (its entries in ``hyperparams/sac.yml``), ``--algo tqc`` sb3-contrib's TQC
+(``hyperparams/tqc.yml``); a resumed SAC or TQC run starts with an empty replay buffer, SB3 does not keep it in
+``model.zip``.
 Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-baselines3-zoo format, entry ``RedundantAvoid-v0-<mode>``),
 ``--hp KEY=VALUE`` overrides them; ``--n-envs`` and ``--total-timesteps`` override ``n_envs``/``n_timesteps``.
 ``--total-timesteps`` is the run's total: a resumed run trains the difference (at least one full rollout; PPO
@@ -310,9 +311,9 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                                env_wrapper=config.env_wrapper)
     load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
     model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
-    if config.algo == "sac":
-        print("warning: --resume of a SAC run starts with an empty replay buffer (SB3 keeps it out of model.zip)",
-              file=sys.stderr)
+    if config.algo in ("sac", "tqc"):
+        print(f"warning: --resume of a {config.algo.upper()} run starts with an empty replay buffer (SB3 keeps it out "
+              "of model.zip)", file=sys.stderr)
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
     # this seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
     train_seed = config.seed + int(model.num_timesteps)
@@ -441,8 +442,8 @@ def _interrupt_on_sigterm() -> Any:
 
 
 def train(config: TrainConfig, argv: Sequence[str] | None = None) -> RunFolder:
-    """Train PPO or SAC as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError`` raised
-    before anything is written. ``argv``: the command line to record (default: this process's)."""
+    """Train PPO, SAC or TQC as ``config`` says into the run folder ``config.out``; a bad setting is a ``ValueError``
+    raised before anything is written. ``argv``: the command line to record (default: this process's)."""
     return train_run(config, argv)[0]
 
 

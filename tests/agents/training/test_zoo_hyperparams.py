@@ -78,18 +78,17 @@ def test_zoo_preprocessing_when_installed(document: dict) -> None:
         assert callable(hyperparams["learning_rate"])
 
 
-def test_the_sac_file_is_zoo_shaped_too() -> None:
-    from stable_baselines3 import SAC
+@pytest.mark.parametrize("algo", ["sac", "tqc"])
+def test_the_off_policy_files_are_zoo_shaped_too(algo: str) -> None:
+    from agents.training.sb3 import ALGORITHMS, default_hyperparams
 
-    from agents.training.sb3 import default_hyperparams
-
-    with default_hyperparams("sac").open() as file:
-        sac = yaml.safe_load(file)
-    sac_args = set(inspect.signature(SAC.__init__).parameters) - {"self", "env", "_init_setup_model"}
-    zoo_entries = [key for key in sac if key in LEVEL_IDS]
+    with default_hyperparams(algo).open() as file:
+        document = yaml.safe_load(file)
+    algo_args = set(inspect.signature(ALGORITHMS[algo].__init__).parameters) - {"self", "env", "_init_setup_model"}
+    zoo_entries = [key for key in document if key in LEVEL_IDS]
     assert zoo_entries == ["RedundantAvoid-v0"]
     for key in zoo_entries:
-        entry = sac[key]
-        assert not set(entry) - ZOO_OWN_KEYS - sac_args and "env_kwargs" not in entry
+        entry = document[key]
+        assert not set(entry) - ZOO_OWN_KEYS - algo_args and "env_kwargs" not in entry
         assert isinstance(eval(entry["policy_kwargs"], {"dict": dict, "nn": nn, "th": th}), dict)  # noqa: S307
-    assert sac["RedundantAvoid-v0-end_effector"]["env_kwargs"]["terminate_on_collision"] is True
+    assert document["RedundantAvoid-v0-end_effector"]["env_kwargs"]["terminate_on_collision"] is True

@@ -1,0 +1,111 @@
+"""``--algo tqc``: the TQC recipe of hyperparams/tqc.yml (sb3-contrib) trains a few thousand steps into a run folder
+whose pickle-free policy acts as TQC's own deterministic action and samples its squashed Gaussian; its checkpoints
+convert and resume as TQC; every entry resolves to TQC's own arguments."""
+
+from __future__ import annotations
+
+import inspect
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("sb3_contrib")
+
+from sb3_contrib import TQC  # noqa: E402
+
+from agents.policies.model_files import load_mlp_policy, sb3_to_mlp  # noqa: E402
+from agents.policies.sb3_files import algorithm_of, load_policy  # noqa: E402
+from agents.training.config import TrainConfig  # noqa: E402
+from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
+from agents.training.train import main as train_main  # noqa: E402
+from agents.training.train import train  # noqa: E402
+from redundant_avoid_env import LEVEL_IDS  # noqa: E402
+
+SMALL = ["--algo", "tqc", "--action-mode", "end_effector_null_space", "--n-envs", "4", "--hp", "learning_starts=256",
+         "--hp", "batch_size=64", "--hp", "buffer_size=10000", "--eval-freq", "1024", "--eval-episodes", "4",
+         "--eval-seed", "5000", "--checkpoint-freq", "1024", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
+
+
+@pytest.fixture(scope="module")
+def tqc_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("tqc") / "run"
+    train_main(["--total-timesteps", "2048", "--out", str(out), *SMALL])
+    return out
+
+
+def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> None:
+    import torch as th
+
+    config = json.loads((tqc_run / "config.json").read_text())
+    assert config["algo"] == "TQC" and config["status"] == "finished" and config["total_timesteps"] >= 2048
+    assert config["hyperparams_file"] == "agents/hyperparams/tqc.yml" and config["action_dim"] == 8
+    assert config["hyperparams_key"] == "RedundantAvoid-v0-end_effector_null_space"
+    assert config["algo_kwargs"]["top_quantiles_to_drop_per_net"] == 2
+    assert config["env_kwargs"]["collision_penalty"] == 10.0
+    model, normalizer, _ = load_policy(tqc_run, trust_pickle=True)
+    assert type(model) is TQC and normalizer is None
+    assert model.critic.n_quantiles == 25 and model.critic.n_critics == 2
+    mlp = load_mlp_policy(tqc_run)
+    assert mlp.output == "tanh" and mlp.config["log_std_head"] is True
+    obs = np.random.default_rng(0).uniform(-1.0, 1.0, size=(64, mlp.observation_dim)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(mlp(obs), expected, atol=1e-5)
+    with th.no_grad():
+        mu, log_std, _ = model.policy.actor.get_action_dist_params(th.as_tensor(obs))
+    mean, ours = mlp.mean_and_log_std(obs)
+    np.testing.assert_allclose(mean, mu.numpy(), atol=1e-5)
+    np.testing.assert_allclose(ours, log_std.numpy(), atol=1e-5)
+    assert sb3_to_mlp(model).output == "tanh"
+
+
+def test_a_tqc_checkpoint_is_known_as_tqc_and_converts_sampled(tqc_run: Path, tmp_path: Path) -> None:
+    from agents.cli import convert_main
+    from agents.evaluation.harness import run_episodes
+    from agents.policies.registry import resolve_policy
+
+    checkpoint = min((tqc_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    assert algorithm_of(checkpoint, {}) is TQC  # from the archive's JSON alone, nothing unpickled
+    assert convert_main([str(checkpoint), "--out", str(tmp_path / "s"), "--trust-pickle", "--stochastic"]) == 0
+    assert json.loads((tmp_path / "s" / "config.json").read_text())["deterministic"] is False
+    policy = resolve_policy(str(tmp_path / "s"), seed=1)
+    run = run_episodes(policy, n_episodes=4, seed=5000, env_kwargs=dict(policy.env_kwargs), n_envs=4)
+    assert run.results.episodes == 4 and np.all(np.isfinite(run.results.path_length))
+
+
+def test_a_tqc_run_resumes_with_its_algorithm(tqc_run: Path) -> None:
+    checkpoint = max((tqc_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    config = TrainConfig.from_run(checkpoint, total_timesteps=3072, progress_bar=False, verbose=0)
+    assert config.algo == "tqc"
+    train(config)
+    record = json.loads((tqc_run / "config.json").read_text())
+    assert record["algo"] == "TQC" and record["total_timesteps"] >= 3072 and len(record["segments"]) == 2
+
+
+def test_every_tqc_entry_is_for_a_level_resolves_and_is_sacs_recipe() -> None:
+    import yaml
+
+    tqc = yaml.safe_load(default_hyperparams("tqc").read_text())
+    sac = yaml.safe_load(default_hyperparams("sac").read_text())
+    tqc_args = set(inspect.signature(TQC.__init__).parameters) - {"self", "env", "_init_setup_model"}
+    assert set(tqc) == set(sac)
+    for key in tqc:
+        _, raw = load_hyperparams(default_hyperparams("tqc"), key)
+        hp = resolve_hyperparams(raw, "tqc")
+        assert key.split("-end_effector")[0] in LEVEL_IDS and set(hp["algo_kwargs"]) <= tqc_args
+        # The same recipe as SAC's but for TQC's own critics, so a difference is the algorithm's.
+        shared = {k: v for k, v in tqc[key].items() if k not in ("top_quantiles_to_drop_per_net", "policy_kwargs")}
+        assert shared == {k: v for k, v in sac[key].items() if k != "policy_kwargs"}
+    with pytest.raises(ValueError, match="unknown hyperparameters"):
+        resolve_hyperparams({**raw, "n_epochs": 3}, "tqc")
+    with pytest.raises(ValueError, match="unknown hyperparameters"):
+        resolve_hyperparams({**raw, "top_quantiles_to_drop_per_net": 2}, "sac")
+
+
+def test_the_algo_option_offers_every_trainable_algorithm() -> None:
+    from agents.training.config import build_parser
+    from agents.training.sb3 import ALGORITHMS
+
+    action = next(a for a in build_parser()._actions if a.dest == "algo")
+    assert tuple(action.choices) == tuple(ALGORITHMS) == ("ppo", "sac", "tqc")
