@@ -115,7 +115,7 @@ def wrap_policy(env: Any, predict: Any, spec: Mapping[str, Mapping[str, Any]] | 
 
 
 def _shielded_vec_env(venv: Any, settings: ShieldConfig) -> Any:
-    from agents.policies.shield import ShieldedVecEnv  # needs Stable-Baselines3
+    from agents.policies.shield_vec_env import ShieldedVecEnv  # needs Stable-Baselines3
 
     return ShieldedVecEnv(venv, settings)
 

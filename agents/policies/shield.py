@@ -9,8 +9,8 @@ closest command that does not. The shield needs the authority to apply any comma
 * ``resolve_policy("shield")``: the null-space controller under the shield;
 * a model trained with ``train_ppo.py --shield`` records its shield settings in ``config.json`` and is always
   deployed under the shield (:func:`agents.policies.registry.resolve_policy` wraps it);
-* :class:`ShieldedVecEnv` puts the shield into a Stable-Baselines3 VecEnv, so PPO learns the residual with the shield
-  in the loop.
+* :class:`~agents.policies.shield_vec_env.ShieldedVecEnv` puts the shield into a Stable-Baselines3 VecEnv, so PPO
+  learns the residual with the shield in the loop (its own module: only it needs Stable-Baselines3 and torch).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from redundant_avoid_env import validation
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.safety import candidate_spread, shield_commands
 
-__all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "ShieldedVecEnv", "shield_state"]
+__all__ = ["ENV_KWARGS", "ShieldConfig", "ShieldedPolicy", "shield_state"]
 
 #: The env arguments the shield acts under: full authority over the controller's command.
 #: What the inner policy's action means (see :class:`ShieldConfig`).
@@ -157,38 +157,12 @@ class ShieldedPolicy:
         return self.shielded_action(obs, self.proposal(obs))
 
 
-try:  # the training wrapper needs Stable-Baselines3 (the [train] extra)
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-except ImportError:  # pragma: no cover - without the extra only the policy is available
-    VecEnvWrapper = object  # type: ignore[misc,assignment]
 
+def __getattr__(name: str) -> Any:
+    """:class:`~agents.policies.shield_vec_env.ShieldedVecEnv` by its former address, imported on first use: it
+    needs Stable-Baselines3 (and so torch), which a pickle-free policy under the shield does not (PEP 562)."""
+    if name == "ShieldedVecEnv":
+        from agents.policies.shield_vec_env import ShieldedVecEnv
 
-class ShieldedVecEnv(VecEnvWrapper):  # type: ignore[misc,valid-type]
-    """A Stable-Baselines3 VecEnv whose actions (residuals at ``config.inner_residual_scale``) pass the shield before
-    they reach ``venv`` (a residual-mode env at ``residual_scale = 2``): PPO trains the proposing policy."""
-
-    def __init__(self, venv: Any, config: ShieldConfig | None = None) -> None:
-        super().__init__(venv)
-        self.shield = ShieldedPolicy(config_of(venv), None, config)
-        self.shield.inner = self._stored_action
-        self._obs: NDArray[np.float32] | None = None
-        self._action: NDArray[np.float32] | None = None
-
-    def _stored_action(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
-        assert self._action is not None
-        return self._action
-
-    def reset(self) -> NDArray[np.float32]:
-        self._obs = self.venv.reset()
-        return self._obs
-
-    def step_async(self, actions: NDArray[np.float32]) -> None:
-        if self._obs is None:
-            raise RuntimeError("reset the env before stepping it")
-        self._action = np.asarray(actions, dtype=np.float32)
-        self.venv.step_async(self.shield(self._obs))
-
-    def step_wait(self) -> Any:
-        obs, rewards, dones, infos = self.venv.step_wait()
-        self._obs = obs
-        return obs, rewards, dones, infos
+        return ShieldedVecEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

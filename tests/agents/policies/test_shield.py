@@ -235,3 +235,32 @@ def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampl
     resumed = json.loads((out / "config.json").read_text())
     assert resumed["total_timesteps"] >= 1024 and resumed["env_id"] == "RedundantAvoidLevel1-v0"
     assert resumed["env_wrapper"] == config["env_wrapper"] and resumed["deterministic"] is False
+
+
+def test_shielded_pickle_free_policies_need_neither_torch_nor_sb3():
+    """A pickle-free policy, shielded or not, loads and acts with numpy and safetensors: resolving and running the
+    shipped shielded route chooser imports neither torch nor Stable-Baselines3 (a fresh interpreter; the training
+    wrapper stays at its former address, imported on first use)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from agents.policies.registry import resolve_policy\n"
+        "from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv\n"
+        "from redundant_avoid_env import LEVELS\n"
+        "r = resolve_policy('models/level1_route_choice_shielded', 0)\n"
+        "venv = RedundantAvoidVectorEnv(num_envs=2, **{**r.env_kwargs, **LEVELS['RedundantAvoidLevel1-v0'].kwargs})\n"
+        "obs, _ = venv.reset(seed=5000)\n"
+        "action = r.build(venv)(obs)\n"
+        "assert action.shape == (2, 6) and np.all(np.isfinite(action)), action\n"
+        "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))\n"
+        "import agents.policies.shield as shield\n"
+        "print(shield.ShieldedVecEnv.__module__, 'stable_baselines3' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    assert out.stdout.splitlines() == ["[]", "agents.policies.shield_vec_env True"], out.stdout + out.stderr
+    with pytest.raises(AttributeError, match="no attribute 'Shielded'"):
+        import agents.policies.shield as shield
+
+        shield.Shielded  # noqa: B018
