@@ -155,14 +155,3 @@ class ShieldedPolicy:
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = self._checked(observation)
         return self.shielded_action(obs, self.proposal(obs))
-
-
-
-def __getattr__(name: str) -> Any:
-    """:class:`~agents.policies.shield_vec_env.ShieldedVecEnv` by its former address, imported on first use: it
-    needs Stable-Baselines3 (and so torch), which a pickle-free policy under the shield does not (PEP 562)."""
-    if name == "ShieldedVecEnv":
-        from agents.policies.shield_vec_env import ShieldedVecEnv
-
-        return ShieldedVecEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from agents.policies.registry import resolve_policy
-from agents.policies.shield import ENV_KWARGS, ShieldConfig, ShieldedPolicy, ShieldedVecEnv
+from agents.policies.shield import ENV_KWARGS, ShieldConfig, ShieldedPolicy
+from agents.policies.shield_vec_env import ShieldedVecEnv
 from redundant_avoid_env.arm import PlanarArm
 from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.obstacles import advance_obstacles
@@ -239,10 +240,10 @@ def test_a_direct_policy_trained_stochastic_through_the_shield_is_deployed_sampl
 
 def test_shielded_pickle_free_policies_need_neither_torch_nor_sb3():
     """A pickle-free policy, shielded or not, loads and acts with numpy and safetensors: resolving and running the
-    shipped shielded route chooser imports neither torch nor Stable-Baselines3 (a fresh interpreter; the training
-    wrapper stays at its former address, imported on first use)."""
+    shipped shielded route chooser imports neither torch nor Stable-Baselines3 (a fresh interpreter)."""
     import subprocess
     import sys
+    from pathlib import Path
 
     code = (
         "import sys, numpy as np\n"
@@ -255,12 +256,10 @@ def test_shielded_pickle_free_policies_need_neither_torch_nor_sb3():
         "action = r.build(venv)(obs)\n"
         "assert action.shape == (2, 6) and np.all(np.isfinite(action)), action\n"
         "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))\n"
-        "import agents.policies.shield as shield\n"
-        "print(shield.ShieldedVecEnv.__module__, 'stable_baselines3' in sys.modules)\n"
+        "from agents.policies.shield_vec_env import ShieldedVecEnv\n"
+        "print('stable_baselines3' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
-    assert out.stdout.splitlines() == ["[]", "agents.policies.shield_vec_env True"], out.stdout + out.stderr
-    with pytest.raises(AttributeError, match="no attribute 'Shielded'"):
-        import agents.policies.shield as shield
-
-        shield.Shielded  # noqa: B018
+    root = Path(__file__).resolve().parents[3]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
+                         cwd=root)
+    assert out.stdout.splitlines() == ["[]", "True"], out.stdout + out.stderr
