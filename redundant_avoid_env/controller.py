@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import kernels, validation
 from .arm import FloatArray, PlanarArm, joint_positions_batch
 
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Settings of :class:`NullSpaceController`. Distances are clearances (to the obstacle surface).

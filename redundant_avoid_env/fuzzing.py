@@ -185,7 +185,7 @@ def fuzz_vector(kwargs: dict[str, Any], rng: np.random.Generator, n_envs: int, b
             options = {"env_options": rows}
             if rng.random() < 0.5:
                 options["reset_mask"] = np.zeros(n_envs, bool)
-            refused(lambda: venv.reset(options=options), ValueError, counts, "resets_rejected",
+            refused(lambda options=options: venv.reset(options=options), ValueError, counts, "resets_rejected",
                     f"invalid reset options accepted: {options}")
             assert _same(before, _state(venv.task)), "a rejected reset changed an episode"
             assert gens == [str(g.bit_generator.state) for g in venv.sub_env_generators], "rejected reset drew"

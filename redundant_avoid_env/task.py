@@ -244,7 +244,7 @@ class BatchedTask:
         self._config: object = None
         self._p = np.zeros(kernels.N_CONTROLLER_PARAMS)
 
-        n, k, joints = n_envs, n_obstacles, arm.n_joints
+        n, k = n_envs, n_obstacles
         self.goal = np.zeros((n, 2))
         self.radii = np.zeros((n, k))
         self.active = np.zeros((n, k), dtype=bool)

@@ -215,7 +215,8 @@ def test_a_script_imports_no_other_script(script: Path) -> None:
     names |= {(node.module or "").split(".")[0] for node in _import_nodes(tree)
               if isinstance(node, ast.ImportFrom) and not node.level}
     assert not names & others, f"{script.name} imports the scripts {sorted(names & others)}"
-    assert "sys.path" not in script.read_text(encoding="utf-8"), f"{script.name} edits sys.path (the package is installed)"
+    assert "sys.path" not in script.read_text(encoding="utf-8"), \
+        f"{script.name} edits sys.path (the package is installed)"
 
 
 def test_every_script_is_a_short_front_end() -> None:

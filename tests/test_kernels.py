@@ -259,7 +259,8 @@ def make_task(backend: str, n_envs: int, n_obstacles: int, action_mode: str, con
         residual_scale=float(kwargs.get("residual_scale", 0.5)), goal_tolerance=float(kwargs.get("tolerance", 0.1)),
         terminate_on_collision=bool(kwargs.get("terminate", False)), reward_weights=RewardWeights(),
         workspace_half_width=float(kwargs.get("half_width", 15.0)), base_keepout=float(kwargs.get("keepout", 1.0)),
-        max_radius=3.0, residual_gate=str(kwargs.get("gate", "none")), link_features=bool(kwargs.get("features", False)),
+        max_radius=3.0, residual_gate=str(kwargs.get("gate", "none")),
+        link_features=bool(kwargs.get("features", False)),
     )
 
 

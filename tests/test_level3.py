@@ -107,7 +107,8 @@ def test_sampler_puts_the_trap_in_the_way_and_drifters_across_their_lines():
             heading = velocity / np.linalg.norm(velocity)
             assert any(
                 0.3 - 1e-9 <= f <= 0.75 + 1e-9 and abs(d) <= sampling.drift_offset + 1e-9
-                and math.acos(np.clip(heading @ (-normal if d > 0 else normal), -1, 1)) <= sampling.heading_spread + 1e-9
+                and math.acos(np.clip(heading @ (-normal if d > 0 else normal), -1, 1))
+                <= sampling.heading_spread + 1e-9
                 for f, d, normal in _offsets(center, lines))
         np.testing.assert_array_equal(instance.radii[1:], sampling.radius)
 

@@ -83,7 +83,7 @@ def test_d3_rejected_reset_needs_a_reset_and_the_time_limit_never_lies(bad: dict
     with pytest.raises(gym.error.ResetNeeded, match="rejected reset"):
         env.step(ZERO)
     env.reset(seed=1, options={"scenario": "failure"})
-    for step in range(1, 201):
+    for step in range(1, 201):  # noqa: B007 - the count is checked after the loop
         _, _, terminated, truncated, _ = env.step(ZERO)
         assert not terminated
         if truncated:

@@ -50,7 +50,7 @@ def same_episodes(env_id: str, episodes: int, seed: int, n_envs: int, bigger: in
     same = big is not None and all(
         np.array_equal(a.q0, big[j].q0) and np.array_equal(a.centers, big[j].centers)
         and np.array_equal(a.velocities, big[j].velocities) and np.array_equal(a.goal, big[j].goal)
-        for a, j in zip(small, index))
+        for a, j in zip(small, index, strict=True))
     return {"bigger_run_episodes": bigger, "same_episodes": bool(same), "indices_in_bigger_run": index.tolist()}
 
 

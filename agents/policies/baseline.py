@@ -42,7 +42,8 @@ class NullSpacePolicy:
     Args:
         env: a ``RedundantAvoidEnv``, a wrapped one, a Gymnasium ``VectorEnv``, an SB3 ``VecEnv`` or its
             :class:`~redundant_avoid_env.config.EnvConfig`; the policy takes from it the action mode, the arm, the
-            controller settings, ``max_joint_speed`` and the observation layout. Only the settings are kept, not the env.
+            controller settings, ``max_joint_speed`` and the observation layout. Only the settings are kept, not the
+            env.
 
     Attributes:
         observation_space, action_space: the single-env spaces the policy reads and writes.

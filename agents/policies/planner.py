@@ -439,7 +439,7 @@ def _certify_chunk(job: tuple[list[Instance], PlannerConfig, tuple[float, ...], 
     return [Certification(plan, closed_loop_certificate(instance, closed_loop_kwargs, max_steps,
                                                         check_resolution=config.check_resolution,
                                                         variants=CLOSED_LOOP_VARIANTS))
-            for plan, instance in zip(plans, instances)]
+            for plan, instance in zip(plans, instances, strict=True)]
 
 
 def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None, n_envs: int = 64,
@@ -471,7 +471,8 @@ def certify_episodes(n_episodes: int, seed: int, env_kwargs: dict[str, Any] | No
 
     chunks = [instances[i::workers] for i in range(workers)]
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        parts = list(pool.map(_certify_chunk, [(chunk, config, lengths, loop_kwargs, steps, offline) for chunk in chunks]))
+        jobs = [(chunk, config, lengths, loop_kwargs, steps, offline) for chunk in chunks]
+        parts = list(pool.map(_certify_chunk, jobs))
     out: list[Certification] = [None] * len(instances)  # type: ignore[list-item]
     for i, part in enumerate(parts):
         out[i::workers] = part

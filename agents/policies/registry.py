@@ -335,7 +335,8 @@ register_policy("baseline", _baseline, {"action_mode": "residual"}, ("residual",
                 "the analytic null-space controller (residual mode, zero action)")
 register_policy("look_ahead_filter", _look_ahead_filter, LOOK_AHEAD_ENV_KWARGS,
                 description="the controller plus the hand-written one-step safety filter")
-#: ``agents.policies.planner.ENV_KWARGS``, written out so that importing the registry does not load gtsam and the planner.
+#: ``agents.policies.planner.ENV_KWARGS``, written out so that importing the registry does not load gtsam and the
+#: planner.
 
 
 def _planner(env: Any, seed: int = 0) -> Any:
@@ -343,7 +344,8 @@ def _planner(env: Any, seed: int = 0) -> Any:
     from redundant_avoid_env.config import config_of
 
     config = config_of(env)
-    policy, _ = make_planner_policy(seed, link_lengths=tuple(config.link_lengths), max_joint_speed=config.max_joint_speed,
+    policy, _ = make_planner_policy(seed, link_lengths=tuple(config.link_lengths),
+                                    max_joint_speed=config.max_joint_speed,
                                     workspace_half_width=config.workspace_half_width,
                                     base_keepout=config.base_keepout)
     return policy
@@ -351,8 +353,9 @@ def _planner(env: Any, seed: int = 0) -> Any:
 
 register_policy("random", _random, {"action_mode": "joint_velocity"}, ("joint_velocity", "residual"),
                 "uniform joint velocities, seeded")
-register_policy("planner", _planner, FULL_AUTHORITY_ENV_KWARGS, description="the GTSAM factor-graph planner, tracked through the "
-                "residual action with the controller as the safety layer (agents/policies/planner.py)")
+register_policy("planner", _planner, FULL_AUTHORITY_ENV_KWARGS,
+                description="the GTSAM factor-graph planner, tracked through the residual action with the "
+                "controller as the safety layer (agents/policies/planner.py)")
 
 
 def _shield(env: Any) -> Any:

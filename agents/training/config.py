@@ -53,7 +53,8 @@ class TrainConfig:
         "total env steps of the run (default: n_timesteps of the hyperparameter entry)", type=float))
     n_envs: int | None = field(default=None, metadata=_opt("parallel sub-envs (default: n_envs of the entry)",
                                                            type=int))
-    seed: int = field(default=0, metadata=_opt("seed of the algorithm and of the training env (sub-env i: seed+i)", type=int))
+    seed: int = field(default=0, metadata=_opt("seed of the algorithm and of the training env (sub-env i: seed+i)",
+                                               type=int))
     scenario: str = field(default="random", metadata=_opt("env scenario (default random)", choices=SCENARIO_NAMES))
     env_id: str | None = field(default=None, metadata=_opt(
         "train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0): its env arguments win over "

@@ -203,7 +203,8 @@ class _Labeler:
 
 
 def _build_teacher(name: str, env: Any, seed: int) -> Any:
-    if name == "planner":  # the object itself (the labeller reaches into its rows), as agents.policies.registry builds it
+    # the object itself (the labeller reaches into its rows), as agents.policies.registry builds it
+    if name == "planner":
         from agents.policies.planner import make_planner_policy
         from redundant_avoid_env.config import config_of
 

@@ -183,11 +183,12 @@ def imitate_demonstrations(
     seed: int = 0,
     update_normalizer: bool = True,
 ) -> dict[str, Any]:
-    """Fit ``model`` (the ``env``'s PPO, residual or joint_velocity) on :class:`agents.training.demonstrations.Demonstrations`
-    recorded in the collection env whose observation ``layout`` is given: a residual policy on the teacher's
-    residual actions, a direct one on the commands it applied (its observation without the controller's
-    command; a residual of scale ``s`` is fitted on ``clip((command − c) / s, −1, 1)``, the teacher's own action
-    at ``s = 2``). If ``env`` is a training ``VecNormalize``, its statistics are first updated with the new states."""
+    """Fit ``model`` (the ``env``'s PPO, residual or joint_velocity) on
+    :class:`agents.training.demonstrations.Demonstrations` recorded in the collection env whose observation
+    ``layout`` is given: a residual policy on the teacher's residual actions, a direct one on the commands it
+    applied (its observation without the controller's command; a residual of scale ``s`` is fitted on
+    ``clip((command − c) / s, −1, 1)``, the teacher's own action at ``s = 2``). If ``env`` is a training
+    ``VecNormalize``, its statistics are first updated with the new states."""
     from agents.training.demonstrations import direct_observations
     from redundant_avoid_env.config import config_of
 

@@ -271,8 +271,8 @@ def sb3_ppo_trial(config: Mapping[str, Any]) -> None:
     from agents.evaluation.harness import run_episodes
     from agents.policies.registry import resolve_policy
     from agents.training.config import TrainConfig
-    from agents.training.train import train_run
     from agents.training.sb3 import load_hyperparams, resolve_hyperparams
+    from agents.training.train import train_run
 
     action_mode = str(config.get("action_mode", "residual"))
     # The sampled values as --hp items (JSON is YAML): the trial is one `train` run, resumed after each chunk.

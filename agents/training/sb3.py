@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch as th
 import yaml
 from sb3_contrib import TQC
 from stable_baselines3 import PPO, SAC

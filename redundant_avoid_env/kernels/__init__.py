@@ -3,8 +3,9 @@
 A package along the kernels' concerns (each module says what it holds): :mod:`.settings` (the settings arrays' indices
 and the packed outputs' rows), :mod:`.geometry` (kinematics, pseudo-inverse, link–obstacle gaps), :mod:`.controller`,
 :mod:`.obstacles` (motion, the report's collision rule, look-ahead), :mod:`.reward`, :mod:`.observation`, :mod:`.task`
-(:func:`task_update`), :mod:`.sampler` (the strict protocol) and :mod:`.drift` (level 3's); :mod:`._compile` holds the compile options. Every
-public name is re-exported here, so ``from redundant_avoid_env import kernels; kernels.task_update`` keeps working.
+(:func:`task_update`), :mod:`.sampler` (the strict protocol) and :mod:`.drift` (level 3's); :mod:`._compile` holds
+the compile options. Every public name is re-exported here, so ``from redundant_avoid_env import kernels;
+kernels.task_update`` keeps working.
 
 Every quantity is a small compiled *row function* named after the concept it computes (numba ``njit``; run
 ``NUMBA_DISABLE_JIT=1`` to step through them as plain Python):

@@ -453,7 +453,8 @@ def controller_batch(pos, goal, centers, radii, vel, has_vel, active, p,
 
 
 @_jit
-def critical_points_batch(pos, centers, radii, active, mode, link, s, point, clearance, normal, lclr):  # pragma: no cover
+def critical_points_batch(pos, centers, radii, active, mode, link, s, point, clearance,  # pragma: no cover
+                          normal, lclr):
     """:func:`critical_points` over a batch (``(N, tasks)`` outputs) and the ``(N, n, K)`` link clearances."""
     n = pos.shape[1] - 1
     k_obs = centers.shape[1]

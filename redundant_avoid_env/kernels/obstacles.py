@@ -56,7 +56,8 @@ def advance_obstacle(cx, cy, vx, vy, radius, half_width, keepout):  # pragma: no
 
 
 @_jit
-def advance_obstacles_batch(centers, velocities, radii, half_width, keepout, new_centers, new_velocities):  # pragma: no cover
+def advance_obstacles_batch(centers, velocities, radii, half_width, keepout,  # pragma: no cover
+                            new_centers, new_velocities):
     """:func:`advance_obstacle` over ``(N, K)`` obstacles."""
     for i in range(centers.shape[0]):
         for k in range(centers.shape[1]):

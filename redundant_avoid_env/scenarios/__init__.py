@@ -64,12 +64,14 @@ from .strict import (
 from .trap import TRAP, TRAP_MOVING, TRAP_PLACEMENTS, TrapSampling, sample_trap_instance
 
 __all__ = [
-    "CROWDED_MIN_OBSTACLES", "CROWDED_SPEED_RANGE", "CROWDED_START_CLEARANCE", "DRIFT_SPEED_RANGE", "DriftSampling", "ENV_SCENARIO_NAMES", "Instance",
+    "CROWDED_MIN_OBSTACLES", "CROWDED_SPEED_RANGE", "CROWDED_START_CLEARANCE", "DRIFT_SPEED_RANGE", "DriftSampling",
+    "ENV_SCENARIO_NAMES", "Instance",
     "NAMED_SCENARIOS", "RANDOM_FRAMES", "REPORT_COLLISION_DISTANCE", "REPORT_FRAMES", "REPORT_GOAL",
     "REPORT_OBSTACLE_RADIUS", "REPORT_Q0_DEGREES", "REPORT_TRIGGER_DISTANCE", "SCENARIO_NAMES", "SampledScenario",
     "Scenario", "ScenarioSettings", "StrictSampling", "TRAP_PLACEMENTS", "TrapSampling", "_is_feasible_one",
     "bit_generator_addresses", "crowded_sampling", "get_scenario", "is_feasible", "named_scenario",
-    "register_scenario", "sample_crowded_instance", "sample_drift_instance", "sample_report_instance", "sample_report_instances",
+    "register_scenario", "sample_crowded_instance", "sample_drift_instance", "sample_report_instance",
+    "sample_report_instances",
     "sample_strict_arrays", "sample_strict_instance", "sample_trap_instance", "scenario_names", "strict_params",
     "unregister_scenario",
 ]

@@ -15,9 +15,9 @@ prediction but pass by, so a local method that waits (the shield) solves it. Her
   obstacle moves about one radius, so waiting does not clear the way (at 0.02 per step a radius-0.5 obstacle
   takes 50 steps to move its own diameter), while a snapshot of the obstacles is wrong by that much.
 
-Draws come from the generator's ``next_double`` in a fixed order (compiled, :func:`~redundant_avoid_env.kernels.drift.sample_drift_rows`), so an
-episode depends only on the seed. The filter is ``strict``'s: goal reachable with a margin, goal and base clear,
-every link clear at the start by ``start_clearance``.
+Draws come from the generator's ``next_double`` in a fixed order (compiled,
+:func:`~redundant_avoid_env.kernels.drift.sample_drift_rows`), so an episode depends only on the seed. The filter is
+``strict``'s: goal reachable with a margin, goal and base clear, every link clear at the start by ``start_clearance``.
 """
 
 from __future__ import annotations

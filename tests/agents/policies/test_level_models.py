@@ -33,7 +33,8 @@ def test_level_model_runs_on_its_level(name: str) -> None:
     assert results.episodes == 4 and np.all(np.isfinite(results.path_length))
 
 
-SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0", "level2_residual_shield": "RedundantAvoidLevel2-v0",
+SHIELD_MODELS = {"level1_residual_shield": "RedundantAvoidLevel1-v0",
+                 "level2_residual_shield": "RedundantAvoidLevel2-v0",
                  "level1_direct_shield": "RedundantAvoidLevel1-v0", "level2_direct_shield": "RedundantAvoidLevel2-v0",
                  "level3_direct_shield": "RedundantAvoidLevel3-v0"}
 

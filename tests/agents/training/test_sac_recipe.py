@@ -14,9 +14,9 @@ pytest.importorskip("stable_baselines3")
 from agents.policies.model_files import load_mlp_policy, sb3_to_mlp  # noqa: E402
 from agents.policies.sb3_files import load_policy  # noqa: E402
 from agents.training.config import TrainConfig  # noqa: E402
+from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
 from agents.training.train import main as train_main  # noqa: E402
 from agents.training.train import train  # noqa: E402
-from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
 from redundant_avoid_env import LEVEL_IDS  # noqa: E402
 
 SMALL = ["--algo", "sac", "--action-mode", "end_effector", "--n-envs", "4", "--hp", "learning_starts=256",
