@@ -11,24 +11,20 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from helpers_training import check_resumes_with_its_algorithm, small_off_policy_args, small_off_policy_run  # noqa: E402
+
 from agents.policies.model_files import load_mlp_policy, sb3_to_mlp  # noqa: E402
 from agents.policies.sb3_files import load_policy  # noqa: E402
-from agents.training.config import TrainConfig  # noqa: E402
 from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
 from agents.training.train import main as train_main  # noqa: E402
-from agents.training.train import train  # noqa: E402
 from redundant_avoid_env import LEVEL_IDS  # noqa: E402
 
-SMALL = ["--algo", "sac", "--action-mode", "end_effector", "--n-envs", "4", "--hp", "learning_starts=256",
-         "--hp", "batch_size=64", "--hp", "buffer_size=10000", "--eval-freq", "1024", "--eval-episodes", "4",
-         "--eval-seed", "5000", "--checkpoint-freq", "1024", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
+SMALL = small_off_policy_args("sac", "end_effector")
 
 
 @pytest.fixture(scope="module")
 def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("sac") / "run"
-    train_main(["--total-timesteps", "2048", "--out", str(out), *SMALL])
-    return out
+    return small_off_policy_run(tmp_path_factory, "sac", "end_effector")
 
 
 def test_sac_run_folder_records_sac_and_exports_its_squashed_actor(sac_run: Path) -> None:
@@ -75,12 +71,7 @@ def test_clip_and_tanh_outputs_differ_so_the_field_matters(sac_run: Path) -> Non
 
 
 def test_a_sac_run_resumes_with_its_algorithm(sac_run: Path) -> None:
-    checkpoint = max((sac_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
-    config = TrainConfig.from_run(checkpoint, total_timesteps=3072, progress_bar=False, verbose=0)
-    assert config.algo == "sac"
-    train(config)
-    record = json.loads((sac_run / "config.json").read_text())
-    assert record["algo"] == "SAC" and record["total_timesteps"] >= 3072 and len(record["segments"]) == 2
+    check_resumes_with_its_algorithm(sac_run, "sac")
 
 
 def test_ppo_only_options_and_unknown_sac_arguments_refuse(tmp_path: Path) -> None:

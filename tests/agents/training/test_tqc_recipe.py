@@ -13,26 +13,16 @@ import pytest
 
 pytest.importorskip("sb3_contrib")
 
+from helpers_training import check_resumes_with_its_algorithm, small_off_policy_run  # noqa: E402
 from sb3_contrib import TQC  # noqa: E402
 
 from agents.policies.model_files import load_mlp_policy, sb3_to_mlp  # noqa: E402
 from agents.policies.sb3_files import algorithm_of, load_policy  # noqa: E402
-from agents.training.config import TrainConfig  # noqa: E402
-from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams  # noqa: E402
-from agents.training.train import main as train_main  # noqa: E402
-from agents.training.train import train  # noqa: E402
-from redundant_avoid_env import LEVEL_IDS  # noqa: E402
-
-SMALL = ["--algo", "tqc", "--action-mode", "end_effector_null_space", "--n-envs", "4", "--hp", "learning_starts=256",
-         "--hp", "batch_size=64", "--hp", "buffer_size=10000", "--eval-freq", "1024", "--eval-episodes", "4",
-         "--eval-seed", "5000", "--checkpoint-freq", "1024", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
 
 
 @pytest.fixture(scope="module")
 def tqc_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("tqc") / "run"
-    train_main(["--total-timesteps", "2048", "--out", str(out), *SMALL])
-    return out
+    return small_off_policy_run(tmp_path_factory, "tqc", "end_effector_null_space")
 
 
 def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> None:
@@ -75,16 +65,14 @@ def test_a_tqc_checkpoint_is_known_as_tqc_and_converts_sampled(tqc_run: Path, tm
 
 
 def test_a_tqc_run_resumes_with_its_algorithm(tqc_run: Path) -> None:
-    checkpoint = max((tqc_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
-    config = TrainConfig.from_run(checkpoint, total_timesteps=3072, progress_bar=False, verbose=0)
-    assert config.algo == "tqc"
-    train(config)
-    record = json.loads((tqc_run / "config.json").read_text())
-    assert record["algo"] == "TQC" and record["total_timesteps"] >= 3072 and len(record["segments"]) == 2
+    check_resumes_with_its_algorithm(tqc_run, "tqc")
 
 
 def test_every_tqc_entry_is_for_a_level_resolves_and_is_sacs_recipe() -> None:
     import yaml
+
+    from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams
+    from redundant_avoid_env import LEVEL_IDS
 
     tqc = yaml.safe_load(default_hyperparams("tqc").read_text())
     sac = yaml.safe_load(default_hyperparams("sac").read_text())
