@@ -41,7 +41,7 @@ def write_mlp_folder(folder: Path, obs_dim: int = OBS_DIM, hidden: tuple[int, ..
               "observation_mean": None if mean is None else mean.tolist(),
               "observation_var": None if var is None else var.tolist(),
               "observation_clip": 5.0 if normalized else None, "epsilon": 1e-8, "trained_by": "test",
-              "source": "tests/test_model_files.py"}
+              "source": "tests/agents/policies/test_model_files.py"}
     (folder / "config.json").write_text(json.dumps(config))
     return {**tensors, "mean": mean, "var": var}
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numba
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "redundant_avoid_env"
+PACKAGE = Path(__file__).resolve().parents[2] / "redundant_avoid_env"
 
 CHILD = r"""
 import json, warnings

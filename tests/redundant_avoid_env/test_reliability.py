@@ -325,7 +325,7 @@ def test_fuzz_script_runs_its_checks_and_prints_counts(capsys: pytest.CaptureFix
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "fuzz.py"
+    path = Path(__file__).resolve().parents[2] / "scripts" / "fuzz.py"
     spec = importlib.util.spec_from_file_location("fuzz_script", path)
     assert spec is not None and spec.loader is not None
     fuzz = importlib.util.module_from_spec(spec)

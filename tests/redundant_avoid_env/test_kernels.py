@@ -505,7 +505,7 @@ def test_row_functions_run_as_plain_python_with_jit_disabled() -> None:
         "    rows.append(np.append(obs, r))\n"
         "print(repr(np.concatenate(rows).tolist()))\n"
     )
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     results = []
     for disable in ("1", "0"):
         env = {**os.environ, "NUMBA_DISABLE_JIT": disable, "PYTHONPATH": str(root)}

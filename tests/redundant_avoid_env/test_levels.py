@@ -202,7 +202,7 @@ def test_leaderboard_script_cells(tmp_path) -> None:
     import json
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "leaderboard.py"
+    path = Path(__file__).resolve().parents[2] / "scripts" / "leaderboard.py"
     spec = importlib.util.spec_from_file_location("leaderboard", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -33,7 +33,7 @@ from redundant_avoid_env.controller import ControllerConfig, NullSpaceController
 from redundant_avoid_env.evaluation import rollout_strict
 from redundant_avoid_env.scenarios import Instance
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 ENV_ID = "RedundantAvoid-v0"
 FULL_ENV_ID = "redundant_avoid_env:RedundantAvoid-v0"
 N_JOINTS = 6

@@ -14,7 +14,7 @@ import pytest
 
 from redundant_avoid_env.rendering import ArmRenderer, SceneFrame
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 W, H = 600, 500  # deliberately not square, so a transposed image would have the wrong shape
 HALF_WIDTH = 13.0
 
