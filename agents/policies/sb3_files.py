@@ -22,10 +22,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from agents.policies.model_files import PICKLE_WARNING, check_sb3_zip
 from agents.policies.run_folder import RunFolder
 
-__all__ = ["algorithm_of", "load_policy", "load_sb3"]
+__all__ = ["ALGORITHMS", "algorithm_of", "load_policy", "load_sb3"]
 
 VECNORMALIZE_FILE = RunFolder.VECNORMALIZE
-_ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "tqc": TQC}
+#: The SB3 algorithms a run may be trained with and loaded as, by the name ``--algo`` takes (rl-baselines3-zoo's).
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "tqc": TQC}
 
 
 class _SpacesEnv(gym.Env):
@@ -54,9 +55,9 @@ def algorithm_of(model_path: Path, config: dict[str, Any]) -> type[BaseAlgorithm
             except (KeyError, ValueError, AttributeError):
                 module = ""
         algo = "sac" if ".sac." in module else "tqc" if ".tqc." in module else "ppo"
-    if algo not in _ALGORITHMS:
-        raise ValueError(f"{model_path}: algo must be one of {tuple(_ALGORITHMS)}, got {config.get('algo')!r}")
-    return _ALGORITHMS[algo]
+    if algo not in ALGORITHMS:
+        raise ValueError(f"{model_path}: algo must be one of {tuple(ALGORITHMS)}, got {config.get('algo')!r}")
+    return ALGORITHMS[algo]
 
 
 def load_policy(

@@ -20,8 +20,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from sb3_contrib import TQC
-from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
@@ -29,7 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from agents.policies.env_wrappers import wrap_vec_env
 from agents.policies.model_files import save_mlp_policy, sb3_to_mlp
 from agents.policies.run_folder import RunFolder
-from agents.policies.sb3_files import load_policy, load_sb3
+from agents.policies.sb3_files import ALGORITHMS, load_policy, load_sb3
 from agents.training.zoo_text import read_zoo_value
 from redundant_avoid_env import ENV_ID
 from redundant_avoid_env.sb3 import DEFAULT_INFO_KEYS, RedundantAvoidSB3VecEnv
@@ -62,8 +60,6 @@ __all__ = [
     "resolve_hyperparams",
 ]
 
-#: The SB3 algorithms a run may train, by the name ``--algo`` takes (rl-baselines3-zoo's names).
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "tqc": TQC}
 #: Where each algorithm's zoo file lives: shipped as package data (agents/hyperparams/, also reachable as the
 #: checkout's hyperparams/ link), one file per algorithm as in rl-baselines3-zoo.
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"

@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[3]
 MODELS = ROOT / "models"
 GOLDEN = ROOT / "tests" / "data" / "shipped_model_actions.npz"
 SHIPPED = ("residual_ppo", "residual_ppo_scratch", "residual_ppo_lambda", "residual_ppo_ungated", "direct_ppo")
-#: Policies learned from the planner for levels 1 and 2 (tests/agents/policies/test_level_models.py runs them on their level).
+#: Policies learned from the planner for levels 1 and 2 (tests/agents/policies/test_level_models.py runs them on
+#: their level).
 LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", "level2_direct_bc",
                 "level1_residual_shield", "level2_residual_shield", "level1_direct_shield",
                 "level2_direct_shield", "level1_route_distilled", "level1_route_choice", "level1_route_choice_shielded",
