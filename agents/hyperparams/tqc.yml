@@ -33,7 +33,8 @@ RedundantAvoid-v0-end_effector:
     terminate_on_collision: true
 
 # This project's entry for --action-mode end_effector_null_space (the end-effector velocity plus a null-space joint
-# velocity, redundant_avoid_env/end_effector.py): the same recipe.
+# velocity, redundant_avoid_env/end_effector.py): the same recipe. models/level0_ee_ns_tqc trained with it as it is
+# (stopped at 0.75 M steps).
 RedundantAvoid-v0-end_effector_null_space:
   <<: *end_effector
   env_kwargs:

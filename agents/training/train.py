@@ -209,12 +209,14 @@ def clone_planner(config: TrainConfig, model: Any, train_env: Any, env_kwargs: d
 
 def versions() -> dict[str, str]:
     import gymnasium
+    import sb3_contrib
     import stable_baselines3
     import torch
 
     result = {
         "python": platform.python_version(),
         "stable_baselines3": stable_baselines3.__version__,
+        "sb3_contrib": sb3_contrib.__version__,
         "torch": torch.__version__,
         "numpy": np.__version__,
         "gymnasium": gymnasium.__version__,

@@ -9,6 +9,7 @@ files must give the same ones.
 from __future__ import annotations
 
 import contextlib
+import json
 import pickle
 import subprocess
 import sys
@@ -34,7 +35,8 @@ LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", 
                 "level3_direct_shield", "level3_route_choice", "level3_route_choice_shielded")
 #: Direct learning, no controller in the loop (end-effector modes; tests/agents/training/test_direct_recipes.py runs
 #: every shipped model, these included).
-DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac", "level0_ee_ns_sac", "level0_ee_ns_sac_margin")
+DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac", "level0_ee_ns_sac", "level0_ee_ns_sac_margin",
+                 "level0_ee_ns_tqc")
 
 
 @contextlib.contextmanager
@@ -91,3 +93,16 @@ def test_shipped_residual_model_renders_a_named_scenario(tmp_path: Path) -> None
     )
     assert done.returncode == 0, done.stderr
     assert list(tmp_path.glob("*.gif"))
+
+
+@pytest.mark.parametrize("name, algo", [("level0_ee_sac", "SAC"), ("level0_ee_ns_sac", "SAC"),
+                                        ("level0_ee_ns_sac_margin", "SAC"), ("level0_ee_ns_tqc", "TQC")])
+def test_shipped_off_policy_direct_models_deploy_sampled_and_reach_the_goals(name: str, algo: str) -> None:
+    """The direct level-0 learners (nothing in the loop) deploy as trained, sampling their squashed Gaussian, and
+    reach most seeded validation goals (their held-out figures are 95.65-97.75 %)."""
+    config = json.loads((MODELS / name / "config.json").read_text())
+    assert config["algo"] == algo and config["deterministic"] is False and config["log_std_head"] is True
+    with no_unpickling():
+        policy = resolve_policy(str(MODELS / name), seed=5000)
+    run = run_episodes(policy, n_episodes=100, seed=5000, env_kwargs=dict(policy.env_kwargs), n_envs=50)
+    assert run.results.success.mean() >= 0.9 and run.results.collided.mean() <= 0.08

@@ -13,6 +13,7 @@ import pytest
 
 pytest.importorskip("sb3_contrib")
 
+import sb3_contrib  # noqa: E402
 from helpers_training import check_resumes_with_its_algorithm, small_off_policy_run  # noqa: E402
 from sb3_contrib import TQC  # noqa: E402
 
@@ -34,6 +35,7 @@ def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> 
     assert config["hyperparams_key"] == "RedundantAvoid-v0-end_effector_null_space"
     assert config["algo_kwargs"]["top_quantiles_to_drop_per_net"] == 2
     assert config["env_kwargs"]["collision_penalty"] == 10.0
+    assert config["versions"]["sb3_contrib"] == sb3_contrib.__version__
     model, normalizer, _ = load_policy(tqc_run, trust_pickle=True)
     assert type(model) is TQC and normalizer is None
     assert model.critic.n_quantiles == 25 and model.critic.n_critics == 2
