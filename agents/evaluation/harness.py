@@ -131,6 +131,9 @@ class EvaluationSettings:
     certify: bool = False  # also run the planner's feasibility oracle on every episode
     env_id: str | None = None  # a registered level: its env arguments and episode length
     deterministic: bool | None = None  # a model's mean action (True), sampled (False), or its config's (None)
+    # These sub-envs are rows (first, of total) of a larger run's batch: a sampled policy then draws its rows' noise
+    # of that batch, so a run split into groups (scripts/heldout_levels.py) acts as the whole run would.
+    row_window: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if self.deterministic is not None:
@@ -163,6 +166,18 @@ class EvaluationSettings:
                 validation.integer_in_range(name, getattr(self, name), 1)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        if self.row_window is not None:
+            window = tuple(self.row_window)
+            if len(window) != 2:
+                raise ValueError(f"row_window must be (first, total), got {self.row_window!r}")
+            first = validation.integer_in_range("row_window first", window[0], 0)
+            total = validation.integer_in_range("row_window total", window[1], 1)
+            if first + min(self.n_envs, self.episodes) > total:
+                raise ValueError(f"row_window: rows {first}..{first + min(self.n_envs, self.episodes) - 1} do not fit "
+                                 f"a batch of {total}")
+            if (self.workers or 1) != 1:
+                raise ValueError("row_window is one process's share of a split run: give no workers with it")
+            object.__setattr__(self, "row_window", (first, total))  # frozen: stored as plain ints
         if self.alpha is not None:
             validation.number_in_range("alpha", self.alpha, 0.0, low_inclusive=True)
         if not self.is_baseline and (self.controller != "default" or self.constant_lambda):
@@ -357,8 +372,10 @@ def run_policy(s: EvaluationSettings) -> Evaluation:
     env_workers = int(min(s.workers or 1, s.n_envs, s.episodes))
     for name, (episode_kwargs, n_episodes) in blocks.items():
         env_kwargs = {**policy_env_kwargs, **dict(s.env_kwargs), **episode_kwargs, "max_episode_steps": frames}
-        run = run_episodes_parallel(run_episodes, policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs,
-                                    workers=env_workers)
+        run = (run_episodes(policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs, row_window=s.row_window)
+               if s.row_window is not None else
+               run_episodes_parallel(run_episodes, policy, n_episodes, s.seed, env_kwargs, n_envs=s.n_envs,
+                                     workers=env_workers))
         out[name] = run.results
         wall += run.wall_seconds
         infeasible += run.infeasible_draws
@@ -536,6 +553,7 @@ def evaluate(
     certify: bool = False,
     env_id: str | None = None,
     deterministic: bool | None = None,
+    row_window: tuple[int, int] | None = None,
     **env_kwargs: Any,
 ) -> EvaluationReport:
     """Evaluate ``policy`` (a registered name, a policy path, or a :class:`~agents.policies.registry.ResolvedPolicy`) on
@@ -544,11 +562,13 @@ def evaluate(
     ``env_id``: a registered level (``RedundantAvoidLevel1-v0`` ...): its registered env arguments and
     ``max_episode_steps`` fix the episodes (scenario, protocol, moving and frames are then not given).
     ``deterministic``: a model path acts by its mean action (``True``) or samples its Gaussian from ``seed``
-    (``False``); ``None`` takes its ``config.json``'s choice. ``workers``: processes of either engine."""
+    (``False``); ``None`` takes its ``config.json``'s choice. ``workers``: processes of either engine.
+    ``row_window=(first, total)``: these ``n_envs`` sub-envs are rows ``first, …`` of a split run's batch of
+    ``total`` (one group of ``scripts/heldout_levels.py``), so a sampled policy draws the noise the whole run would."""
     started = time.perf_counter()
     settings = EvaluationSettings(policy, episodes, seed, scenario, protocol, controller, alpha, constant_lambda,
                                   dict(controller_options or {}), moving, frames, workers, engine, n_envs,
-                                  trust_pickle, dict(env_kwargs), certify, env_id, deterministic)
+                                  trust_pickle, dict(env_kwargs), certify, env_id, deterministic, row_window)
     evaluation = (run_baseline if settings.engine_to_run() == "rollout" else run_policy)(settings)
     report = build_report(settings, evaluation)
     report.record["total_seconds"] = time.perf_counter() - started

@@ -26,11 +26,13 @@ from redundant_avoid_env import LEVEL_IDS, LEVELS
 from redundant_avoid_env.evaluation import episode_quota
 
 
-def run_group(job: tuple[str, str, int, int, int, int]) -> dict:
-    """One contiguous group of sub-envs: ``(policy, env_id, episodes, seed, n_envs, policy_seed)`` -> per-episode
-    success, collision and steps to goal."""
-    spec, env_id, episodes, seed, n_envs, policy_seed = job
-    report = evaluate(resolve_policy(spec, policy_seed), episodes, seed, env_id=env_id, n_envs=n_envs)
+def run_group(job: tuple[str, str, int, int, int, int, tuple[int, int]]) -> dict:
+    """One contiguous group of sub-envs: ``(policy, env_id, episodes, seed, n_envs, policy_seed, row_window)`` ->
+    per-episode success, collision and steps to goal. ``row_window``: the group's rows ``(first, of total)``, so
+    that a sampled policy draws the noise it would in one process."""
+    spec, env_id, episodes, seed, n_envs, policy_seed, window = job
+    report = evaluate(resolve_policy(spec, policy_seed), episodes, seed, env_id=env_id, n_envs=n_envs,
+                      row_window=window)
     (results,) = report.results.values()
     return {"success": results.success.tolist(), "collided": results.collided.tolist(),
             "steps_to_goal": results.steps_to_goal.tolist(), "seconds": report.record.get("total_seconds")}
@@ -164,8 +166,8 @@ def heldout_main(argv: list[str] | None = None, prog: str | None = None) -> int:
             raise ValueError("--n-envs must be a multiple of --workers and of --groups, and --episodes a multiple "
                              "of --n-envs")
         per = args.n_envs // groups
-        jobs = [(args.policy, args.env_id, args.episodes // groups, args.seed + g * per, per, args.seed)
-                for g in range(groups)]
+        jobs = [(args.policy, args.env_id, args.episodes // groups, args.seed + g * per, per, args.seed,
+                 (g * per, args.n_envs)) for g in range(groups)]
         if args.only is not None:
             if not 0 <= args.only < groups:
                 raise ValueError(f"--only must be in [0, {groups}), got {args.only}")
