@@ -54,7 +54,9 @@ def algorithm_of(model_path: Path, config: dict[str, Any]) -> type[BaseAlgorithm
                 module = str(data.get("policy_class", {}).get("__module__", ""))
             except (KeyError, ValueError, AttributeError):
                 module = ""
-        algo = "sac" if ".sac." in module else "tqc" if ".tqc." in module else "ppo"
+        # An off-policy algorithm's policy lives in its own package (stable_baselines3.sac.policies,
+        # sb3_contrib.tqc.policies); PPO's is SB3's common ActorCriticPolicy.
+        algo = next((name for name in ALGORITHMS if f".{name}." in module), "ppo")
     if algo not in ALGORITHMS:
         raise ValueError(f"{model_path}: algo must be one of {tuple(ALGORITHMS)}, got {config.get('algo')!r}")
     return ALGORITHMS[algo]

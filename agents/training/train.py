@@ -285,6 +285,8 @@ def hyperparams_name(path: Path) -> str:
 def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any, Any, int, dict[str, Any] | None]:
     """``(model, train_env, train_seed, imitation statistics)``: a new model (a PPO one warm-started if asked) or
     the resumed one."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
     from agents.training.sb3 import algorithm_class, make_train_env
 
     hp, normalize = setup.hp, setup.hp["normalize"]
@@ -313,7 +315,7 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                                env_wrapper=config.env_wrapper)
     load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
     model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
-    if config.algo in ("sac", "tqc"):
+    if isinstance(model, OffPolicyAlgorithm):
         print(f"warning: --resume of a {config.algo.upper()} run starts with an empty replay buffer (SB3 keeps it out "
               "of model.zip)", file=sys.stderr)
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
