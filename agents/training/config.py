@@ -73,6 +73,11 @@ class TrainConfig:
         "continue training this model (a checkpoint or model.zip), with its VecNormalize stats and the first run's "
         "settings (given ones override them; --hp adds to the first run's). These are SB3 pickles, unpickled here: "
         "resume only runs you made", type=Path, metavar="MODEL.zip"))
+    refill_buffer: int = field(default=0, metadata=_opt(
+        "with --resume of a SAC or TQC run: first collect N env steps with the resumed policy (sampled, as it "
+        "trains; no gradient step) into its replay buffer, which SB3 keeps out of model.zip (default 0: the "
+        "resumed run learns from an empty buffer). The N steps count in the run's timesteps", type=int,
+        metavar="N"))
     imitate: str | None = field(default=None, metadata=_opt(
         "warm start: clone this teacher policy (any policy of agents.policies.registry, e.g. look_ahead_filter, or a "
         "policy folder) into the actor and value before PPO fine-tunes it (agents/training/imitation.py); the "

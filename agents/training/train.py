@@ -13,7 +13,7 @@ Examples::
 
 ``--algo sac`` trains SAC instead (its entries in ``hyperparams/sac.yml``), ``--algo tqc`` sb3-contrib's TQC
 (``hyperparams/tqc.yml``); a resumed SAC or TQC run starts with an empty replay buffer, SB3 does not keep it in
-``model.zip``.
+``model.zip`` (``--refill-buffer N`` first collects N steps of the resumed policy into it, without updates).
 Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-baselines3-zoo format, entry ``RedundantAvoid-v0-<mode>``),
 ``--hp KEY=VALUE`` overrides them; ``--n-envs`` and ``--total-timesteps`` override ``n_envs``/``n_timesteps``.
 ``--total-timesteps`` is the run's total: a resumed run trains the difference (at least one full rollout; PPO
@@ -315,19 +315,34 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                                env_wrapper=config.env_wrapper)
     load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
     model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
-    if isinstance(model, OffPolicyAlgorithm):
+    if isinstance(model, OffPolicyAlgorithm) and not config.refill_buffer:
         print(f"warning: --resume of a {config.algo.upper()} run starts with an empty replay buffer (SB3 keeps it out "
-              "of model.zip)", file=sys.stderr)
+              "of model.zip; --refill-buffer N fills it with the policy's own steps first)", file=sys.stderr)
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
     # this seeds torch/numpy/random, the action space and (at the reset learn() does) the training env.
     train_seed = config.seed + int(model.num_timesteps)
     model.set_random_seed(train_seed)
+    if config.refill_buffer:
+        refill_replay_buffer(model, config.refill_buffer)
     wanted = algo_kwargs.get("policy_kwargs", {})
     # SAC adds its own entries (use_sde) to the saved policy_kwargs: only the asked ones must match.
     if any(model.policy_kwargs.get(key) != value for key, value in wanted.items()):
         print(f"warning: --resume keeps the model's policy_kwargs {model.policy_kwargs}, not {wanted}",
               file=sys.stderr)
     return model, train_env, train_seed, None
+
+
+def refill_replay_buffer(model: Any, steps: int) -> None:
+    """Collect ``steps`` env steps of ``model``'s own policy (sampled, as it explores) into its replay buffer,
+    with no gradient step (SB3's ``gradient_steps=0``). A resumed off-policy run would otherwise start its updates
+    on the first few thousand transitions only, a buffer SB3 does not save; two SAC runs resumed that way lost
+    their policy."""
+    gradient_steps = model.gradient_steps
+    model.gradient_steps = 0
+    try:
+        model.learn(total_timesteps=steps, reset_num_timesteps=False, progress_bar=False)
+    finally:
+        model.gradient_steps = gradient_steps
 
 
 def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segment: dict[str, Any],
@@ -466,6 +481,13 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     torch.set_num_threads(max(1, config.torch_threads))
     started = time.time()
     previous: dict[str, Any] = {}
+    if config.refill_buffer < 0:
+        raise ValueError(f"--refill-buffer must be >= 0 env steps, got {config.refill_buffer}")
+    if config.refill_buffer and config.resume is None:
+        raise ValueError("--refill-buffer fills a resumed run's replay buffer; it needs --resume")
+    if config.refill_buffer and config.algo == "ppo":
+        raise ValueError("--refill-buffer fills an off-policy algorithm's replay buffer (--algo sac or tqc); PPO "
+                         "has none")
     if config.resume is not None:
         if not config.resume.is_file():
             raise ValueError(f"--resume: no model file at {config.resume}")
@@ -497,6 +519,7 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     segment = {"command": shlex.join(["python", *words]),
                "resumed_from": str(config.resume) if config.resume is not None else None,
                "start_timesteps": start_timesteps, "train_seed": train_seed,
+               "refill_buffer_steps": int(config.refill_buffer),
                "started_at": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds")}
     record = run_record(config, setup, previous, segment, words, imitation)
     run.write_config(record)

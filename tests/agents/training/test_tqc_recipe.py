@@ -99,3 +99,46 @@ def test_the_algo_option_offers_every_trainable_algorithm() -> None:
 
     action = next(a for a in build_parser()._actions if a.dest == "algo")
     assert tuple(action.choices) == tuple(ALGORITHMS) == ("ppo", "sac", "tqc")
+
+
+def test_refill_buffer_fills_the_resumed_replay_buffer_with_no_update(tqc_run: Path, tmp_path: Path) -> None:
+    import torch as th
+
+    from agents.training.config import TrainConfig
+    from agents.training.sb3 import make_train_env
+    from agents.training.train import refill_replay_buffer, train
+
+    checkpoint = min((tqc_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    record = json.loads((tqc_run / "config.json").read_text())
+    env = make_train_env(record["env_kwargs"], 4, 7, None)
+    model = TQC.load(str(checkpoint), env=env, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    start, steps = model.num_timesteps, model.gradient_steps
+    assert model.replay_buffer.size() == 0 and start > model.learning_starts  # the policy acts, not uniform noise
+    refill_replay_buffer(model, 256)
+    assert model.replay_buffer.size() * model.n_envs == 256 and model.num_timesteps == start + 256
+    assert model.gradient_steps == steps
+    assert all(th.equal(before[k], v) for k, v in model.policy.state_dict().items())  # no gradient step
+    env.close()
+
+    out = tmp_path / "refilled"
+    config = TrainConfig.from_run(checkpoint, out=out, total_timesteps=start + 1024, refill_buffer=512,
+                                  progress_bar=False, verbose=0)
+    train(config)
+    resumed = json.loads((out / "config.json").read_text())
+    assert resumed["segments"][-1]["refill_buffer_steps"] == 512
+    assert resumed["segments"][-1]["start_timesteps"] == start + 512 and resumed["total_timesteps"] >= start + 1024
+
+
+def test_refill_buffer_is_refused_without_an_off_policy_resume(tqc_run: Path, tmp_path: Path) -> None:
+    from agents.training.config import TrainConfig
+    from agents.training.train import train
+
+    checkpoint = min((tqc_run / "checkpoints").glob("*.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    with pytest.raises(ValueError, match="--refill-buffer must be >= 0"):
+        train(TrainConfig.from_run(checkpoint, out=tmp_path / "a", refill_buffer=-1))
+    with pytest.raises(ValueError, match="needs --resume"):
+        train(TrainConfig(algo="tqc", action_mode="end_effector", out=tmp_path / "b", refill_buffer=64))
+    with pytest.raises(ValueError, match="PPO has none"):
+        train(TrainConfig.from_run(checkpoint, out=tmp_path / "c", algo="ppo", refill_buffer=64))
+    assert not any((tmp_path / name).exists() for name in "abc")
