@@ -100,6 +100,8 @@ class ObservationLayout:
     max_joint_speed: float = 0.2
     obstacle_side_features: bool = False
     slices: dict[str, slice] = field(init=False, repr=False, compare=False)
+    #: Entries of an observation (the end of the last block), fixed with the slices.
+    size: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.n_joints < 1 or self.n_obstacles < 0:
@@ -110,6 +112,8 @@ class ObservationLayout:
             slices[name] = slice(start, start + size)
             start += size
         object.__setattr__(self, "slices", slices)
+        # Every reader checks an observation's width against it: computed once, not per call.
+        object.__setattr__(self, "size", start)
 
     @classmethod
     def of(cls, config: LayoutSettings) -> ObservationLayout:
@@ -136,10 +140,6 @@ class ObservationLayout:
     def names(self) -> tuple[str, ...]:
         """The blocks present, in order."""
         return tuple(self.slices)
-
-    @property
-    def size(self) -> int:
-        return max((s.stop for s in self.slices.values()), default=0)
 
     @property
     def base_size(self) -> int:

@@ -57,9 +57,15 @@ def _clearance_along(q, u, moving_steps, track, radii, active, lengths, max_join
 
 
 @njit(cache=True, error_model="numpy")
-def _score(q, u, track, radii, active, lengths, max_joint_speed, slope, qn, pos):  # pragma: no cover - compiled
-    """``score(u)`` of the module docstring for one row: the better of the two continuations after ``u``."""
+def _score(q, u, track, radii, active, lengths, max_joint_speed, slope, margin, qn, pos
+           ):  # pragma: no cover - compiled
+    """``score(u)`` of the module docstring for one row (the better of the two continuations after ``u``), or,
+    when holding ``u`` already reaches ``margin``, that lower bound of it: the shield only asks whether a score
+    reaches the margin, and compares the exact values of the ones that do not. Holding is scored first because
+    most proposals pass on it (the stop continuation then costs nothing)."""
     hold = _clearance_along(q, u, track.shape[0], track, radii, active, lengths, max_joint_speed, slope, qn, pos)
+    if hold >= margin:
+        return hold
     stop = _clearance_along(q, u, 1, track, radii, active, lengths, max_joint_speed, slope, qn, pos)
     return max(hold, stop)
 
@@ -91,7 +97,8 @@ def shield_rows(q, proposal, command, centers, velocities, radii, active, keepou
         replaced[i] = False
         # The proposal is the first candidate, scored once: if unsafe, it stays the fallback (the best-scoring
         # one) until another candidate scores higher; a NaN score (NaN input) is replaced like any unsafe one.
-        score = _score(q[i], proposal[i], track, radii[i], active[i], lengths, max_joint_speed, slope, qn, pos)
+        score = _score(q[i], proposal[i], track, radii[i], active[i], lengths, max_joint_speed, slope, margin, qn,
+                       pos)
         if score >= margin:
             continue
         replaced[i] = True
@@ -110,10 +117,12 @@ def shield_rows(q, proposal, command, centers, velocities, radii, active, keepou
                     u[j] = spread[c - 4, j]
                 else:
                     u[j] = min(max(proposal[i, j] + 0.5 * spread[c - 4 - n_spread, j], -1.0), 1.0)
-            s = _score(q[i], u, track, radii[i], active[i], lengths, max_joint_speed, slope, qn, pos)
             dist = 0.0
             for j in range(n):
                 dist += (u[j] - proposal[i, j]) ** 2
+            if found_safe and not dist < best_safe:
+                continue  # it could not be chosen, safe or not: no need to score it
+            s = _score(q[i], u, track, radii[i], active[i], lengths, max_joint_speed, slope, margin, qn, pos)
             if s >= margin:
                 if dist < best_safe:
                     best_safe = dist

@@ -263,3 +263,67 @@ def test_shielded_pickle_free_policies_need_neither_torch_nor_sb3():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
                          cwd=root)
     assert out.stdout.splitlines() == ["[]", "True"], out.stdout + out.stderr
+
+
+def _shield_by_its_definition(q, proposal, command, centers, velocities, radii, active, keepout, lengths,
+                              max_joint_speed, half_width, spread, horizon, margin, slope):
+    """``(commands, replaced, rows with no safe candidate)``: the module docstring's choice, every candidate fully scored (both continuations), on the compiled score
+    pieces, so that a shortcut in the kernel's loop must choose exactly as this does."""
+    from redundant_avoid_env.kernels import advance_obstacle
+    from redundant_avoid_env.safety import _clearance_along
+
+    n_rows, n = q.shape
+    out, replaced, fallbacks = np.empty((n_rows, n)), np.zeros(n_rows, bool), 0
+    qn, pos = np.empty(n), np.empty((n + 1, 2))
+    for i in range(n_rows):
+        track = np.empty((horizon, centers.shape[1], 2))
+        for k in range(centers.shape[1]):
+            cx, cy, vx, vy = (*centers[i, k], *velocities[i, k])
+            for t in range(horizon):
+                cx, cy, vx, vy = advance_obstacle(cx, cy, vx, vy, radii[i, k], half_width, keepout[i, k])
+                track[t, k] = cx, cy
+
+        def score(u, i=i, track=track):
+            return max(_clearance_along(q[i], u, moving, track, radii[i], active[i], lengths, max_joint_speed, slope,
+                                        qn, pos) for moving in (horizon, 1))
+
+        p = np.clip(proposal[i], -1.0, 1.0)
+        candidates = [p, command[i], np.zeros(n), 0.5 * p, *spread,
+                      *(np.clip(p + 0.5 * s, -1.0, 1.0) for s in spread[:min(8, len(spread))])]
+        scores = [score(u) for u in candidates]
+        out[i] = p
+        if scores[0] >= margin:
+            continue
+        replaced[i] = True
+        safe = [(np.sum((u - p) ** 2), c) for c, (u, s) in enumerate(zip(candidates, scores)) if c and s >= margin]
+        if safe:
+            out[i] = candidates[min(safe)[1]]  # the closest; ties: the first
+        else:
+            best = max(range(len(candidates)), key=lambda c: (scores[c], -c))  # ties: the first
+            out[i] = candidates[best]
+            fallbacks += 1
+    return out, replaced, fallbacks
+
+
+def test_the_compiled_shield_chooses_as_its_definition_on_crowded_states():
+    # Obstacles put on and near the arm's links, moving or static, many proposals unsafe: the kernel skips
+    # scoring what cannot be chosen, and must still choose what the full definition chooses, bit for bit.
+    rng = np.random.default_rng(11)
+    arm, n_rows, k = PlanarArm(), 300, 3
+    q = rng.uniform(-np.pi, np.pi, (n_rows, 6))
+    joints = arm.joint_positions_batch(q)
+    pick = rng.integers(1, joints.shape[1], (n_rows, k))
+    centers = joints[np.arange(n_rows)[:, None], pick] + rng.normal(0.0, 2.5, (n_rows, k, 2))
+    velocities = rng.uniform(-0.2, 0.2, (n_rows, k, 2)) * (rng.random((n_rows, k, 1)) < 0.7)
+    radii, active = rng.uniform(0.3, 1.0, (n_rows, k)), rng.random((n_rows, k)) < 0.9
+    radii = np.where(active, radii, 0.0)
+    keepout = np.where(active, np.minimum(radii + 1.0, np.linalg.norm(centers, axis=-1)), 0.0)
+    proposal, command = rng.uniform(-1.3, 1.3, (n_rows, 6)), rng.uniform(-1.0, 1.0, (n_rows, 6))
+    spread = candidate_spread(6, 16)
+    args = (q, proposal, command, centers, velocities, radii, active, keepout, arm.link_lengths, 0.2, 15.0, spread,
+            8, 0.3, 0.05)
+    out, replaced = shield_commands(*args)
+    expected, expected_replaced, fallbacks = _shield_by_its_definition(*args)
+    assert 30 < replaced.sum() < n_rows - 30 and fallbacks > 5  # passing, replaced and best-effort rows
+    np.testing.assert_array_equal(replaced, expected_replaced)
+    np.testing.assert_array_equal(out, expected)
