@@ -267,8 +267,9 @@ def test_shielded_pickle_free_policies_need_neither_torch_nor_sb3():
 
 def _shield_by_its_definition(q, proposal, command, centers, velocities, radii, active, keepout, lengths,
                               max_joint_speed, half_width, spread, horizon, margin, slope):
-    """``(commands, replaced, rows with no safe candidate)``: the module docstring's choice, every candidate fully scored (both continuations), on the compiled score
-    pieces, so that a shortcut in the kernel's loop must choose exactly as this does."""
+    """``(commands, replaced, rows with no safe candidate)``: the module docstring's choice, every candidate fully
+    scored (both continuations), on the compiled score pieces, so that a shortcut in the kernel's loop must choose
+    exactly as this does."""
     from redundant_avoid_env.kernels import advance_obstacle
     from redundant_avoid_env.safety import _clearance_along
 
@@ -295,7 +296,8 @@ def _shield_by_its_definition(q, proposal, command, centers, velocities, radii, 
         if scores[0] >= margin:
             continue
         replaced[i] = True
-        safe = [(np.sum((u - p) ** 2), c) for c, (u, s) in enumerate(zip(candidates, scores)) if c and s >= margin]
+        safe = [(np.sum((u - p) ** 2), c) for c, (u, s) in enumerate(zip(candidates, scores, strict=True))
+                if c and s >= margin]
         if safe:
             out[i] = candidates[min(safe)[1]]  # the closest; ties: the first
         else:
