@@ -136,7 +136,9 @@ class ShieldedPolicy:
     def shielded_action(self, observation: NDArray[np.floating], proposal: NDArray[np.floating]
                         ) -> NDArray[np.float32]:
         """The env's residual action that applies the shielded ``proposal`` (normalized commands ``(N, n)``)."""
-        obs = self._checked(observation)
+        return self._shielded(self._checked(observation), proposal)
+
+    def _shielded(self, obs: NDArray[np.float64], proposal: NDArray[np.floating]) -> NDArray[np.float32]:
         layout, env = self.layout, self.env_config
         command = layout.controller_command(obs)
         slots = layout.obstacles(obs)
@@ -154,4 +156,4 @@ class ShieldedPolicy:
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = self._checked(observation)
-        return self.shielded_action(obs, self.proposal(obs))
+        return self._shielded(obs, self.proposal(obs))  # checked once
