@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import njit
+from .arrays import clip
 from .kernels import advance_obstacle, joint_positions, link_gap
 
 __all__ = ["candidate_spread", "shield_commands"]
@@ -147,7 +148,7 @@ def shield_commands(q: NDArray[np.float64], proposal: NDArray[np.float64], comma
     n_rows, n = q.shape
     out = np.empty((n_rows, n))
     replaced = np.zeros(n_rows, dtype=np.bool_)
-    shield_rows(q, np.clip(proposal, -1.0, 1.0), command, np.ascontiguousarray(centers, dtype=f8),
+    shield_rows(q, clip(proposal, -1.0, 1.0), command, np.ascontiguousarray(centers, dtype=f8),
                 np.ascontiguousarray(velocities, dtype=f8), np.ascontiguousarray(radii, dtype=f8),
                 np.ascontiguousarray(active, dtype=np.bool_), np.ascontiguousarray(keepout, dtype=f8),
                 np.ascontiguousarray(lengths, dtype=f8), float(max_joint_speed), float(half_width),

@@ -12,8 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
-from agents.evaluation.policy_cost import as_records, bench_policies, cost_table
-from redundant_avoid_env import LEVEL_IDS
+from agents.evaluation.policy_cost import as_records, bench_policies, cost_table, ratio_summary, summary_table
+from redundant_avoid_env import LEVEL_IDS, validation
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,17 +27,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference-steps", type=int, nargs=2, default=None, metavar=("BATCHED", "SINGLE"),
                         help="env steps of the planner's measurement (default: the policies')")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="measure everything this many times and add the median, best and worst ratio (default 1)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    costs, references = bench_policies(args.policies, args.env_id, args.n_envs, args.batched_steps,
-                                       args.single_steps, args.seed,
-                                       tuple(args.reference_steps) if args.reference_steps else None)
+    validation.integer_in_range("--repeats", args.repeats, 1)
     print(f"predict wall time per sub-env step (env step not counted); batched: {args.n_envs} sub-envs x "
           f"{args.batched_steps} steps, single: 1 sub-env x {args.single_steps} steps, seed {args.seed}\n")
-    print(cost_table(costs, references))
+    runs = []
+    for repeat in range(args.repeats):
+        costs, references = bench_policies(args.policies, args.env_id, args.n_envs, args.batched_steps,
+                                           args.single_steps, args.seed,
+                                           tuple(args.reference_steps) if args.reference_steps else None)
+        runs.append((costs, references))
+        print(("" if args.repeats == 1 else f"run {repeat + 1} of {args.repeats}\n") + cost_table(costs, references)
+              + "\n")
+    record = as_records(*runs[0])
+    if args.repeats > 1:
+        summary = ratio_summary(runs)
+        print(f"over the {args.repeats} runs (each ratio against that run's planner):\n" + summary_table(summary))
+        record = {"runs": [as_records(*run) for run in runs], "summary": summary}
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(as_records(costs, references), indent=1))
+        args.json.write_text(json.dumps(record, indent=1))
     return 0
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from redundant_avoid_env import validation
 
-__all__ = ["PolicyCost", "measure_policy_cost", "bench_policies", "cost_table", "policy_env_id"]
+__all__ = ["PolicyCost", "measure_policy_cost", "bench_policies", "cost_table", "policy_env_id", "ratio_summary",
+           "summary_table"]
 
 #: The reference every ratio is taken against.
 REFERENCE = "planner"
@@ -143,6 +144,37 @@ def cost_table(costs: list[PolicyCost], references: dict[str, PolicyCost]) -> st
         met = "yes" if max(rb, rs) <= TARGET_RATIO else "no"
         lines.append(f"| {name} | {c.env_id} | {c.batched_us:.1f} | {c.single_us:.1f} | {_ratio(rb)} | "
                      f"{_ratio(rs)} | {met} |")
+    return "\n".join(lines)
+
+
+def ratio_summary(runs: list[tuple[list[PolicyCost], dict[str, PolicyCost]]]) -> dict[str, dict[str, Any]]:
+    """Per policy, over repeated :func:`bench_policies` runs (each ratio against the planner of its own run): the
+    median, best (lowest) and worst (highest) ratio, batched and single. On a shared or virtual machine the
+    planner's own cost moves by tens of percent between runs, so one run's ratio is not a measurement."""
+    ratios: dict[str, dict[str, Any]] = {}
+    for costs, references in runs:
+        for c in costs:
+            if c.error is not None:
+                continue
+            ref = references[c.env_id]
+            entry = ratios.setdefault(c.policy, {"env_id": c.env_id, "batched": [], "single": []})
+            entry["batched"].append(c.batched_us / ref.batched_us)
+            entry["single"].append(c.single_us / ref.single_us)
+    return {policy: {"env_id": entry["env_id"], "runs": len(entry["batched"]),
+                     **{f"{kind}_{stat}": float(reduce(entry[kind]))
+                        for kind in ("batched", "single")
+                        for stat, reduce in (("median", np.median), ("best", np.min), ("worst", np.max))}}
+            for policy, entry in ratios.items()}
+
+
+def summary_table(summary: dict[str, dict[str, Any]]) -> str:
+    """Markdown of :func:`ratio_summary`."""
+    lines = ["| policy | env id | runs | ratio to planner, batched: median (best, worst) | single: median (best, "
+             "worst) |", "|---|---|---|---|---|"]
+    for policy, s in summary.items():
+        lines.append(f"| {Path(policy).name} | {s['env_id']} | {s['runs']} | {_ratio(s['batched_median'])} "
+                     f"({_ratio(s['batched_best'])}, {_ratio(s['batched_worst'])}) | {_ratio(s['single_median'])} "
+                     f"({_ratio(s['single_best'])}, {_ratio(s['single_worst'])}) |")
     return "\n".join(lines)
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redundant_avoid_env import validation
+from redundant_avoid_env.arrays import clip
 from redundant_avoid_env.validation import json_safe
 
 __all__ = [
@@ -160,7 +161,7 @@ class MlpPolicy:
         if self.observation_mean is not None:
             obs = (obs - self.observation_mean) / np.sqrt(self.observation_var + self.epsilon)
             if self.observation_clip is not None:
-                obs = np.clip(obs, -self.observation_clip, self.observation_clip)
+                obs = clip(obs, -self.observation_clip, self.observation_clip)
         return obs.astype(np.float32)
 
     def _forward(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32], bool]:
@@ -184,7 +185,7 @@ class MlpPolicy:
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         x, _, single = self._forward(observation)
-        action = (np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)).astype(np.float32)
+        action = (np.tanh(x) if self.output == "tanh" else clip(x, -1.0, 1.0)).astype(np.float32)
         return action[0] if single else action
 
     def mean_and_log_std(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:

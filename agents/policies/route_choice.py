@@ -243,7 +243,7 @@ class RouteChoicePolicy:
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.layout.size or not np.all(np.isfinite(batch)):
+        if batch.ndim != 2 or batch.shape[1] != self.layout.size or not np.isfinite(batch).all():
             raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
         geometry = self._geometry(batch)  # one compiled pass serves the chooser's inputs and the command
         self.last_choice = self._choose(batch, geometry[0])
@@ -264,7 +264,8 @@ class RouteChoicePolicy:
     def _command(self, geometry: tuple[Any, ...], choice: NDArray[np.int64]) -> NDArray[np.float32]:
         _, positions, goal, ee, centers, velocities, radii, active = geometry
         choice = np.ascontiguousarray(choice, dtype=np.int64)
-        if choice.shape != (positions.shape[0],) or np.any(choice < 0) or np.any(choice >= self.settings.n_options):
+        if (choice.shape != (positions.shape[0],) or (choice < 0).any()
+                or (choice >= self.settings.n_options).any()):
             raise ValueError(f"choice must be {positions.shape[0]} options in 0..{self.settings.n_options - 1}, "
                              f"got {choice!r}")
         return route_geometry.route_command_batch(positions, goal, ee, centers, velocities, radii, active, choice,

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from agents.policies.baseline import FULL_AUTHORITY_ENV_KWARGS as ENV_KWARGS
 from redundant_avoid_env import validation
+from redundant_avoid_env.arrays import clip, norm_last
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.safety import candidate_spread, shield_commands
 
@@ -90,7 +91,7 @@ def shield_state(env: Any, config: ShieldConfig, spread: NDArray[np.float64], q:
     radii = np.where(active, radii, 0.0)
     # The env bounces an obstacle off a disc min(r + base_keepout, start distance) around the base; from the
     # present state the start distance is unknown, so the present distance stands in for it.
-    keepout = np.where(active, np.minimum(radii + env.base_keepout, np.linalg.norm(centers, axis=-1)),
+    keepout = np.where(active, np.minimum(radii + env.base_keepout, norm_last(centers)),
                        0.0) if env.base_keepout > 0 else np.zeros_like(radii)
     return shield_commands(q, proposal, fallback, centers, velocities, radii, active, keepout,
                            np.asarray(env.link_lengths), env.max_joint_speed, env.workspace_half_width, spread,
@@ -130,8 +131,8 @@ class ShieldedPolicy:
         if action.shape != command.shape:
             raise ValueError(f"the inner policy gave actions of shape {action.shape}, expected {command.shape}")
         if self.config.inner_output == "command":
-            return np.clip(action, -1.0, 1.0)
-        return np.clip(command + self.config.inner_residual_scale * np.clip(action, -1.0, 1.0), -1.0, 1.0)
+            return clip(action, -1.0, 1.0)
+        return clip(command + self.config.inner_residual_scale * clip(action, -1.0, 1.0), -1.0, 1.0)
 
     def shielded_action(self, observation: NDArray[np.floating], proposal: NDArray[np.floating]
                         ) -> NDArray[np.float32]:
@@ -146,11 +147,11 @@ class ShieldedPolicy:
                                          slots.centers, slots.velocities, slots.radii, slots.active)
         self.steps += obs.shape[0]
         self.replaced += int(replaced.sum())
-        return np.clip((applied - command) / env.residual_scale, -1.0, 1.0).astype(np.float32)
+        return clip((applied - command) / env.residual_scale, -1.0, 1.0).astype(np.float32)
 
     def _checked(self, observation: NDArray[np.floating]) -> NDArray[np.float64]:
         obs = np.asarray(observation, dtype=np.float64)
-        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.all(np.isfinite(obs)):
+        if obs.ndim != 2 or obs.shape[1] != self.layout.size or not np.isfinite(obs).all():
             raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
         return obs
 

@@ -39,10 +39,12 @@ def test_under_the_shield_the_chooser_must_read_goal_frame_inputs() -> None:
         RouteChoicePolicy(config, lambda x: x, ViaPoints(inputs="observation"))
 
 
-@pytest.mark.parametrize(("level", "env_id"), [(1, LEVEL1), (3, "RedundantAvoidLevel3-v0")])
-def test_the_shipped_folder_is_the_route_choice_network_under_the_shield(level: int, env_id: str) -> None:
-    model = MODELS / f"level{level}_route_choice_shielded"
-    shielded, plain = load_mlp_policy(model), load_mlp_policy(MODELS / f"level{level}_route_choice")
+@pytest.mark.parametrize(("network", "env_id"), [("level1_route_choice", LEVEL1),
+                                                  ("level1_route_choice_small", LEVEL1),
+                                                  ("level3_route_choice", "RedundantAvoidLevel3-v0")])
+def test_the_shipped_folder_is_the_route_choice_network_under_the_shield(network: str, env_id: str) -> None:
+    model = MODELS / f"{network}_shielded"
+    shielded, plain = load_mlp_policy(model), load_mlp_policy(MODELS / network)
     assert shielded.config["env_id"] == plain.config["env_id"] == env_id
     for a, b in zip(shielded.weights + shielded.biases, plain.weights + plain.biases, strict=True):
         np.testing.assert_array_equal(a, b)
@@ -60,6 +62,18 @@ def test_the_shipped_folder_is_the_route_choice_network_under_the_shield(level: 
         action = predict(obs)
         np.testing.assert_array_equal(action, by_hand(obs))
         obs, *_ = venv.step(action)
+
+
+def test_the_small_chooser_is_the_shipped_recipe_on_the_same_labels_with_a_smaller_network() -> None:
+    small = load_mlp_policy(MODELS / "level1_route_choice_small")
+    shipped = load_mlp_policy(MODELS / "level1_route_choice")
+    assert small.hidden_sizes == [128, 128] and shipped.hidden_sizes == [256, 256]
+    assert small.config["data"] == shipped.config["data"] and small.config["seed"] == shipped.config["seed"]
+    assert small.config["env_wrapper"] == shipped.config["env_wrapper"]
+    assert small.config["command"] == shipped.config["command"].replace(
+        "models/level1_route_choice ", "models/level1_route_choice_small ") + " --hidden 128 128"
+    shielded = load_mlp_policy(MODELS / "level1_route_choice_small_shielded").config["env_wrapper"]["shield"]
+    assert shielded == load_mlp_policy(MODEL).config["env_wrapper"]["shield"]
 
 
 def test_the_shield_removes_the_collisions_of_the_same_routes_on_seeded_episodes() -> None:
