@@ -14,14 +14,15 @@ def small_off_policy_args(algo: str, action_mode: str) -> list[str]:
             "--eval-seed", "5000", "--checkpoint-freq", "1024", "--no-progress-bar", "--verbose", "0", "--seed", "3"]
 
 
-def small_off_policy_run(tmp_path_factory: Any, algo: str, action_mode: str, total_timesteps: int = 2048) -> Path:
+def small_off_policy_run(tmp_path_factory: Any, algo: str, action_mode: str, total_timesteps: int = 2048,
+                         extra: list[str] | None = None) -> Path:
     """A finished run folder of :func:`small_off_policy_args` (``tmp_path_factory``: pytest's, for a module's
-    fixture)."""
+    fixture), ``extra`` options added."""
     from agents.training.train import main as train_main
 
     out = tmp_path_factory.mktemp(algo) / "run"
     train_main(["--total-timesteps", str(total_timesteps), "--out", str(out),
-                *small_off_policy_args(algo, action_mode)])
+                *small_off_policy_args(algo, action_mode), *(extra or [])])
     return out
 
 

@@ -36,6 +36,7 @@ class RunFolder:
     MODEL = "model.zip"
     BEST_MODEL = "best_model.zip"
     VECNORMALIZE = "vecnormalize.pkl"
+    REPLAY_BUFFER = "replay_buffer.pkl"
     LEARNING_CURVE = "learning_curve.csv"
 
     def __init__(self, path: str | Path) -> None:
@@ -140,6 +141,19 @@ class RunFolder:
                 return candidate
         candidate = path.with_name(cls.VECNORMALIZE)
         return candidate if candidate.is_file() else None
+
+    @classmethod
+    def find_replay_buffer(cls, model_path: str | Path) -> Path | None:
+        """The replay buffer saved with a model (``train --save-replay-buffer``, a pickle):
+        ``<prefix>_replay_buffer_<N>_steps.pkl`` for a checkpoint ``<prefix>_<N>_steps.zip``, else
+        ``replay_buffer.pkl`` beside ``model.zip``; ``None`` if there is none."""
+        path = Path(model_path)
+        match = _CHECKPOINT_RE.match(path.stem)
+        if match:
+            candidate = path.with_name(f"{match['prefix']}_replay_buffer_{match['steps']}_steps.pkl")
+            return candidate if candidate.is_file() else None
+        candidate = path.with_name(cls.REPLAY_BUFFER)
+        return candidate if path.name == cls.MODEL and candidate.is_file() else None
 
     @classmethod
     def pickle_free_twin(cls, model_path: str | Path) -> Path | None:

@@ -13,7 +13,8 @@ Examples::
 
 ``--algo sac`` trains SAC instead (its entries in ``hyperparams/sac.yml``), ``--algo tqc`` sb3-contrib's TQC
 (``hyperparams/tqc.yml``); a resumed SAC or TQC run starts with an empty replay buffer, SB3 does not keep it in
-``model.zip`` (``--refill-buffer N`` first collects N steps of the resumed policy into it, without updates).
+``model.zip`` (``--refill-buffer N`` first collects N steps of the resumed policy into it, without updates), unless
+the run kept it (``--save-replay-buffer``: beside every checkpoint and ``model.zip``; ``--resume`` loads it).
 Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-baselines3-zoo format, entry ``RedundantAvoid-v0-<mode>``),
 ``--hp KEY=VALUE`` overrides them; ``--n-envs`` and ``--total-timesteps`` override ``n_envs``/``n_timesteps``.
 ``--total-timesteps`` is the run's total: a resumed run trains the difference (at least one full rollout; PPO
@@ -315,7 +316,13 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                                env_wrapper=config.env_wrapper)
     load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
     model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
-    if isinstance(model, OffPolicyAlgorithm) and not config.refill_buffer:
+    buffer = RunFolder.find_replay_buffer(config.resume) if isinstance(model, OffPolicyAlgorithm) else None
+    if buffer is not None:
+        # Saved by this project's own run (--save-replay-buffer) beside the checkpoint --resume already trusts.
+        model.load_replay_buffer(str(buffer))
+        print(f"--resume: loaded the replay buffer {buffer} ({model.replay_buffer.size() * model.n_envs} "
+              "transitions)", file=sys.stderr)
+    elif isinstance(model, OffPolicyAlgorithm) and not config.refill_buffer:
         print(f"warning: --resume of a {config.algo.upper()} run starts with an empty replay buffer (SB3 keeps it out "
               "of model.zip; --refill-buffer N fills it with the policy's own steps first)", file=sys.stderr)
     # A resumed run draws other episodes than the first segment did (the seed moves on with the timesteps):
@@ -421,15 +428,19 @@ def make_callbacks(config: TrainConfig, setup: Setup, run: RunFolder, eval_env: 
         callbacks.append(eval_callback)
     if config.checkpoint_freq > 0:
         callbacks.append(CheckpointCallback(max(config.checkpoint_freq // setup.n_envs, 1), str(run.checkpoints),
-                                            save_vecnormalize=True, verbose=min(config.verbose, 1)))
+                                            save_vecnormalize=True, save_replay_buffer=config.save_replay_buffer,
+                                            verbose=min(config.verbose, 1)))
     return callbacks, eval_callback
 
 
-def save_outputs(run: RunFolder, model: Any, record: dict[str, Any]) -> None:
-    """SB3's files, the pickle-free policies (the run folder and ``best/`` are mlp-v1 folders) and the figure."""
+def save_outputs(run: RunFolder, model: Any, record: dict[str, Any], replay_buffer: bool = False) -> None:
+    """SB3's files (with ``replay_buffer``, the buffer too), the pickle-free policies (the run folder and ``best/``
+    are mlp-v1 folders) and the figure."""
     from agents.training.sb3 import plot_learning_curve
 
     model.save(run.model_path)
+    if replay_buffer:
+        model.save_replay_buffer(str(run.path / RunFolder.REPLAY_BUFFER))
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
         normalizer.save(str(run.vecnormalize_path))
@@ -485,6 +496,9 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
         raise ValueError(f"--refill-buffer must be >= 0 env steps, got {config.refill_buffer}")
     if config.refill_buffer and config.resume is None:
         raise ValueError("--refill-buffer fills a resumed run's replay buffer; it needs --resume")
+    if config.save_replay_buffer and config.algo == "ppo":
+        raise ValueError("--save-replay-buffer keeps an off-policy algorithm's replay buffer (--algo sac or tqc); "
+                         "PPO has none")
     if config.refill_buffer and config.algo == "ppo":
         raise ValueError("--refill-buffer fills an off-policy algorithm's replay buffer (--algo sac or tqc); PPO "
                          "has none")
@@ -516,10 +530,12 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     model.set_logger(logger)
 
     words = command_line(argv)
+    buffer = RunFolder.find_replay_buffer(config.resume) if config.resume is not None else None  # loaded if found
     segment = {"command": shlex.join(["python", *words]),
                "resumed_from": str(config.resume) if config.resume is not None else None,
                "start_timesteps": start_timesteps, "train_seed": train_seed,
                "refill_buffer_steps": int(config.refill_buffer),
+               "replay_buffer": str(buffer) if buffer is not None else None,
                "started_at": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds")}
     record = run_record(config, setup, previous, segment, words, imitation)
     run.write_config(record)
@@ -546,7 +562,7 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     if eval_callback is not None and eval_callback.last_metrics:
         record["last_eval"] = eval_callback.last_metrics
         record["best_mean_reward"] = eval_callback.best_mean_reward
-    save_outputs(run, model, record)
+    save_outputs(run, model, record, replay_buffer=config.save_replay_buffer)
     train_env.close()
     eval_env.close()
     print(f"{status}: {model.num_timesteps} timesteps in {learn_time:.0f} s ({segment['fps']:.0f} steps/s incl. "

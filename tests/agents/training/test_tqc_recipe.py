@@ -141,4 +141,32 @@ def test_refill_buffer_is_refused_without_an_off_policy_resume(tqc_run: Path, tm
         train(TrainConfig(algo="tqc", action_mode="end_effector", out=tmp_path / "b", refill_buffer=64))
     with pytest.raises(ValueError, match="PPO has none"):
         train(TrainConfig.from_run(checkpoint, out=tmp_path / "c", algo="ppo", refill_buffer=64))
+    with pytest.raises(ValueError, match="PPO has none"):
+        train(TrainConfig(algo="ppo", action_mode="end_effector", out=tmp_path / "c", save_replay_buffer=True))
     assert not any((tmp_path / name).exists() for name in "abc")
+
+
+def test_save_replay_buffer_keeps_it_with_the_checkpoints_and_resume_loads_it(tmp_path_factory, tmp_path,
+                                                                            capsys) -> None:
+    from agents.policies.run_folder import RunFolder
+    from agents.training.config import TrainConfig
+    from agents.training.train import train
+
+    run = small_off_policy_run(tmp_path_factory, "tqc", "end_effector", total_timesteps=1024,
+                               extra=["--save-replay-buffer"])
+    checkpoint = max((run / "checkpoints").glob("*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    buffer = RunFolder.find_replay_buffer(checkpoint)
+    assert buffer is not None and buffer.name == f"rl_model_replay_buffer_{checkpoint.stem.split('_')[-2]}_steps.pkl"
+    assert RunFolder.find_replay_buffer(run / "model.zip") == run / "replay_buffer.pkl"
+    model = TQC.load(str(checkpoint), device="cpu")
+    model.load_replay_buffer(str(buffer))
+    saved = model.replay_buffer.size() * model.n_envs
+    assert saved >= 1024 - 4  # every step taken before the checkpoint
+
+    capsys.readouterr()
+    train(TrainConfig.from_run(checkpoint, out=tmp_path / "resumed", total_timesteps=2048, progress_bar=False,
+                               verbose=0))
+    assert f"loaded the replay buffer {buffer} ({saved} transitions)" in capsys.readouterr().err
+    record = json.loads((tmp_path / "resumed" / "config.json").read_text())
+    assert record["segments"][-1]["replay_buffer"] == str(buffer)
+    assert (tmp_path / "resumed" / "replay_buffer.pkl").is_file()  # the setting carries over to the resumed run
