@@ -129,17 +129,24 @@ class RunFolder:
                              f"{cls.MODEL}")
         return path
 
+    @staticmethod
+    def checkpoint_sibling(model_path: str | Path, kind: str) -> Path | None:
+        """What SB3's ``CheckpointCallback`` saved with a checkpoint ``<prefix>_<N>_steps.zip``:
+        ``<prefix>_<kind>_<N>_steps.pkl`` (``kind`` ``vecnormalize`` or ``replay_buffer``), if ``model_path`` is a
+        checkpoint and the file exists."""
+        path = Path(model_path)
+        match = _CHECKPOINT_RE.match(path.stem)
+        if not match:
+            return None
+        candidate = path.with_name(f"{match['prefix']}_{kind}_{match['steps']}_steps.pkl")
+        return candidate if candidate.is_file() else None
+
     @classmethod
     def find_vecnormalize(cls, model_path: str | Path) -> Path | None:
         """The VecNormalize statistics of a model: ``<prefix>_vecnormalize_<N>_steps.pkl`` for a checkpoint
         ``<prefix>_<N>_steps.zip``, else ``vecnormalize.pkl`` in the model's folder."""
         path = Path(model_path)
-        match = _CHECKPOINT_RE.match(path.stem)
-        if match:
-            candidate = path.with_name(f"{match['prefix']}_vecnormalize_{match['steps']}_steps.pkl")
-            if candidate.is_file():
-                return candidate
-        candidate = path.with_name(cls.VECNORMALIZE)
+        candidate = cls.checkpoint_sibling(path, "vecnormalize") or path.with_name(cls.VECNORMALIZE)
         return candidate if candidate.is_file() else None
 
     @classmethod
@@ -148,10 +155,8 @@ class RunFolder:
         ``<prefix>_replay_buffer_<N>_steps.pkl`` for a checkpoint ``<prefix>_<N>_steps.zip``, else
         ``replay_buffer.pkl`` beside ``model.zip``; ``None`` if there is none."""
         path = Path(model_path)
-        match = _CHECKPOINT_RE.match(path.stem)
-        if match:
-            candidate = path.with_name(f"{match['prefix']}_replay_buffer_{match['steps']}_steps.pkl")
-            return candidate if candidate.is_file() else None
+        if _CHECKPOINT_RE.match(path.stem):  # a checkpoint's own buffer only: the final one is of a later time
+            return cls.checkpoint_sibling(path, "replay_buffer")
         candidate = path.with_name(cls.REPLAY_BUFFER)
         return candidate if path.name == cls.MODEL and candidate.is_file() else None
 

@@ -283,9 +283,10 @@ def hyperparams_name(path: Path) -> str:
     return str(Path(DEFAULT_HYPERPARAMS_NAME).parent / path.name) if shipped else str(path)
 
 
-def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any, Any, int, dict[str, Any] | None]:
+def build_model(config: TrainConfig, setup: Setup, run: RunFolder, replay_buffer: Path | None = None
+                ) -> tuple[Any, Any, int, dict[str, Any] | None]:
     """``(model, train_env, train_seed, imitation statistics)``: a new model (a PPO one warm-started if asked) or
-    the resumed one."""
+    the resumed one, with ``replay_buffer`` (a file saved with its checkpoint) loaded into it."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
     from agents.training.sb3 import algorithm_class, make_train_env
@@ -316,11 +317,10 @@ def build_model(config: TrainConfig, setup: Setup, run: RunFolder) -> tuple[Any,
                                env_wrapper=config.env_wrapper)
     load_kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
     model = algorithm.load(str(config.resume), env=train_env, device="cpu", verbose=config.verbose, **load_kwargs)
-    buffer = RunFolder.find_replay_buffer(config.resume) if isinstance(model, OffPolicyAlgorithm) else None
-    if buffer is not None:
+    if replay_buffer is not None:
         # Saved by this project's own run (--save-replay-buffer) beside the checkpoint --resume already trusts.
-        model.load_replay_buffer(str(buffer))
-        print(f"--resume: loaded the replay buffer {buffer} ({model.replay_buffer.size() * model.n_envs} "
+        model.load_replay_buffer(str(replay_buffer))
+        print(f"--resume: loaded the replay buffer {replay_buffer} ({model.replay_buffer.size() * model.n_envs} "
               "transitions)", file=sys.stderr)
     elif isinstance(model, OffPolicyAlgorithm) and not config.refill_buffer:
         print(f"warning: --resume of a {config.algo.upper()} run starts with an empty replay buffer (SB3 keeps it out "
@@ -496,12 +496,11 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
         raise ValueError(f"--refill-buffer must be >= 0 env steps, got {config.refill_buffer}")
     if config.refill_buffer and config.resume is None:
         raise ValueError("--refill-buffer fills a resumed run's replay buffer; it needs --resume")
-    if config.save_replay_buffer and config.algo == "ppo":
-        raise ValueError("--save-replay-buffer keeps an off-policy algorithm's replay buffer (--algo sac or tqc); "
+    buffer_options = [name for name, given in (("--refill-buffer", config.refill_buffer),
+                                               ("--save-replay-buffer", config.save_replay_buffer)) if given]
+    if buffer_options and config.algo == "ppo":
+        raise ValueError(f"{buffer_options[0]} works on an off-policy algorithm's replay buffer (--algo sac or tqc); "
                          "PPO has none")
-    if config.refill_buffer and config.algo == "ppo":
-        raise ValueError("--refill-buffer fills an off-policy algorithm's replay buffer (--algo sac or tqc); PPO "
-                         "has none")
     if config.resume is not None:
         if not config.resume.is_file():
             raise ValueError(f"--resume: no model file at {config.resume}")
@@ -514,7 +513,9 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
         raise ValueError(f"{config.out} already holds a run ({run.CONFIG}); pass --resume CHECKPOINT, --overwrite "
                          "or another --out")
     run.path.mkdir(parents=True, exist_ok=True)
-    model, train_env, train_seed, imitation = build_model(config, setup, run)
+    # An off-policy checkpoint's buffer saved with it (--save-replay-buffer): loaded, and recorded in the segment.
+    buffer = RunFolder.find_replay_buffer(config.resume) if config.resume is not None and config.algo != "ppo" else None
+    model, train_env, train_seed, imitation = build_model(config, setup, run, buffer)
     eval_env = make_eval_env(setup.eval_env_kwargs, setup.eval_envs, setup.eval_seed, setup.hp["normalize"],
                              env_wrapper=config.env_wrapper)
     start_timesteps = int(model.num_timesteps)
@@ -530,7 +531,6 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     model.set_logger(logger)
 
     words = command_line(argv)
-    buffer = RunFolder.find_replay_buffer(config.resume) if config.resume is not None else None  # loaded if found
     segment = {"command": shlex.join(["python", *words]),
                "resumed_from": str(config.resume) if config.resume is not None else None,
                "start_timesteps": start_timesteps, "train_seed": train_seed,
