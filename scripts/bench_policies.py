@@ -12,7 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agents.evaluation.policy_cost import as_records, bench_policies, cost_table, ratio_summary, summary_table
+from agents.evaluation.policy_cost import Run, bench_record, bench_repeats, cost_table, ratio_summary, summary_table
 from redundant_avoid_env import LEVEL_IDS, validation
 
 
@@ -34,19 +34,16 @@ def main(argv: list[str] | None = None) -> int:
     validation.integer_in_range("--repeats", args.repeats, 1)
     print(f"predict wall time per sub-env step (env step not counted); batched: {args.n_envs} sub-envs x "
           f"{args.batched_steps} steps, single: 1 sub-env x {args.single_steps} steps, seed {args.seed}\n")
-    runs = []
-    for repeat in range(args.repeats):
-        costs, references = bench_policies(args.policies, args.env_id, args.n_envs, args.batched_steps,
-                                           args.single_steps, args.seed,
-                                           tuple(args.reference_steps) if args.reference_steps else None)
-        runs.append((costs, references))
-        print(("" if args.repeats == 1 else f"run {repeat + 1} of {args.repeats}\n") + cost_table(costs, references)
-              + "\n")
-    record = as_records(*runs[0])
+
+    def show(index: int, run: Run) -> None:
+        print(("" if args.repeats == 1 else f"run {index + 1} of {args.repeats}\n") + cost_table(*run) + "\n")
+
+    runs = bench_repeats(args.policies, args.env_id, args.n_envs, args.batched_steps, args.single_steps, args.seed,
+                         tuple(args.reference_steps) if args.reference_steps else None, args.repeats, show)
     if args.repeats > 1:
-        summary = ratio_summary(runs)
-        print(f"over the {args.repeats} runs (each ratio against that run's planner):\n" + summary_table(summary))
-        record = {"runs": [as_records(*run) for run in runs], "summary": summary}
+        print(f"over the {args.repeats} runs (each ratio against that run's planner):\n"
+              + summary_table(ratio_summary(runs)))
+    record = bench_record(runs)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(record, indent=1))

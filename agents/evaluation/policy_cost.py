@@ -11,6 +11,7 @@ in the same run (the target of issue 12: a learned policy at ≤ 1/50 of it).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -19,8 +20,8 @@ import numpy as np
 
 from redundant_avoid_env import validation
 
-__all__ = ["PolicyCost", "measure_policy_cost", "bench_policies", "cost_table", "policy_env_id", "ratio_summary",
-           "summary_table"]
+__all__ = ["PolicyCost", "Run", "measure_policy_cost", "bench_policies", "bench_record", "bench_repeats", "cost_table",
+           "policy_env_id", "ratio_summary", "summary_table"]
 
 #: The reference every ratio is taken against.
 REFERENCE = "planner"
@@ -127,6 +128,33 @@ def bench_policies(specs: list[str], env_id: str, n_envs: int = 50, batched_step
     return costs, references
 
 
+Run = tuple[list[PolicyCost], dict[str, PolicyCost]]
+
+
+def bench_repeats(specs: list[str], env_id: str, n_envs: int = 50, batched_steps: int = 100,
+                  single_steps: int = 200, seed: int = 0, reference_steps: tuple[int, int] | None = None,
+                  repeats: int = 1, on_run: Callable[[int, Run], None] | None = None) -> list[Run]:
+    """:func:`bench_policies` ``repeats`` times (each run measures its own planner); ``on_run(index, run)`` is
+    called as each run ends (to print it while the next one runs)."""
+    validation.integer_in_range("repeats", repeats, 1)
+    runs: list[Run] = []
+    for index in range(repeats):
+        runs.append(bench_policies(specs, env_id, n_envs, batched_steps, single_steps, seed, reference_steps))
+        if on_run is not None:
+            on_run(index, runs[-1])
+    return runs
+
+
+def bench_record(runs: list[Run]) -> dict[str, Any]:
+    """The JSON record of :func:`bench_repeats`: one run's :func:`as_records`, or every run's and the
+    :func:`ratio_summary` of them."""
+    if not runs:
+        raise ValueError("runs must hold at least one bench_policies run, got none")
+    if len(runs) == 1:
+        return as_records(*runs[0])
+    return {"runs": [as_records(*run) for run in runs], "summary": ratio_summary(runs)}
+
+
 def cost_table(costs: list[PolicyCost], references: dict[str, PolicyCost]) -> str:
     """Markdown: µs per step batched and single, and the ratio to the planner on the same level."""
     lines = ["| policy | env id | predict µs / step, batched | single | ratio to planner, batched | single | "
@@ -147,7 +175,7 @@ def cost_table(costs: list[PolicyCost], references: dict[str, PolicyCost]) -> st
     return "\n".join(lines)
 
 
-def ratio_summary(runs: list[tuple[list[PolicyCost], dict[str, PolicyCost]]]) -> dict[str, dict[str, Any]]:
+def ratio_summary(runs: list[Run]) -> dict[str, dict[str, Any]]:
     """Per policy, over repeated :func:`bench_policies` runs (each ratio against the planner of its own run): the
     median, best (lowest) and worst (highest) ratio, batched and single. On a shared or virtual machine the
     planner's own cost moves by tens of percent between runs, so one run's ratio is not a measurement."""

@@ -48,3 +48,22 @@ def test_bench_policies_repeats_writes_every_run_and_the_summary(tmp_path: Path,
     monkeypatch.setattr(sys, "argv", [*argv[:-4], "--repeats", "0"])
     with pytest.raises(ValueError, match="--repeats"):
         runpy.run_path(str(ROOT / "scripts" / "bench_policies.py"), run_name="__main__")
+
+
+def test_bench_repeats_measures_each_run_and_reports_it_as_it_ends(monkeypatch) -> None:
+    from agents.evaluation import policy_cost
+
+    planners = iter([1000.0, 500.0, 2000.0])
+    monkeypatch.setattr(policy_cost, "bench_policies", lambda *args: _run(next(planners), 10.0))
+    seen: list[tuple[int, float]] = []
+    runs = policy_cost.bench_repeats(["models/a"], LEVEL0, repeats=3,
+                                     on_run=lambda i, run: seen.append((i, run[1][LEVEL0].batched_us)))
+    assert seen == [(0, 1000.0), (1, 500.0), (2, 2000.0)] and len(runs) == 3
+    record = policy_cost.bench_record(runs)
+    assert len(record["runs"]) == 3 and record["summary"]["models/a"]["batched_median"] == pytest.approx(1 / 100)
+    # One run: its own record, no summary.
+    assert set(policy_cost.bench_record(runs[:1])) == {"reference", "policies"}
+    with pytest.raises(ValueError, match="repeats"):
+        policy_cost.bench_repeats(["models/a"], LEVEL0, repeats=0)
+    with pytest.raises(ValueError, match="runs"):
+        policy_cost.bench_record([])
