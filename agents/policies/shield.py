@@ -124,7 +124,9 @@ class ShieldedPolicy:
 
     def proposal(self, observation: NDArray[np.floating]) -> NDArray[np.float64]:
         """The inner policy's normalized command ``(N, n)``."""
-        command = self.layout.controller_command(observation)
+        return self._proposal(observation, self.layout.controller_command(observation))
+
+    def _proposal(self, observation: NDArray[np.floating], command: NDArray[np.float64]) -> NDArray[np.float64]:
         if self.inner is None:
             return command
         action = np.asarray(self.inner(observation), dtype=np.float64)
@@ -137,11 +139,12 @@ class ShieldedPolicy:
     def shielded_action(self, observation: NDArray[np.floating], proposal: NDArray[np.floating]
                         ) -> NDArray[np.float32]:
         """The env's residual action that applies the shielded ``proposal`` (normalized commands ``(N, n)``)."""
-        return self._shielded(self._checked(observation), proposal)
+        obs = self._checked(observation)
+        return self._shielded(obs, proposal, self.layout.controller_command(obs))
 
-    def _shielded(self, obs: NDArray[np.float64], proposal: NDArray[np.floating]) -> NDArray[np.float32]:
+    def _shielded(self, obs: NDArray[np.float64], proposal: NDArray[np.floating], command: NDArray[np.float64]
+                  ) -> NDArray[np.float32]:
         layout, env = self.layout, self.env_config
-        command = layout.controller_command(obs)
         slots = layout.obstacles(obs)
         applied, replaced = shield_state(env, self.config, self.spread, layout.joint_angles(obs), proposal, command,
                                          slots.centers, slots.velocities, slots.radii, slots.active)
@@ -156,5 +159,6 @@ class ShieldedPolicy:
         return obs
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
-        obs = self._checked(observation)
-        return self._shielded(obs, self.proposal(obs))  # checked once
+        obs = self._checked(observation)  # checked once, and the controller's command read once
+        command = self.layout.controller_command(obs)
+        return self._shielded(obs, self._proposal(obs, command), command)
