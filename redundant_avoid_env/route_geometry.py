@@ -124,11 +124,13 @@ def route_inputs_batch(obs, cos_a, sin_a, cos_g, sin_g, index, reach, lengths): 
 
 
 @_row
-def route_target_row(goal, ee, centers, radii, active, choice, margins, switch_radius, i,
+def route_target_row(goal, ee, centers, radii, active, choice, margins, directions, switch_radius, i,
                      target):  # pragma: no cover - compiled
     """Row ``i``'s target: option ``choice``'s via-point beside the blocking obstacle (the active one nearest the
-    end-effector–goal segment net of its radius; options ``1..M`` left, ``M+1..2M`` right), or the goal (option 0,
-    no active obstacle, or the via-point passed: within ``switch_radius`` of it or nearer the goal than it)."""
+    end-effector–goal segment net of its radius; options ``1..AM`` left, ``AM+1..2AM`` right, option
+    ``1 + side A M + a M + j`` at ``directions[a]`` (``cos θ, sin θ`` from the obstacle→goal direction) and
+    ``margins[j]``), or the goal (option 0, no active obstacle, or the via-point passed: within ``switch_radius`` of
+    it or nearer the goal than it)."""
     gx = goal[i, 0]
     gy = goal[i, 1]
     ex = ee[i, 0]
@@ -137,6 +139,7 @@ def route_target_row(goal, ee, centers, radii, active, choice, margins, switch_r
     target[i, 1] = gy
     option = choice[i]
     m = margins.shape[0]
+    per_side = directions.shape[0] * m
     blocking = -1
     best = np.inf
     if option > 0:
@@ -165,12 +168,15 @@ def route_target_row(goal, ee, centers, radii, active, choice, margins, switch_r
         uy /= norm
         nx = -uy
         ny = ux
-        side = (option - 1) // m  # 0: left (+), 1: right (-)
-        offset = radii[i, blocking] + margins[(option - 1) % m]
+        side = (option - 1) // per_side  # 0: left (+), 1: right (-)
+        within = (option - 1) % per_side
+        reach = radii[i, blocking] + margins[within % m]
+        cos_a = directions[within // m, 0]
+        sin_a = directions[within // m, 1]
         if side == 1:
-            offset = -offset
-        vx = cx + offset * nx
-        vy = cy + offset * ny
+            sin_a = -sin_a
+        vx = cx + reach * (cos_a * ux + sin_a * nx)  # 90° (0, 1): cx + reach * (±nx), as numpy's vias
+        vy = cy + reach * (cos_a * uy + sin_a * ny)
         dx = ex - vx
         dy = ey - vy
         near = np.sqrt(dx * dx + dy * dy) < switch_radius
@@ -184,17 +190,17 @@ def route_target_row(goal, ee, centers, radii, active, choice, margins, switch_r
 
 
 @_jit
-def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, margins, switch_radius, params,
-                        max_joint_speed):  # pragma: no cover - compiled
+def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, margins, directions, switch_radius,
+                        params, max_joint_speed):  # pragma: no cover - compiled
     """:func:`route_target_row` and :func:`controller_rows` over a batch (the outputs of
-    :func:`route_inputs_batch`, ``choice (N,)`` in ``0..2M``) -> ``(command (N, n) float32`` (the joint velocity over
+    :func:`route_inputs_batch`, ``choice (N,)`` in ``0..2AM``) -> ``(command (N, n) float32`` (the joint velocity over
     ``max_joint_speed``, clipped to [-1, 1]), ``target (N, 2))``."""
     n_batch = pos.shape[0]
     n = pos.shape[1] - 1
     k_obs = radii.shape[1]
     target = np.empty((n_batch, 2))
     for i in range(n_batch):
-        route_target_row(goal, ee, centers, radii, active, choice, margins, switch_radius, i, target)
+        route_target_row(goal, ee, centers, radii, active, choice, margins, directions, switch_radius, i, target)
     jv = np.empty((n_batch, n))
     lam = np.empty(n_batch)
     cobs = np.empty(n_batch, dtype=np.int64)

@@ -30,7 +30,7 @@ def collect(args: argparse.Namespace) -> None:
     from agents.training.route_choice import collect_route_choices
 
     learner = load_mlp_policy(args.learner) if args.learner else None
-    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
+    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs, tuple(args.angles))
     shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
               if args.shield_margin is not None else None)
     data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
@@ -48,7 +48,7 @@ def fit(args: argparse.Namespace) -> None:
     torch.set_num_threads(1)
     data = load_choice_data(args.data)
     started = time.time()
-    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs)
+    settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs, tuple(args.angles))
     policy, record = fit_route_choice(data, level_config(args.env_id), settings, tuple(args.hidden), args.epochs,
                                       args.seed, mirror=not args.no_mirror, weight_decay=args.weight_decay)
     record["fit_seconds"] = round(time.time() - started, 1)
@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> None:
         p.add_argument("--out", required=True, help="collect: the .npz file; fit: the model folder")
         p.add_argument("--margins", type=float, nargs="+", default=list(defaults.margins),
                        help="clearances of the side via-points from the blocking obstacle's rim")
+        p.add_argument("--angles", type=float, nargs="+", default=list(defaults.angles),
+                       help="the side via-points' angles from the obstacle-goal direction, degrees in (0, 180)")
         p.add_argument("--switch-radius", type=float, default=defaults.switch_radius)
         p.add_argument("--inputs", choices=INPUTS, default=defaults.inputs, help="what the network reads")
         p.add_argument("--seed", type=int, default=0)

@@ -3,17 +3,19 @@
 The route is a discrete choice among :class:`ViaPoints`' options, each a function of the observation alone:
 
 * option 0: the goal itself (the controller's own, local route);
-* options ``1..M``: pass the *blocking* obstacle (the active one nearest the end-effector–goal segment, net of
-  its radius) on its left, at clearance ``margins[j]`` from its rim, then go to the goal;
-* options ``M+1..2M``: the same on its right.
+* options ``1..AM``: pass the *blocking* obstacle (the active one nearest the end-effector–goal segment, net of
+  its radius) on its left, through a via-point at angle ``angles[a]`` from the obstacle→goal direction and
+  clearance ``margins[j]`` from its rim (option ``1 + a M + j``), then go to the goal;
+* options ``AM+1..2AM``: the same on its right.
 
-The via-point of a side option is ``c + s (r + m) p̂`` (``c``, ``r`` the blocking obstacle's centre and radius,
-``p̂`` the unit normal of the obstacle–goal direction, ``s = ±1``): it stays put while the arm moves past a static
-obstacle, so the choice is stable along a route. The executor is the analytic null-space controller
-(:class:`~redundant_avoid_env.controller.NullSpaceController`, the env's own settings) aimed at the chosen
-via-point instead of the goal, until the end-effector is within ``switch_radius`` of it or nearer the goal than
-it (:func:`passed`); it keeps the links off the obstacles as it does for the goal. No planner and no shield run
-at deployment.
+The via-point of a side option is ``c + (r + m) (cos θ û + s sin θ p̂)`` (``c``, ``r`` the blocking obstacle's
+centre and radius, ``û`` the unit obstacle→goal direction and ``p̂`` its left normal, ``s = ±1``). The default
+``angles = (90,)`` puts it straight beside the obstacle (``c + s (r + m) p̂``); 30° passes the obstacle's
+goal-side flank. It stays put while the arm moves past a static obstacle, so the choice is stable along a route.
+The executor is the analytic null-space controller (:class:`~redundant_avoid_env.controller.NullSpaceController`,
+the env's own settings) aimed at the chosen via-point instead of the goal, until the end-effector is within
+``switch_radius`` of it or nearer the goal than it (:func:`passed`); it keeps the links off the obstacles as it does
+for the goal. No planner and no shield run at deployment.
 
 A route chooser scores the options, ``(N, F) inputs -> (N, K) scores`` (the inputs: :attr:`ViaPoints.inputs`); the
 highest score wins (ties: the lowest option, so the goal itself first). The distilled network
@@ -62,11 +64,13 @@ class ViaPoints:
         switch_radius: within this distance of its via-point the end-effector heads for the goal (> 0).
         inputs: what the network reads: ``"goal_frame"`` (:func:`goal_frame_features`: the arm, the goal and the
             obstacles rotated so that the goal lies on +x) or ``"observation"`` (the env's observation as is).
+        angles: the side via-points' angles from the obstacle→goal direction, in degrees (each in (0, 180)).
     """
 
     margins: tuple[float, ...] = (0.5, 1.0, 2.0, 3.5, 5.0)
     switch_radius: float = 0.6
     inputs: str = "goal_frame"
+    angles: tuple[float, ...] = (90.0,)
 
     def __post_init__(self) -> None:
         margins = tuple(float(m) for m in self.margins)
@@ -77,24 +81,42 @@ class ViaPoints:
             raise ValueError(f"switch_radius must be a finite number > 0, got {self.switch_radius!r}")
         if self.inputs not in INPUTS:
             raise ValueError(f"inputs must be one of {INPUTS}, got {self.inputs!r}")
+        try:
+            angles = tuple(float(a) for a in self.angles)
+        except (TypeError, ValueError):
+            angles = ()
+        if not angles or not all(np.isfinite(a) and 0.0 < a < 180.0 for a in angles):
+            raise ValueError(f"angles must be a non-empty list of degrees in (0, 180), got {self.angles!r}")
+        object.__setattr__(self, "angles", angles)
         object.__setattr__(self, "margins", margins)
         object.__setattr__(self, "switch_radius", radius)
 
     @property
     def n_options(self) -> int:
-        """``K = 1 + 2 M``."""
-        return 1 + 2 * len(self.margins)
+        """``K = 1 + 2 A M``."""
+        return 1 + 2 * len(self.angles) * len(self.margins)
+
+    @property
+    def directions(self) -> NDArray[np.float64]:
+        """``(A, 2)``: each angle's ``(cos θ, sin θ)``, exactly ``(0, 1)`` at 90° (so that the default options'
+        via-points are ``c + s (r + m) p̂`` to the bit)."""
+        return np.array([(0.0, 1.0) if a == 90.0 else (np.cos(np.deg2rad(a)), np.sin(np.deg2rad(a)))
+                         for a in self.angles], dtype=np.float64)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ViaPoints:
         return dataclass_from_dict(cls, values, "route_choice settings")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"margins": list(self.margins), "switch_radius": self.switch_radius, "inputs": self.inputs}
+        out: dict[str, Any] = {"margins": list(self.margins), "switch_radius": self.switch_radius,
+                               "inputs": self.inputs}
+        if self.angles != (90.0,):  # the default is left out: the files written before angles existed stay equal
+            out["angles"] = list(self.angles)
+        return out
 
     def mirror_values(self, values: NDArray[np.floating]) -> NDArray[np.floating]:
         """Option values ``(N, K)`` of the mirrored states (left and right swap; :func:`goal_frame_features`)."""
-        m = len(self.margins)
+        m = len(self.angles) * len(self.margins)
         return np.concatenate([values[:, :1], values[:, 1 + m:], values[:, 1:1 + m]], axis=1)
 
     def vias(self, end_effector: NDArray[np.float64], goal: NDArray[np.float64], centers: NDArray[np.float64],
@@ -111,9 +133,13 @@ class ViaPoints:
         u = goal[rows] - c
         u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
         normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
-        reach = r[:, None] + np.asarray(self.margins)[None, :]
-        offsets = np.concatenate([reach, -reach], axis=1)[:, :, None]  # left (+) then right (-)
-        out[rows, 1:] = c[:, None, :] + offsets * normal[:, None, :]
+        reach = r[:, None] + np.asarray(self.margins)[None, :]  # (R, M)
+        option = 1
+        for side in (1.0, -1.0):  # left (+) then right (-)
+            for cos_a, sin_a in self.directions:
+                direction = cos_a * u + (side * sin_a) * normal  # (R, 2); 90°: exactly side * normal
+                out[rows, option:option + reach.shape[1]] = c[:, None, :] + reach[:, :, None] * direction[:, None, :]
+                option += reach.shape[1]
         return out
 
 
@@ -223,6 +249,7 @@ class RouteChoicePolicy:
         self.max_joint_speed = float(config.max_joint_speed)
         self.link_lengths = np.asarray(config.link_lengths, dtype=np.float64)
         self._margins = np.asarray(self.settings.margins, dtype=np.float64)
+        self._directions = np.ascontiguousarray(self.settings.directions)
         self.last_choice: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
 
     def choose(self, observation: NDArray[np.float32]) -> NDArray[np.int64]:
@@ -269,5 +296,6 @@ class RouteChoicePolicy:
             raise ValueError(f"choice must be {positions.shape[0]} options in 0..{self.settings.n_options - 1}, "
                              f"got {choice!r}")
         return route_geometry.route_command_batch(positions, goal, ee, centers, velocities, radii, active, choice,
-                                                  self._margins, self.settings.switch_radius, self.controller.params,
+                                                  self._margins, self._directions, self.settings.switch_radius,
+                                                  self.controller.params,
                                                   self.max_joint_speed)[0]

@@ -59,8 +59,12 @@ def blocking_obstacle(end_effector: NDArray[np.float64], goal: NDArray[np.float6
 
 
 def vias(margins: tuple[float, ...], end_effector: NDArray[np.float64], goal: NDArray[np.float64],
-         centers: NDArray[np.float64], radii: NDArray[np.float64], active: NDArray[np.bool_]) -> NDArray[np.float64]:
-    """``(N, K, 2)`` via-points of every option (``ViaPoints.vias``)."""
+         centers: NDArray[np.float64], radii: NDArray[np.float64], active: NDArray[np.bool_],
+         angles: tuple[float, ...] = (90.0,)) -> NDArray[np.float64]:
+    """``(N, K, 2)`` via-points of every option (``ViaPoints.vias``). ``angles`` other than the default: each
+    side's via-points option by option, ``c + (r + m) (cos θ û ± sin θ p̂)`` (angles outer, margins inner)."""
+    if tuple(angles) != (90.0,):
+        return _angular_vias(margins, angles, end_effector, goal, centers, radii, active)
     out = np.repeat(goal[:, None, :], 1 + 2 * len(margins), axis=1)
     k, present = blocking_obstacle(end_effector, goal, centers, radii, active)
     rows = np.flatnonzero(present)
@@ -74,6 +78,27 @@ def vias(margins: tuple[float, ...], end_effector: NDArray[np.float64], goal: ND
     reach = r[:, None] + np.asarray(margins)[None, :]
     offsets = np.concatenate([reach, -reach], axis=1)[:, :, None]
     out[rows, 1:] = c[:, None, :] + offsets * normal[:, None, :]
+    return out
+
+
+def _angular_vias(margins: tuple[float, ...], angles: tuple[float, ...], end_effector: NDArray[np.float64],
+                  goal: NDArray[np.float64], centers: NDArray[np.float64], radii: NDArray[np.float64],
+                  active: NDArray[np.bool_]) -> NDArray[np.float64]:
+    n = goal.shape[0]
+    out = np.repeat(goal[:, None, :], 1 + 2 * len(angles) * len(margins), axis=1)
+    k, present = blocking_obstacle(end_effector, goal, centers, radii, active)
+    for i in np.flatnonzero(present):
+        c, r = centers[i, k[i]], radii[i, k[i]]
+        u = (goal[i] - c) / max(float(np.hypot(*(goal[i] - c))), 1e-9)
+        p = np.array([-u[1], u[0]])
+        option = 1
+        for side in (1.0, -1.0):
+            for angle in angles:
+                theta = np.deg2rad(angle)
+                for m in margins:
+                    out[i, option] = c + (r + m) * (np.cos(theta) * u + side * np.sin(theta) * p)
+                    option += 1
+    assert out.shape[0] == n
     return out
 
 
@@ -97,7 +122,7 @@ def decide(policy: Any, scores: Callable[[NDArray[np.float32]], NDArray[np.float
     obs = np.asarray(batch, dtype=np.float64)
     q, goal, ee = layout.joint_angles(obs), layout.goal(obs), layout.end_effector(obs)
     slots = layout.obstacles(obs)
-    target = route_targets(vias(settings.margins, ee, goal, slots.centers, slots.radii, slots.active), choice, ee,
-                           goal, settings.switch_radius)
+    target = route_targets(vias(settings.margins, ee, goal, slots.centers, slots.radii, slots.active,
+                                getattr(settings, "angles", (90.0,))), choice, ee, goal, settings.switch_radius)
     out = policy.controller(q, target, slots.centers, slots.radii, slots.velocities, slots.active)
     return choice, np.clip(out.joint_velocity / policy.max_joint_speed, -1.0, 1.0).astype(np.float32)

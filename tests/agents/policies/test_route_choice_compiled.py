@@ -94,3 +94,38 @@ def test_a_choice_out_of_range_is_refused(rollout: tuple[RouteChoicePolicy, np.n
         policy.command(obs[:3], np.array([0, 1]))
     with pytest.raises(ValueError, match="observations"):
         policy.command(obs[:3, :-1], np.array([0, 1, 2]))
+
+
+def test_angular_options_command_as_their_definition(rollout: tuple[RouteChoicePolicy, np.ndarray]) -> None:
+    """With ``angles`` (30°, 90°, 150°), every option's compiled target and command is the definition's
+    ``c + (r + m) (cos θ û ± sin θ p̂)`` (written option by option in the oracle), and the 90° block is the
+    default options' own, to the bit."""
+    policy, obs = rollout
+    rows = obs[:300]
+    settings = ViaPoints(policy.settings.margins, policy.settings.switch_radius, "goal_frame", (30.0, 90.0, 150.0))
+    assert settings.n_options == 1 + 2 * 3 * len(settings.margins)
+    chooser = RouteChoicePolicy(level_config(LEVEL1), lambda x: np.zeros((len(x), settings.n_options)), settings)
+    m = len(settings.margins)
+    for option in range(settings.n_options):
+        forced = np.full(len(rows), option)
+        _, expected = oracle.decide(chooser, lambda x, f=forced: np.eye(settings.n_options)[f], rows)
+        np.testing.assert_allclose(chooser.command(rows, forced), expected, rtol=0, atol=1e-6)
+        side, within = divmod(option - 1, 3 * m)
+        if option > 0 and within // m == 1:  # the 90° block: the default options' command to the bit
+            default = 1 + side * m + within % m
+            np.testing.assert_array_equal(_bits(chooser.command(rows, forced)),
+                                          _bits(policy.command(rows, np.full(len(rows), default))))
+    # The numpy vias (the labels' expert) agree with the definition.
+    layout = policy.layout
+    o = rows.astype(np.float64)
+    slots = layout.obstacles(o)
+    args = (layout.end_effector(o), layout.goal(o), slots.centers, slots.radii, slots.active)
+    np.testing.assert_allclose(settings.vias(*args), oracle.vias(settings.margins, *args, settings.angles),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ViaPoints().vias(*args), oracle.vias(ViaPoints().margins, *args))
+
+
+@pytest.mark.parametrize("angles", [(), (0.0,), (180.0,), (float("nan"),), ("a",), (30.0, -10.0)])
+def test_bad_angles_are_refused(angles: tuple) -> None:
+    with pytest.raises(ValueError, match="angles"):
+        ViaPoints(angles=angles)

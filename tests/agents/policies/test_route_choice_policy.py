@@ -156,3 +156,20 @@ def test_mirror_values_swap_the_sides() -> None:
     settings = ViaPoints((1.0, 2.0))
     values = np.array([[0.1, 0.2, 0.3, 0.4, 0.5]])
     np.testing.assert_allclose(settings.mirror_values(values), [[0.1, 0.4, 0.5, 0.2, 0.3]])
+
+
+@pytest.mark.parametrize("angles", [(90.0,), (30.0, 90.0, 150.0)])
+def test_mirror_values_match_the_mirrored_scenes_options(angles: tuple[float, ...]) -> None:
+    """Option ``k`` of a scene mirrored across the base–goal line is the mirror image of option
+    ``mirror_values``'s ``k`` in the scene itself (same angle and margin, the other side)."""
+    settings = ViaPoints((0.5, 2.0), angles=angles)
+    rng = np.random.default_rng(3)
+    ee, goal = rng.normal(size=(20, 2)) * [2.0, 1.0] + [0.0, 2.0], np.tile([0.0, 9.0], (20, 1))
+    centers, radii = rng.normal(size=(20, 1, 2)) + [0.0, 5.0], np.full((20, 1), 0.8)
+    active = np.ones((20, 1), dtype=bool)
+    flip = np.array([-1.0, 1.0])  # the goal on +y: the base–goal line is the y axis
+    vias = settings.vias(ee, goal, centers, radii, active)
+    mirrored = settings.vias(ee * flip, goal * flip, centers * flip, radii, active)
+    order = settings.mirror_values(np.arange(settings.n_options, dtype=float)[None])[0].astype(int)
+    np.testing.assert_allclose(mirrored, vias[:, order] * flip, atol=1e-12)
+    assert not np.allclose(mirrored, vias * flip, atol=1e-3)  # the sides do swap
