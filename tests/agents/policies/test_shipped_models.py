@@ -37,7 +37,7 @@ LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", 
 #: Direct learning, no controller in the loop (end-effector modes; tests/agents/training/test_direct_recipes.py runs
 #: every shipped model, these included).
 DIRECT_MODELS = ("level0_ee_ppo", "level0_ee_sac", "level0_ee_ns_sac", "level0_ee_ns_sac_margin",
-                 "level0_ee_ns_tqc")
+                 "level0_ee_ns_tqc", "level0_ee_ns_tqc_p30")
 
 
 @contextlib.contextmanager
@@ -97,10 +97,11 @@ def test_shipped_residual_model_renders_a_named_scenario(tmp_path: Path) -> None
 
 
 @pytest.mark.parametrize("name, algo", [("level0_ee_sac", "SAC"), ("level0_ee_ns_sac", "SAC"),
-                                        ("level0_ee_ns_sac_margin", "SAC"), ("level0_ee_ns_tqc", "TQC")])
+                                        ("level0_ee_ns_sac_margin", "SAC"), ("level0_ee_ns_tqc", "TQC"),
+                                        ("level0_ee_ns_tqc_p30", "TQC")])
 def test_shipped_off_policy_direct_models_deploy_sampled_and_reach_the_goals(name: str, algo: str) -> None:
     """The direct level-0 learners (nothing in the loop) deploy as trained, sampling their squashed Gaussian, and
-    reach most seeded validation goals (their held-out figures are 95.65-97.75 %)."""
+    reach most seeded validation goals (their held-out figures are 95.65-98.40 %)."""
     config = json.loads((MODELS / name / "config.json").read_text())
     assert config["algo"] == algo and config["deterministic"] is False and config["log_std_head"] is True
     with no_unpickling():
