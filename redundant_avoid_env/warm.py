@@ -151,8 +151,8 @@ def _exercise_route_choice() -> None:
     geometry = route_inputs_batch(obs, np.ones((1, n)), np.zeros((1, n)), np.ones(1), np.zeros(1), index,
                                   float(layout.reach), np.asarray(config.link_lengths, dtype=np.float64))
     controller = NullSpaceController(config.arm, config.controller_config)
-    route_command_batch(*geometry[1:], np.ones(1, dtype=np.int64), np.array([0.5, 1.0]), 0.6, controller.params,
-                        float(config.max_joint_speed))
+    route_command_batch(*geometry[1:], np.ones(1, dtype=np.int64), np.array([0.5, 1.0]), np.array([[0.0, 1.0]]), 0.6,
+                        controller.params, float(config.max_joint_speed))
 
 
 def warm_cache() -> WarmReport:
