@@ -9,6 +9,9 @@
     # the same network with the shield executing its choice (no new training)
     python scripts/route_choice.py shield --model models/level1_route_choice --margin 0.1 --n-commands 16 \
         --out models/level1_route_choice_shielded
+    # a network's own option values (policy iteration over options): hold each option 10 steps, then it re-chooses
+    python scripts/route_choice.py collect --out runs/choice/q1.npz --seed 3000 --learner runs/choice/net0 --beta 0 \
+        --continuation runs/choice/net0 --hold 10
     # labels for a shield-executed network: the shield executes the visits and the labelling rollouts too
     python scripts/route_choice.py collect --env-id RedundantAvoidLevel3-v0 --out runs/choice3/r0.npz \
         --shield-margin 0.1 --shield-commands 16
@@ -30,12 +33,13 @@ def collect(args: argparse.Namespace) -> None:
     from agents.training.route_choice import collect_route_choices
 
     learner = load_mlp_policy(args.learner) if args.learner else None
+    continuation = load_mlp_policy(args.continuation) if args.continuation else None
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs, tuple(args.angles))
     shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
               if args.shield_margin is not None else None)
     data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
-                                         args.beta, settings, args.workers, shield)
-    data.save(args.out, {**record, "learner_path": args.learner})
+                                         args.beta, settings, args.workers, shield, continuation, args.hold)
+    data.save(args.out, {**record, "learner_path": args.learner, "continuation_path": args.continuation})
     print(json.dumps(record))
 
 
@@ -96,6 +100,10 @@ def main(argv: list[str] | None = None) -> None:
                    help="the shield executes every command (visits and labelling rollouts) at this margin; "
                         "default: the controller's commands as they are")
     c.add_argument("--shield-commands", type=int, default=16, help="with --shield-margin: its candidate commands")
+    c.add_argument("--continuation", default=None,
+                   help="a fitted model folder: label its own option values (each option held --hold steps, then "
+                        "it re-chooses every step) instead of committed rollouts")
+    c.add_argument("--hold", type=int, default=10, help="with --continuation: steps each option is held (>= 1)")
     f = sub.choices["fit"]
     f.add_argument("--data", nargs="+", required=True)
     f.add_argument("--hidden", type=int, nargs="+", default=[256, 256])

@@ -125,23 +125,38 @@ class _Shielded:
 class RouteChoiceLabeler:
     """``values(states) -> (M, K)``: each option's value from each state, by committed controller rollouts.
 
+    With ``continuation`` (a chooser's scores, as a network's), an option's value is instead that of *choosing it
+    now and holding it* ``hold`` steps, after which ``continuation`` re-chooses at every step, as the deployed
+    memoryless composition does (:class:`~agents.policies.route_choice.RouteChoicePolicy` commands in both parts).
+    That is the chooser's own option value ``Q(s, o)`` (one step of policy iteration over options): it credits an
+    option by what the chooser makes of the states it leads to, not by a commitment the chooser never keeps.
+
     Args:
         config: the level's settings (:func:`level_config`).
         settings: the options.
         max_episode_steps: the episode limit the remaining steps are counted against.
         chunk: rows (states x options) rolled out together.
         shield: the shield executing each rollout's commands (``None``: the controller's commands as they are).
+        continuation: the chooser that takes over after ``hold`` steps (``None``: the option is held to the goal).
+        hold: with ``continuation``, the steps the option is held (>= 1).
     """
 
     def __init__(self, config: EnvConfig, settings: ViaPoints | None = None,
                  max_episode_steps: int = MAX_EPISODE_STEPS, chunk: int = 4096,
-                 shield: ShieldConfig | None = None) -> None:
+                 shield: ShieldConfig | None = None, continuation: Any = None, hold: int = 10) -> None:
+        if not isinstance(hold, (int, np.integer)) or hold < 1:
+            raise ValueError(f"hold must be an integer >= 1, got {hold!r}")
+        if continuation is not None and not callable(continuation):
+            raise ValueError(f"continuation must be a chooser's scores (callable), got {type(continuation)!r}")
         self.config = config
         self.settings = settings or ViaPoints()
         self.max_episode_steps = int(max_episode_steps)
         self.chunk = int(chunk)
         self.executor = _Committed(config, self.settings)
         self.shielded = _Shielded(config, shield) if shield is not None else None
+        self.continuation = (RouteChoicePolicy(config, continuation, self.settings)
+                             if continuation is not None else None)
+        self.hold = int(hold)
         self.rollout_steps = 0
 
     def values(self, states: dict[str, NDArray[Any]]) -> NDArray[np.float32]:
@@ -163,19 +178,25 @@ class RouteChoiceLabeler:
         options = [{"q0": states["q"][s], "goal": states["goal"][s], "centers": states["centers"][s],
                     "velocities": states["velocities"][s], "radii": states["radii"][s]} for s in state_of]
         venv = RedundantAvoidVectorEnv(num_envs=n, max_episode_steps=self.max_episode_steps, config=self.config)
-        venv.reset(seed=0, options={"env_options": options})
+        obs, _ = venv.reset(seed=0, options={"env_options": options})
         task = venv.task
         choice = np.tile(np.arange(k), m)
         vias, phase_goal = np.zeros((n, 2)), np.zeros(n, dtype=bool)
-        self.executor.start(task, np.arange(n), choice, vias, phase_goal)
+        if self.continuation is None:
+            self.executor.start(task, np.arange(n), choice, vias, phase_goal)
         budget = self.max_episode_steps - states["elapsed"][state_of]
         value = np.full(n, FAILED)
         done = budget <= 0
         for step in range(1, int(budget.max(initial=0)) + 1):
-            command = self.executor.command(task, vias, phase_goal)
+            if self.continuation is None:
+                command = self.executor.command(task, vias, phase_goal)
+            elif step <= self.hold:
+                command = self.continuation.command(obs, choice)
+            else:
+                command = self.continuation(obs)
             if self.shielded is not None:
                 command = self.shielded(task, command)
-            _, _, terminated, truncated, info = venv.step(command)
+            obs, _, terminated, truncated, info = venv.step(command)
             self.rollout_steps += int(np.count_nonzero(~done))
             success = np.asarray(info["is_success"], dtype=bool) & ~np.asarray(info["collided"], dtype=bool)
             new_success = success & ~done
@@ -187,32 +208,37 @@ class RouteChoiceLabeler:
         return value.reshape(m, k).astype(np.float32)
 
 
-def _label_job(job: tuple[dict[str, Any], ViaPoints, dict[str, NDArray[Any]], ShieldConfig | None]
+def _label_job(job: tuple[dict[str, Any], ViaPoints, dict[str, NDArray[Any]], ShieldConfig | None, Any, int]
                ) -> NDArray[np.float32]:
-    kwargs, settings, states, shield = job
-    return RouteChoiceLabeler(EnvConfig(**kwargs), settings, shield=shield).values(states)
+    kwargs, settings, states, shield, continuation, hold = job
+    return RouteChoiceLabeler(EnvConfig(**kwargs), settings, shield=shield, continuation=continuation,
+                              hold=hold).values(states)
 
 
 def label_in_parallel(config: EnvConfig, settings: ViaPoints, states: dict[str, NDArray[Any]],
-                      workers: int, shield: ShieldConfig | None = None) -> NDArray[np.float32]:
+                      workers: int, shield: ShieldConfig | None = None, continuation: Any = None,
+                      hold: int = 10) -> NDArray[np.float32]:
     """:meth:`RouteChoiceLabeler.values` split over ``workers`` processes (1: in this process)."""
     m = int(states["q"].shape[0])
     if workers <= 1 or m < 2 * workers:
-        return RouteChoiceLabeler(config, settings, shield=shield).values(states)
+        return RouteChoiceLabeler(config, settings, shield=shield, continuation=continuation,
+                                  hold=hold).values(states)
     parts = np.array_split(np.arange(m), workers)
-    jobs = [(config.to_kwargs(), settings, {key: states[key][p] for key in STATE_KEYS}, shield) for p in parts]
+    jobs = [(config.to_kwargs(), settings, {key: states[key][p] for key in STATE_KEYS}, shield, continuation, hold)
+            for p in parts]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         return np.concatenate(list(pool.map(_label_job, jobs)))
 
 
 def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0, n_envs: int = 64,
                           steps: int = 400, label_every: int = 5, learner: Any = None, beta: float = 0.0,
-                          settings: ViaPoints | None = None, workers: int = 1, shield: ShieldConfig | None = None
-                          ) -> tuple[ChoiceData, dict[str, Any]]:
+                          settings: ViaPoints | None = None, workers: int = 1, shield: ShieldConfig | None = None,
+                          continuation: Any = None, hold: int = 10) -> tuple[ChoiceData, dict[str, Any]]:
     """Visit states of ``env_id`` (``n_envs`` rows, ``steps`` steps, autoreset) and label every
     ``label_every``-th one of each row. The expert acts where ``learner`` is ``None``, or in an episode with
     probability ``beta``; otherwise ``learner`` (scores ``(N, D) -> (N, K)``) chooses and the controller drives
-    (through ``shield``, in the visits and the labelling rollouts, if given)."""
+    (through ``shield``, in the visits and the labelling rollouts, if given). With ``continuation`` the labels are
+    that chooser's own option values (:class:`RouteChoiceLabeler`, ``hold`` steps held)."""
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
     for name, value, low in (("n_envs", n_envs, 1), ("steps", steps, 1), ("label_every", label_every, 1),
@@ -228,7 +254,7 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     obs, _ = venv.reset(seed=seed)
     task = venv.task
     rng = np.random.default_rng(seed)
-    labeler = RouteChoiceLabeler(config, settings, shield=shield)
+    labeler = RouteChoiceLabeler(config, settings, shield=shield, continuation=continuation, hold=hold)
     shielded = _Shielded(config, shield) if shield is not None else None
     expert = _Committed(config, settings)
     network = RouteChoicePolicy(config, learner, settings) if learner is not None else None
@@ -276,7 +302,7 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     todo = np.flatnonzero(np.isnan(values[:, 0]))
     if todo.size:
         values[todo] = label_in_parallel(config, settings, {key: states[key][todo] for key in STATE_KEYS}, workers,
-                                         shield)
+                                         shield, continuation, hold)
     data = ChoiceData(np.concatenate(kept["observations"]), values, **states,
                       expert_acted=np.concatenate(kept["expert_acted"]))
     record = {"env_id": env_id, "seed": seed, "n_envs": n_envs, "steps": steps, "label_every": label_every,
@@ -284,7 +310,8 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
               "visit_seconds": round(label_started - started, 1),
               "label_seconds": round(time.perf_counter() - label_started, 1),
               "behaviour": outcomes, "settings": settings.to_dict(),
-              "shield": shield.to_dict() if shield is not None else None}
+              "shield": shield.to_dict() if shield is not None else None,
+              "continuation": continuation is not None, "hold": hold if continuation is not None else None}
     return data, record
 
 

@@ -162,3 +162,53 @@ def test_shielded_labels_and_collection_record_the_shield() -> None:
     data, record = collect_route_choices(LEVEL3, seed=1, n_envs=3, steps=12, label_every=6, settings=SETTINGS,
                                          shield=shield)
     assert record["shield"] == shield.to_dict() and len(data) == record["states"] > 0
+
+
+def _fixed_scores(option: int):
+    """A chooser that always scores ``option`` highest."""
+    def scores(inputs: np.ndarray) -> np.ndarray:
+        out = np.zeros((inputs.shape[0], SETTINGS.n_options), dtype=np.float32)
+        out[:, option] = 1.0
+        return out
+    return scores
+
+
+def _held_then_continued(seed: int, option: int, hold: int, then: int) -> float:
+    """The oracle of a continuation label, one episode in the single env: ``option`` for ``hold`` steps, then the
+    chooser that always picks ``then``, each step commanded from the observation as the deployed chooser does."""
+    env = RedundantAvoidEnv(config=level_config(LEVEL1))
+    obs, _ = env.reset(seed=seed)
+    policy = RouteChoicePolicy(env, _fixed_scores(then), SETTINGS)
+    for step in range(1, 201):
+        choice = np.array([option if step <= hold else then])
+        obs, _, terminated, truncated, info = env.step(policy.command(obs[None], choice)[0])
+        if terminated or truncated:
+            return 1.0 - step / 200 if bool(info["is_success"]) and not bool(info["collided"]) else FAILED
+    return FAILED
+
+
+def test_continuation_labels_hold_the_option_then_follow_the_chooser() -> None:
+    """With ``continuation``, option ``o``'s value is the episode that holds ``o`` for ``hold`` steps and then lets
+    the chooser re-choose every step, checked against that episode run in the single env."""
+    then, hold = 2, 6
+    labeler = RouteChoiceLabeler(level_config(LEVEL1), SETTINGS, continuation=_fixed_scores(then), hold=hold)
+    differs = reached = 0
+    for seed in range(4):
+        values = labeler.values(_start_state(seed))
+        expected = [_held_then_continued(seed, option, hold, then) for option in range(SETTINGS.n_options)]
+        np.testing.assert_allclose(values[0], expected, atol=0.011)
+        committed = RouteChoiceLabeler(level_config(LEVEL1), SETTINGS).values(_start_state(seed))
+        differs += int(not np.allclose(values, committed, atol=0.011))
+        reached += int(np.count_nonzero(values > FAILED))
+    assert differs > 0  # not the committed labels under another name
+    assert reached >= 4  # some options reach the goal: the check compares arrival times, not only failures
+
+
+def test_continuation_arguments_are_checked() -> None:
+    with pytest.raises(ValueError, match="hold"):
+        RouteChoiceLabeler(level_config(LEVEL1), SETTINGS, continuation=_fixed_scores(0), hold=0)
+    with pytest.raises(ValueError, match="continuation"):
+        RouteChoiceLabeler(level_config(LEVEL1), SETTINGS, continuation="models/x")
+    data, record = collect_route_choices(LEVEL1, seed=3, n_envs=3, steps=12, label_every=6, settings=SETTINGS,
+                                         continuation=_fixed_scores(1), hold=3)
+    assert record["continuation"] and record["hold"] == 3 and len(data) == record["states"] > 0
