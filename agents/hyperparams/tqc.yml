@@ -34,7 +34,10 @@ RedundantAvoid-v0-end_effector:
 
 # This project's entry for --action-mode end_effector_null_space (the end-effector velocity plus a null-space joint
 # velocity, redundant_avoid_env/end_effector.py): the same recipe. models/level0_ee_ns_tqc trained with it as it is
-# (stopped at 0.75 M steps).
+# (stopped at 0.75 M steps). models/level0_ee_ns_tqc_p30 trained with it and the collision penalty 30 instead of 10
+# (`--hp env_kwargs.collision_penalty=30`; zoo: `--env-kwargs ... collision_penalty:30.0`), to 0.875 M steps; it is
+# an override, not an entry of its own, because an entry is looked up by env id and action mode, and the zoo's by
+# env id alone (models/README.md has the commands).
 RedundantAvoid-v0-end_effector_null_space:
   <<: *end_effector
   env_kwargs:
