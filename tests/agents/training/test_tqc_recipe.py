@@ -23,7 +23,9 @@ from agents.policies.sb3_files import algorithm_of, load_policy  # noqa: E402
 
 @pytest.fixture(scope="module")
 def tqc_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return small_off_policy_run(tmp_path_factory, "tqc", "end_effector_null_space")
+    # The shipped recipe of models/level0_ee_ns_tqc_p30: the entry with the collision penalty 30 as an override.
+    return small_off_policy_run(tmp_path_factory, "tqc", "end_effector_null_space",
+                                extra=["--hp", "env_kwargs.collision_penalty=30"])
 
 
 def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> None:
@@ -34,7 +36,8 @@ def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> 
     assert config["hyperparams_file"] == "agents/hyperparams/tqc.yml" and config["action_dim"] == 8
     assert config["hyperparams_key"] == "RedundantAvoid-v0-end_effector_null_space"
     assert config["algo_kwargs"]["top_quantiles_to_drop_per_net"] == 2
-    assert config["env_kwargs"]["collision_penalty"] == 10.0
+    assert config["env_kwargs"]["collision_penalty"] == 30  # the override won over the entry's 10.0
+    assert config["env_kwargs"]["proximity_penalty"] == 1.0 and config["env_kwargs"]["terminate_on_collision"]
     assert config["versions"]["sb3_contrib"] == sb3_contrib.__version__
     model, normalizer, _ = load_policy(tqc_run, trust_pickle=True)
     assert type(model) is TQC and normalizer is None
