@@ -4,13 +4,25 @@
 ``RedundantAvoidLevel1-v0``, ``RedundantAvoidLevel2-v0``, ``RedundantAvoidLevel3-v0``; their table is in
 :class:`~redundant_avoid_env.env.RedundantAvoidEnv`); ``gym.make("redundant_avoid_env:RedundantAvoid-v0")`` works
 without the import. A level's ``reward_threshold`` is the analytic controller's mean return on it.
+``RedundantAvoidPenalized-v0`` (:data:`TRAINING_VARIANTS`) is level 0 under the direct learners' training reward.
 """
 
 from .arm import PlanarArm
 from .config import EnvConfig
 from .controller import ControllerConfig, NullSpaceController
 from .env import RedundantAvoidEnv
-from .levels import LEVEL_IDS, LEVELS, MAX_EPISODE_STEPS, REGISTRY_HEADING, Level, level0, level1, level2, level3
+from .levels import (
+    LEVEL_IDS,
+    LEVELS,
+    MAX_EPISODE_STEPS,
+    REGISTRY_HEADING,
+    TRAINING_VARIANTS,
+    Level,
+    level0,
+    level1,
+    level2,
+    level3,
+)
 from .observation import ObservationLayout
 from .scenarios import NAMED_SCENARIOS, SCENARIO_NAMES, Instance, StrictSampling
 from .vector_env import RedundantAvoidVectorEnv
@@ -33,6 +45,7 @@ __all__ = [
     "RedundantAvoidVectorEnv",
     "SCENARIO_NAMES",
     "StrictSampling",
+    "TRAINING_VARIANTS",
 ]
 
 #: The default env's id (its levels: :data:`LEVEL_IDS`).

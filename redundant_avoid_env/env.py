@@ -219,6 +219,9 @@ class RedundantAvoidEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], utils
       default): every registered id is unchanged (bit-identical).
     * v0: ``RedundantAvoidGoalLevel3-v0``, level 3's goal-conditioned twin (level 3 came after the goal ids). A new
       id only: every other id is unchanged.
+    * v0: ``RedundantAvoidPenalized-v0`` (new), level 0 under the direct learners' training reward
+      (``collision_penalty=30.0``, ``proximity_penalty=1.0``, ``terminate_on_collision=True``; ``reward_threshold``
+      18.0), registered so that training by id reproduces it. A new id only: every other id is unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20, "scenarios": scenario_codes()}

@@ -45,3 +45,15 @@ RedundantAvoid-v0-end_effector_null_space:
     collision_penalty: 10.0
     proximity_penalty: 1.0
     terminate_on_collision: true
+
+# RedundantAvoidPenalized-v0: level 0 under the direct learners' training reward, registered as an id
+# (redundant_avoid_env/levels/penalized.py: collision_penalty 30, proximity_penalty 1, terminate_on_collision).
+# tqc.yml's recipe of models/level0_ee_ns_tqc_p30 with SAC (the same entry there), by id, with no env_kwargs (the zoo's entries take none; the reward
+# comes with the id):
+#   python -m rl_zoo3.train --algo sac --env RedundantAvoidPenalized-v0 --gym-packages redundant_avoid_env \
+#       --conf-file agents/hyperparams/sac.yml --env-kwargs action_mode:"'end_effector_null_space'"
+#   redundant-avoid train --algo sac --hyperparams-key RedundantAvoidPenalized-v0 --action-mode end_effector_null_space
+# (this project's loader adds the variant's reward arguments, so both train on the same env).
+RedundantAvoidPenalized-v0:
+  <<: *end_effector
+  n_timesteps: 875000

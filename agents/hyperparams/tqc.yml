@@ -35,12 +35,23 @@ RedundantAvoid-v0-end_effector:
 # This project's entry for --action-mode end_effector_null_space (the end-effector velocity plus a null-space joint
 # velocity, redundant_avoid_env/end_effector.py): the same recipe. models/level0_ee_ns_tqc trained with it as it is
 # (stopped at 0.75 M steps). models/level0_ee_ns_tqc_p30 trained with it and the collision penalty 30 instead of 10
-# (`--hp env_kwargs.collision_penalty=30`; zoo: `--env-kwargs ... collision_penalty:30.0`), to 0.875 M steps; it is
-# an override, not an entry of its own, because an entry is looked up by env id and action mode, and the zoo's by
-# env id alone (models/README.md has the commands).
+# (`--hp env_kwargs.collision_penalty=30`), to 0.875 M steps: the entry RedundantAvoidPenalized-v0 below is that
+# recipe by id (models/README.md has the commands).
 RedundantAvoid-v0-end_effector_null_space:
   <<: *end_effector
   env_kwargs:
     collision_penalty: 10.0
     proximity_penalty: 1.0
     terminate_on_collision: true
+
+# RedundantAvoidPenalized-v0: level 0 under the direct learners' training reward, registered as an id
+# (redundant_avoid_env/levels/penalized.py: collision_penalty 30, proximity_penalty 1, terminate_on_collision).
+# The recipe of models/level0_ee_ns_tqc_p30 by id, with no env_kwargs (the zoo's entries take none; the reward
+# comes with the id):
+#   python -m rl_zoo3.train --algo tqc --env RedundantAvoidPenalized-v0 --gym-packages redundant_avoid_env \
+#       --conf-file agents/hyperparams/tqc.yml --env-kwargs action_mode:"'end_effector_null_space'"
+#   redundant-avoid train --algo tqc --hyperparams-key RedundantAvoidPenalized-v0 --action-mode end_effector_null_space
+# (this project's loader adds the variant's reward arguments, so both train on the same env).
+RedundantAvoidPenalized-v0:
+  <<: *end_effector
+  n_timesteps: 875000

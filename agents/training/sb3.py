@@ -149,14 +149,22 @@ def load_hyperparams(
             raise ValueError(f"{path} has no entry {' or '.join(map(repr, candidates))}; entries: {sorted(document)}")
     elif key not in document:
         raise ValueError(f"{path} has no entry {key!r}; entries: {sorted(document)}")
-    from redundant_avoid_env import LEVEL_IDS
+    from redundant_avoid_env import LEVEL_IDS, LEVELS, TRAINING_VARIANTS
 
-    if env_id_of_key(key) not in LEVEL_IDS:
-        raise ValueError(f"entry {key!r} is for env {env_id_of_key(key)!r}, not one of this package's levels "
-                         f"{LEVEL_IDS}")
+    env_id = env_id_of_key(key)
+    if env_id not in LEVEL_IDS and env_id not in TRAINING_VARIANTS:
+        raise ValueError(f"entry {key!r} is for env {env_id!r}, not one of this package's levels {LEVEL_IDS} "
+                         f"or training variants {tuple(TRAINING_VARIANTS)}")
     entry = document[key]
     if not isinstance(entry, dict):
         raise ValueError(f"{path}: entry {key!r} must be a mapping, got {type(entry).__name__}")
+    if env_id in TRAINING_VARIANTS:
+        # A variant's entry trains on the variant: its registered arguments beyond its level's (the reward) are
+        # the entry's env arguments here, as the zoo gets them from the id (a zoo entry has no env_kwargs).
+        variant = TRAINING_VARIANTS[env_id]
+        level_kwargs = next(level.kwargs for level in LEVELS.values() if level.level == variant.level)
+        extra = {name: value for name, value in variant.kwargs.items() if level_kwargs.get(name) != value}
+        entry = {**entry, "env_kwargs": {**extra, **(entry.get("env_kwargs") or {})}}
     return key, apply_overrides(entry, overrides)
 
 

@@ -23,9 +23,9 @@ from agents.policies.sb3_files import algorithm_of, load_policy  # noqa: E402
 
 @pytest.fixture(scope="module")
 def tqc_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    # The shipped recipe of models/level0_ee_ns_tqc_p30: the entry with the collision penalty 30 as an override.
+    # The shipped recipe of models/level0_ee_ns_tqc_p30, by the entry of its training variant's id.
     return small_off_policy_run(tmp_path_factory, "tqc", "end_effector_null_space",
-                                extra=["--hp", "env_kwargs.collision_penalty=30"])
+                                extra=["--hyperparams-key", "RedundantAvoidPenalized-v0"])
 
 
 def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> None:
@@ -34,9 +34,9 @@ def test_a_tqc_run_records_tqc_and_its_exported_actor_is_tqcs(tqc_run: Path) -> 
     config = json.loads((tqc_run / "config.json").read_text())
     assert config["algo"] == "TQC" and config["status"] == "finished" and config["total_timesteps"] >= 2048
     assert config["hyperparams_file"] == "agents/hyperparams/tqc.yml" and config["action_dim"] == 8
-    assert config["hyperparams_key"] == "RedundantAvoid-v0-end_effector_null_space"
+    assert config["hyperparams_key"] == "RedundantAvoidPenalized-v0"
     assert config["algo_kwargs"]["top_quantiles_to_drop_per_net"] == 2
-    assert config["env_kwargs"]["collision_penalty"] == 30  # the override won over the entry's 10.0
+    assert config["env_kwargs"]["collision_penalty"] == 30  # the variant's reward, added by the loader
     assert config["env_kwargs"]["proximity_penalty"] == 1.0 and config["env_kwargs"]["terminate_on_collision"]
     assert config["versions"]["sb3_contrib"] == sb3_contrib.__version__
     model, normalizer, _ = load_policy(tqc_run, trust_pickle=True)
@@ -77,7 +77,7 @@ def test_every_tqc_entry_is_for_a_level_resolves_and_is_sacs_recipe() -> None:
     import yaml
 
     from agents.training.sb3 import default_hyperparams, load_hyperparams, resolve_hyperparams
-    from redundant_avoid_env import LEVEL_IDS
+    from redundant_avoid_env import LEVEL_IDS, TRAINING_VARIANTS
 
     tqc = yaml.safe_load(default_hyperparams("tqc").read_text())
     sac = yaml.safe_load(default_hyperparams("sac").read_text())
@@ -86,7 +86,8 @@ def test_every_tqc_entry_is_for_a_level_resolves_and_is_sacs_recipe() -> None:
     for key in tqc:
         _, raw = load_hyperparams(default_hyperparams("tqc"), key)
         hp = resolve_hyperparams(raw, "tqc")
-        assert key.split("-end_effector")[0] in LEVEL_IDS and set(hp["algo_kwargs"]) <= tqc_args
+        assert key.split("-end_effector")[0] in (*LEVEL_IDS, *TRAINING_VARIANTS)
+        assert set(hp["algo_kwargs"]) <= tqc_args
         # The same recipe as SAC's but for TQC's own critics, so a difference is the algorithm's.
         shared = {k: v for k, v in tqc[key].items() if k not in ("top_quantiles_to_drop_per_net", "policy_kwargs")}
         assert shared == {k: v for k, v in sac[key].items() if k != "policy_kwargs"}

@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
 from agents.training.sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, resolve_hyperparams
-from redundant_avoid_env import LEVEL_IDS
+from redundant_avoid_env import LEVEL_IDS, TRAINING_VARIANTS
 
 #: Keys the zoo's ExperimentManager consumes itself (the rest go to the algorithm's constructor).
 ZOO_OWN_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "policy_kwargs", "frame_stack", "env_wrapper",
@@ -85,8 +85,8 @@ def test_the_off_policy_files_are_zoo_shaped_too(algo: str) -> None:
     with default_hyperparams(algo).open() as file:
         document = yaml.safe_load(file)
     algo_args = set(inspect.signature(ALGORITHMS[algo].__init__).parameters) - {"self", "env", "_init_setup_model"}
-    zoo_entries = [key for key in document if key in LEVEL_IDS]
-    assert zoo_entries == ["RedundantAvoid-v0"]
+    zoo_entries = [key for key in document if key in LEVEL_IDS or key in TRAINING_VARIANTS]
+    assert zoo_entries == ["RedundantAvoid-v0", "RedundantAvoidPenalized-v0"]
     for key in zoo_entries:
         entry = document[key]
         assert not set(entry) - ZOO_OWN_KEYS - algo_args and "env_kwargs" not in entry
