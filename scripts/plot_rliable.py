@@ -24,6 +24,7 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="also write the curves as JSON here")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default 2000)")
     parser.add_argument("--title", default="")
+    parser.add_argument("--ymax", type=float, default=1.0, help="top of the axis (default 1; in (0, 1])")
     args = parser.parse_args()
     runs, steps, scores = {}, {}, {}
     for item in args.recipe:
@@ -33,7 +34,12 @@ def main() -> None:
         runs[name] = folders.split(",")
         steps[name], scores[name] = read_runs(runs[name], args.metric)
     points, intervals = iqm_curves(scores, reps=args.reps)
-    print(f"wrote {plot_iqm_curves(steps, points, intervals, args.out, args.metric.replace('_', ' '), args.title)}")
+    try:
+        figure = plot_iqm_curves(steps, points, intervals, args.out, args.metric.replace("_", " "), args.title,
+                                 args.ymax)
+    except ValueError as error:
+        parser.error(str(error))
+    print(f"wrote {figure}")
     for name in points:
         print(f"{name}: {len(runs[name])} runs; last step {steps[name][-1]}: IQM {points[name][-1]:.3f} "
               f"[{intervals[name][0][-1]:.3f}, {intervals[name][1][-1]:.3f}]")

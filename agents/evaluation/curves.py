@@ -65,8 +65,11 @@ def iqm_curves(scores: Mapping[str, NDArray[np.float64]], reps: int = 2000, seed
 
 def plot_iqm_curves(steps: Mapping[str, NDArray[np.int64]], points: Mapping[str, NDArray[np.float64]],
                     intervals: Mapping[str, NDArray[np.float64]], out: str | Path, ylabel: str,
-                    title: str = "") -> Path:
-    """One axis: each recipe's IQM against env steps (millions), with its 95 % band; written to ``out``."""
+                    title: str = "", ymax: float = 1.0) -> Path:
+    """One axis: each recipe's IQM against env steps (millions), with its 95 % band; written to ``out``. The axis
+    runs from 0 to ``ymax`` (a rate: at most 1; lower for rare events such as collisions)."""
+    if not (isinstance(ymax, (int, float)) and np.isfinite(ymax) and 0.0 < ymax <= 1.0):
+        raise ValueError(f"ymax must be a number in (0, 1], got {ymax!r}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,7 +82,7 @@ def plot_iqm_curves(steps: Mapping[str, NDArray[np.int64]], points: Mapping[str,
         ax.fill_between(x, intervals[name][0], intervals[name][1], alpha=0.25)
     ax.set_xlabel("env steps (millions)")
     ax.set_ylabel(ylabel)
-    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylim(-0.02 * ymax, 1.02 * ymax)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize="small")
     if title:

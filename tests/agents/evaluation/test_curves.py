@@ -39,3 +39,21 @@ def test_bad_input_is_refused(tmp_path: Path) -> None:
         read_runs([tmp_path], "success_rate")
     with pytest.raises(ValueError, match="at least one"):
         read_runs([], "success_rate")
+
+
+def test_the_axis_top_is_checked_and_applied(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import matplotlib.axes
+
+    steps, points = {"r": np.array([0, 100])}, {"r": np.array([0.02, 0.01])}
+    intervals = {"r": np.array([[0.01, 0.0], [0.03, 0.02]])}
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="ymax"):
+            plot_iqm_curves(steps, points, intervals, tmp_path / "bad.png", "collision rate", ymax=bad)
+    assert not (tmp_path / "bad.png").exists()
+    limits = []
+    original = matplotlib.axes.Axes.set_ylim
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_ylim",
+                        lambda self, *args, **kwargs: limits.append(args) or original(self, *args, **kwargs))
+    assert plot_iqm_curves(steps, points, intervals, tmp_path / "low.png", "collision rate", ymax=0.1).is_file()
+    ours = [args for args in limits if len(args) == 2]  # the function's own (bottom, top) call
+    assert ours and ours[-1] == (pytest.approx(-0.002), pytest.approx(0.102))
