@@ -82,15 +82,18 @@ def test_ppo_only_options_and_unknown_sac_arguments_refuse(tmp_path: Path) -> No
     assert not (tmp_path / "a" / "config.json").exists() and not (tmp_path / "b" / "config.json").exists()
 
 
-def test_every_sac_entry_is_for_a_level_and_resolves() -> None:
+def test_every_sac_entry_is_for_a_level_or_a_training_variant_and_resolves() -> None:
     import yaml
+
+    from redundant_avoid_env import TRAINING_VARIANTS
 
     document = yaml.safe_load(default_hyperparams("sac").read_text())
     assert document
     for key in document:
         _, raw = load_hyperparams(default_hyperparams("sac"), key)
         hp = resolve_hyperparams(raw, "sac")
-        assert key.split("-end_effector")[0] in LEVEL_IDS and hp["algo_kwargs"]["buffer_size"] >= 10_000
+        assert key.split("-end_effector")[0] in (*LEVEL_IDS, *TRAINING_VARIANTS)
+        assert hp["algo_kwargs"]["buffer_size"] >= 10_000
     with pytest.raises(ValueError, match="unknown hyperparameters"):
         resolve_hyperparams({**raw, "n_epochs": 3}, "sac")
     with pytest.raises(ValueError, match="algo must be one of"):
