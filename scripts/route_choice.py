@@ -54,13 +54,34 @@ def fit(args: argparse.Namespace) -> None:
     started = time.time()
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs, tuple(args.angles))
     policy, record = fit_route_choice(data, level_config(args.env_id), settings, tuple(args.hidden), args.epochs,
-                                      args.seed, mirror=not args.no_mirror, weight_decay=args.weight_decay)
+                                      args.seed, mirror=not args.no_mirror, weight_decay=args.weight_decay,
+                                      speed_weight=args.speed_weight)
     record["fit_seconds"] = round(time.time() - started, 1)
     command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     save_route_choice_model(args.out, policy, settings, args.env_id, "scripts/route_choice.py",
                             {"command": command, "fit": record, "data": [str(p) for p in args.data],
                              "seed": args.seed})
     print(json.dumps(record))
+
+
+def diagnose(args: argparse.Namespace) -> None:
+    from agents.policies.model_files import load_mlp_policy
+    from agents.policies.route_choice import ViaPoints
+    from agents.policies.shield import ShieldConfig
+    from agents.training.route_choice import failure_breakdown
+
+    network = load_mlp_policy(args.model)
+    wrapper = network.config.get("env_wrapper")
+    if not isinstance(wrapper, dict) or not isinstance(wrapper.get("route_choice"), dict):
+        raise ValueError(f"--model {args.model}: not a route_choice model (its config.json has no "
+                         f"env_wrapper.route_choice)")
+    settings = ViaPoints.from_dict(wrapper["route_choice"])
+    shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
+              if args.shield_margin is not None else None)
+    report = failure_breakdown(args.env_id, network, settings, args.episodes, args.seed,
+                               args.label_every, shield, args.workers)
+    report["model"] = args.model
+    print(json.dumps(report, indent=1))
 
 
 def shield(args: argparse.Namespace) -> None:
@@ -110,6 +131,17 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--epochs", type=int, default=60)
     f.add_argument("--weight-decay", type=float, default=0.0, help="Adam's weight decay")
     f.add_argument("--no-mirror", action="store_true", help="no mirrored copies of the labelled states")
+    f.add_argument("--speed-weight", type=float, default=1.0,
+                   help="how much a working option's speed counts beside its working, in [0, 1] (1: as labelled)")
+    g = sub.add_parser("diagnose", help="where a fitted chooser loses (the first episode of each sub-env)")
+    g.add_argument("--model", required=True, help="a route_choice model folder (its options are read from it)")
+    g.add_argument("--env-id", default="RedundantAvoidLevel1-v0")
+    g.add_argument("--episodes", type=int, default=1000, help="one per sub-env (row i seeded seed + i)")
+    g.add_argument("--seed", type=int, default=7_000_000, help="a seed used for nothing else")
+    g.add_argument("--label-every", type=int, default=5)
+    g.add_argument("--workers", type=int, default=2, help="labelling processes")
+    g.add_argument("--shield-margin", type=float, default=None, help="the shield executes, at this margin")
+    g.add_argument("--shield-commands", type=int, default=16)
     s = sub.add_parser("shield", help="a fitted model with the shield executing its choice (no training)")
     s.add_argument("--model", required=True, help="a route_choice model folder")
     s.add_argument("--out", required=True, help="the new model folder")
@@ -117,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
     s.add_argument("--n-commands", type=int, default=16, help="the shield's candidate commands (8-1024)")
     args = parser.parse_args(argv)
     try:
-        {"collect": collect, "fit": fit, "shield": shield}[args.command](args)
+        {"collect": collect, "fit": fit, "shield": shield, "diagnose": diagnose}[args.command](args)
     except ValueError as error:
         parser.error(str(error))
 

@@ -12,6 +12,8 @@ no randomness), and one label costs ``K`` short controller rollouts, not a plan.
   each episode's start, committed), the network in a DAgger round (``learner``; with probability ``beta`` per
   episode the expert instead), and every ``label_every``-th visited state of a row is labelled.
 * :func:`fit_route_choice` regresses an MLP on the values (:func:`agents.training.route_distillation.fit_mlp`).
+* :func:`failure_breakdown` says where a fitted chooser loses: the option set (no option works from the start),
+  its first choice, or a later one.
 
 ``shield`` (a :class:`~agents.policies.shield.ShieldConfig`) makes the shield the executor, in the rollouts that
 label and in the episodes that visit: every command, the expert's and the learner's, goes through
@@ -41,8 +43,9 @@ from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
 from redundant_avoid_env.safety import candidate_spread
 
-__all__ = ["ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "fit_route_choice", "level_config",
-           "load_choice_data", "save_route_choice_model"]
+__all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "failure_breakdown",
+           "failure_kind", "fit_route_choice", "level_config", "load_choice_data", "reliability_targets",
+           "save_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
 FAILED = -1.0
@@ -315,27 +318,143 @@ def collect_route_choices(env_id: str = "RedundantAvoidLevel1-v0", seed: int = 0
     return data, record
 
 
+#: What :func:`failure_kind` calls a failed episode, in the order it checks.
+FAILURE_KINDS = ("start unsolvable", "first choice fails", "dead state reached later", "failing option chosen later",
+                 "no labelled wrong choice")
+
+
+def failure_kind(choices: NDArray[np.int64], values: NDArray[np.floating]) -> str:
+    """Why a failed episode failed, from its labelled states in order (``choices (L,)``: the chooser's option at
+    each, ``values (L, K)``: every option's committed value there; the first is the episode's start):
+
+    * ``"start unsolvable"``: no option works from the start (the option set's loss);
+    * ``"first choice fails"``: one does, but not the one chosen (the chooser's loss at the start);
+    * ``"dead state reached later"`` / ``"failing option chosen later"``: the first choice works, and the first
+      later labelled state where things go wrong has no working option / a working option not chosen;
+    * ``"no labelled wrong choice"``: none of the labelled states shows the error (it fell between them)."""
+    choices, values = np.asarray(choices), np.asarray(values)
+    if choices.ndim != 1 or values.ndim != 2 or len(choices) != len(values) or len(choices) == 0:
+        raise ValueError(f"choices (L,) and values (L, K) must be of one non-zero length, got {choices.shape} and "
+                         f"{values.shape}")
+    works = values > FAILED
+    if not works[0].any():
+        return FAILURE_KINDS[0]
+    if not works[0, choices[0]]:
+        return FAILURE_KINDS[1]
+    for chosen, row in zip(choices[1:], works[1:]):
+        if not row.any():
+            return FAILURE_KINDS[2]
+        if not row[chosen]:
+            return FAILURE_KINDS[3]
+    return FAILURE_KINDS[4]
+
+
+def failure_breakdown(env_id: str, scores: Any, settings: ViaPoints | None = None, n_episodes: int = 1000,
+                      seed: int = 0, label_every: int = 5, shield: ShieldConfig | None = None,
+                      workers: int = 1) -> dict[str, Any]:
+    """Where a route chooser loses: the first episode of each of ``n_episodes`` sub-envs (row ``i`` seeded
+    ``seed + i``) run by the composition (``scores`` choosing, the controller, or ``shield``, executing), every
+    ``label_every``-th state labelled with each option's committed value (:class:`RouteChoiceLabeler`, the same
+    executor), each failure sorted by :func:`failure_kind`. Also: how often the choice works where some option does,
+    at the starts and over all labelled states."""
+    if n_episodes < 1 or label_every < 1:
+        raise ValueError(f"n_episodes and label_every must be >= 1, got {n_episodes} and {label_every}")
+    from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
+
+    settings = settings or ViaPoints()
+    config = level_config(env_id)
+    network = RouteChoicePolicy(config, scores, settings)
+    shielded = _Shielded(config, shield) if shield is not None else None
+    venv = RedundantAvoidVectorEnv(num_envs=n_episodes, config=config)
+    obs, _ = venv.reset(seed=seed)
+    task = venv.task
+    alive = np.ones(n_episodes, dtype=bool)
+    outcome = np.zeros(n_episodes, dtype=np.int64)  # 1 success, 2 collision, 3 neither (time out)
+    visited: list[tuple[int, int]] = []  # (row, its choice) of each labelled state, in step order
+    states: dict[str, list[NDArray[Any]]] = {key: [] for key in STATE_KEYS}
+    for _ in range(MAX_EPISODE_STEPS):
+        action = network(obs)
+        rows = np.flatnonzero(alive & (task.elapsed % label_every == 0))
+        visited.extend((int(r), int(network.last_choice[r])) for r in rows)
+        for key, value in _states_of(task, rows).items():
+            states[key].append(value)
+        if shielded is not None:
+            action = shielded(task, action)
+        obs, _, terminated, truncated, info = venv.step(action)
+        ended = (terminated | truncated) & alive
+        success = np.asarray(info["is_success"], dtype=bool)
+        collided = np.asarray(info["collided"], dtype=bool)
+        outcome[ended] = np.where(success[ended], 1, np.where(collided[ended], 2, 3))
+        alive &= ~ended
+        if not alive.any():
+            break
+    venv.close()
+    values = label_in_parallel(config, settings, {key: np.concatenate(states[key]) for key in STATE_KEYS},
+                               workers, shield)
+    by_row: dict[int, list[int]] = {}
+    for index, (row, _) in enumerate(visited):
+        by_row.setdefault(row, []).append(index)
+    choice = np.array([c for _, c in visited], dtype=np.int64)
+    kinds = {kind: {"timeout": 0, "collision": 0} for kind in FAILURE_KINDS}
+    for row in np.flatnonzero(outcome != 1):
+        kind = failure_kind(choice[by_row[row]], values[by_row[row]])
+        kinds[kind]["collision" if outcome[row] == 2 else "timeout"] += 1
+    works = values > FAILED
+    solvable = works.any(axis=1)
+    picked = works[np.arange(len(choice)), choice]
+    starts = np.array([by_row[row][0] for row in range(n_episodes)])
+    return {"env_id": env_id, "episodes": n_episodes, "seed": seed, "label_every": label_every,
+            "success": float(np.mean(outcome == 1)), "collisions": float(np.mean(outcome == 2)),
+            "timeouts": float(np.mean(outcome == 3)), "failures": kinds,
+            "starts_solvable": float(solvable[starts].mean()),
+            "first_choice_works": float(picked[starts][solvable[starts]].mean()),
+            "labelled_states": int(len(choice)), "choice_works": float(picked[solvable].mean()),
+            "shield": shield.to_dict() if shield is not None else None, "settings": settings.to_dict()}
+
+
 def _states_of(task: Any, rows: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
     return {"q": task.q[rows].copy(), "goal": task.goal[rows].copy(), "centers": task.centers[rows].copy(),
             "velocities": task.velocities[rows].copy(), "radii": task.radii[rows].copy(),
             "elapsed": task.elapsed[rows].astype(np.int64)}
 
 
+def reliability_targets(values: NDArray[np.floating], speed_weight: float = 1.0) -> NDArray[np.float32]:
+    """The regression targets of option ``values``: a working option's ``v = 1 − T/T_max`` becomes
+    ``(1 − w) + w v`` (``w = speed_weight`` in [0, 1]), a failed one stays ``−1``.
+
+    Why: the regressed score estimates ``P (1 − w + w v̄) − (1 − P)`` for an option that works with probability
+    ``P``. At ``w = 1`` (the labels as they are) a fast, doubtful option can outscore a slow, sure one (``P = 0.8,
+    v̄ = 0.8`` gives 0.44; ``P = 0.95, v̄ = 0.3`` gives 0.235), although success is what is scored; a smaller ``w``
+    ranks by ``P`` first and by speed only among options about equally sure. ``w = 1`` returns the values
+    unchanged, bit for bit."""
+    w = float(speed_weight)
+    if not (np.isfinite(w) and 0.0 <= w <= 1.0):
+        raise ValueError(f"speed_weight must be a number in [0, 1], got {speed_weight!r}")
+    values = np.asarray(values, dtype=np.float32)
+    if w == 1.0:
+        return values
+    works = values > FAILED
+    return np.where(works, np.float32(1.0 - w) + np.float32(w) * values, np.float32(FAILED)).astype(np.float32)
+
+
 def fit_route_choice(data: ChoiceData, config: EnvConfig, settings: ViaPoints | None = None,
                      hidden: tuple[int, ...] = (256, 256), epochs: int = 100, seed: int = 0, mirror: bool = True,
-                     **kwargs: Any) -> tuple[Any, dict[str, float]]:
+                     speed_weight: float = 1.0, **kwargs: Any) -> tuple[Any, dict[str, float]]:
     """An MLP regressed on the option values from what the chooser reads (``settings.inputs``), with each state's
     mirror image added (``mirror``, goal-frame inputs only: :func:`~agents.policies.route_choice.goal_frame_features`);
-    and how often its argmax picks a working option on the (unmirrored) training states."""
+    and how often its argmax picks a working option on the (unmirrored) training states. ``speed_weight``: how
+    much a working option's speed counts beside its working at all (:func:`reliability_targets`; 1: the values as
+    labelled)."""
     from agents.policies.route_choice import goal_frame_features
     from agents.training.route_distillation import fit_mlp
 
+    targets = reliability_targets(data.values, speed_weight)  # checked before any work
     settings = settings or ViaPoints()
     if settings.inputs == "observation":
         x, sign = data.observations.astype(np.float32), None
     else:
         x, sign = goal_frame_features(config.observation_layout, np.asarray(config.link_lengths), data.observations)
-    y = data.values
+    y = targets
     if mirror and sign is not None:
         x, y = np.concatenate([x, x * sign]), np.concatenate([y, settings.mirror_values(y)])
     policy, record = fit_mlp(x, y, hidden, epochs, seed=seed, **kwargs)
@@ -345,6 +464,8 @@ def fit_route_choice(data: ChoiceData, config: EnvConfig, settings: ViaPoints | 
     works = data.values[np.arange(n), picked] > FAILED
     record.update(solvable=float(solvable.mean()), picks_working=float(works[solvable].mean()),
                   mirrored=bool(mirror and sign is not None))
+    if speed_weight != 1.0:  # recorded only where used: the records of earlier fits stay as they were
+        record["speed_weight"] = float(speed_weight)
     return policy, record
 
 

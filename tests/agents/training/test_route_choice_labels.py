@@ -212,3 +212,72 @@ def test_continuation_arguments_are_checked() -> None:
     data, record = collect_route_choices(LEVEL1, seed=3, n_envs=3, steps=12, label_every=6, settings=SETTINGS,
                                          continuation=_fixed_scores(1), hold=3)
     assert record["continuation"] and record["hold"] == 3 and len(data) == record["states"] > 0
+
+
+def test_reliability_targets_rank_sure_options_first() -> None:
+    from agents.training.route_choice import FAILED, reliability_targets
+
+    values = np.array([[FAILED, 0.8, 0.3, 0.05], [0.6, FAILED, FAILED, 0.9]], dtype=np.float32)
+    np.testing.assert_array_equal(reliability_targets(values, 1.0), values)  # the labels as they are
+    targets = reliability_targets(values, 0.2)
+    np.testing.assert_array_equal(targets == FAILED, values == FAILED)  # which options work is kept
+    np.testing.assert_allclose(targets[0, 1:], [0.96, 0.86, 0.81], rtol=1e-6)
+    assert np.all(np.argsort(targets[values > FAILED]) == np.argsort(values[values > FAILED]))  # speed order kept
+    np.testing.assert_array_equal(reliability_targets(values, 0.0)[values > FAILED], 1.0)
+    # The expected score of a doubtful fast option and a sure slow one: at w = 1 the fast one wins, at 0.2 the sure.
+    def expected(p: float, v: float, w: float) -> float:
+        return p * float(reliability_targets(np.array([[v]], np.float32), w)[0, 0]) + (1 - p) * FAILED
+    assert expected(0.8, 0.8, 1.0) > expected(0.95, 0.3, 1.0)
+    assert expected(0.8, 0.8, 0.2) < expected(0.95, 0.3, 0.2)
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="speed_weight"):
+            reliability_targets(values, bad)
+
+
+def test_fit_with_a_speed_weight_records_it_and_checks_it_first() -> None:
+    data, _ = collect_route_choices(LEVEL1, seed=3, n_envs=4, steps=20, label_every=10, settings=SETTINGS)
+    _, fit = fit_route_choice(data, level_config(LEVEL1), SETTINGS, hidden=(8,), epochs=1, speed_weight=0.2)
+    assert fit["speed_weight"] == 0.2
+    _, plain = fit_route_choice(data, level_config(LEVEL1), SETTINGS, hidden=(8,), epochs=1)
+    assert "speed_weight" not in plain
+    with pytest.raises(ValueError, match="speed_weight"):
+        fit_route_choice(data, level_config(LEVEL1), SETTINGS, hidden=(8,), epochs=1, speed_weight=2.0)
+
+
+def test_failure_kind_sorts_a_failed_episode_by_its_first_wrong_step() -> None:
+    from agents.training.route_choice import FAILED, FAILURE_KINDS, failure_kind
+
+    F = FAILED
+    assert failure_kind(np.array([0]), np.array([[F, F, F]])) == "start unsolvable"
+    assert failure_kind(np.array([1, 0]), np.array([[F, F, 0.5], [0.4, F, F]])) == "first choice fails"
+    assert failure_kind(np.array([2, 0, 1]), np.array([[F, F, 0.5], [0.4, F, F], [F, F, F]])) == (
+        "dead state reached later")
+    assert failure_kind(np.array([2, 1, 0]), np.array([[F, F, 0.5], [0.4, F, F], [F, F, F]])) == (
+        "failing option chosen later")  # the first wrong step counts, not the dead end after it
+    assert failure_kind(np.array([2, 0]), np.array([[F, F, 0.5], [0.4, F, F]])) == "no labelled wrong choice"
+    assert set(FAILURE_KINDS) == {"start unsolvable", "first choice fails", "dead state reached later",
+                                  "failing option chosen later", "no labelled wrong choice"}
+    with pytest.raises(ValueError, match="one non-zero length"):
+        failure_kind(np.array([0, 1]), np.array([[0.5, F]]))
+
+
+def test_failure_breakdown_of_the_controllers_own_route_matches_its_episodes() -> None:
+    """A chooser that always takes option 0 (the goal: the controller's own route) runs the controller's episodes,
+    and option 0's committed value at a start *is* that episode: so it succeeds exactly where option 0 works from
+    the start, and every failure is of the start (no option, or not option 0)."""
+    from agents.training.route_choice import failure_breakdown
+
+    def goal_first(x: np.ndarray) -> np.ndarray:
+        scores = np.zeros((len(x), SETTINGS.n_options), dtype=np.float32)
+        scores[:, 0] = 1.0
+        return scores
+
+    report = failure_breakdown(LEVEL1, goal_first, SETTINGS, n_episodes=12, seed=40, label_every=25)
+    failures = report["failures"]
+    failed = sum(sum(v.values()) for v in failures.values())
+    assert failed == round((1 - report["success"]) * 12)
+    assert failures["start unsolvable"]["timeout"] + failures["start unsolvable"]["collision"] + sum(
+        failures["first choice fails"].values()) == failed
+    np.testing.assert_allclose(report["first_choice_works"] * report["starts_solvable"], report["success"])
+    with pytest.raises(ValueError, match="n_episodes"):
+        failure_breakdown(LEVEL1, goal_first, SETTINGS, n_episodes=0)
