@@ -341,7 +341,7 @@ def failure_kind(choices: NDArray[np.int64], values: NDArray[np.floating]) -> st
         return FAILURE_KINDS[0]
     if not works[0, choices[0]]:
         return FAILURE_KINDS[1]
-    for chosen, row in zip(choices[1:], works[1:]):
+    for chosen, row in zip(choices[1:], works[1:], strict=True):
         if not row.any():
             return FAILURE_KINDS[2]
         if not row[chosen]:
