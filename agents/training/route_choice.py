@@ -44,7 +44,8 @@ from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
 from redundant_avoid_env.safety import candidate_spread
 
 __all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "failure_breakdown",
-           "failure_kind", "fit_route_choice", "level_config", "load_choice_data", "reliability_targets",
+           "failure_kind", "fit_route_choice", "level_config", "load_choice_data", "mirror_states",
+           "reliability_targets",
            "save_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
@@ -410,6 +411,31 @@ def failure_breakdown(env_id: str, scores: Any, settings: ViaPoints | None = Non
             "first_choice_works": float(picked[starts][solvable[starts]].mean()),
             "labelled_states": int(len(choice)), "choice_works": float(picked[solvable].mean()),
             "shield": shield.to_dict() if shield is not None else None, "settings": settings.to_dict()}
+
+
+def mirror_states(states: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
+    """Each state reflected across its own base–goal line: the state-space twin of the mirrored copies the fit adds
+    (:func:`~agents.policies.route_choice.goal_frame_features`' signs, :meth:`ViaPoints.mirror_values`). The goal
+    stays, the obstacles' centres and velocities reflect, and the joint angles become ``2 φ − 2 β − q_1`` and
+    ``−q_i`` (``φ`` the goal's bearing, ``β`` the arm's base angle), so that every joint reflects. The labels of
+    the reflected states equal the mirrored labels exactly (tested), which is what makes the mirrored copies right."""
+    from redundant_avoid_env.arm import BASE_ANGLE
+
+    goal = np.asarray(states["goal"], dtype=np.float64)
+    phi = np.arctan2(goal[:, 1], goal[:, 0])
+    c, s = np.cos(2.0 * phi), np.sin(2.0 * phi)
+
+    def reflect(points: NDArray[np.float64]) -> NDArray[np.float64]:  # (N, ..., 2) across the line at phi
+        shape = (-1,) + (1,) * (points.ndim - 2)
+        cc, ss = c.reshape(shape), s.reshape(shape)
+        return np.stack([cc * points[..., 0] + ss * points[..., 1], ss * points[..., 0] - cc * points[..., 1]],
+                        axis=-1)
+
+    q = np.array(states["q"], dtype=np.float64)
+    q[:, 0] = 2.0 * phi - 2.0 * BASE_ANGLE - q[:, 0]
+    q[:, 1:] = -q[:, 1:]
+    return {**states, "q": q, "goal": reflect(goal), "centers": reflect(np.asarray(states["centers"], np.float64)),
+            "velocities": reflect(np.asarray(states["velocities"], np.float64))}
 
 
 def _states_of(task: Any, rows: NDArray[np.int64]) -> dict[str, NDArray[Any]]:

@@ -281,3 +281,22 @@ def test_failure_breakdown_of_the_controllers_own_route_matches_its_episodes() -
     np.testing.assert_allclose(report["first_choice_works"] * report["starts_solvable"], report["success"])
     with pytest.raises(ValueError, match="n_episodes"):
         failure_breakdown(LEVEL1, goal_first, SETTINGS, n_episodes=0)
+
+
+def test_reflected_states_have_the_mirrored_labels() -> None:
+    """The fit doubles its states with mirror images labelled by ``mirror_values``: right only if the committed
+    rollouts themselves are mirror-symmetric. Reflect the states, label them afresh, compare."""
+    from agents.training.route_choice import STATE_KEYS, RouteChoiceLabeler, mirror_states
+    from redundant_avoid_env.arm import joint_positions_batch
+
+    data, _ = collect_route_choices(LEVEL1, seed=11, n_envs=8, steps=40, label_every=20, settings=SETTINGS)
+    states = {key: getattr(data, key) for key in STATE_KEYS}
+    mirrored = mirror_states(states)
+    np.testing.assert_allclose(mirrored["goal"], states["goal"], atol=1e-12)
+    config = level_config(LEVEL1)
+    arm, arm_mirrored = (joint_positions_batch(s["q"], np.asarray(config.link_lengths)) for s in (states, mirrored))
+    assert not np.allclose(arm, arm_mirrored)
+    np.testing.assert_allclose(mirror_states(mirrored)["q"], states["q"], atol=1e-12)  # an involution
+    labels = RouteChoiceLabeler(config, SETTINGS).values(mirrored)
+    np.testing.assert_allclose(labels, SETTINGS.mirror_values(data.values), atol=1e-6)
+    assert not np.array_equal(labels, data.values)  # the sides do swap: the test can fail
