@@ -76,8 +76,13 @@ def diagnose(args: argparse.Namespace) -> None:
         raise ValueError(f"--model {args.model}: not a route_choice model (its config.json has no "
                          f"env_wrapper.route_choice)")
     settings = ViaPoints.from_dict(wrapper["route_choice"])
-    shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
-              if args.shield_margin is not None else None)
+    # A shielded model is diagnosed as it is deployed, with its own shield (and labels under it), unless told.
+    if args.shield_margin is not None:
+        shield = ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
+    elif isinstance(wrapper.get("shield"), dict):
+        shield = ShieldConfig.from_dict(wrapper["shield"])
+    else:
+        shield = None
     report = failure_breakdown(args.env_id, network, settings, args.episodes, args.seed,
                                args.label_every, shield, args.workers)
     report["model"] = args.model
@@ -140,8 +145,9 @@ def main(argv: list[str] | None = None) -> None:
     g.add_argument("--seed", type=int, default=7_000_000, help="a seed used for nothing else")
     g.add_argument("--label-every", type=int, default=5)
     g.add_argument("--workers", type=int, default=2, help="labelling processes")
-    g.add_argument("--shield-margin", type=float, default=None, help="the shield executes, at this margin")
-    g.add_argument("--shield-commands", type=int, default=16)
+    g.add_argument("--shield-margin", type=float, default=None,
+                   help="the shield executes, at this margin (default: the model's own shield, if it has one)")
+    g.add_argument("--shield-commands", type=int, default=16, help="with --shield-margin: its candidate commands")
     s = sub.add_parser("shield", help="a fitted model with the shield executing its choice (no training)")
     s.add_argument("--model", required=True, help="a route_choice model folder")
     s.add_argument("--out", required=True, help="the new model folder")

@@ -300,3 +300,24 @@ def test_reflected_states_have_the_mirrored_labels() -> None:
     labels = RouteChoiceLabeler(config, SETTINGS).values(mirrored)
     np.testing.assert_allclose(labels, SETTINGS.mirror_values(data.values), atol=1e-6)
     assert not np.array_equal(labels, data.values)  # the sides do swap: the test can fail
+
+
+def test_the_diagnose_command_runs_a_shipped_model_as_deployed() -> None:
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    script = [sys.executable, str(root / "scripts" / "route_choice.py"), "diagnose", "--episodes", "6",
+              "--label-every", "50", "--workers", "1"]
+    done = subprocess.run([*script, "--model", "models/level1_route_choice_shielded"], cwd=root,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["shield"]["margin"] == 0.1 and report["shield"]["n_commands"] == 16  # the model's own shield
+    failed = sum(sum(kind.values()) for kind in report["failures"].values())
+    assert failed == round(6 * (1 - report["success"])) and report["labelled_states"] >= 6
+    bad = subprocess.run([*script, "--model", "models/level0_ee_ns_tqc_p30"], cwd=root, capture_output=True,
+                         text=True, timeout=300)
+    assert bad.returncode == 2 and "not a route_choice model" in bad.stderr
