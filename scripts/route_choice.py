@@ -65,28 +65,10 @@ def fit(args: argparse.Namespace) -> None:
 
 
 def diagnose(args: argparse.Namespace) -> None:
-    from agents.policies.model_files import load_mlp_policy
-    from agents.policies.route_choice import ViaPoints
-    from agents.policies.shield import ShieldConfig
-    from agents.training.route_choice import failure_breakdown
+    from agents.training.route_choice import diagnose_model
 
-    network = load_mlp_policy(args.model)
-    wrapper = network.config.get("env_wrapper")
-    if not isinstance(wrapper, dict) or not isinstance(wrapper.get("route_choice"), dict):
-        raise ValueError(f"--model {args.model}: not a route_choice model (its config.json has no "
-                         f"env_wrapper.route_choice)")
-    settings = ViaPoints.from_dict(wrapper["route_choice"])
-    # A shielded model is diagnosed as it is deployed, with its own shield (and labels under it), unless told.
-    if args.shield_margin is not None:
-        shield = ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
-    elif isinstance(wrapper.get("shield"), dict):
-        shield = ShieldConfig.from_dict(wrapper["shield"])
-    else:
-        shield = None
-    report = failure_breakdown(args.env_id, network, settings, args.episodes, args.seed,
-                               args.label_every, shield, args.workers)
-    report["model"] = args.model
-    print(json.dumps(report, indent=1))
+    print(json.dumps(diagnose_model(args.model, args.env_id, args.episodes, args.seed, args.label_every,
+                                    args.workers, args.shield_margin, args.shield_commands), indent=1))
 
 
 def shield(args: argparse.Namespace) -> None:

@@ -43,10 +43,9 @@ from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
 from redundant_avoid_env.safety import candidate_spread
 
-__all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "failure_breakdown",
-           "failure_kind", "fit_route_choice", "level_config", "load_choice_data", "mirror_states",
-           "reliability_targets",
-           "save_route_choice_model"]
+__all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "diagnose_model",
+           "failure_breakdown", "failure_kind", "fit_route_choice", "level_config", "load_choice_data",
+           "mirror_states", "reliability_targets", "save_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
 FAILED = -1.0
@@ -411,6 +410,28 @@ def failure_breakdown(env_id: str, scores: Any, settings: ViaPoints | None = Non
             "first_choice_works": float(picked[starts][solvable[starts]].mean()),
             "labelled_states": int(len(choice)), "choice_works": float(picked[solvable].mean()),
             "shield": shield.to_dict() if shield is not None else None, "settings": settings.to_dict()}
+
+
+def diagnose_model(folder: str | Path, env_id: str = "RedundantAvoidLevel1-v0", n_episodes: int = 1000,
+                   seed: int = 7_000_000, label_every: int = 5, workers: int = 1, shield_margin: float | None = None,
+                   shield_commands: int = 16) -> dict[str, Any]:
+    """:func:`failure_breakdown` of a route-choice model folder, its options read from its ``config.json``. A
+    shielded model is run (and labelled) with its own shield, unless ``shield_margin`` sets one."""
+    from agents.policies.model_files import load_mlp_policy
+
+    network = load_mlp_policy(folder)
+    wrapper = network.config.get("env_wrapper")
+    if not isinstance(wrapper, dict) or not isinstance(wrapper.get("route_choice"), dict):
+        raise ValueError(f"model {folder}: not a route_choice model (its config.json has no env_wrapper.route_choice)")
+    if shield_margin is not None:
+        shield = ShieldConfig(margin=shield_margin, n_commands=shield_commands, inner_output="command")
+    elif isinstance(wrapper.get("shield"), dict):
+        shield = ShieldConfig.from_dict(wrapper["shield"])
+    else:
+        shield = None
+    report = failure_breakdown(env_id, network, ViaPoints.from_dict(wrapper["route_choice"]), n_episodes, seed,
+                               label_every, shield, workers)
+    return {**report, "model": str(folder)}
 
 
 def mirror_states(states: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
