@@ -29,14 +29,12 @@ import time
 def collect(args: argparse.Namespace) -> None:
     from agents.policies.model_files import load_mlp_policy
     from agents.policies.route_choice import ViaPoints
-    from agents.policies.shield import ShieldConfig
-    from agents.training.route_choice import collect_route_choices
+    from agents.training.route_choice import collect_route_choices, command_shield
 
     learner = load_mlp_policy(args.learner) if args.learner else None
     continuation = load_mlp_policy(args.continuation) if args.continuation else None
     settings = ViaPoints(tuple(args.margins), args.switch_radius, args.inputs, tuple(args.angles))
-    shield = (ShieldConfig(margin=args.shield_margin, n_commands=args.shield_commands, inner_output="command")
-              if args.shield_margin is not None else None)
+    shield = command_shield(args.shield_margin, args.shield_commands)
     data, record = collect_route_choices(args.env_id, args.seed, args.n_envs, args.steps, args.label_every, learner,
                                          args.beta, settings, args.workers, shield, continuation, args.hold)
     data.save(args.out, {**record, "learner_path": args.learner, "continuation_path": args.continuation})
@@ -65,10 +63,11 @@ def fit(args: argparse.Namespace) -> None:
 
 
 def diagnose(args: argparse.Namespace) -> None:
-    from agents.training.route_choice import diagnose_model
+    from agents.training.route_choice import command_shield, diagnose_model
 
+    shield = command_shield(args.shield_margin, args.shield_commands)
     print(json.dumps(diagnose_model(args.model, args.env_id, args.episodes, args.seed, args.label_every,
-                                    args.workers, args.shield_margin, args.shield_commands), indent=1))
+                                    args.workers, shield), indent=1))
 
 
 def shield(args: argparse.Namespace) -> None:

@@ -43,9 +43,9 @@ from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
 from redundant_avoid_env.safety import candidate_spread
 
-__all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "diagnose_model",
-           "failure_breakdown", "failure_kind", "fit_route_choice", "level_config", "load_choice_data",
-           "mirror_states", "reliability_targets", "save_route_choice_model"]
+__all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "command_shield",
+           "diagnose_model", "failure_breakdown", "failure_kind", "fit_route_choice", "level_config",
+           "load_choice_data", "mirror_states", "reliability_targets", "save_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
 FAILED = -1.0
@@ -412,23 +412,29 @@ def failure_breakdown(env_id: str, scores: Any, settings: ViaPoints | None = Non
             "shield": shield.to_dict() if shield is not None else None, "settings": settings.to_dict()}
 
 
+def command_shield(margin: float | None, n_commands: int = 16) -> ShieldConfig | None:
+    """The shield as a route's executor (it takes the controller's command to the option as its proposal) at
+    ``margin``; ``None`` for no margin: the controller executes as it is."""
+    if margin is None:
+        return None
+    return ShieldConfig(margin=margin, n_commands=n_commands, inner_output="command")
+
+
 def diagnose_model(folder: str | Path, env_id: str = "RedundantAvoidLevel1-v0", n_episodes: int = 1000,
-                   seed: int = 7_000_000, label_every: int = 5, workers: int = 1, shield_margin: float | None = None,
-                   shield_commands: int = 16) -> dict[str, Any]:
-    """:func:`failure_breakdown` of a route-choice model folder, its options read from its ``config.json``. A
-    shielded model is run (and labelled) with its own shield, unless ``shield_margin`` sets one."""
+                   seed: int = 7_000_000, label_every: int = 5, workers: int = 1,
+                   shield: ShieldConfig | None = None) -> dict[str, Any]:
+    """:func:`failure_breakdown` of a route-choice model folder, its options read from its ``config.json`` (checked
+    as deployment checks it). ``shield``: the executor; ``None``: the model's own shield if it has one (a shielded
+    model is run and labelled as deployed), else the controller."""
+    from agents.policies.env_wrappers import env_wrapper_of
     from agents.policies.model_files import load_mlp_policy
 
     network = load_mlp_policy(folder)
-    wrapper = network.config.get("env_wrapper")
-    if not isinstance(wrapper, dict) or not isinstance(wrapper.get("route_choice"), dict):
-        raise ValueError(f"model {folder}: not a route_choice model (its config.json has no env_wrapper.route_choice)")
-    if shield_margin is not None:
-        shield = ShieldConfig(margin=shield_margin, n_commands=shield_commands, inner_output="command")
-    elif isinstance(wrapper.get("shield"), dict):
+    wrapper = env_wrapper_of(network.config) or {}
+    if "route_choice" not in wrapper:
+        raise ValueError(f"model {folder}: not a route_choice model (env_wrapper {list(wrapper)})")
+    if shield is None and "shield" in wrapper:
         shield = ShieldConfig.from_dict(wrapper["shield"])
-    else:
-        shield = None
     report = failure_breakdown(env_id, network, ViaPoints.from_dict(wrapper["route_choice"]), n_episodes, seed,
                                label_every, shield, workers)
     return {**report, "model": str(folder)}
@@ -478,9 +484,7 @@ def reliability_targets(values: NDArray[np.floating], speed_weight: float = 1.0)
     if not (np.isfinite(w) and 0.0 <= w <= 1.0):
         raise ValueError(f"speed_weight must be a number in [0, 1], got {speed_weight!r}")
     values = np.asarray(values, dtype=np.float32)
-    if w == 1.0:
-        return values
-    works = values > FAILED
+    works = values > FAILED  # at w = 1: 0 + 1 * v, exactly v
     return np.where(works, np.float32(1.0 - w) + np.float32(w) * values, np.float32(FAILED)).astype(np.float32)
 
 
@@ -495,13 +499,12 @@ def fit_route_choice(data: ChoiceData, config: EnvConfig, settings: ViaPoints | 
     from agents.policies.route_choice import goal_frame_features
     from agents.training.route_distillation import fit_mlp
 
-    targets = reliability_targets(data.values, speed_weight)  # checked before any work
+    y = reliability_targets(data.values, speed_weight)  # checked before any work
     settings = settings or ViaPoints()
     if settings.inputs == "observation":
         x, sign = data.observations.astype(np.float32), None
     else:
         x, sign = goal_frame_features(config.observation_layout, np.asarray(config.link_lengths), data.observations)
-    y = targets
     if mirror and sign is not None:
         x, y = np.concatenate([x, x * sign]), np.concatenate([y, settings.mirror_values(y)])
     policy, record = fit_mlp(x, y, hidden, epochs, seed=seed, **kwargs)
