@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import shutil
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import sync_envs_normalization
 
@@ -25,6 +26,39 @@ __all__ = ["EpisodeSafetyCallback", "SafetyEvalCallback"]
 
 def _mean(values: list[float]) -> float:
     return float(np.mean(values)) if values else float("nan")
+
+
+def prune_replay_buffers(folder: str | Path, prefix: str, keep: int) -> list[Path]:
+    """Delete all but the ``keep`` latest ``<prefix>_replay_buffer_<N>_steps.pkl`` of ``folder`` (``keep`` 0: none
+    deleted); the deleted paths. Only the buffers go: the checkpoints and their VecNormalize stay."""
+    if not isinstance(keep, (int, np.integer)) or isinstance(keep, bool) or keep < 0:
+        raise ValueError(f"keep must be an integer >= 0 (0: keep every buffer), got {keep!r}")
+    pattern = re.compile(rf"^{re.escape(prefix)}_replay_buffer_(\d+)_steps\.pkl$")
+    found = sorted(((int(m.group(1)), path) for path in Path(folder).iterdir()
+                    if (m := pattern.match(path.name))), key=lambda item: item[0])
+    doomed = [path for _, path in found[:-keep]] if keep else []
+    for path in doomed:
+        path.unlink()
+    return doomed
+
+
+class BufferPruningCheckpointCallback(CheckpointCallback):
+    """SB3's ``CheckpointCallback`` that keeps the replay buffer of only the ``keep_buffers`` latest
+    checkpoints (0: every one, as SB3 does). Why: a buffer is its whole capacity (~0.3 GB for 1 M level-0
+    transitions), so one per checkpoint fills a disk over a long run, while ``--resume`` needs only the one it
+    resumes from. An older checkpoint still resumes, with an empty buffer and the warning that says so."""
+
+    def __init__(self, *args: Any, keep_buffers: int = 1, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if not isinstance(keep_buffers, (int, np.integer)) or isinstance(keep_buffers, bool) or keep_buffers < 0:
+            raise ValueError(f"keep_buffers must be an integer >= 0 (0: keep every buffer), got {keep_buffers!r}")
+        self.keep_buffers = int(keep_buffers)
+
+    def _on_step(self) -> bool:
+        result = super()._on_step()
+        if self.save_replay_buffer and self.n_calls % self.save_freq == 0:
+            prune_replay_buffers(self.save_path, self.name_prefix, self.keep_buffers)
+        return result
 
 
 class EpisodeSafetyCallback(BaseCallback):

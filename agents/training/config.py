@@ -79,10 +79,14 @@ class TrainConfig:
         "resumed run learns from an empty buffer). The N steps count in the run's timesteps", type=int,
         metavar="N"))
     save_replay_buffer: bool = field(default=False, metadata=_opt(
-        "SAC/TQC: every checkpoint and the final model.zip keep the replay buffer too (SB3's pickle, "
-        "<prefix>_replay_buffer_<N>_steps.pkl / replay_buffer.pkl; its whole capacity, ~0.3 GB for 1 M "
-        "transitions of the level-0 observation), which --resume then loads: the resumed run learns from the "
-        "buffer it had"))
+        "SAC/TQC: the latest checkpoints (--replay-buffers-kept) and the final model.zip keep the replay buffer "
+        "too (SB3's pickle, <prefix>_replay_buffer_<N>_steps.pkl / replay_buffer.pkl; its whole capacity, ~0.3 GB "
+        "for 1 M transitions of the level-0 observation), which --resume then loads: the resumed run learns from "
+        "the buffer it had"))
+    replay_buffers_kept: int = field(default=1, metadata=_opt(
+        "with --save-replay-buffer: how many of the latest checkpoints keep their buffer (default 1; 0: every "
+        "one, as SB3 does). Older buffers are deleted as newer ones are saved, so that a long run does not fill the "
+        "disk; an older checkpoint then resumes with an empty buffer", type=int, metavar="N"))
     imitate: str | None = field(default=None, metadata=_opt(
         "warm start: clone this teacher policy (any policy of agents.policies.registry, e.g. look_ahead_filter, or a "
         "policy folder) into the actor and value before PPO fine-tunes it (agents/training/imitation.py); the "

@@ -404,9 +404,7 @@ def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segm
 
 def make_callbacks(config: TrainConfig, setup: Setup, run: RunFolder, eval_env: Any) -> tuple[list[Any], Any]:
     """``(callbacks, the evaluation callback or None)``: episode safety logging, evaluation, checkpoints."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
-
-    from agents.training.callbacks import EpisodeSafetyCallback, SafetyEvalCallback
+    from agents.training.callbacks import BufferPruningCheckpointCallback, EpisodeSafetyCallback, SafetyEvalCallback
 
     callbacks: list[Any] = [EpisodeSafetyCallback()]
     eval_callback = None
@@ -427,9 +425,10 @@ def make_callbacks(config: TrainConfig, setup: Setup, run: RunFolder, eval_env: 
         )
         callbacks.append(eval_callback)
     if config.checkpoint_freq > 0:
-        callbacks.append(CheckpointCallback(max(config.checkpoint_freq // setup.n_envs, 1), str(run.checkpoints),
-                                            save_vecnormalize=True, save_replay_buffer=config.save_replay_buffer,
-                                            verbose=min(config.verbose, 1)))
+        callbacks.append(BufferPruningCheckpointCallback(
+            max(config.checkpoint_freq // setup.n_envs, 1), str(run.checkpoints), save_vecnormalize=True,
+            save_replay_buffer=config.save_replay_buffer, verbose=min(config.verbose, 1),
+            keep_buffers=config.replay_buffers_kept))
     return callbacks, eval_callback
 
 
@@ -492,6 +491,9 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     torch.set_num_threads(max(1, config.torch_threads))
     started = time.time()
     previous: dict[str, Any] = {}
+    if not isinstance(config.replay_buffers_kept, int) or config.replay_buffers_kept < 0:
+        raise ValueError(f"--replay-buffers-kept must be an integer >= 0 (0: every checkpoint keeps its buffer), got "
+                         f"{config.replay_buffers_kept!r}")
     if config.refill_buffer < 0:
         raise ValueError(f"--refill-buffer must be >= 0 env steps, got {config.refill_buffer}")
     if config.refill_buffer and config.resume is None:

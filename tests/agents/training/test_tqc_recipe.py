@@ -174,3 +174,44 @@ def test_save_replay_buffer_keeps_it_with_the_checkpoints_and_resume_loads_it(tm
     record = json.loads((tmp_path / "resumed" / "config.json").read_text())
     assert record["segments"][-1]["replay_buffer"] == str(buffer)
     assert (tmp_path / "resumed" / "replay_buffer.pkl").is_file()  # the setting carries over to the resumed run
+
+
+def test_prune_replay_buffers_keeps_the_latest_and_nothing_else_goes(tmp_path: Path) -> None:
+    from agents.training.callbacks import prune_replay_buffers
+
+    names = [f"rl_model_replay_buffer_{n}_steps.pkl" for n in (2048, 1024, 10240)]  # 10240 > 2048 numerically
+    others = ["rl_model_1024_steps.zip", "rl_model_vecnormalize_1024_steps.pkl", "other_replay_buffer_5_steps.pkl"]
+    for name in names + others:
+        (tmp_path / name).write_bytes(b"x")
+    assert prune_replay_buffers(tmp_path, "rl_model", 0) == [] and len(list(tmp_path.iterdir())) == 6
+    deleted = prune_replay_buffers(tmp_path, "rl_model", 2)
+    assert [p.name for p in deleted] == ["rl_model_replay_buffer_1024_steps.pkl"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[0:1] + names[2:] + others)
+    prune_replay_buffers(tmp_path, "rl_model", 1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:] + others)
+    for bad in (-1, 1.5, True, "1"):
+        with pytest.raises(ValueError, match="keep must be an integer >= 0"):
+            prune_replay_buffers(tmp_path, "rl_model", bad)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:] + others)  # a refused call deletes nothing
+
+
+def test_a_long_run_keeps_only_the_latest_checkpoint_buffer(tmp_path_factory) -> None:
+    from agents.policies.run_folder import RunFolder
+
+    run = small_off_policy_run(tmp_path_factory, "tqc", "end_effector", total_timesteps=3072,
+                               extra=["--save-replay-buffer"])
+    checkpoints = sorted((run / "checkpoints").glob("*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2]))
+    assert len(checkpoints) == 3  # every checkpoint stays
+    buffers = list((run / "checkpoints").glob("*_replay_buffer_*"))
+    assert buffers == [RunFolder.find_replay_buffer(checkpoints[-1])]
+    assert [RunFolder.find_replay_buffer(c) for c in checkpoints[:-1]] == [None, None]
+
+
+def test_replay_buffers_kept_is_checked_before_any_work(tmp_path: Path) -> None:
+    from agents.training.config import TrainConfig
+    from agents.training.train import train
+
+    with pytest.raises(ValueError, match="--replay-buffers-kept must be an integer >= 0"):
+        train(TrainConfig(algo="tqc", action_mode="end_effector", out=tmp_path / "a", save_replay_buffer=True,
+                          replay_buffers_kept=-1))
+    assert not (tmp_path / "a").exists()
