@@ -128,6 +128,8 @@ class MlpPolicy:
         if self.observation_clip is not None:
             validation.number_in_range("observation_clip", self.observation_clip, 0.0)
         validation.number_in_range("epsilon", self.epsilon, 0.0, low_inclusive=True)
+        # The scale once, not per call (the same numbers as computing it in normalize, bit for bit).
+        self._scale = (np.sqrt(self.observation_var + self.epsilon) if self.observation_var is not None else None)
         if self.log_std_weight is not None:
             self.log_std_weight = np.asarray(self.log_std_weight, dtype=np.float32)
             self.log_std_bias = np.asarray(self.log_std_bias, dtype=np.float32)
@@ -159,7 +161,7 @@ class MlpPolicy:
     def normalize(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         obs = np.asarray(observation, dtype=np.float64)
         if self.observation_mean is not None:
-            obs = (obs - self.observation_mean) / np.sqrt(self.observation_var + self.epsilon)
+            obs = (obs - self.observation_mean) / self._scale
             if self.observation_clip is not None:
                 obs = clip(obs, -self.observation_clip, self.observation_clip)
         return obs.astype(np.float32)
