@@ -57,8 +57,10 @@ class TrainConfig:
                                                type=int))
     scenario: str = field(default="random", metadata=_opt("env scenario (default random)", choices=SCENARIO_NAMES))
     env_id: str | None = field(default=None, metadata=_opt(
-        "train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0): its env arguments win over "
-        "--scenario and env_kwargs; hyperparameter entry LEVEL-<action-mode>, else LEVEL", metavar="LEVEL"))
+        "train on a registered level (RedundantAvoidLevel1-v0, RedundantAvoidLevel2-v0) or training variant "
+        "(RedundantAvoidPenalized-v0: level 0 under the direct learners' reward): its env arguments win over "
+        "--scenario and env_kwargs; hyperparameter entry LEVEL-<action-mode>, else LEVEL. A variant's policy is "
+        "recorded as acting in its level (config.json env_id; training_env_id: the variant)", metavar="LEVEL"))
     hyperparams: Path | None = field(default=None, metadata=_opt("YAML file (default hyperparams/ppo.yml)",
                                                                  type=Path))
     hyperparams_key: str | None = field(default=None, metadata=_opt(

@@ -110,14 +110,7 @@ def resolve_setup(config: TrainConfig, previous: dict[str, Any]) -> Setup:
     if str(previous.get("algo", config.algo)).lower() != config.algo:
         raise ValueError(f"--algo {config.algo} but {config.resume} was trained with {previous['algo']}")
     hyperparams_path = config.hyperparams or default_hyperparams(config.algo)
-    level = None
-    if config.env_id is not None:
-        from agents.evaluation.harness import level_of
-
-        try:
-            level = level_of(config.env_id)
-        except ValueError as error:
-            raise ValueError(f"--env-id: {error}") from error
+    level = training_level(config.env_id) if config.env_id is not None else None
     hyperparams_key = config.hyperparams_key or (
         level_hyperparams_key(hyperparams_path, config.env_id, action_mode) if level is not None else None)
     key, raw = load_hyperparams(hyperparams_path, hyperparams_key, action_mode, config.hp)
@@ -195,7 +188,7 @@ def clone_planner(config: TrainConfig, model: Any, train_env: Any, env_kwargs: d
         except (OSError, ValueError) as error:
             raise ValueError(f"--demos: {error}") from error
     try:
-        stats = clone_teacher(model, train_env, config.env_id, env_kwargs, teacher=config.imitate,
+        stats = clone_teacher(model, train_env, evaluation_env_id(config.env_id), env_kwargs, teacher=config.imitate,
                               episodes=config.demo_episodes, dagger_rounds=config.dagger,
                               dagger_episodes=config.dagger_episodes, seed=config.seed, workers=config.demo_workers,
                               n_envs=config.demo_envs, epochs=config.imitate_epochs, dagger_epochs=config.dagger_epochs,
@@ -227,6 +220,32 @@ def versions() -> dict[str, str]:
     except metadata.PackageNotFoundError:
         pass
     return result
+
+
+def training_level(env_id: str) -> Any:
+    """The :class:`~redundant_avoid_env.Level` that ``--env-id`` trains on: a level, or a training variant
+    (``RedundantAvoidPenalized-v0``: its level under another reward); ``ValueError`` naming both otherwise."""
+    from redundant_avoid_env import LEVELS, TRAINING_VARIANTS
+
+    if env_id in TRAINING_VARIANTS:
+        return TRAINING_VARIANTS[env_id]
+    if env_id not in LEVELS:
+        raise ValueError(f"--env-id must be a level {tuple(LEVELS)} or a training variant {tuple(TRAINING_VARIANTS)}, "
+                         f"got {env_id!r}")
+    return LEVELS[env_id]
+
+
+def evaluation_env_id(env_id: str | None) -> str:
+    """The level a run's policy acts and is evaluated in: ``env_id`` itself, its level for a training variant
+    (which differs from it only in the reward), ``RedundantAvoid-v0`` without one."""
+    from redundant_avoid_env import LEVELS, TRAINING_VARIANTS
+
+    if env_id is None:
+        return ENV_ID
+    if env_id in TRAINING_VARIANTS:
+        number = TRAINING_VARIANTS[env_id].level
+        return next(level.env_id for level in LEVELS.values() if level.level == number)
+    return env_id
 
 
 def level_hyperparams_key(path: Path, env_id: str, action_mode: str) -> str | None:
@@ -361,7 +380,9 @@ def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segm
     algo_kwargs = setup.hp["algo_kwargs"]
     record: dict[str, Any] = {
         "algo": config.algo.upper(),
-        "env_id": config.env_id or ENV_ID,
+        "env_id": evaluation_env_id(config.env_id),
+        **({"training_env_id": config.env_id} if config.env_id not in (None, evaluation_env_id(config.env_id))
+           else {}),
         "status": "running",
         "command": segment["command"],
         "argv": argv,

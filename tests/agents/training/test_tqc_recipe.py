@@ -215,3 +215,31 @@ def test_replay_buffers_kept_is_checked_before_any_work(tmp_path: Path) -> None:
         train(TrainConfig(algo="tqc", action_mode="end_effector", out=tmp_path / "a", save_replay_buffer=True,
                           replay_buffers_kept=-1))
     assert not (tmp_path / "a").exists()
+
+
+def test_env_id_of_the_training_variant_trains_its_recipe_and_records_its_level(tqc_run: Path,
+                                                                                tmp_path_factory) -> None:
+    from redundant_avoid_env.levels.penalized import TRAINING_REWARD
+
+    run = small_off_policy_run(tmp_path_factory, "tqc", "end_effector_null_space", total_timesteps=1024,
+                               extra=["--env-id", "RedundantAvoidPenalized-v0"])
+    config = json.loads((run / "config.json").read_text())
+    by_key = json.loads((tqc_run / "config.json").read_text())
+    # The same entry and env as training by --hyperparams-key; the policy acts and is evaluated in level 0.
+    assert config["hyperparams_key"] == by_key["hyperparams_key"] == "RedundantAvoidPenalized-v0"
+    assert config["env_kwargs"] == by_key["env_kwargs"]
+    assert all(config["env_kwargs"][name] == value for name, value in TRAINING_REWARD.items())
+    assert config["env_id"] == "RedundantAvoid-v0" and config["training_env_id"] == "RedundantAvoidPenalized-v0"
+    policy = load_mlp_policy(run)
+    assert policy.config["env_id"] == "RedundantAvoid-v0"
+    assert all(policy.config["env_kwargs"][name] == value for name, value in TRAINING_REWARD.items())
+    assert "training_env_id" not in by_key  # a level's or the default env's run records no second id
+
+
+def test_env_id_names_the_levels_and_the_variants_when_unknown(tmp_path: Path) -> None:
+    from agents.training.config import TrainConfig
+    from agents.training.train import train
+
+    with pytest.raises(ValueError, match=r"--env-id must be a level .* or a training variant .*Penalized"):
+        train(TrainConfig(algo="tqc", action_mode="end_effector", out=tmp_path / "a", env_id="RedundantAvoid-v9"))
+    assert not (tmp_path / "a").exists()
