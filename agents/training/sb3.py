@@ -149,7 +149,8 @@ def load_hyperparams(
             raise ValueError(f"{path} has no entry {' or '.join(map(repr, candidates))}; entries: {sorted(document)}")
     elif key not in document:
         raise ValueError(f"{path} has no entry {key!r}; entries: {sorted(document)}")
-    from redundant_avoid_env import LEVEL_IDS, LEVELS, TRAINING_VARIANTS
+    from redundant_avoid_env import LEVEL_IDS, TRAINING_VARIANTS
+    from redundant_avoid_env.levels import level_of_variant
 
     env_id = env_id_of_key(key)
     if env_id not in LEVEL_IDS and env_id not in TRAINING_VARIANTS:
@@ -162,7 +163,7 @@ def load_hyperparams(
         # A variant's entry trains on the variant: its registered arguments beyond its level's (the reward) are
         # the entry's env arguments here, as the zoo gets them from the id (a zoo entry has no env_kwargs).
         variant = TRAINING_VARIANTS[env_id]
-        level_kwargs = next(level.kwargs for level in LEVELS.values() if level.level == variant.level)
+        level_kwargs = level_of_variant(variant).kwargs
         extra = {name: value for name, value in variant.kwargs.items() if level_kwargs.get(name) != value}
         entry = {**entry, "env_kwargs": {**extra, **(entry.get("env_kwargs") or {})}}
     return key, apply_overrides(entry, overrides)

@@ -238,13 +238,13 @@ def training_level(env_id: str) -> Any:
 def evaluation_env_id(env_id: str | None) -> str:
     """The level a run's policy acts and is evaluated in: ``env_id`` itself, its level for a training variant
     (which differs from it only in the reward), ``RedundantAvoid-v0`` without one."""
-    from redundant_avoid_env import LEVELS, TRAINING_VARIANTS
+    from redundant_avoid_env import TRAINING_VARIANTS
+    from redundant_avoid_env.levels import level_of_variant
 
     if env_id is None:
         return ENV_ID
     if env_id in TRAINING_VARIANTS:
-        number = TRAINING_VARIANTS[env_id].level
-        return next(level.env_id for level in LEVELS.values() if level.level == number)
+        return level_of_variant(TRAINING_VARIANTS[env_id]).env_id
     return env_id
 
 

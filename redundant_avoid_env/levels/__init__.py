@@ -10,7 +10,7 @@ from . import level0, level1, level2, level3, penalized
 from .base import MAX_EPISODE_STEPS, REGISTRY_HEADING, Level, register_levels
 
 __all__ = ["LEVELS", "LEVEL_IDS", "MAX_EPISODE_STEPS", "REGISTRY_HEADING", "TRAINING_VARIANTS", "Level",
-           "register_levels"]
+           "level_of_variant", "register_levels"]
 
 #: The levels by id, registered with Gymnasium on import.
 LEVELS: dict[str, Level] = register_levels(level0.LEVEL, level1.LEVEL, level2.LEVEL, level3.LEVEL)
@@ -18,3 +18,9 @@ LEVEL_IDS = tuple(LEVELS)
 #: Training-reward variants (a level's task under another reward, registered as ids of their own; not levels:
 #: nothing is evaluated on them). By id; each is a :class:`Level` whose ``level`` is the level it trains for.
 TRAINING_VARIANTS: dict[str, Level] = register_levels(penalized.VARIANT)
+
+
+def level_of_variant(variant: Level) -> Level:
+    """The level a training variant trains for (the one of its ``level`` number): where its policy acts and is
+    evaluated, and whose arguments its own extend."""
+    return next(level for level in LEVELS.values() if level.level == variant.level)
