@@ -20,6 +20,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import sync_envs_normalization
 
 from agents.training.sb3 import CONFIG_FILE, LEARNING_CURVE_COLUMNS, VECNORMALIZE_FILE
+from redundant_avoid_env.validation import integer_in_range
 
 __all__ = ["EpisodeSafetyCallback", "SafetyEvalCallback"]
 
@@ -31,8 +32,7 @@ def _mean(values: list[float]) -> float:
 def prune_replay_buffers(folder: str | Path, prefix: str, keep: int) -> list[Path]:
     """Delete all but the ``keep`` latest ``<prefix>_replay_buffer_<N>_steps.pkl`` of ``folder`` (``keep`` 0: none
     deleted); the deleted paths. Only the buffers go: the checkpoints and their VecNormalize stay."""
-    if not isinstance(keep, (int, np.integer)) or isinstance(keep, bool) or keep < 0:
-        raise ValueError(f"keep must be an integer >= 0 (0: keep every buffer), got {keep!r}")
+    integer_in_range("keep", keep, 0)
     pattern = re.compile(rf"^{re.escape(prefix)}_replay_buffer_(\d+)_steps\.pkl$")
     found = sorted(((int(m.group(1)), path) for path in Path(folder).iterdir()
                     if (m := pattern.match(path.name))), key=lambda item: item[0])
@@ -50,9 +50,7 @@ class BufferPruningCheckpointCallback(CheckpointCallback):
 
     def __init__(self, *args: Any, keep_buffers: int = 1, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        if not isinstance(keep_buffers, (int, np.integer)) or isinstance(keep_buffers, bool) or keep_buffers < 0:
-            raise ValueError(f"keep_buffers must be an integer >= 0 (0: keep every buffer), got {keep_buffers!r}")
-        self.keep_buffers = int(keep_buffers)
+        self.keep_buffers = integer_in_range("keep_buffers", keep_buffers, 0)  # refused here, not at a checkpoint
 
     def _on_step(self) -> bool:
         result = super()._on_step()

@@ -42,6 +42,7 @@ from redundant_avoid_env.config import EnvConfig
 from redundant_avoid_env.controller import NullSpaceController
 from redundant_avoid_env.levels import LEVELS, MAX_EPISODE_STEPS
 from redundant_avoid_env.safety import candidate_spread
+from redundant_avoid_env.validation import integer_in_range
 
 __all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "command_shield",
            "diagnose_model", "failure_breakdown", "failure_kind", "fit_route_choice", "level_config",
@@ -357,8 +358,8 @@ def failure_breakdown(env_id: str, scores: Any, settings: ViaPoints | None = Non
     ``label_every``-th state labelled with each option's committed value (:class:`RouteChoiceLabeler`, the same
     executor), each failure sorted by :func:`failure_kind`. Also: how often the choice works where some option does,
     at the starts and over all labelled states."""
-    if n_episodes < 1 or label_every < 1:
-        raise ValueError(f"n_episodes and label_every must be >= 1, got {n_episodes} and {label_every}")
+    integer_in_range("n_episodes", n_episodes, 1)
+    integer_in_range("label_every", label_every, 1)
     from redundant_avoid_env.vector_env import RedundantAvoidVectorEnv
 
     settings = settings or ViaPoints()

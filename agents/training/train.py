@@ -53,6 +53,7 @@ from agents.policies.model_files import MLP_FORMAT_KEYS
 from agents.policies.run_folder import RunFolder
 from agents.training.config import EVAL_SEED_OFFSET, TrainConfig, build_parser, config_from_args, given_options
 from redundant_avoid_env import ENV_ID
+from redundant_avoid_env.validation import integer_in_range
 
 __all__ = ["TrainConfig", "build_parser", "main", "train", "train_run"]
 
@@ -512,9 +513,7 @@ def train_run(config: TrainConfig, argv: Sequence[str] | None = None) -> tuple[R
     torch.set_num_threads(max(1, config.torch_threads))
     started = time.time()
     previous: dict[str, Any] = {}
-    if not isinstance(config.replay_buffers_kept, int) or config.replay_buffers_kept < 0:
-        raise ValueError(f"--replay-buffers-kept must be an integer >= 0 (0: every checkpoint keeps its buffer), got "
-                         f"{config.replay_buffers_kept!r}")
+    integer_in_range("--replay-buffers-kept", config.replay_buffers_kept, 0)  # before any work
     if config.refill_buffer < 0:
         raise ValueError(f"--refill-buffer must be >= 0 env steps, got {config.refill_buffer}")
     if config.refill_buffer and config.resume is None:
