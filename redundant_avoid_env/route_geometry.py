@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import controller_rows
+from .kernels import B_COLLIDED, B_SUCCESS, B_TERMINATED, controller_rows, task_rows
 from .kernels._compile import _jit, _row  # the kernels' compile options (inlined row functions, numpy errors)
 
 # Indices of ``route_inputs_batch``'s ``index`` argument: where the observation's blocks start, and ``K``.
@@ -220,3 +220,82 @@ def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, marg
                 v = 1.0
             command[i, j] = np.float32(v)
     return command, target
+
+
+def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins: np.ndarray,
+                   directions: np.ndarray, switch_radius: float, params: np.ndarray,
+                   max_joint_speed: float) -> np.ndarray:
+    """``(N,) bool``: per row of ``task`` (a :class:`~redundant_avoid_env.task.BatchedTask`), whether the controller
+    driving route option ``choice`` from the row's present state (:func:`route_command_batch` on the state, the
+    env's step by :func:`~redundant_avoid_env.kernels.task_rows`) reaches the goal without a collision within
+    ``budget`` steps. One compiled call for every step of every row; the task is left as it was."""
+    scene, settings, old, new = task.kernel_state()  # type: ignore[attr-defined]
+    empty_rows = np.zeros(0, dtype=np.int64)
+    n, k = old.positions.shape[1] - 1, scene.radii.shape[1]
+    return _route_rollout_batch(
+        np.ascontiguousarray(choice, dtype=np.int64), np.ascontiguousarray(budget, dtype=np.int64),
+        np.ascontiguousarray(margins, dtype=np.float64), np.ascontiguousarray(directions, dtype=np.float64),
+        float(switch_radius), params, float(max_joint_speed),
+        empty_rows, np.zeros((0, n)), np.zeros((0, 2)), np.zeros((0, k, 2)), np.zeros((0, k, 2)), np.zeros((0, k)),
+        empty_rows, *scene, *settings, *old, *new)
+
+
+@_jit
+def _route_rollout_batch(choice, budget, margins, directions, switch_radius, params, max_joint_speed,
+                         rows, q0, goal0, centers0, velocities0, radii0, counts,
+                         goal, radii, active, keepout, lengths, p, t, w, low, high,
+                         pos, joints, floats, ints, points, lclr, moved, bools, obs,
+                         pos2, joints2, floats2, ints2, points2, lclr2, moved2, bools2, obs2):  # pragma: no cover
+    """:func:`route_rollouts`' loop: command, step (``old -> new`` packs), flags, copy ``new -> old``."""
+    n_batch = goal.shape[0]
+    n = pos.shape[1] - 1
+    k_obs = radii.shape[1]
+    ok = np.zeros(n_batch, dtype=np.bool_)
+    done = np.zeros(n_batch, dtype=np.bool_)
+    longest = 0
+    for i in range(n_batch):
+        done[i] = budget[i] <= 0
+        longest = max(longest, budget[i])
+    # route_command_batch's work, its buffers allocated once for the whole rollout (one row: most of the cost).
+    every = np.arange(n_batch)
+    ee, target, action = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n))
+    jv, lam = np.empty((n_batch, n)), np.empty(n_batch)
+    cobs, clink = np.empty(n_batch, dtype=np.int64), np.empty(n_batch, dtype=np.int64)
+    crit_pt, crit_dir, clr = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n, k_obs))
+    for step in range(1, longest + 1):
+        for i in range(n_batch):
+            ee[i, 0] = pos[i, n, 0]
+            ee[i, 1] = pos[i, n, 1]
+            route_target_row(goal, ee, moved[0], radii, active, choice, margins, directions, switch_radius, i,
+                             target)
+        controller_rows(every, pos, target, moved[0], radii, moved[1], True, active, params, jv, lam, cobs, clink,
+                        crit_pt, crit_dir, clr)
+        for i in range(n_batch):
+            for j in range(n):
+                v = jv[i, j] / max_joint_speed
+                if v < -1.0:  # as route_command_batch, then the float32 the deployed command is
+                    v = -1.0
+                elif v > 1.0:
+                    v = 1.0
+                action[i, j] = np.float64(np.float32(v))
+        task_rows(False, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
+                  goal, radii, active, keepout, lengths, p, t, w, low, high,
+                  pos, joints, floats, ints, moved, bools,
+                  pos2, joints2, floats2, ints2, points2, lclr2, moved2, bools2, obs2)
+        finished = True
+        for i in range(n_batch):
+            if not done[i]:
+                if bools2[B_SUCCESS, i] and not bools2[B_COLLIDED, i]:
+                    ok[i] = True
+                if bools2[B_TERMINATED, i] or step >= budget[i]:
+                    done[i] = True
+            finished = finished and done[i]
+        if finished:
+            break
+        pos[:] = pos2
+        joints[:] = joints2
+        floats[:] = floats2
+        ints[:] = ints2
+        moved[:] = moved2
+        bools[:] = bools2
+    return ok

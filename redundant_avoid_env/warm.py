@@ -130,14 +130,16 @@ def _exercise() -> None:
 
 
 def _exercise_route_choice() -> None:
-    """The route-choosing policy's two kernels (``agents.policies.route_choice``, which the package cannot import),
-    on a level-1 observation with the arguments' types it passes."""
+    """The route-choosing policy's kernels (``agents.policies.route_choice``, which the package cannot import), on a
+    level-1 observation with the arguments' types it passes, and the test-time filter's compiled rollout
+    (``agents.policies.route_filter``)."""
     import gymnasium as gym
     import numpy as np
 
     from .config import config_of
     from .controller import NullSpaceController
-    from .route_geometry import route_command_batch, route_inputs_batch
+    from .route_geometry import route_command_batch, route_inputs_batch, route_rollouts
+    from .vector_env import RedundantAvoidVectorEnv
 
     env = gym.make("RedundantAvoidLevel1-v0", action_mode="joint_velocity", obstacle_side_features=True)
     obs, _ = env.reset(seed=0)
@@ -153,6 +155,11 @@ def _exercise_route_choice() -> None:
     controller = NullSpaceController(config.arm, config.controller_config)
     route_command_batch(*geometry[1:], np.ones(1, dtype=np.int64), np.array([0.5, 1.0]), np.array([[0.0, 1.0]]), 0.6,
                         controller.params, float(config.max_joint_speed))
+    venv = RedundantAvoidVectorEnv(num_envs=1, config=config)
+    venv.reset(seed=0)
+    route_rollouts(venv.task, np.ones(1, dtype=np.int64), np.full(1, 3), np.array([0.5, 1.0]), np.array([[0.0, 1.0]]),
+                   0.6, controller.params, float(config.max_joint_speed))
+    venv.close()
 
 
 def warm_cache() -> WarmReport:

@@ -9,9 +9,8 @@
     # the same network with the shield executing its choice (no new training)
     python scripts/route_choice.py shield --model models/level1_route_choice --margin 0.1 --n-commands 16 \
         --out models/level1_route_choice_shielded
-    # a network's own option values (policy iteration over options): hold each option 10 steps, then it re-chooses
-    python scripts/route_choice.py collect --out runs/choice/q1.npz --seed 3000 --learner runs/choice/net0 --beta 0 \
-        --continuation runs/choice/net0 --hold 10
+    # test-time filtering: check the network's top 3 options by rollout at each episode's start, hold one that works
+    python scripts/route_choice.py filter --model models/level1_route_choice --top-k 3 --out runs/choice/filtered
     # labels for a shield-executed network: the shield executes the visits and the labelling rollouts too
     python scripts/route_choice.py collect --env-id RedundantAvoidLevel3-v0 --out runs/choice3/r0.npz \
         --shield-margin 0.1 --shield-commands 16
@@ -70,10 +69,14 @@ def diagnose(args: argparse.Namespace) -> None:
                                     args.workers, shield), indent=1))
 
 
-def shield(args: argparse.Namespace) -> None:
-    from agents.training.route_choice import shielded_route_choice_model
+def derive(args: argparse.Namespace) -> None:
+    from agents.training.route_choice import filtered_route_choice_model, shielded_route_choice_model
 
     command = "python scripts/route_choice.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    if args.command == "filter":
+        folder = filtered_route_choice_model(args.model, args.out, args.top_k, args.fallback, command)
+        print(f"wrote {folder}: {args.model} checking its top {args.top_k} options (fallback {args.fallback})")
+        return
     settings = {"margin": args.margin, "n_commands": args.n_commands}
     folder = shielded_route_choice_model(args.model, args.out, settings, command)
     print(f"wrote {folder}: {args.model} with the shield ({settings}) executing its choice")
@@ -130,13 +133,17 @@ def main(argv: list[str] | None = None) -> None:
                    help="the shield executes, at this margin (default: the model's own shield, if it has one)")
     g.add_argument("--shield-commands", type=int, default=16, help="with --shield-margin: its candidate commands")
     s = sub.add_parser("shield", help="a fitted model with the shield executing its choice (no training)")
-    s.add_argument("--model", required=True, help="a route_choice model folder")
-    s.add_argument("--out", required=True, help="the new model folder")
+    t = sub.add_parser("filter", help="a fitted model with test-time filtering (agents/policies/route_filter.py)")
+    for p in (s, t):
+        p.add_argument("--model", required=True, help="a route_choice model folder")
+        p.add_argument("--out", required=True, help="the new model folder")
     s.add_argument("--margin", type=float, default=0.1, help="the shield's clearance margin (world units)")
     s.add_argument("--n-commands", type=int, default=16, help="the shield's candidate commands (8-1024)")
+    t.add_argument("--top-k", type=int, default=3, help="options checked by rollout at an episode's start")
+    t.add_argument("--fallback", choices=("network", "stop"), default="network", help="when none of them works")
     args = parser.parse_args(argv)
     try:
-        {"collect": collect, "fit": fit, "shield": shield, "diagnose": diagnose}[args.command](args)
+        {"collect": collect, "fit": fit, "shield": derive, "filter": derive, "diagnose": diagnose}[args.command](args)
     except ValueError as error:
         parser.error(str(error))
 

@@ -62,6 +62,9 @@ def check_env_wrapper(spec: Mapping[str, Mapping[str, Any] | None] | None) -> di
             raise ValueError(f"env_wrapper: route_choice combines only with a shield after it whose inner_output "
                              f"is 'command' (the route's joint command), got {list(checked)} "
                              f"{checked.get('shield', {}).get('inner_output', '')}".rstrip())
+        if checked["route_choice"].get("filter_top_k"):
+            raise ValueError("env_wrapper: route_choice with filter_top_k acts without the shield (its check rolls "
+                             "out the controller's command, which a shield would change)")
     return checked
 
 
@@ -163,6 +166,10 @@ def _route_choice_settings(values: Mapping[str, Any]) -> Any:
 def _route_choice_policy(env: Any, predict: Any, settings: Any) -> Any:
     from agents.policies.route_choice import RouteChoicePolicy
 
+    if settings.filter_top_k:  # test-time filtering: a stateful policy (episode_start)
+        from agents.policies.route_filter import FilteredRouteChoicePolicy
+
+        return FilteredRouteChoicePolicy(env, predict, settings)
     return RouteChoicePolicy(env, predict, settings)
 
 

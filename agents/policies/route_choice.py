@@ -42,16 +42,19 @@ from redundant_avoid_env import route_geometry
 from redundant_avoid_env.arm import link_angles_batch
 from redundant_avoid_env.config import config_of
 from redundant_avoid_env.controller import NullSpaceController
-from redundant_avoid_env.validation import dataclass_from_dict
+from redundant_avoid_env.validation import dataclass_from_dict, integer_in_range
 
-__all__ = ["INPUTS", "ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints", "blocking_obstacle",
-           "chooser_input_size", "goal_frame_features", "goal_frame_inputs", "passed", "route_targets"]
+__all__ = ["FILTER_FALLBACKS", "INPUTS", "ROUTE_CHOICE_ENV_KWARGS", "RouteChoicePolicy", "ViaPoints",
+           "blocking_obstacle", "chooser_input_size", "goal_frame_features", "goal_frame_inputs", "passed",
+           "route_targets"]
 
 #: The env arguments the composition acts under: the controller's command is the action (joint velocity mode),
 #: and the observation carries which way round each obstacle lies (pure geometry, no controller output).
 ROUTE_CHOICE_ENV_KWARGS: dict[str, Any] = {"action_mode": "joint_velocity", "obstacle_side_features": True}
 #: What a route chooser may read (:attr:`ViaPoints.inputs`).
 INPUTS = ("goal_frame", "observation")
+#: What acts when test-time filtering finds no working option (:attr:`ViaPoints.filter_fallback`).
+FILTER_FALLBACKS = ("network", "stop")
 
 
 @dataclass(frozen=True)
@@ -65,12 +68,19 @@ class ViaPoints:
         inputs: what the network reads: ``"goal_frame"`` (:func:`goal_frame_features`: the arm, the goal and the
             obstacles rotated so that the goal lies on +x) or ``"observation"`` (the env's observation as is).
         angles: the side via-points' angles from the obstacle→goal direction, in degrees (each in (0, 180)).
+        filter_top_k: test-time filtering (:mod:`agents.policies.route_filter`): at an episode's start, check up to
+            this many of the network's best options by one committed rollout each and hold the first that works
+            (``0``: no filtering, the memoryless composition; at most :attr:`n_options`).
+        filter_fallback: with filtering, what acts when none of the checked options works: ``"network"`` (the
+            memoryless composition) or ``"stop"`` (a zero command: the arm holds still).
     """
 
     margins: tuple[float, ...] = (0.5, 1.0, 2.0, 3.5, 5.0)
     switch_radius: float = 0.6
     inputs: str = "goal_frame"
     angles: tuple[float, ...] = (90.0,)
+    filter_top_k: int = 0
+    filter_fallback: str = "network"
 
     def __post_init__(self) -> None:
         margins = tuple(float(m) for m in self.margins)
@@ -90,6 +100,10 @@ class ViaPoints:
         object.__setattr__(self, "angles", angles)
         object.__setattr__(self, "margins", margins)
         object.__setattr__(self, "switch_radius", radius)
+        object.__setattr__(self, "filter_top_k", integer_in_range("filter_top_k", self.filter_top_k, 0,
+                                                                  self.n_options))
+        if self.filter_fallback not in FILTER_FALLBACKS:
+            raise ValueError(f"filter_fallback must be one of {FILTER_FALLBACKS}, got {self.filter_fallback!r}")
 
     @property
     def n_options(self) -> int:
@@ -112,6 +126,9 @@ class ViaPoints:
                                "inputs": self.inputs}
         if self.angles != (90.0,):  # the default is left out: the files written before angles existed stay equal
             out["angles"] = list(self.angles)
+        if self.filter_top_k:  # likewise for filtering
+            out["filter_top_k"] = self.filter_top_k
+            out["filter_fallback"] = self.filter_fallback
         return out
 
     def mirror_values(self, values: NDArray[np.floating]) -> NDArray[np.floating]:

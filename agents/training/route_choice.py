@@ -45,8 +45,9 @@ from redundant_avoid_env.safety import candidate_spread
 from redundant_avoid_env.validation import integer_in_range
 
 __all__ = ["FAILURE_KINDS", "ChoiceData", "RouteChoiceLabeler", "collect_route_choices", "command_shield",
-           "diagnose_model", "failure_breakdown", "failure_kind", "fit_route_choice", "level_config",
-           "load_choice_data", "mirror_states", "reliability_targets", "save_route_choice_model"]
+           "diagnose_model", "failure_breakdown", "failure_kind", "filtered_route_choice_model", "fit_route_choice",
+           "level_config", "load_choice_data", "mirror_states", "reliability_targets", "save_route_choice_model",
+           "shielded_route_choice_model"]
 
 STATE_KEYS = ("q", "goal", "centers", "velocities", "radii", "elapsed")
 FAILED = -1.0
@@ -534,16 +535,32 @@ def shielded_route_choice_model(source: str | Path, folder: str | Path, shield: 
                                 command: str) -> Path:
     """The route-choice network of ``source`` deployed with the shield executing its choice: the same weights,
     ``env_wrapper: {"route_choice": ..., "shield": {**shield, "inner_output": "command"}}`` (checked)."""
+    return _derived_model(source, folder, command, "shielded_from",
+                          lambda wrapper: {**wrapper, "shield": {**shield, "inner_output": "command"}})
+
+
+def filtered_route_choice_model(source: str | Path, folder: str | Path, top_k: int, fallback: str,
+                                command: str) -> Path:
+    """The route-choice network of ``source`` deployed with test-time filtering (:mod:`agents.policies.
+    route_filter`): the same weights, its ``route_choice`` settings with ``filter_top_k`` and ``filter_fallback``."""
+    return _derived_model(source, folder, command, "filtered_from", lambda wrapper: {
+        "route_choice": {**wrapper["route_choice"], "filter_top_k": top_k, "filter_fallback": fallback}})
+
+
+def _derived_model(source: str | Path, folder: str | Path, command: str, origin: str, compose: Any) -> Path:
+    """A new model folder with ``source``'s weights (an unshielded, unfiltered route_choice model) and the
+    composition ``compose(its env_wrapper)`` (checked), recording where it came from and the ``command``."""
     from agents.policies.env_wrappers import check_env_wrapper, env_wrapper_of
     from agents.policies.model_files import MLP_FORMAT_KEYS, load_mlp_policy, save_mlp_policy
 
     policy = load_mlp_policy(source)
     wrapper = env_wrapper_of(policy.config) or {}
-    if list(wrapper) != ["route_choice"]:
-        raise ValueError(f"{source}: not a route_choice model (env_wrapper {list(wrapper)})")
-    composed = check_env_wrapper({**wrapper, "shield": {**shield, "inner_output": "command"}})
+    if list(wrapper) != ["route_choice"] or wrapper["route_choice"].get("filter_top_k"):
+        raise ValueError(f"{source}: not a route_choice model without a shield or a filter (env_wrapper {wrapper})")
+    composed = check_env_wrapper(compose(wrapper))
     record = {k: v for k, v in policy.config.items() if k not in MLP_FORMAT_KEYS}
-    record.update(env_wrapper=composed, shielded_from=str(source), command=command)
+    record.update(env_wrapper=composed, command=command, source_command=policy.config.get("command"),
+                  **{origin: str(source)})
     return save_mlp_policy(folder, policy, policy.config.get("env_kwargs", ROUTE_CHOICE_ENV_KWARGS),
                            str(policy.config.get("trained_by", "route-choice-distillation")),
                            str(policy.config.get("source", "scripts/route_choice.py")),

@@ -32,7 +32,8 @@ SHIPPED = ("residual_ppo", "residual_ppo_scratch", "residual_ppo_lambda", "resid
 LEVEL_MODELS = ("level1_residual_bc", "level1_direct_bc", "level2_residual_bc", "level2_direct_bc",
                 "level1_residual_shield", "level2_residual_shield", "level1_direct_shield",
                 "level2_direct_shield", "level1_route_distilled", "level1_route_choice", "level1_route_choice_shielded",
-                "level1_route_choice_small", "level1_route_choice_small_shielded", "level3_direct_shield",
+                "level1_route_choice_small", "level1_route_choice_small_shielded", "level1_route_choice_filtered",
+                "level3_direct_shield",
                 "level3_route_choice", "level3_route_choice_shielded")
 #: Direct learning, no controller in the loop (end-effector modes; tests/agents/training/test_direct_recipes.py runs
 #: every shipped model, these included).
