@@ -5,11 +5,12 @@ episode's first step, the network's options are checked in its rank order, one *
 :attr:`~agents.policies.route_choice.ViaPoints.filter_top_k` of them; the first that reaches the goal without a
 collision is held for the rest of the episode, driven by the env's controller. A rollout runs in a batched copy of
 the level loaded with the state rebuilt from the observation (:func:`start_arrays`), and its command at every step
-is the deployed one (the controller's command to the held option, :func:`~redundant_avoid_env.route_geometry.
-route_command_batch`, on the rollout's state), so on a level whose obstacles do not move (level 1) the check is the
-episode to come, up to float32 rounding (the observation the start is rebuilt from, and that the deployed command
-reads). When none of the checked options works, :attr:`ViaPoints.filter_fallback` acts: the
-memoryless network composition (``"network"``) or a zero command (``"stop"``: the arm holds still).
+is the deployed one (the controller's command to the held option,
+:func:`~redundant_avoid_env.route_geometry.route_command_batch`, on the rollout's state). So on a level whose
+obstacles do not move (level 1) the check is the episode to come, up to float32 rounding (of the observation the
+start is rebuilt from, and that the deployed command reads). When none of the checked options works,
+:attr:`~agents.policies.route_choice.ViaPoints.filter_fallback` acts: the memoryless network composition
+(``"network"``) or a zero command (``"stop"``: the arm holds still).
 
 What is in the loop at run time: the network (it ranks the options), the env's controller (it executes, and it
 drives the checking rollouts) and a simulation of the level; no planner and no shield. The check assumes that the
@@ -37,7 +38,7 @@ from redundant_avoid_env.validation import integer_in_range
 
 __all__ = ["FALLBACK", "UNCHECKED", "FilteredRouteChoicePolicy", "start_arrays"]
 
-#: :attr:`FilteredRouteChoicePolicy.held` of a row not yet checked, and of a row where no checked option works.
+#: ``FilteredRouteChoicePolicy.held`` of a row not yet checked, and of a row where no checked option works.
 UNCHECKED, FALLBACK = -1, -2
 
 
@@ -109,47 +110,53 @@ class FilteredRouteChoicePolicy:
             raise ValueError(f"observations must be a finite (N, {size}) array, got shape {obs.shape}")
         if batch.shape[0] != self.held.shape[0]:
             self._resize(batch.shape[0])
-        fresh = np.flatnonzero(self.held == UNCHECKED)
-        if fresh.size:
-            self.held[fresh] = self.check(batch[fresh], self.max_episode_steps - self.elapsed[fresh])
-        action = np.zeros((batch.shape[0], self.n_joints), dtype=np.float32)
-        holding = np.flatnonzero(self.held >= 0)
-        if holding.size:
-            action[holding] = self.network.command(batch[holding], self.held[holding])
-        lost = np.flatnonzero(self.held == FALLBACK)
-        if lost.size and self.settings.filter_fallback == "network":
-            action[lost] = self.network(batch[lost])
+        fresh = self.held == UNCHECKED
+        if fresh.any():
+            rows = np.flatnonzero(fresh)
+            self.held[rows] = self.check(batch[rows], self.max_episode_steps - self.elapsed[rows])
+        holding = self.held >= 0
+        if holding.all():  # the usual step: every row holds its option
+            action = self.network.command(batch, self.held)
+        else:
+            action = np.zeros((batch.shape[0], self.n_joints), dtype=np.float32)
+            if holding.any():
+                action[holding] = self.network.command(batch[holding], self.held[holding])
+            lost = self.held == FALLBACK
+            if lost.any() and self.settings.filter_fallback == "network":
+                action[lost] = self.network(batch[lost])
         self.elapsed += 1
         return action[0] if single else action
 
     def check(self, observations: NDArray[np.float32], budget: NDArray[np.int64]) -> NDArray[np.int64]:
         """Per row, the first of the network's top ``filter_top_k`` options (in its rank order) whose committed
         rollout, with ``budget`` steps left, reaches the goal without a collision; else :data:`FALLBACK`."""
-        scores = np.asarray(self.network.scores(self.network.inputs(observations)), dtype=np.float64)
+        network = self.network
+        geometry = network._geometry(observations)  # one pass: the chooser's inputs and the rebuilt states
+        inputs = geometry[0] if self.settings.inputs == "goal_frame" else observations
+        scores = np.asarray(network.scores(inputs), dtype=np.float64)
         ranks = np.argsort(-scores, axis=1, kind="stable")[:, :self.settings.filter_top_k]  # ties: lower first
+        starts = start_arrays(network.layout, observations, geometry)
         held = np.full(observations.shape[0], FALLBACK, dtype=np.int64)
         self.checks += observations.shape[0]
         todo = np.flatnonzero(budget > 0)
         for rank in range(ranks.shape[1]):
             if todo.size == 0:
                 break
-            works = self.works(observations[todo], ranks[todo, rank], budget[todo])
+            works = self.works(tuple(a[todo] for a in starts), ranks[todo, rank], budget[todo])
             held[todo[works]] = ranks[todo[works], rank]
             todo = todo[~works]
         return held
 
-    def works(self, observations: NDArray[np.float32], choice: NDArray[np.int64],
+    def works(self, starts: tuple[NDArray[Any], ...], choice: NDArray[np.int64],
               budget: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """Per row, whether holding option ``choice`` from the observed state reaches the goal without a collision
-        within ``budget`` steps: one rollout per row, all rows in one task loaded with the rebuilt states
-        (:func:`start_arrays`) and stepped by one compiled call (:func:`~redundant_avoid_env.route_geometry.
-        route_rollouts`)."""
-        m = observations.shape[0]
+        """Per row, whether holding option ``choice`` from the state ``starts`` (:func:`start_arrays`) reaches the
+        goal without a collision within ``budget`` steps: one rollout per row, all rows in one task stepped by one
+        compiled call (:func:`~redundant_avoid_env.route_geometry.route_rollouts`)."""
+        m = int(choice.shape[0])
         task = self._tasks.get(m)
         if task is None:  # one task per batch size, reused: a load costs a compiled pass, a new task far more
             task = self._tasks[m] = self.config.make_task(m)
-        task.load_arrays(np.arange(m), *start_arrays(self.network.layout, observations,
-                                                     self.network._geometry(observations)))
+        task.load_arrays(np.arange(m), *starts)
         network = self.network
         ok = route_geometry.route_rollouts(task, choice, budget, network._margins, network._directions,
                                            self.settings.switch_radius, network.controller.params,
