@@ -6,10 +6,9 @@
     # a DAgger round: the network chooses (the expert in a fraction beta of the episodes), the expert labels
     python scripts/route_choice.py collect --out runs/choice/r1.npz --seed 2000 --learner runs/choice/net0 --beta 0.2
     python scripts/route_choice.py fit --data runs/choice/r0.npz runs/choice/r1.npz --out models/level1_route_choice
-    # the same network with the shield executing its choice (no new training)
+    # the same network with the shield executing its choice, or checking its top 3 options at each episode's start
     python scripts/route_choice.py shield --model models/level1_route_choice --margin 0.1 --n-commands 16 \
         --out models/level1_route_choice_shielded
-    # test-time filtering: check the network's top 3 options by rollout at each episode's start, hold one that works
     python scripts/route_choice.py filter --model models/level1_route_choice --top-k 3 --out runs/choice/filtered
     # labels for a shield-executed network: the shield executes the visits and the labelling rollouts too
     python scripts/route_choice.py collect --env-id RedundantAvoidLevel3-v0 --out runs/choice3/r0.npz \
@@ -129,8 +128,7 @@ def main(argv: list[str] | None = None) -> None:
     g.add_argument("--seed", type=int, default=7_000_000, help="a seed used for nothing else")
     g.add_argument("--label-every", type=int, default=5)
     g.add_argument("--workers", type=int, default=2, help="labelling processes")
-    g.add_argument("--shield-margin", type=float, default=None,
-                   help="the shield executes, at this margin (default: the model's own shield, if it has one)")
+    g.add_argument("--shield-margin", type=float, default=None, help="the shield's margin (default: its own)")
     g.add_argument("--shield-commands", type=int, default=16, help="with --shield-margin: its candidate commands")
     s = sub.add_parser("shield", help="a fitted model with the shield executing its choice (no training)")
     t = sub.add_parser("filter", help="a fitted model with test-time filtering (agents/policies/route_filter.py)")

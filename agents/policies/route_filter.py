@@ -15,7 +15,8 @@ start is rebuilt from, and that the deployed command reads). When none of the ch
 What is in the loop at run time: the network (it ranks the options), the env's controller (it executes, and it
 drives the checking rollouts) and a simulation of the level; no planner and no shield. The check assumes that the
 obstacles move as the observation says (constant velocity, the env's own bounces): on a level whose obstacles turn
-unpredictably it is no longer the episode to come.
+unpredictably it is no longer the episode to come. Even with moving obstacles that follow it (level 3), the check
+held routes that then collided (3 of 165 in a validation sample), so it is exact only where nothing moves.
 
 The policy is stateful: the harness calls :meth:`FilteredRouteChoicePolicy.episode_start` with the rows that start
 an episode (:func:`agents.policies.registry.resolve_policy` keeps the hook); a row it has not seen is checked at its

@@ -542,7 +542,8 @@ def shielded_route_choice_model(source: str | Path, folder: str | Path, shield: 
 def filtered_route_choice_model(source: str | Path, folder: str | Path, top_k: int, fallback: str,
                                 command: str) -> Path:
     """The route-choice network of ``source`` deployed with test-time filtering
-    (:mod:`agents.policies.route_filter`): the same weights, its ``route_choice`` settings with ``filter_top_k`` and ``filter_fallback``."""
+    (:mod:`agents.policies.route_filter`): the same weights, its ``route_choice`` settings with ``filter_top_k``
+    and ``filter_fallback``."""
     return _derived_model(source, folder, command, "filtered_from", lambda wrapper: {
         "route_choice": {**wrapper["route_choice"], "filter_top_k": top_k, "filter_fallback": fallback}})
 
