@@ -230,10 +230,18 @@ def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins
     env's step by :func:`~redundant_avoid_env.kernels.task_rows`) reaches the goal without a collision within
     ``budget`` steps. One compiled call for every step of every row; the task is left as it was."""
     scene, settings, old, new = task.kernel_state()  # type: ignore[attr-defined]
+    n_rows = scene.goal.shape[0]
+    choice = np.ascontiguousarray(choice, dtype=np.int64)
+    budget = np.ascontiguousarray(budget, dtype=np.int64)
+    n_options = 1 + 2 * int(np.shape(directions)[0]) * int(np.shape(margins)[0])
+    if choice.shape != (n_rows,) or budget.shape != (n_rows,) or (choice < 0).any() or (choice >= n_options).any():
+        # (An option out of range would index past the compiled loop's arrays.)
+        raise ValueError(f"choice and budget must be ({n_rows},) arrays, choice in 0..{n_options - 1}, got shapes "
+                         f"{choice.shape}, {budget.shape}")
     empty_rows = np.zeros(0, dtype=np.int64)
     n, k = old.positions.shape[1] - 1, scene.radii.shape[1]
     return _route_rollout_batch(
-        np.ascontiguousarray(choice, dtype=np.int64), np.ascontiguousarray(budget, dtype=np.int64),
+        choice, budget,
         np.ascontiguousarray(margins, dtype=np.float64), np.ascontiguousarray(directions, dtype=np.float64),
         float(switch_radius), params, float(max_joint_speed),
         empty_rows, np.zeros((0, n)), np.zeros((0, 2)), np.zeros((0, k, 2)), np.zeros((0, k, 2)), np.zeros((0, k)),

@@ -187,3 +187,23 @@ def test_the_compiled_rollout_is_the_step_by_step_one_and_leaves_the_task_as_it_
     np.testing.assert_array_equal(ok, _reference_works(stepped_env, settings, choice, budget))
     assert ok.any() and not ok.all()
     assert not ok[budget == 30].any() or ok[budget == 30].sum() < ok[budget == 200].sum()
+
+
+def test_a_chooser_of_the_wrong_width_and_a_bad_rollout_option_are_refused_leaving_the_state() -> None:
+    from redundant_avoid_env.controller import NullSpaceController
+    from redundant_avoid_env.route_geometry import route_rollouts
+
+    config = level_config(LEVEL1)
+    settings = ViaPoints(filter_top_k=2)
+    policy = FilteredRouteChoicePolicy(config, lambda x: np.zeros((len(x), settings.n_options + 1)), settings)
+    venv = RedundantAvoidVectorEnv(num_envs=3, config=config)
+    obs, _ = venv.reset(seed=1)
+    with pytest.raises(ValueError, match=r"\(3, 11\) scores"):
+        policy(obs)
+    assert policy.checks == 0 and policy.rollouts == 0
+    params = NullSpaceController(config.arm, config.controller_config).params
+    for choice, budget in ((np.array([0, 11, 2]), np.full(3, 5)), (np.zeros(2, int), np.full(3, 5)),
+                           (np.array([0, -1, 2]), np.full(3, 5))):
+        with pytest.raises(ValueError, match="choice in 0..10"):
+            route_rollouts(venv.task, choice, budget, np.asarray(settings.margins), settings.directions, 0.6, params,
+                           float(config.max_joint_speed))
