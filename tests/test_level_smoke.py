@@ -77,8 +77,11 @@ def test_shipped_model_loads_pickle_free_and_runs_on_its_level(config_path: Path
                 expected = ShieldedPolicy(venv, lambda o, net=network, g=gain: np.clip(g * net(o), -1, 1), shield)
             elif name == "route_choice":  # the network scores route options; the controller drives the best
                 from agents.policies.route_choice import RouteChoicePolicy, ViaPoints
+                from agents.policies.route_filter import FilteredRouteChoicePolicy
 
-                expected = RouteChoicePolicy(venv, expected, ViaPoints.from_dict(settings))
+                options = ViaPoints.from_dict(settings)  # with filter_top_k: checked at each episode's start
+                expected = (FilteredRouteChoicePolicy if options.filter_top_k else RouteChoicePolicy)(
+                    venv, expected, options)
         if "route_choice" not in wrapper:
             assert mlp.action_dim == n_actions
         observation, _ = venv.reset(seed=0)
