@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import B_COLLIDED, B_SUCCESS, B_TERMINATED, controller_rows, task_rows
-from .kernels._compile import _jit, _row  # the kernels' compile options (inlined row functions, numpy errors)
+from .kernels import B_COLLIDED, B_SUCCESS, B_TERMINATED, controller_batch, controller_rows, task_rows
+from .kernels._compile import _jit, _row, borrowed, keep_alive  # compile options (inlined rows, numpy errors)
 
 # Indices of ``route_inputs_batch``'s ``index`` argument: where the observation's blocks start, and ``K``.
 R_END_EFFECTOR, R_GOAL, R_OBSTACLES, R_CLEARANCE, R_N_OBSTACLES = 0, 1, 2, 3, 4
@@ -264,20 +264,28 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
     for i in range(n_batch):
         done[i] = budget[i] <= 0
         longest = max(longest, budget[i])
-    # route_command_batch's work, its buffers allocated once for the whole rollout (one row: most of the cost).
-    every = np.arange(n_batch)
+    # route_command_batch's work, its buffers allocated once for the whole rollout.
     ee, target, action = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n))
     jv, lam = np.empty((n_batch, n)), np.empty(n_batch)
     cobs, clink = np.empty(n_batch, dtype=np.int64), np.empty(n_batch, dtype=np.int64)
     crit_pt, crit_dir, clr = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n, k_obs))
+    # The controller and the env's step are called through their own compiled entry points, with the argument
+    # types their Python callers give them (run-time booleans, not literals), so that no second specialization is
+    # compiled for this loop (each would add about a minute to the set-up's warm-up); the controller's arrays
+    # as borrowed views, which pass no reference counts.
+    has_vel = n_batch >= 0  # a run-time True
+    no_load = n_batch < 0  # a run-time False
+    (c_pos, c_target, c_centers, c_radii, c_vel, c_active, c_params, c_jv, c_lam, c_cobs, c_clink, c_crit_pt,
+     c_crit_dir, c_clr) = borrowed((pos, target, moved[0], radii, moved[1], active, params, jv, lam, cobs, clink,
+                                    crit_pt, crit_dir, clr))
     for step in range(1, longest + 1):
         for i in range(n_batch):
             ee[i, 0] = pos[i, n, 0]
             ee[i, 1] = pos[i, n, 1]
             route_target_row(goal, ee, moved[0], radii, active, choice, margins, directions, switch_radius, i,
                              target)
-        controller_rows(every, pos, target, moved[0], radii, moved[1], True, active, params, jv, lam, cobs, clink,
-                        crit_pt, crit_dir, clr)
+        controller_batch(c_pos, c_target, c_centers, c_radii, c_vel, has_vel, c_active, c_params, c_jv, c_lam,
+                         c_cobs, c_clink, c_crit_pt, c_crit_dir, c_clr)
         for i in range(n_batch):
             for j in range(n):
                 v = jv[i, j] / max_joint_speed
@@ -286,7 +294,7 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
                 elif v > 1.0:
                     v = 1.0
                 action[i, j] = np.float64(np.float32(v))
-        task_rows(False, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
+        task_rows(no_load, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
                   goal, radii, active, keepout, lengths, p, t, w, low, high,
                   pos, joints, floats, ints, moved, bools,
                   pos2, joints2, floats2, ints2, points2, lclr2, moved2, bools2, obs2)
@@ -306,4 +314,5 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
         ints[:] = ints2
         moved[:] = moved2
         bools[:] = bools2
+    keep_alive((target, jv, lam, cobs, clink, crit_pt, crit_dir, clr))  # the borrowed views' owners, until here
     return ok
