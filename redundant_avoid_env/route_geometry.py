@@ -213,13 +213,19 @@ def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, marg
     command = np.empty((n_batch, n), dtype=np.float32)
     for i in range(n_batch):
         for j in range(n):
-            v = jv[i, j] / max_joint_speed
-            if v < -1.0:  # np.clip: NaN passes through
-                v = -1.0
-            elif v > 1.0:
-                v = 1.0
-            command[i, j] = np.float32(v)
+            command[i, j] = np.float32(normalized_command(jv[i, j], max_joint_speed))
     return command, target
+
+
+@_row
+def normalized_command(joint_velocity, max_joint_speed):  # pragma: no cover - compiled
+    """A joint velocity over ``max_joint_speed``, clipped to [-1, 1] as ``np.clip`` does (NaN passes through)."""
+    v = joint_velocity / max_joint_speed
+    if v < -1.0:
+        v = -1.0
+    elif v > 1.0:
+        v = 1.0
+    return v
 
 
 def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins: np.ndarray,
@@ -229,7 +235,7 @@ def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins
     driving route option ``choice`` from the row's present state (:func:`route_command_batch` on the state, the
     env's step by :func:`~redundant_avoid_env.kernels.task_rows`) reaches the goal without a collision within
     ``budget`` steps. One compiled call for every step of every row; the task is left as it was."""
-    scene, settings, old, new = task.kernel_state()  # type: ignore[attr-defined]
+    starts, scene, settings, old, new = task.kernel_state()  # type: ignore[attr-defined]
     n_rows = scene.goal.shape[0]
     choice = np.ascontiguousarray(choice, dtype=np.int64)
     budget = np.ascontiguousarray(budget, dtype=np.int64)
@@ -238,14 +244,10 @@ def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins
         # (An option out of range would index past the compiled loop's arrays.)
         raise ValueError(f"choice and budget must be ({n_rows},) arrays, choice in 0..{n_options - 1}, got shapes "
                          f"{choice.shape}, {budget.shape}")
-    empty_rows = np.zeros(0, dtype=np.int64)
-    n, k = old.positions.shape[1] - 1, scene.radii.shape[1]
     return _route_rollout_batch(
         choice, budget,
         np.ascontiguousarray(margins, dtype=np.float64), np.ascontiguousarray(directions, dtype=np.float64),
-        float(switch_radius), params, float(max_joint_speed),
-        empty_rows, np.zeros((0, n)), np.zeros((0, 2)), np.zeros((0, k, 2)), np.zeros((0, k, 2)), np.zeros((0, k)),
-        empty_rows, *scene, *settings, *old, *new)
+        float(switch_radius), params, float(max_joint_speed), *starts, *scene, *settings, *old, *new)
 
 
 @_jit
@@ -287,13 +289,8 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
         controller_batch(c_pos, c_target, c_centers, c_radii, c_vel, has_vel, c_active, c_params, c_jv, c_lam,
                          c_cobs, c_clink, c_crit_pt, c_crit_dir, c_clr)
         for i in range(n_batch):
-            for j in range(n):
-                v = jv[i, j] / max_joint_speed
-                if v < -1.0:  # as route_command_batch, then the float32 the deployed command is
-                    v = -1.0
-                elif v > 1.0:
-                    v = 1.0
-                action[i, j] = np.float64(np.float32(v))
+            for j in range(n):  # as route_command_batch: the float32 the deployed command is
+                action[i, j] = np.float64(np.float32(normalized_command(jv[i, j], max_joint_speed)))
         task_rows(no_load, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
                   goal, radii, active, keepout, lengths, p, t, w, low, high,
                   pos, joints, floats, ints, moved, bools,

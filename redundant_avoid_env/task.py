@@ -319,13 +319,13 @@ class BatchedTask:
     def _scene(self) -> kernels.TaskScene:
         return kernels.TaskScene(self.goal, self.radii, self.active, self.keepout)
 
-    def kernel_state(self) -> tuple[kernels.TaskScene, kernels.TaskSettings, kernels.TaskState, kernels.TaskState]:
-        """The compiled pass's arrays: the scene, the fixed settings, the present state packs and a fresh pair of
-        packs to step into, for a compiled rollout that steps copies of the state
-        (:func:`redundant_avoid_env.route_geometry.route_rollouts`). The task itself is not changed."""
-        packs = self._empty_packs()
+    def kernel_state(self) -> tuple[kernels.TaskStarts, kernels.TaskScene, kernels.TaskSettings, kernels.TaskState,
+                                    kernels.TaskState]:
+        """The compiled pass's arrays for a step without starts: no starts, the scene, the fixed settings, a copy
+        of the present state packs and fresh packs to step into, for a compiled rollout that steps copies of the
+        state (:func:`redundant_avoid_env.route_geometry.route_rollouts`). The task itself is not changed."""
         present = kernels.TaskState(*(np.array(a) for a in self._packs))
-        return self._scene(), self._settings(), present, packs
+        return _NO_STARTS, self._scene(), self._settings(), present, self._empty_packs()
 
     # ------------------------------------------------------------------------------------------------------
     def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:

@@ -82,7 +82,7 @@ def derive(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from agents.policies.route_choice import INPUTS, ViaPoints
+    from agents.policies.route_choice import FILTER_FALLBACKS, INPUTS, ViaPoints
 
     defaults = ViaPoints()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     s.add_argument("--margin", type=float, default=0.1, help="the shield's clearance margin (world units)")
     s.add_argument("--n-commands", type=int, default=16, help="the shield's candidate commands (8-1024)")
     t.add_argument("--top-k", type=int, default=3, help="options checked by rollout at an episode's start")
-    t.add_argument("--fallback", choices=("network", "stop"), default="network", help="when none of them works")
+    t.add_argument("--fallback", choices=FILTER_FALLBACKS, default="network", help="when none of them works")
     args = parser.parse_args(argv)
     try:
         {"collect": collect, "fit": fit, "shield": derive, "filter": derive, "diagnose": diagnose}[args.command](args)

@@ -283,12 +283,18 @@ class RouteChoicePolicy:
         """The controller's normalized command ``(N, n)`` towards each row's option ``choice``."""
         return self._command(self._geometry(observation), choice)
 
-    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+    def batch(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], bool]:
+        """``(observations (N, D) float32, whether one observation was given)``; ``ValueError`` unless finite and
+        of the layout's width."""
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         if batch.ndim != 2 or batch.shape[1] != self.layout.size or not np.isfinite(batch).all():
             raise ValueError(f"observations must be a finite (N, {self.layout.size}) array, got shape {obs.shape}")
+        return batch, single
+
+    def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        batch, single = self.batch(observation)
         geometry = self._geometry(batch)  # one compiled pass serves the chooser's inputs and the command
         self.last_choice = self._choose(batch, geometry[0])
         action = self._command(geometry, self.last_choice)

@@ -103,12 +103,7 @@ class FilteredRouteChoicePolicy:
         self.elapsed[mask] = 0
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        size = self.network.layout.size
-        if batch.ndim != 2 or batch.shape[1] != size or not np.isfinite(batch).all():
-            raise ValueError(f"observations must be a finite (N, {size}) array, got shape {obs.shape}")
+        batch, single = self.network.batch(observation)
         if batch.shape[0] != self.held.shape[0]:
             self._resize(batch.shape[0])
         fresh = self.held == UNCHECKED

@@ -379,11 +379,11 @@ def run_record(config: TrainConfig, setup: Setup, previous: dict[str, Any], segm
     earlier = previous.get("segments", []) if config.resume is not None else []
     earlier = [s for s in earlier if s.get("end_timesteps", 0) <= start_timesteps]
     algo_kwargs = setup.hp["algo_kwargs"]
+    acts_in = evaluation_env_id(config.env_id)
     record: dict[str, Any] = {
         "algo": config.algo.upper(),
-        "env_id": evaluation_env_id(config.env_id),
-        **({"training_env_id": config.env_id} if config.env_id not in (None, evaluation_env_id(config.env_id))
-           else {}),
+        "env_id": acts_in,
+        **({"training_env_id": config.env_id} if config.env_id not in (None, acts_in) else {}),
         "status": "running",
         "command": segment["command"],
         "argv": argv,
