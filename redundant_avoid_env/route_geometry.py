@@ -13,10 +13,28 @@ whose implementations differ from numba's in the last bit on some CPUs, and reac
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .kernels import B_COLLIDED, B_SUCCESS, B_TERMINATED, controller_batch, controller_rows, task_rows
+from .kernels import (
+    ACTION_JOINT_VELOCITY,
+    B_COLLIDED,
+    J_JOINT_VELOCITY,
+    J_Q,
+    T_ACTION_MODE,
+    T_COLLISION_RULE,
+    T_MAX_JOINT_SPEED,
+    T_TERMINATE,
+    T_TOLERANCE,
+    T_WRAP,
+    controller_batch,
+    controller_rows,
+    joint_positions_at,
+    segment_clearances_at,
+)
 from .kernels._compile import _jit, _row, borrowed, keep_alive  # compile options (inlined rows, numpy errors)
+from .kernels.task import row_clearance, step_row
 
 # Indices of ``route_inputs_batch``'s ``index`` argument: where the observation's blocks start, and ``K``.
 R_END_EFFECTOR, R_GOAL, R_OBSTACLES, R_CLEARANCE, R_N_OBSTACLES = 0, 1, 2, 3, 4
@@ -231,11 +249,16 @@ def normalized_command(joint_velocity, max_joint_speed):  # pragma: no cover - c
 def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins: np.ndarray,
                    directions: np.ndarray, switch_radius: float, params: np.ndarray,
                    max_joint_speed: float) -> np.ndarray:
-    """``(N,) bool``: per row of ``task`` (a :class:`~redundant_avoid_env.task.BatchedTask`), whether the controller
-    driving route option ``choice`` from the row's present state (:func:`route_command_batch` on the state, the
-    env's step by :func:`~redundant_avoid_env.kernels.task_rows`) reaches the goal without a collision within
-    ``budget`` steps. One compiled call for every step of every row; the task is left as it was."""
-    starts, scene, settings, old, new = task.kernel_state()  # type: ignore[attr-defined]
+    """``(N,) bool``: per row of ``task`` (a :class:`~redundant_avoid_env.task.BatchedTask` in ``joint_velocity``
+    mode), whether the controller driving route option ``choice`` from the row's present state
+    (:func:`route_command_batch` on the state) reaches the goal without a collision within ``budget`` steps, by the
+    env's step rule. One compiled call for every step of every row; the task is left as it was.
+
+    The step is the env's own row functions (``step_row``, ``joint_positions_at``, ``segment_clearances_at``,
+    ``row_clearance``), without what the outcome does not read: the observation, the reward and the controller's
+    command to the goal that :func:`~redundant_avoid_env.kernels.task_rows` also computes (the equality with the
+    env's step is tested, ``tests/agents/policies/test_route_filter.py``)."""
+    scene, settings, present = task.kernel_state()  # type: ignore[attr-defined]
     n_rows = scene.goal.shape[0]
     choice = np.ascontiguousarray(choice, dtype=np.int64)
     budget = np.ascontiguousarray(budget, dtype=np.int64)
@@ -244,72 +267,87 @@ def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins
         # (An option out of range would index past the compiled loop's arrays.)
         raise ValueError(f"choice and budget must be ({n_rows},) arrays, choice in 0..{n_options - 1}, got shapes "
                          f"{choice.shape}, {budget.shape}")
+    if settings.task[T_ACTION_MODE] != ACTION_JOINT_VELOCITY:
+        # The rollout's action is the controller's normalized command: a joint-velocity action.
+        raise ValueError("route_rollouts steps a task in action_mode 'joint_velocity'")
     return _route_rollout_batch(
         choice, budget,
         np.ascontiguousarray(margins, dtype=np.float64), np.ascontiguousarray(directions, dtype=np.float64),
-        float(switch_radius), params, float(max_joint_speed), *starts, *scene, *settings, *old, *new)
+        float(switch_radius), params, float(max_joint_speed), *scene, settings.lengths, settings.task,
+        present.positions, present.joints, present.floats, present.moved, present.bools)
 
 
 @_jit
 def _route_rollout_batch(choice, budget, margins, directions, switch_radius, params, max_joint_speed,
-                         rows, q0, goal0, centers0, velocities0, radii0, counts,
-                         goal, radii, active, keepout, lengths, p, t, w, low, high,
-                         pos, joints, floats, ints, points, lclr, moved, bools, obs,
-                         pos2, joints2, floats2, ints2, points2, lclr2, moved2, bools2, obs2):  # pragma: no cover
-    """:func:`route_rollouts`' loop: command, step (``old -> new`` packs), flags, copy ``new -> old``."""
+                         goal, radii, active, keepout, lengths, t, pos, joints, floats, moved,
+                         bools):  # pragma: no cover
+    """:func:`route_rollouts`' loop, stepping the state packs (copies) in place: the command to the option, then per
+    row the env's step, clearance and flags, as :func:`~redundant_avoid_env.kernels.task_rows` computes them."""
     n_batch = goal.shape[0]
     n = pos.shape[1] - 1
     k_obs = radii.shape[1]
+    mode = t[T_ACTION_MODE]
+    mjs = t[T_MAX_JOINT_SPEED]
+    wrap = t[T_WRAP] != 0.0
+    report_rule = t[T_COLLISION_RULE] != 0.0
+    terminate = t[T_TERMINATE] != 0.0
     ok = np.zeros(n_batch, dtype=np.bool_)
     done = np.zeros(n_batch, dtype=np.bool_)
+    collided = np.zeros(n_batch, dtype=np.bool_)
     longest = 0
     for i in range(n_batch):
         done[i] = budget[i] <= 0
+        collided[i] = bools[B_COLLIDED, i]  # a start in collision counts, as in the env
         longest = max(longest, budget[i])
-    # route_command_batch's work, its buffers allocated once for the whole rollout.
+    # route_command_batch's work and the step's, their buffers allocated once for the whole rollout.
     ee, target, action = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n))
     jv, lam = np.empty((n_batch, n)), np.empty(n_batch)
     cobs, clink = np.empty(n_batch, dtype=np.int64), np.empty(n_batch, dtype=np.int64)
     crit_pt, crit_dir, clr = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n, k_obs))
-    # The controller and the env's step are called through their own compiled entry points, with the argument
-    # types their Python callers give them (run-time booleans, not literals), so that no second specialization is
-    # compiled for this loop (each would add about a minute to the set-up's warm-up); the controller's arrays
-    # as borrowed views, which pass no reference counts.
+    s_all, link_low, next_q, next_pos = np.empty((n, k_obs)), np.empty(n), np.empty(n), np.empty((n + 1, 2))
+    # The controller is called through its compiled entry point, with the argument types its Python callers give
+    # it (a run-time boolean, not a literal), so that no second specialization is compiled for this loop (each
+    # would add about a minute to the set-up's warm-up); every array as a borrowed view (no reference counts).
     has_vel = n_batch >= 0  # a run-time True
-    no_load = n_batch < 0  # a run-time False
-    (c_pos, c_target, c_centers, c_radii, c_vel, c_active, c_params, c_jv, c_lam, c_cobs, c_clink, c_crit_pt,
-     c_crit_dir, c_clr) = borrowed((pos, target, moved[0], radii, moved[1], active, params, jv, lam, cobs, clink,
-                                    crit_pt, crit_dir, clr))
+    (b_pos, b_target, b_centers, b_radii, b_vel, b_active, b_params, b_jv, b_lam, b_cobs, b_clink, b_crit_pt,
+     b_crit_dir, b_clr, b_goal, b_ee, b_choice, b_margins, b_directions, b_action, b_keepout, b_lengths, b_t,
+     b_joints, b_floats, b_s_all, b_link_low, b_next_q, b_next_pos) = borrowed(
+        (pos, target, moved[0], radii, moved[1], active, params, jv, lam, cobs, clink, crit_pt, crit_dir, clr, goal,
+         ee, choice, margins, directions, action, keepout, lengths, t, joints, floats, s_all, link_low, next_q,
+         next_pos))
+    q = b_joints[J_Q]
+    prev_jv = b_joints[J_JOINT_VELOCITY]
     for step in range(1, longest + 1):
         for i in range(n_batch):
-            ee[i, 0] = pos[i, n, 0]
-            ee[i, 1] = pos[i, n, 1]
-            route_target_row(goal, ee, moved[0], radii, active, choice, margins, directions, switch_radius, i,
-                             target)
-        controller_batch(c_pos, c_target, c_centers, c_radii, c_vel, has_vel, c_active, c_params, c_jv, c_lam,
-                         c_cobs, c_clink, c_crit_pt, c_crit_dir, c_clr)
-        for i in range(n_batch):
-            for j in range(n):  # as route_command_batch: the float32 the deployed command is
-                action[i, j] = np.float64(np.float32(normalized_command(jv[i, j], max_joint_speed)))
-        task_rows(no_load, rows, q0, goal0, centers0, velocities0, radii0, counts, action,
-                  goal, radii, active, keepout, lengths, p, t, w, low, high,
-                  pos, joints, floats, ints, moved, bools,
-                  pos2, joints2, floats2, ints2, points2, lclr2, moved2, bools2, obs2)
+            b_ee[i, 0] = b_pos[i, n, 0]
+            b_ee[i, 1] = b_pos[i, n, 1]
+            route_target_row(b_goal, b_ee, b_centers, b_radii, b_active, b_choice, b_margins, b_directions,
+                             switch_radius, i, b_target)
+        controller_batch(b_pos, b_target, b_centers, b_radii, b_vel, has_vel, b_active, b_params, b_jv, b_lam,
+                         b_cobs, b_clink, b_crit_pt, b_crit_dir, b_clr)
         finished = True
         for i in range(n_batch):
             if not done[i]:
-                if bools2[B_SUCCESS, i] and not bools2[B_COLLIDED, i]:
-                    ok[i] = True
-                if bools2[B_TERMINATED, i] or step >= budget[i]:
-                    done[i] = True
+                for j in range(n):  # as route_command_batch: the float32 the deployed command is
+                    b_action[i, j] = np.float64(np.float32(normalized_command(b_jv[i, j], max_joint_speed)))
+                # The env's step of the row (in place: each row function reads an entry before it writes it).
+                step_row(i, n, k_obs, mode, mjs, wrap, b_t, b_action, q, prev_jv, b_centers, b_vel, b_radii,
+                         b_active, b_keepout, b_lengths, b_floats, b_joints, q, b_centers, b_vel, b_next_q,
+                         b_next_pos)
+                joint_positions_at(q, i, b_lengths, b_pos)
+                gx = b_pos[i, n, 0] - b_goal[i, 0]
+                gy = b_pos[i, n, 1] - b_goal[i, 1]
+                segment_clearances_at(b_pos, b_centers, b_radii, b_active, i, b_s_all, b_clr)
+                hit, _ = row_clearance(i, n, k_obs, report_rule, b_t, b_pos, b_centers, b_radii, b_active, b_clr,
+                                       b_link_low)
+                got = math.sqrt(gx * gx + gy * gy) < b_t[T_TOLERANCE]
+                collided[i] = collided[i] or hit
+                ok[i] = got and not collided[i]
+                done[i] = got or (terminate and hit) or step >= budget[i]
             finished = finished and done[i]
         if finished:
             break
-        pos[:] = pos2
-        joints[:] = joints2
-        floats[:] = floats2
-        ints[:] = ints2
-        moved[:] = moved2
-        bools[:] = bools2
-    keep_alive((target, jv, lam, cobs, clink, crit_pt, crit_dir, clr))  # the borrowed views' owners, until here
+    keep_alive((pos, target, moved, radii, active, params, jv, lam, cobs, clink, crit_pt, crit_dir, clr, goal, ee,
+                choice, margins, directions, action, keepout, lengths, t, joints, floats, s_all, link_low, next_q,
+                next_pos))  # the borrowed views' owners, until here
     return ok

@@ -319,13 +319,11 @@ class BatchedTask:
     def _scene(self) -> kernels.TaskScene:
         return kernels.TaskScene(self.goal, self.radii, self.active, self.keepout)
 
-    def kernel_state(self) -> tuple[kernels.TaskStarts, kernels.TaskScene, kernels.TaskSettings, kernels.TaskState,
-                                    kernels.TaskState]:
-        """The compiled pass's arrays for a step without starts: no starts, the scene, the fixed settings, a copy
-        of the present state packs and fresh packs to step into, for a compiled rollout that steps copies of the
-        state (:func:`redundant_avoid_env.route_geometry.route_rollouts`). The task itself is not changed."""
-        present = kernels.TaskState(*(np.array(a) for a in self._packs))
-        return _NO_STARTS, self._scene(), self._settings(), present, self._empty_packs()
+    def kernel_state(self) -> tuple[kernels.TaskScene, kernels.TaskSettings, kernels.TaskState]:
+        """The compiled pass's arrays for a rollout from the present state: the scene and the fixed settings (the
+        task's own, to be read only) and a copy of the present state packs, to be stepped in place
+        (:func:`redundant_avoid_env.route_geometry.route_rollouts`). The task itself is not changed."""
+        return self._scene(), self._settings(), kernels.TaskState(*(np.array(a) for a in self._packs))
 
     # ------------------------------------------------------------------------------------------------------
     def load(self, rows: NDArray[np.int64] | slice, instances: list[Instance]) -> None:

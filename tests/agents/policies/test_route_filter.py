@@ -162,16 +162,19 @@ def _reference_works(venv: RedundantAvoidVectorEnv, settings: ViaPoints, choice:
     return ok
 
 
-@pytest.mark.parametrize("option", [0, 2, 8])
-def test_the_compiled_rollout_is_the_step_by_step_one_and_leaves_the_task_as_it_was(option: int) -> None:
+@pytest.mark.parametrize("level, option", [(LEVEL1, 0), (LEVEL1, 2), (LEVEL1, 8), ("RedundantAvoidLevel3-v0", 2),
+                                           ("RedundantAvoidLevel3-v0", 7)])
+def test_the_compiled_rollout_is_the_step_by_step_one_and_leaves_the_task_as_it_was(level: str, option: int) -> None:
+    # The rollout steps with the env's row functions, not its whole step pass: equal outcomes to the env's steps,
+    # with static obstacles (level 1) and with drifters that bounce off the walls and the base (level 3).
     from redundant_avoid_env.route_geometry import route_rollouts
 
     settings = ViaPoints()
-    config = level_config(LEVEL1)
+    config = level_config(level)
     compiled_env = RedundantAvoidVectorEnv(num_envs=24, config=config)
     compiled_env.reset(seed=77)
     task = compiled_env.task
-    before = [np.array(a) for a in task.kernel_state()[2]]
+    before = [np.array(a) for a in task.kernel_state()[2]]  # the state packs (copies)
     choice = np.full(24, option)
     budget = np.where(np.arange(24) % 4 == 0, 30, 200)  # some rows with too few steps to arrive
     params = compiled_env.config.controller_config
