@@ -245,6 +245,11 @@ class RouteChoicePolicy:
             mode as the shield's inner policy: the shield then executes the controller's command to the option).
         scores: the route chooser (the distilled network's :meth:`~agents.policies.model_files.MlpPolicy.__call__`).
         settings: the options (:class:`ViaPoints`).
+
+    Attributes:
+        margins, directions: the options' clearances ``(M,)`` and ``(cos θ, sin θ)`` per angle ``(A, 2)``, as the
+            compiled route kernels read them (:mod:`redundant_avoid_env.route_geometry`).
+        last_choice: the options chosen at the last call.
     """
 
     def __init__(self, env: Any, scores: Callable[[NDArray[np.float32]], NDArray[np.float32]],
@@ -265,23 +270,23 @@ class RouteChoicePolicy:
         self.controller = NullSpaceController(config.arm, config.controller_config)
         self.max_joint_speed = float(config.max_joint_speed)
         self.link_lengths = np.asarray(config.link_lengths, dtype=np.float64)
-        self._margins = np.asarray(self.settings.margins, dtype=np.float64)
-        self._directions = np.ascontiguousarray(self.settings.directions)
+        self.margins = np.asarray(self.settings.margins, dtype=np.float64)
+        self.directions = np.ascontiguousarray(self.settings.directions)
         self.last_choice: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
 
     def choose(self, observation: NDArray[np.float32]) -> NDArray[np.int64]:
         """The chosen option per row (``argmax`` of the scores; ties: the lowest option)."""
-        return self._choose(observation, self._geometry(observation)[0])
+        return self._choose(observation, self.geometry(observation)[0])
 
     def inputs(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         """What the chooser reads (:attr:`ViaPoints.inputs`)."""
         if self.settings.inputs == "observation":
             return np.asarray(observation, dtype=np.float32)
-        return self._geometry(observation)[0]
+        return self.geometry(observation)[0]
 
     def command(self, observation: NDArray[np.floating], choice: NDArray[np.int64]) -> NDArray[np.float32]:
         """The controller's normalized command ``(N, n)`` towards each row's option ``choice``."""
-        return self._command(self._geometry(observation), choice)
+        return self._command(self.geometry(observation), choice)
 
     def batch(self, observation: NDArray[np.floating]) -> tuple[NDArray[np.float32], bool]:
         """``(observations (N, D) float32, whether one observation was given)``; ``ValueError`` unless finite and
@@ -295,12 +300,12 @@ class RouteChoicePolicy:
 
     def __call__(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
         batch, single = self.batch(observation)
-        geometry = self._geometry(batch)  # one compiled pass serves the chooser's inputs and the command
+        geometry = self.geometry(batch)  # one compiled pass serves the chooser's inputs and the command
         self.last_choice = self._choose(batch, geometry[0])
         action = self._command(geometry, self.last_choice)
         return action[0] if single else action
 
-    def _geometry(self, observation: NDArray[np.floating]) -> tuple[Any, ...]:
+    def geometry(self, observation: NDArray[np.floating]) -> tuple[Any, ...]:
         """:func:`goal_frame_inputs` of the observations (as float64, the numpy path's precision)."""
         return goal_frame_inputs(self.layout, self.link_lengths, np.asarray(observation, dtype=np.float64))
 
@@ -319,6 +324,6 @@ class RouteChoicePolicy:
             raise ValueError(f"choice must be {positions.shape[0]} options in 0..{self.settings.n_options - 1}, "
                              f"got {choice!r}")
         return route_geometry.route_command_batch(positions, goal, ee, centers, velocities, radii, active, choice,
-                                                  self._margins, self._directions, self.settings.switch_radius,
+                                                  self.margins, self.directions, self.settings.switch_radius,
                                                   self.controller.params,
                                                   self.max_joint_speed)[0]

@@ -127,7 +127,7 @@ class FilteredRouteChoicePolicy:
         """Per row, the first of the network's top ``filter_top_k`` options (in its rank order) whose committed
         rollout, with ``budget`` steps left, reaches the goal without a collision; else :data:`FALLBACK`."""
         network = self.network
-        geometry = network._geometry(observations)  # one pass: the chooser's inputs and the rebuilt states
+        geometry = network.geometry(observations)  # one pass: the chooser's inputs and the rebuilt states
         inputs = geometry[0] if self.settings.inputs == "goal_frame" else observations
         scores = np.asarray(network.scores(inputs), dtype=np.float64)
         if scores.shape != (observations.shape[0], self.settings.n_options):
@@ -157,7 +157,7 @@ class FilteredRouteChoicePolicy:
             task = self._tasks[m] = self.config.make_task(m)
         task.load_arrays(np.arange(m), *starts)
         network = self.network
-        ok = route_geometry.route_rollouts(task, choice, budget, network._margins, network._directions,
+        ok = route_geometry.route_rollouts(task, choice, budget, network.margins, network.directions,
                                            self.settings.switch_radius, network.controller.params,
                                            network.max_joint_speed)
         self.rollouts += m
