@@ -20,6 +20,7 @@ import numpy as np
 from .kernels import (
     ACTION_JOINT_VELOCITY,
     B_COLLIDED,
+    C_CHECKED,
     J_JOINT_VELOCITY,
     J_Q,
     T_ACTION_MODE,
@@ -28,8 +29,9 @@ from .kernels import (
     T_TERMINATE,
     T_TOLERANCE,
     T_WRAP,
-    controller_batch,
+    controller_batch_in,
     controller_rows,
+    controller_workspace,
     joint_positions_at,
     segment_clearances_at,
 )
@@ -305,9 +307,11 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
     cobs, clink = np.empty(n_batch, dtype=np.int64), np.empty(n_batch, dtype=np.int64)
     crit_pt, crit_dir, clr = np.empty((n_batch, 2)), np.empty((n_batch, 2)), np.empty((n_batch, n, k_obs))
     s_all, link_low, next_q, next_pos = np.empty((n, k_obs)), np.empty(n), np.empty(n), np.empty((n + 1, 2))
-    # The controller is called through its compiled entry point, with the argument types its Python callers give
-    # it (a run-time boolean, not a literal), so that no second specialization is compiled for this loop (each
-    # would add about a minute to the set-up's warm-up); every array as a borrowed view (no reference counts).
+    work, rows = controller_workspace(n, k_obs, params[C_CHECKED] == 2.0), np.arange(n_batch)
+    # The controller is called through its compiled entry point (the one controller_batch calls, so that its row
+    # loop is not compiled again here), with a run-time boolean as its Python callers give it (a literal would
+    # compile a second specialization: about a minute more of the set-up's warm-up) and its buffers bound once;
+    # every array as a borrowed view (no reference counts).
     has_vel = n_batch >= 0  # a run-time True
     (b_pos, b_target, b_centers, b_radii, b_vel, b_active, b_params, b_jv, b_lam, b_cobs, b_clink, b_crit_pt,
      b_crit_dir, b_clr, b_goal, b_ee, b_choice, b_margins, b_directions, b_action, b_keepout, b_lengths, b_t,
@@ -323,8 +327,8 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
             b_ee[i, 1] = b_pos[i, n, 1]
             route_target_row(b_goal, b_ee, b_centers, b_radii, b_active, b_choice, b_margins, b_directions,
                              switch_radius, i, b_target)
-        controller_batch(b_pos, b_target, b_centers, b_radii, b_vel, has_vel, b_active, b_params, b_jv, b_lam,
-                         b_cobs, b_clink, b_crit_pt, b_crit_dir, b_clr)
+        controller_batch_in(work, rows, b_pos, b_target, b_centers, b_radii, b_vel, has_vel, b_active, b_params,
+                            b_jv, b_lam, b_cobs, b_clink, b_crit_pt, b_crit_dir, b_clr)
         finished = True
         for i in range(n_batch):
             if not done[i]:
@@ -349,5 +353,5 @@ def _route_rollout_batch(choice, budget, margins, directions, switch_radius, par
             break
     keep_alive((pos, target, moved, radii, active, params, jv, lam, cobs, clink, crit_pt, crit_dir, clr, goal, ee,
                 choice, margins, directions, action, keepout, lengths, t, joints, floats, s_all, link_low, next_q,
-                next_pos))  # the borrowed views' owners, until here
+                next_pos, work, rows))  # the borrowed views' owners, until here
     return ok

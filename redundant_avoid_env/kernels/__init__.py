@@ -24,7 +24,7 @@ Every quantity is a small compiled *row function* named after the concept it com
 | critical-point Jacobians (their columns: :func:`joint_jacobian_column`) | :func:`point_jacobians` |
 | eq. 6 / eq. 8 combination, unilateral targets, optimal null-space tracking | :func:`combine` |
 | joint-speed limit | :func:`limit_joint_speed` |
-| the whole controller over batch rows | :func:`controller_rows` |
+| the whole controller over batch rows (in the caller's work buffers: :func:`controller_rows_in`) | :func:`controller_rows` |
 | obstacle motion with wall and base keep-out bounces | :func:`advance_obstacle` |
 | collision rules (exact segment clearance / the report's joints and midpoints) | :func:`report_points_clearance` |
 | reward terms (:data:`REWARD_TERMS`, one formula each) | :func:`reward_terms` |
@@ -34,7 +34,8 @@ Every quantity is a small compiled *row function* named after the concept it com
 | the ``drift`` protocol's (level 3) rejection sampler | :func:`sample_drift_rows` |
 | the ``crowded`` protocol's (level 2; not re-exported) | :func:`.crowded_sampler.sample_crowded_rows` |
 
-Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``) and
+Two batch entry points run them over rows: :func:`controller_batch` (``NullSpaceController``; a loop that runs
+the controller at every step calls :func:`controller_batch_in` with its buffers, allocated once) and
 :func:`task_update` (``BatchedTask``: load, step and observe in one pass: one compiled copy of the controller for
 the env, the vector env and the evaluation protocols, and one dispatch per step). Settings reach the kernels as
 float arrays indexed by the ``C_*`` (controller) and ``T_*`` (task) constants: one compiled signature for every
@@ -50,7 +51,9 @@ from .controller import (
     avoiding_speed,
     combine,
     controller_batch,
+    controller_batch_in,
     controller_rows,
+    controller_rows_in,
     controller_workspace,
     critical_points,
     critical_points_batch,

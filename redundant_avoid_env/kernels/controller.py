@@ -394,12 +394,24 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
     """``NullSpaceController`` for the batch rows ``rows``: joint velocity ``jv (N, n)`` (after the joint-speed
     limit), ``λ`` (``lam``), the critical obstacle ``cobs`` and link ``clink_out``, the most critical point
     ``crit_pt (N, 2)`` and its avoiding direction ``crit_dir (N, 2)``, link clearances ``lclr (N, n, K)``
-    (λ = 0, -1, -1 and the end-effector when nothing is near).
+    (λ = 0, -1, -1 and the end-effector when nothing is near): :func:`controller_rows_in` with its work buffers
+    allocated for this call."""
+    work = controller_workspace(pos.shape[1] - 1, centers.shape[1], p[C_CHECKED] == 2.0)
+    controller_rows_in(work, rows, pos, goal, centers, radii, vel, has_vel, active, p, jv, lam, cobs, clink_out,
+                       crit_pt, crit_dir, lclr)
+    keep_alive(work)  # the buffers' owners, until the borrowed views are done with
+
+
+@_row
+def controller_rows_in(work, rows, pos, goal, centers, radii, vel, has_vel, active, p,
+                       jv, lam, cobs, clink_out, crit_pt, crit_dir, lclr):  # pragma: no cover - compiled
+    """:func:`controller_rows` in the work buffers ``work`` (:func:`controller_workspace` of the same ``n``,
+    ``K`` and checked points; the caller keeps them alive), so that a caller that runs the controller at every
+    step of a loop allocates them once.
 
     The row loop lives here, the buffers bound once before it: every array a row function receives costs an
     atomic reference-count increment and decrement per call, so per row only the row's own views are taken."""
     n = pos.shape[1] - 1
-    work = controller_workspace(n, centers.shape[1], p[C_CHECKED] == 2.0)
     (clink, tk, cs, cclr, wts, prio, speed, cpt, cnorm, pj, eev, je, jep, lu, svd_w, svd_q, s_all, pv, tj, wj, rhs,
      target, rw, av, rmat, wp, rp, proj) = borrowed(work)
     (rows, pos, goal, centers, radii, vel, active, p, jv, lam, cobs, clink_out, crit_pt, crit_dir,
@@ -440,16 +452,27 @@ def controller_rows(rows, pos, goal, centers, radii, vel, has_vel, active, p,
             lam[i] = 0.0
             cobs[i] = -1
             clink_out[i] = -1
-    keep_alive(work)  # the buffers' owners, until the borrowed views are done with
 
 
 @_jit
 def controller_batch(pos, goal, centers, radii, vel, has_vel, active, p,
                      jv, lam, cobs, clink, cpt, adir, lclr):  # pragma: no cover - compiled
     """:func:`controller_rows` over a batch: ``pos (N, n + 1, 2)``, ``goal (N, 2)``, ``centers/vel (N, K, 2)``,
-    ``radii/active (N, K)`` into the ``ControllerOutput`` fields."""
-    controller_rows(np.arange(pos.shape[0]), pos, goal, centers, radii, vel, has_vel, active, p, jv, lam, cobs,
-                    clink, cpt, adir, lclr)
+    ``radii/active (N, K)`` into the ``ControllerOutput`` fields (:func:`controller_batch_in`, its buffers
+    allocated for this call)."""
+    work = controller_workspace(pos.shape[1] - 1, centers.shape[1], p[C_CHECKED] == 2.0)
+    controller_batch_in(work, np.arange(pos.shape[0]), pos, goal, centers, radii, vel, has_vel, active, p, jv, lam,
+                        cobs, clink, cpt, adir, lclr)
+
+
+@_jit
+def controller_batch_in(work, rows, pos, goal, centers, radii, vel, has_vel, active, p,
+                        jv, lam, cobs, clink, cpt, adir, lclr):  # pragma: no cover - compiled
+    """:func:`controller_rows_in` for the batch rows ``rows``, in the caller's work buffers
+    (:func:`controller_workspace`): the compiled entry point of a loop that runs the controller at every step.
+    (:func:`controller_batch` calls it, so the controller's row loop is compiled once for both.)"""
+    controller_rows_in(work, rows, pos, goal, centers, radii, vel, has_vel, active, p, jv, lam, cobs, clink, cpt,
+                       adir, lclr)
 
 
 @_jit

@@ -157,6 +157,32 @@ def test_controller_kernel_matches_numpy_on_random_batches(config: ControllerCon
         assert_outputs_match(reference(config, *all_inactive), compiled(config, *all_inactive))
 
 
+@pytest.mark.parametrize("config", [ControllerConfig(), ControllerConfig(checked_points="every_link"), REPORT],
+                         ids=config_id)
+def test_controller_in_reused_work_buffers_is_the_controller(config: ControllerConfig) -> None:
+    """controller_batch_in, one workspace reused over calls (as the route rollout reuses it at every step) and over
+    a subset of rows: each call's outputs are controller_batch's on those rows, whatever the buffers held."""
+    rng = np.random.default_rng(2024)
+    controller = NullSpaceController(ARM, config)
+    n_batch, k_obs = 32, 3
+    work = kernels.controller_workspace(ARM.n_joints, k_obs, config.checked_points == "every_link")
+    for call in range(4):
+        positions, goal, centers, radii, velocities, active = random_batch(rng, n_batch, k_obs)
+        rows = np.arange(n_batch) if call % 2 == 0 else np.sort(rng.choice(n_batch, 11, replace=False))
+        expect = [np.zeros((n_batch, ARM.n_joints)), np.zeros(n_batch), np.zeros(n_batch, dtype=np.int64),
+                  np.zeros(n_batch, dtype=np.int64), np.zeros((n_batch, 2)), np.zeros((n_batch, 2)),
+                  np.zeros((n_batch, ARM.n_joints, k_obs))]
+        got = [np.full_like(a, 7) for a in expect]  # what the rows not asked for keep
+        kernels.controller_batch(positions, goal, centers, radii, velocities, True, active, controller.params,
+                                 *expect)
+        kernels.controller_batch_in(work, rows, positions, goal, centers, radii, velocities, True, active,
+                                    controller.params, *got)
+        others = np.setdiff1d(np.arange(n_batch), rows)
+        for a, b in zip(expect, got, strict=True):
+            np.testing.assert_array_equal(b[rows], a[rows])
+            assert np.all(b[others] == 7)
+
+
 def special_geometry() -> tuple:
     """Rows of degenerate geometry: obstacle centre exactly on a link, on a joint, on the base, at the end-effector;
     a stretched arm (q = 0, singular) with the goal beyond reach, along the arm, and behind the base."""
