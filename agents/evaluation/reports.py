@@ -15,6 +15,7 @@ from redundant_avoid_env.validation import dumps_json, json_safe  # one strict-J
 __all__ = [
     "REPORT_TABLE1",
     "bar_chart",
+    "policy_colours",
     "TABLE_ROWS",
     "json_safe",
     "markdown_comparison",
@@ -159,6 +160,19 @@ def markdown_comparison(rows: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def policy_colours(n: int) -> np.ndarray:
+    """``(n, 4)`` RGBA colours, one per policy and distinct up to 60: tab10 up to 10 policies, tab20 up to 20, then
+    tab20, tab20b and tab20c in turn (the leaderboard's level-1 figure has 22 policies; with tab20 alone two pairs
+    shared a colour and the legend was ambiguous). Beyond 60 they repeat."""
+    import matplotlib.pyplot as plt
+
+    if n <= 20:
+        palette = plt.get_cmap("tab10" if n <= 10 else "tab20")
+        return palette(np.arange(n) % palette.N)
+    table = np.concatenate([plt.get_cmap(name)(np.arange(20)) for name in ("tab20", "tab20b", "tab20c")])
+    return table[np.arange(n) % len(table)]
+
+
 def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     """Success and collisions in separate panels, one bar per policy (a colour each, all in the legend) with its
     Wilson 95 % interval as error bar and its value printed beside it, on linear axes. Where the leading policies
@@ -173,9 +187,7 @@ def bar_chart(rows: dict[str, dict], path: Path, title: str) -> None:
     rows = {name: ({**rate_intervals(r), **r} if "table" in r else r) for name, r in rows.items()}
     names = list(rows)
     labels = [Path(name).name or name for name in names]
-    # One distinct colour per policy: tab10 up to 10 policies, tab20 up to 20 (beyond that colours repeat).
-    palette = plt.get_cmap("tab10" if len(names) <= 10 else "tab20")
-    colours = palette(np.arange(len(names)) % palette.N)
+    colours = policy_colours(len(names))
 
     def column(key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = np.array([100 * rows[name][key] for name in names])

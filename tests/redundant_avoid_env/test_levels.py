@@ -197,6 +197,15 @@ def test_comparison_figure_panels(tmp_path) -> None:
     assert wide.shape[1] > 1.4 * narrow.shape[1]
 
 
+def test_every_policy_of_a_figure_has_its_own_colour() -> None:
+    from agents.evaluation.reports import policy_colours
+
+    for n in (1, 5, 10, 11, 20, 22, 28, 60):
+        colours = policy_colours(n)
+        assert colours.shape == (n, 4)
+        assert len({tuple(c) for c in colours}) == n  # the leaderboard's level-1 figure: 22 policies
+
+
 def test_leaderboard_script_cells(tmp_path) -> None:
     import importlib.util
     import json
