@@ -9,6 +9,10 @@ controller, :func:`~redundant_avoid_env.kernels.controller_rows`, -> normalized 
 path's arithmetic operation by operation, in its order, so that every number is the same to the bit (the numpy twin:
 ``tests/oracle/route_choice.py``); the transcendental functions (``arctan2``, ``cos``, ``sin``) stay with numpy,
 whose implementations differ from numba's in the last bit on some CPUs, and reach the kernel as arrays.
+
+And the test-time filter's two (``agents.policies.route_filter``): :func:`route_rollouts`, its check, and
+:func:`episode_starts`, which finds the episodes a caller did not announce (it compares with a tolerance, so
+numba's ``atan2`` serves).
 """
 
 from __future__ import annotations
@@ -246,6 +250,29 @@ def normalized_command(joint_velocity, max_joint_speed):  # pragma: no cover - c
     elif v > 1.0:
         v = 1.0
     return v
+
+
+@_jit
+def episode_starts(obs, cos0, sin0, goal0, expected_q, last_q, last_goal, tolerance, q,
+                   started):  # pragma: no cover - compiled
+    """Per row of the observations ``obs (N, D)`` (joints as cosines at ``cos0..``, sines at ``sin0..``, the goal at
+    ``goal0, goal0 + 1``): its joints into ``q (N, n)`` and, into ``started (N,)``, whether it starts an episode
+    nobody announced: its goal differs from ``last_goal``, or its joints are more than ``tolerance`` rad (modulo
+    2π) from ``expected_q`` (where its last action took them) and not exactly ``last_q`` (the same observation
+    asked again). NaN in the records (a row never seen): a start."""
+    n = q.shape[1]
+    two_pi = 2.0 * math.pi
+    for i in range(obs.shape[0]):
+        jump = False
+        same = True
+        for j in range(n):
+            qj = math.atan2(obs[i, sin0 + j], obs[i, cos0 + j])
+            q[i, j] = qj
+            gap = abs((qj - expected_q[i, j] + math.pi) % two_pi - math.pi)
+            jump = jump or gap > tolerance
+            same = same and qj == last_q[i, j]
+        moved_goal = obs[i, goal0] != last_goal[i, 0] or obs[i, goal0 + 1] != last_goal[i, 1]
+        started[i] = moved_goal or (jump and not same)
 
 
 def route_rollouts(task: object, choice: np.ndarray, budget: np.ndarray, margins: np.ndarray,

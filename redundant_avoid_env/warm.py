@@ -138,7 +138,7 @@ def _exercise_route_choice() -> None:
 
     from .config import config_of
     from .controller import NullSpaceController
-    from .route_geometry import route_command_batch, route_inputs_batch, route_rollouts
+    from .route_geometry import episode_starts, route_command_batch, route_inputs_batch, route_rollouts
     from .vector_env import RedundantAvoidVectorEnv
 
     env = gym.make("RedundantAvoidLevel1-v0", action_mode="joint_velocity", obstacle_side_features=True)
@@ -160,6 +160,10 @@ def _exercise_route_choice() -> None:
     route_rollouts(venv.task, np.ones(1, dtype=np.int64), np.full(1, 3), np.array([0.5, 1.0]), np.array([[0.0, 1.0]]),
                    0.6, controller.params, float(config.max_joint_speed))
     venv.close()
+    slots = (int(layout.slices[name].start) for name in ("cos_q", "sin_q", "goal"))
+    records = np.full((1, n), np.nan)
+    episode_starts(obs.astype(np.float32), *slots, records, records, np.full((1, 2), np.nan), 1e-4, np.empty((1, n)),
+                   np.empty(1, dtype=bool))
 
 
 def warm_cache() -> WarmReport:

@@ -20,7 +20,9 @@ held routes that then collided (3 of 165 in a validation sample), so it is exact
 
 The policy is stateful: the harness calls :meth:`FilteredRouteChoicePolicy.episode_start` with the rows that start
 an episode (:func:`agents.policies.registry.resolve_policy` keeps the hook); a row it has not seen is checked at its
-first call too.
+first call too. A caller that never calls the hook is served as well: as the planner policy does, a row whose
+joints are not where its last action took them (by more than :data:`JUMP_TOLERANCE` rad), or whose goal moved, is
+taken to start an episode and checked again (the same observation asked twice is not a new episode).
 """
 
 from __future__ import annotations
@@ -37,10 +39,13 @@ from redundant_avoid_env.config import config_of
 from redundant_avoid_env.levels import MAX_EPISODE_STEPS
 from redundant_avoid_env.validation import integer_in_range
 
-__all__ = ["FALLBACK", "UNCHECKED", "FilteredRouteChoicePolicy", "start_arrays"]
+__all__ = ["FALLBACK", "JUMP_TOLERANCE", "UNCHECKED", "FilteredRouteChoicePolicy", "start_arrays"]
 
 #: ``FilteredRouteChoicePolicy.held`` of a row not yet checked, and of a row where no checked option works.
 UNCHECKED, FALLBACK = -1, -2
+#: A row whose joints are this far (rad) from where its last action took them starts an episode. The observation
+#: carries the joints as float32 cosines and sines (~1e-7 rad); a new episode's start is anywhere.
+JUMP_TOLERANCE = 1e-4
 
 
 def start_arrays(layout: Any, observation: NDArray[np.floating], geometry: tuple[Any, ...]
@@ -90,6 +95,11 @@ class FilteredRouteChoicePolicy:
         self.n_joints = int(config.arm.n_joints)
         self.held = np.zeros(0, dtype=np.int64)
         self.elapsed = np.zeros(0, dtype=np.int64)
+        self._expected_q = np.zeros((0, self.n_joints))  # where each row's last action takes its joints
+        self._last_q = np.zeros((0, self.n_joints))  # each row's joints, as last observed
+        self._goal = np.zeros((0, 2))  # each row's goal, as observed
+        slices = self.network.layout.slices
+        self._cos0, self._sin0, self._goal0 = (int(slices[k].start) for k in ("cos_q", "sin_q", "goal"))
         self.checks = 0
         self.rollouts = 0
         self._tasks: dict[int, Any] = {}
@@ -106,6 +116,12 @@ class FilteredRouteChoicePolicy:
         batch, single = self.network.batch(observation)
         if batch.shape[0] != self.held.shape[0]:
             self._resize(batch.shape[0])
+        # An episode the hook was not told about (one compiled pass; the same observation asked again is not one).
+        q, started = np.empty((batch.shape[0], self.n_joints)), np.empty(batch.shape[0], dtype=bool)
+        route_geometry.episode_starts(np.ascontiguousarray(batch), self._cos0, self._sin0, self._goal0,
+                                      self._expected_q, self._last_q, self._goal, JUMP_TOLERANCE, q, started)
+        self.held[started] = UNCHECKED
+        self.elapsed[started] = 0
         fresh = self.held == UNCHECKED
         if fresh.any():
             rows = np.flatnonzero(fresh)
@@ -121,6 +137,10 @@ class FilteredRouteChoicePolicy:
             if lost.any() and self.settings.filter_fallback == "network":
                 action[lost] = self.network(batch[lost])
         self.elapsed += 1
+        # The env's joint_velocity step: q + max_joint_speed * clip(action, -1, 1) (compared modulo 2π).
+        self._expected_q = q + self.network.max_joint_speed * np.clip(action, -1.0, 1.0)
+        self._last_q = q
+        self._goal = batch[:, self._goal0:self._goal0 + 2].astype(np.float64)
         return action[0] if single else action
 
     def check(self, observations: NDArray[np.float32], budget: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -166,3 +186,6 @@ class FilteredRouteChoicePolicy:
     def _resize(self, n: int) -> None:
         self.held = np.full(n, UNCHECKED, dtype=np.int64)
         self.elapsed = np.zeros(n, dtype=np.int64)
+        self._expected_q = np.full((n, self.n_joints), np.nan)  # never close: every row starts unchecked anyway
+        self._last_q = np.full((n, self.n_joints), np.nan)
+        self._goal = np.full((n, 2), np.nan)

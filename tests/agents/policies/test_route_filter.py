@@ -122,6 +122,56 @@ def test_episode_start_checks_those_rows_again() -> None:
     np.testing.assert_array_equal(again[1], first[1])  # the same start gives the same check and the same choice
 
 
+@pytest.mark.parametrize("autoreset", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_a_caller_without_the_hook_gets_the_same_actions_new_episodes_found_by_their_jump(autoreset) -> None:
+    # As the planner policy does: a row whose joints are not where its last action took them starts an episode.
+    scores = load_mlp_policy(NETWORK)
+    settings = ViaPoints.from_dict({**scores.config["env_wrapper"]["route_choice"], "filter_top_k": 2})
+    hooked, bare = (FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings) for _ in range(2))
+    envs = [RedundantAvoidVectorEnv(num_envs=6, config=level_config(LEVEL1), autoreset_mode=autoreset,
+                                    max_episode_steps=40) for _ in range(2)]
+    obs = [env.reset(seed=21)[0] for env in envs]
+    hooked.episode_start(np.ones(6, bool))
+    done_prev = np.zeros(6, bool)
+    episodes = 0
+    for _ in range(130):
+        a, b = hooked(obs[0]), bare(obs[1])
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(hooked.held, bare.held)
+        steps = [env.step(x) for env, x in ((envs[0], a), (envs[1], b))]
+        obs = [s[0] for s in steps]
+        done = steps[0][2] | steps[0][3]
+        episodes += int(done.sum())
+        # The rows whose next observation is an episode's first: this step's (same step), the step after a done
+        # (next step: that step ignores its action and resets).
+        hooked.episode_start(done if autoreset == AutoresetMode.SAME_STEP else done_prev)
+        done_prev = done
+    assert episodes >= 12 and bare.checks == hooked.checks >= 6 + 12
+    bare(obs[1])
+    before = bare.rollouts
+    bare(obs[1])  # the same observation asked again is not a new episode
+    assert bare.rollouts == before
+
+
+def test_a_joint_jump_with_the_same_goal_is_a_new_episode_and_the_action_s_own_motion_is_not() -> None:
+    scores = load_mlp_policy(NETWORK)
+    settings = ViaPoints.from_dict({**scores.config["env_wrapper"]["route_choice"], "filter_top_k": 2})
+    policy = FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings)
+    venv = RedundantAvoidVectorEnv(num_envs=3, config=level_config(LEVEL1))
+    obs, _ = venv.reset(seed=5)
+    layout = policy.network.layout
+    action = policy(obs)
+    checks = policy.checks
+    obs, *_ = venv.step(action)  # where the action takes the joints: the same episode
+    policy(obs)
+    assert policy.checks == checks and policy.elapsed.tolist() == [2, 2, 2]
+    moved = obs.copy()  # row 1 jumps (its goal and obstacles unchanged): a start the hook was not told about
+    q = np.arctan2(moved[1, layout.slices["sin_q"]], moved[1, layout.slices["cos_q"]]) + 0.3
+    moved[1, layout.slices["cos_q"]], moved[1, layout.slices["sin_q"]] = np.cos(q), np.sin(q)
+    policy(moved)
+    assert policy.checks == checks + 1 and policy.elapsed.tolist() == [3, 1, 3]
+
+
 def test_the_model_folder_deploys_the_filter_by_name_and_is_reproducible(tmp_path: Path) -> None:
     folder = filtered_route_choice_model(NETWORK, tmp_path / "filtered", 3, "network", "test")
     config = load_mlp_policy(folder).config
