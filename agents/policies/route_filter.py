@@ -16,7 +16,8 @@ What is in the loop at run time: the network (it ranks the options), the env's c
 drives the checking rollouts) and a simulation of the level; no planner and no shield. The check assumes that the
 obstacles move as the observation says (constant velocity, the env's own bounces): on a level whose obstacles turn
 unpredictably it is no longer the episode to come. Even with moving obstacles that follow it (level 3), the check
-held routes that then collided (3 of 165 in a validation sample), so it is exact only where nothing moves.
+held routes that then collided (5 of 378 in a validation sample; none when started from the env's true state, so
+the float32 observation's rounding of the start is the cause), so it is exact only where nothing moves.
 
 The policy is stateful: the harness calls :meth:`FilteredRouteChoicePolicy.episode_start` with the rows that start
 an episode (:func:`agents.policies.registry.resolve_policy` keeps the hook); a row it has not seen is checked at its
