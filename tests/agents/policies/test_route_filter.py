@@ -104,10 +104,15 @@ def test_the_check_rejects_what_fails_and_the_stop_fallback_holds_still() -> Non
     np.testing.assert_array_equal(~lost, np.asarray(baseline.success, dtype=bool))
 
 
-def test_episode_start_checks_those_rows_again() -> None:
+def _top2_policy() -> FilteredRouteChoicePolicy:
+    """The shipped 11-option network filtered over its top 2, on level 1."""
     scores = load_mlp_policy(NETWORK)
     settings = ViaPoints.from_dict({**scores.config["env_wrapper"]["route_choice"], "filter_top_k": 2})
-    policy = FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings)
+    return FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings)
+
+
+def test_episode_start_checks_those_rows_again() -> None:
+    policy = _top2_policy()
     venv = RedundantAvoidVectorEnv(num_envs=4, config=level_config(LEVEL1))
     obs, _ = venv.reset(seed=11)
     first = policy(obs)
@@ -125,9 +130,7 @@ def test_episode_start_checks_those_rows_again() -> None:
 @pytest.mark.parametrize("autoreset", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
 def test_a_caller_without_the_hook_gets_the_same_actions_new_episodes_found_by_their_jump(autoreset) -> None:
     # As the planner policy does: a row whose joints are not where its last action took them starts an episode.
-    scores = load_mlp_policy(NETWORK)
-    settings = ViaPoints.from_dict({**scores.config["env_wrapper"]["route_choice"], "filter_top_k": 2})
-    hooked, bare = (FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings) for _ in range(2))
+    hooked, bare = _top2_policy(), _top2_policy()
     envs = [RedundantAvoidVectorEnv(num_envs=6, config=level_config(LEVEL1), autoreset_mode=autoreset,
                                     max_episode_steps=40) for _ in range(2)]
     obs = [env.reset(seed=21)[0] for env in envs]
@@ -154,9 +157,7 @@ def test_a_caller_without_the_hook_gets_the_same_actions_new_episodes_found_by_t
 
 
 def test_a_joint_jump_with_the_same_goal_is_a_new_episode_and_the_action_s_own_motion_is_not() -> None:
-    scores = load_mlp_policy(NETWORK)
-    settings = ViaPoints.from_dict({**scores.config["env_wrapper"]["route_choice"], "filter_top_k": 2})
-    policy = FilteredRouteChoicePolicy(level_config(LEVEL1), scores, settings)
+    policy = _top2_policy()
     venv = RedundantAvoidVectorEnv(num_envs=3, config=level_config(LEVEL1))
     obs, _ = venv.reset(seed=5)
     layout = policy.network.layout
