@@ -5,7 +5,7 @@ theirs valid.)
 
 Two entry points, one per side of the chooser's network: :func:`route_inputs_batch` (observation -> goal-frame
 features, joint positions and obstacle slots) and :func:`route_command_batch` (chosen option -> target -> the
-controller, :func:`~redundant_avoid_env.kernels.controller_rows`, -> normalized command). They repeat the numpy
+controller, :func:`~redundant_avoid_env.kernels.controller_batch`, -> normalized command). They repeat the numpy
 path's arithmetic operation by operation, in its order, so that every number is the same to the bit (the numpy twin:
 ``tests/oracle/route_choice.py``); the transcendental functions (``arctan2``, ``cos``, ``sin``) stay with numpy,
 whose implementations differ from numba's in the last bit on some CPUs, and reach the kernel as arrays.
@@ -33,8 +33,8 @@ from .kernels import (
     T_TERMINATE,
     T_TOLERANCE,
     T_WRAP,
+    controller_batch,
     controller_batch_in,
-    controller_rows,
     controller_workspace,
     joint_positions_at,
     segment_clearances_at,
@@ -216,9 +216,9 @@ def route_target_row(goal, ee, centers, radii, active, choice, margins, directio
 @_jit
 def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, margins, directions, switch_radius,
                         params, max_joint_speed):  # pragma: no cover - compiled
-    """:func:`route_target_row` and :func:`controller_rows` over a batch (the outputs of
-    :func:`route_inputs_batch`, ``choice (N,)`` in ``0..2AM``) -> ``(command (N, n) float32`` (the joint velocity over
-    ``max_joint_speed``, clipped to [-1, 1]), ``target (N, 2))``."""
+    """:func:`route_target_row` and the controller (:func:`~redundant_avoid_env.kernels.controller_batch`) over a
+    batch (the outputs of :func:`route_inputs_batch`, ``choice (N,)`` in ``0..2AM``) -> ``(command (N, n) float32``
+    (the joint velocity over ``max_joint_speed``, clipped to [-1, 1]), ``target (N, 2))``."""
     n_batch = pos.shape[0]
     n = pos.shape[1] - 1
     k_obs = radii.shape[1]
@@ -232,8 +232,10 @@ def route_command_batch(pos, goal, ee, centers, vel, radii, active, choice, marg
     crit_pt = np.empty((n_batch, 2))
     crit_dir = np.empty((n_batch, 2))
     lclr = np.empty((n_batch, n, k_obs))
-    controller_rows(np.arange(n_batch), pos, target, centers, radii, vel, True, active, params, jv, lam, cobs, clink,
-                    crit_pt, crit_dir, lclr)
+    # The controller's compiled entry point, not a copy of it inlined here; a run-time True, as its Python callers
+    # pass (a literal would compile it a second time).
+    controller_batch(pos, target, centers, radii, vel, n_batch >= 0, active, params, jv, lam, cobs, clink, crit_pt,
+                     crit_dir, lclr)
     command = np.empty((n_batch, n), dtype=np.float32)
     for i in range(n_batch):
         for j in range(n):
