@@ -309,12 +309,18 @@ class RouteChoicePolicy:
         """:func:`goal_frame_inputs` of the observations (as float64, the numpy path's precision)."""
         return goal_frame_inputs(self.layout, self.link_lengths, np.asarray(observation, dtype=np.float64))
 
-    def _choose(self, observation: NDArray[np.floating], features: NDArray[np.float32]) -> NDArray[np.int64]:
+    def option_scores(self, observation: NDArray[np.floating], features: NDArray[np.float32]) -> NDArray[np.float64]:
+        """The chooser's ``(N, K)`` scores of the observations (``features``: their goal-frame inputs, the first of
+        :meth:`geometry`'s arrays); ``ValueError`` unless it gives one row of ``K`` per observation."""
         inputs = np.asarray(observation, dtype=np.float32) if self.settings.inputs == "observation" else features
         scores = np.asarray(self.scores(inputs), dtype=np.float64)
-        if scores.ndim != 2 or scores.shape[1] != self.settings.n_options:
-            raise ValueError(f"the route chooser must give (N, {self.settings.n_options}) scores, got {scores.shape}")
-        return np.argmax(scores, axis=1)
+        if scores.shape != (inputs.shape[0], self.settings.n_options):
+            raise ValueError(f"the route chooser must give ({inputs.shape[0]}, {self.settings.n_options}) scores, "
+                             f"got {scores.shape}")
+        return scores
+
+    def _choose(self, observation: NDArray[np.floating], features: NDArray[np.float32]) -> NDArray[np.int64]:
+        return np.argmax(self.option_scores(observation, features), axis=1)
 
     def _command(self, geometry: tuple[Any, ...], choice: NDArray[np.int64]) -> NDArray[np.float32]:
         _, positions, goal, ee, centers, velocities, radii, active = geometry

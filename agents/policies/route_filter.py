@@ -149,11 +149,7 @@ class FilteredRouteChoicePolicy:
         rollout, with ``budget`` steps left, reaches the goal without a collision; else :data:`FALLBACK`."""
         network = self.network
         geometry = network.geometry(observations)  # one pass: the chooser's inputs and the rebuilt states
-        inputs = geometry[0] if self.settings.inputs == "goal_frame" else observations
-        scores = np.asarray(network.scores(inputs), dtype=np.float64)
-        if scores.shape != (observations.shape[0], self.settings.n_options):
-            raise ValueError(f"the route chooser must give ({observations.shape[0]}, {self.settings.n_options}) "
-                             f"scores, got {scores.shape}")
+        scores = network.option_scores(observations, geometry[0])
         ranks = np.argsort(-scores, axis=1, kind="stable")[:, :self.settings.filter_top_k]  # ties: lower first
         starts = start_arrays(network.layout, observations, geometry)
         held = np.full(observations.shape[0], FALLBACK, dtype=np.int64)
