@@ -30,7 +30,6 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
 
     from agents.evaluation.harness import evaluate
-    from agents.evaluation.reports import wilson_interval
     from agents.policies.model_files import load_mlp_policy
     from agents.policies.registry import ResolvedPolicy
     from agents.policies.route_choice import ROUTE_CHOICE_ENV_KWARGS, RouteChoicePolicy, ViaPoints, goal_frame_inputs
@@ -78,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
         n = int(record["episodes"])
         s, c = round(record["success_rate"] * n), round(record["collision_rate"] * n)
         rollouts = sum(p.rollouts for p in made) / max(1, sum(p.checks for p in made))
-        (sl, sh), (cl, ch) = wilson_interval(s, n), wilson_interval(c, n)
+        (sl, sh), (cl, ch) = record["success_rate_ci95"], record["collision_rate_ci95"]  # Wilson, the harness's
         print(f"| {label} | {100 * s / n:.2f} % | [{100 * sl:.2f}, {100 * sh:.2f}] | {100 * c / n:.2f} % | "
               f"[{100 * cl:.2f}, {100 * ch:.2f}] | {rollouts:.2f} |")
         out.append({"what": label, "episodes": n, "success": s, "collisions": c, "rollouts_per_check": rollouts})
